@@ -1,0 +1,55 @@
+"""The ``anchor`` command line: ``anchor demo | plan | fit-shell | bench``.
+
+Each subcommand lives next to the mechanism it drives and exposes two functions,
+``add_arguments(parser)`` and ``run(args) -> int``; this module only wires them together.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from anchor import __version__
+from anchor.errors import AnchorError
+
+__all__ = ["main"]
+
+_COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("anchor.sim.command", "run a full episode on the built-in household simulator"),
+    "plan": ("anchor.planning.command", "print problem.pddl and the plan for an instruction"),
+    "fit-shell": ("anchor.reachability.command", "sample mu(p) and fit a dual-ellipsoid shell"),
+    "bench": ("anchor.evaluation.command", "reproduce the paper's evaluation protocol"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (every subcommand registered)."""
+    parser = argparse.ArgumentParser(prog="anchor", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"anchor {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module_name, help_text) in _COMMANDS.items():
+        module = importlib.import_module(module_name)
+        cmd = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(cmd)
+        cmd.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``anchor`` console script; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._module.run(args))
+    except AnchorError as exc:
+        print(f"anchor {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"anchor {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

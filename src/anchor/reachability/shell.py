@@ -1,0 +1,276 @@
+"""The dual-ellipsoid reachability shell (paper Eqs. 5-6, soft membership of Eq. 9).
+
+All quantities are in the arm-base frame [m] unless a method says otherwise. The shell is the set
+``{p | d_out(p) <= 1 and d_in(p) >= 1}`` with ``d(p) = (p - c)^T E (p - c)``; the inner ellipsoid's
+centre may be offset from the outer one (``o = c_in - c_out``). ``inner=None`` gives a plain
+(outer-only) ellipsoid, the single-ellipsoid baseline.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import expit
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose3, as_points
+
+__all__ = ["SHELL_FORMAT", "DualEllipsoidShell", "Ellipsoid"]
+
+SHELL_FORMAT = "anchor.shell/1"
+"""The ``format`` tag of shell JSON files."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Ellipsoid:
+    """``{p | (p - center)^T matrix (p - center) <= 1}`` with ``matrix`` symmetric positive definite."""
+
+    center: FloatArray
+    """Centre ``(3,)`` [m]."""
+    matrix: FloatArray
+    """Shape matrix E ``(3, 3)`` [1/m^2], symmetric positive definite."""
+
+    def __post_init__(self) -> None:
+        c = np.array(self.center, dtype=np.float64).reshape(-1)
+        m = np.array(self.matrix, dtype=np.float64)
+        if c.shape != (3,) or m.shape != (3, 3):
+            raise AnchorValueError(
+                f"Ellipsoid needs a (3,) centre and a (3, 3) matrix, got {c.shape} and {m.shape}"
+            )
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(m))):
+            raise AnchorValueError(
+                f"Ellipsoid has non-finite entries: center={c}, matrix={m.tolist()}"
+            )
+        if not np.allclose(m, m.T, rtol=1e-9, atol=1e-9 * max(1.0, float(np.abs(m).max()))):
+            raise AnchorValueError(f"Ellipsoid matrix is not symmetric: {m.tolist()}")
+        m = 0.5 * (m + m.T)
+        eig = np.linalg.eigvalsh(m)
+        if eig[0] <= 0.0:
+            raise AnchorValueError(
+                f"Ellipsoid matrix is not positive definite (eigenvalues {eig.tolist()}); "
+                "each semi-axis a needs an eigenvalue 1/a^2 > 0"
+            )
+        c.flags.writeable = False
+        m.flags.writeable = False
+        object.__setattr__(self, "center", c)
+        object.__setattr__(self, "matrix", m)
+
+    @classmethod
+    def sphere(cls, center: ArrayLike, radius: float) -> Ellipsoid:
+        """A sphere of ``radius`` [m]."""
+        if not radius > 0.0:
+            raise AnchorValueError(f"sphere radius must be > 0, got {radius}")
+        return cls(np.asarray(center, dtype=np.float64), np.eye(3) / radius**2)
+
+    @classmethod
+    def from_axes(
+        cls, center: ArrayLike, semi_axes: ArrayLike, rotation: ArrayLike | None = None
+    ) -> Ellipsoid:
+        """From semi-axis lengths ``(3,)`` [m] along the columns of ``rotation`` (identity default)."""
+        axes = np.asarray(semi_axes, dtype=np.float64).reshape(-1)
+        if axes.shape != (3,) or np.any(~np.isfinite(axes)) or np.any(axes <= 0.0):
+            raise AnchorValueError(f"semi_axes must be 3 positive lengths, got {axes}")
+        rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+        return cls(np.asarray(center, dtype=np.float64), rot @ np.diag(1.0 / axes**2) @ rot.T)
+
+    @property
+    def semi_axes(self) -> FloatArray:
+        """Semi-axis lengths ``(3,)`` [m], ascending."""
+        return np.asarray(1.0 / np.sqrt(np.linalg.eigvalsh(self.matrix)[::-1]), dtype=np.float64)
+
+    @property
+    def volume(self) -> float:
+        """Volume [m^3]."""
+        return float(4.0 / 3.0 * math.pi / math.sqrt(np.linalg.det(self.matrix)))
+
+    def distance(self, points: FloatArray) -> FloatArray:
+        """The quadratic form d(p) for ``(..., 3)`` points (no validation: hot path)."""
+        diff = points - self.center
+        return np.asarray(np.einsum("...i,ij,...j->...", diff, self.matrix, diff), dtype=np.float64)
+
+    def transformed(self, T_new_old: Pose3) -> Ellipsoid:
+        """The same ellipsoid expressed in another frame (rigid transform)."""
+        rot = T_new_old.rotation
+        return Ellipsoid(T_new_old.apply(self.center), rot @ self.matrix @ rot.T)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping ``{"center": [...], "matrix": [[...]]}``."""
+        return {"center": self.center.tolist(), "matrix": self.matrix.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "ellipsoid") -> Ellipsoid:
+        """Inverse of :meth:`to_dict`."""
+        if not isinstance(data, Mapping) or "center" not in data or "matrix" not in data:
+            raise AnchorValueError(f"{where}: expected an object with 'center' and 'matrix'")
+        try:
+            return cls(
+                np.asarray(data["center"], dtype=np.float64),
+                np.asarray(data["matrix"], dtype=np.float64),
+            )
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, AnchorValueError):
+                raise AnchorValueError(f"{where}: {exc}") from exc
+            raise AnchorValueError(f"{where}: center/matrix must be numeric arrays: {exc}") from exc
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class DualEllipsoidShell:
+    """The operable region S approximated by an outer ellipsoid minus an inner one (Eqs. 5-6)."""
+
+    outer: Ellipsoid
+    """Outer ellipsoid: points with d_out <= 1 are within reach."""
+    inner: Ellipsoid | None = None
+    """Inner ellipsoid (low-manipulability core, e.g. too close to the body); ``None`` = no core."""
+    mu_threshold: float = 0.0
+    """The mu_th the shell approximates ``{p | mu(p) >= mu_th}`` for (Eq. 4)."""
+    robot: str = ""
+    """Robot name."""
+    arm_base_frame: str = "arm_base"
+    """Frame the shell is expressed in."""
+    ee_frame: str = "ee"
+    """TCP frame whose positions were sampled."""
+    fit: Mapping[str, Any] = field(default_factory=dict)
+    """Fit quality (precision, recall, f1, iou, n_samples, ...), as stored in the JSON."""
+    sampling: Mapping[str, Any] = field(default_factory=dict)
+    """Sampling settings used to produce the samples."""
+
+    @property
+    def offset(self) -> FloatArray:
+        """Centre offset o = c_in - c_out ``(3,)`` [m] (zero without an inner ellipsoid)."""
+        if self.inner is None:
+            return np.zeros(3)
+        return np.asarray(self.inner.center - self.outer.center, dtype=np.float64)
+
+    def d_out(self, points: ArrayLike) -> FloatArray:
+        """Eq. (5) for ``(N, 3)`` points in the arm-base frame."""
+        return self.outer.distance(as_points(points))
+
+    def d_in(self, points: ArrayLike) -> FloatArray:
+        """Eq. (6) for ``(N, 3)`` points in the arm-base frame (+inf without an inner ellipsoid)."""
+        pts = as_points(points)
+        if self.inner is None:
+            return np.full(pts.shape[0], np.inf)
+        return self.inner.distance(pts)
+
+    def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
+        """Hard membership: d_out <= 1 and d_in >= 1, ``(N,)`` booleans."""
+        pts = as_points(points)
+        inside = self.outer.distance(pts) <= 1.0
+        if self.inner is not None:
+            inside &= self.inner.distance(pts) >= 1.0
+        return np.asarray(inside, dtype=np.bool_)
+
+    def soft_membership(self, points: ArrayLike, alpha: float) -> FloatArray:
+        """The relaxation sigma(alpha (1 - d_out)) * sigma(alpha (d_in - 1)) of Eq. (9), in (0, 1)."""
+        if not (math.isfinite(alpha) and alpha > 0.0):
+            raise AnchorValueError(f"alpha must be a positive finite number, got {alpha}")
+        pts = as_points(points)
+        value = expit(alpha * (1.0 - self.outer.distance(pts)))
+        if self.inner is not None:
+            value = value * expit(alpha * (self.inner.distance(pts) - 1.0))
+        return np.asarray(value, dtype=np.float64)
+
+    def transformed(self, T_new_armbase: Pose3) -> DualEllipsoidShell:
+        """The shell expressed in another frame, e.g. the world for a given arm-base pose."""
+        return DualEllipsoidShell(
+            self.outer.transformed(T_new_armbase),
+            None if self.inner is None else self.inner.transformed(T_new_armbase),
+            self.mu_threshold,
+            self.robot,
+            self.arm_base_frame,
+            self.ee_frame,
+            self.fit,
+            self.sampling,
+        )
+
+    def outer_only(self) -> DualEllipsoidShell:
+        """The single-ellipsoid baseline: the same outer ellipsoid, no inner core."""
+        return DualEllipsoidShell(
+            self.outer, None, self.mu_threshold, self.robot, self.arm_base_frame, self.ee_frame
+        )
+
+    @property
+    def max_reach(self) -> float:
+        """An upper bound on the distance [m] from the arm-base origin to any point of the shell."""
+        return float(np.linalg.norm(self.outer.center) + self.outer.semi_axes.max())
+
+    # ---------------------------------------------------------------------------- JSON
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``anchor.shell/1`` mapping (see DESIGN.md, Formats)."""
+        return {
+            "format": SHELL_FORMAT,
+            "robot": self.robot,
+            "arm_base_frame": self.arm_base_frame,
+            "ee_frame": self.ee_frame,
+            "outer": self.outer.to_dict(),
+            "inner": None if self.inner is None else self.inner.to_dict(),
+            "mu_threshold": self.mu_threshold,
+            "fit": dict(self.fit),
+            "sampling": dict(self.sampling),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> DualEllipsoidShell:
+        """Validate and load an ``anchor.shell/1`` mapping.
+
+        Raises:
+            AnchorValueError: Wrong format tag, missing fields, bad shapes, NaN, or a matrix that
+                is not positive definite; the message names the field.
+        """
+        if not isinstance(data, Mapping):
+            raise AnchorValueError(f"shell JSON must be an object, got {type(data).__name__}")
+        if data.get("format") != SHELL_FORMAT:
+            raise AnchorValueError(
+                f"shell JSON 'format' must be {SHELL_FORMAT!r}, got {data.get('format')!r}"
+            )
+        if "outer" not in data:
+            raise AnchorValueError("shell JSON has no 'outer' ellipsoid")
+        outer = Ellipsoid.from_dict(data["outer"], "shell.outer")
+        inner_data = data.get("inner")
+        inner = None if inner_data is None else Ellipsoid.from_dict(inner_data, "shell.inner")
+        mu = data.get("mu_threshold", 0.0)
+        if not isinstance(mu, (int, float)) or not 0.0 <= float(mu) <= 1.0:
+            raise AnchorValueError(f"shell.mu_threshold must be a number in [0, 1], got {mu!r}")
+        for key in ("fit", "sampling"):
+            if not isinstance(data.get(key, {}), Mapping):
+                raise AnchorValueError(f"shell.{key} must be an object, got {data.get(key)!r}")
+        return cls(
+            outer,
+            inner,
+            float(mu),
+            str(data.get("robot", "")),
+            str(data.get("arm_base_frame", "arm_base")),
+            str(data.get("ee_frame", "ee")),
+            dict(data.get("fit", {})),
+            dict(data.get("sampling", {})),
+        )
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """Serialise; also write to ``path`` when given. Floats round-trip exactly."""
+        text = json.dumps(self.to_dict(), indent=2, sort_keys=False)
+        if path is not None:
+            Path(path).write_text(text + "\n", encoding="utf-8")
+        return text
+
+    @classmethod
+    def from_json(cls, path_or_text: str | Path) -> DualEllipsoidShell:
+        """Load from a file path or a JSON string."""
+        text = str(path_or_text)
+        if isinstance(path_or_text, Path) or not text.lstrip().startswith("{"):
+            try:
+                text = Path(path_or_text).read_text(encoding="utf-8")
+            except OSError as exc:
+                raise AnchorValueError(f"cannot read shell file {path_or_text}: {exc}") from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise AnchorValueError(f"shell JSON is malformed: {exc}") from exc
+        return cls.from_dict(data)

@@ -1,0 +1,253 @@
+"""Value types exchanged across the robot interfaces (:mod:`anchor.interfaces`).
+
+Frames: ``world`` is the map frame (z up); ``base`` is the chassis frame at floor level (x forward);
+``arm_base`` is the arm's mounting frame; ``ee`` is the tool centre point (TCP) whose +x axis is the
+approach direction. Units: metres, radians, amperes, seconds.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose2, Pose3, as_points
+
+__all__ = [
+    "CameraSpec",
+    "Detection",
+    "GraspCandidates",
+    "GripperReading",
+    "MotionResult",
+    "MotionStatus",
+    "Observation",
+    "RobotModel",
+]
+
+
+class MotionStatus(enum.Enum):
+    """How a base or arm motion ended."""
+
+    SUCCEEDED = "succeeded"
+    """The goal was reached within tolerance."""
+    UNREACHABLE = "unreachable"
+    """No inverse-kinematics solution or no path: nothing moved, or the motion stopped short."""
+    COLLISION = "collision"
+    """The motion was stopped by contact or a predicted collision."""
+    TIMEOUT = "timeout"
+    """The goal was not reached within the timeout."""
+    ABORTED = "aborted"
+    """Stopped by ``stop()`` or by the robot's safety layer."""
+    ERROR = "error"
+    """The controller or its transport reported an error (see ``message``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class MotionResult:
+    """Outcome of ``BaseController.navigate_to`` or ``ArmController.move_to``."""
+
+    status: MotionStatus
+    """How the motion ended."""
+    message: str = ""
+    """Human-readable detail, e.g. the SDK's error text."""
+    duration_s: float = 0.0
+    """Time the motion took [s] (simulated time in the simulator)."""
+    distance_m: float = 0.0
+    """Distance travelled by the base or the TCP [m]."""
+
+    @property
+    def ok(self) -> bool:
+        """Whether the motion succeeded."""
+        return self.status is MotionStatus.SUCCEEDED
+
+
+@dataclass(frozen=True, slots=True)
+class GripperReading:
+    """The parallel gripper's state."""
+
+    width_m: float
+    """Finger opening [m]; about 0 when closed on nothing."""
+    current_a: float
+    """Gripper motor current [A]; high when squeezing an object."""
+    closed: bool
+    """Whether the last command was a close."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.width_m) and math.isfinite(self.current_a)):
+            raise AnchorValueError(
+                f"GripperReading needs finite width and current, got {self.width_m}, {self.current_a}"
+            )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Detection:
+    """One open-vocabulary detection, segmented and back-projected to the world frame."""
+
+    label: str
+    """The query phrase this detection answers (e.g. ``"red mug"``)."""
+    confidence: float
+    """Detector confidence in [0, 1]."""
+    points_world: FloatArray
+    """Segmented points ``(N, 3)`` in the world frame [m]."""
+    mask_id: int = -1
+    """Segmentation mask id in the source frame (-1 when unknown)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "points_world", as_points(self.points_world, f"detection {self.label!r}")
+        )
+        if not 0.0 <= self.confidence <= 1.0:
+            raise AnchorValueError(
+                f"Detection {self.label!r}: confidence must be in [0, 1], got {self.confidence}"
+            )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Observation:
+    """One perception cycle: what the robot's sensors saw at ``timestamp``."""
+
+    timestamp: float
+    """Time of the observation [s]."""
+    camera_pose: Pose3
+    """T_world_camera of the wrist camera (optical axis +z) when the frame was taken."""
+    detections: tuple[Detection, ...] = ()
+    """Detections answering the queries."""
+    cloud_world: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """The full depth cloud ``(N, 3)`` in the world frame [m] (obstacles for base alignment)."""
+    wrist_roi_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """Depth points ``(M, 3)`` inside the gripper's region of interest, world frame [m]."""
+    scan_world: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """Range-sensor hits ``(K, 3)`` (lidar) in the world frame [m], for the occupancy grid."""
+    scan_origin_world: FloatArray = field(default_factory=lambda: np.zeros(3))
+    """The range sensor's origin ``(3,)`` in the world frame [m]."""
+
+    def __post_init__(self) -> None:
+        for name in ("cloud_world", "wrist_roi_points", "scan_world"):
+            object.__setattr__(self, name, as_points(getattr(self, name), f"Observation.{name}"))
+        origin = np.asarray(self.scan_origin_world, dtype=np.float64).reshape(-1)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise AnchorValueError(
+                f"Observation.scan_origin_world must be finite (3,), got {origin}"
+            )
+        object.__setattr__(self, "scan_origin_world", origin)
+        object.__setattr__(self, "detections", tuple(self.detections))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class GraspCandidates:
+    """Grasp proposals in the AnyGrasp / graspnetAPI layout, world frame.
+
+    Row ``k`` is one grasp. ``rotations[k]`` columns are (approach, closing, binormal): column 0 is
+    the approach axis pointing from the gripper towards the object (the TCP's +x), column 1 the
+    finger-closing axis. ``translations[k]`` is the grasp centre between the fingertips.
+    """
+
+    scores: FloatArray
+    """Proposer confidence ``(K,)`` in [0, 1]."""
+    widths: FloatArray
+    """Required opening ``(K,)`` [m]."""
+    heights: FloatArray
+    """Finger height ``(K,)`` [m]."""
+    depths: FloatArray
+    """Insertion depth along the approach axis ``(K,)`` [m]."""
+    rotations: FloatArray
+    """Grasp orientations ``(K, 3, 3)`` in the world frame."""
+    translations: FloatArray
+    """Grasp centres ``(K, 3)`` in the world frame [m]."""
+
+    def __post_init__(self) -> None:
+        arrays = {
+            name: np.ascontiguousarray(getattr(self, name), dtype=np.float64)
+            for name in ("scores", "widths", "heights", "depths", "rotations", "translations")
+        }
+        k = arrays["scores"].reshape(-1).shape[0]
+        for name in ("scores", "widths", "heights", "depths"):
+            arrays[name] = arrays[name].reshape(-1)
+            if arrays[name].shape != (k,):
+                raise AnchorValueError(
+                    f"GraspCandidates.{name} must be ({k},), got {arrays[name].shape}"
+                )
+        arrays["rotations"] = arrays["rotations"].reshape(k, 3, 3)
+        arrays["translations"] = arrays["translations"].reshape(k, 3)
+        for name, arr in arrays.items():
+            if not np.all(np.isfinite(arr)):
+                raise AnchorValueError(f"GraspCandidates.{name} has non-finite values")
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return int(self.scores.shape[0])
+
+    @classmethod
+    def empty(cls) -> GraspCandidates:
+        """No candidates."""
+        z = np.zeros(0)
+        return cls(z, z, z, z, np.zeros((0, 3, 3)), np.zeros((0, 3)))
+
+    def pose(self, k: int) -> Pose3:
+        """T_world_grasp of candidate ``k``."""
+        return Pose3(self.rotations[k], self.translations[k])
+
+    @property
+    def approach_axes(self) -> FloatArray:
+        """Unit approach directions ``(K, 3)``, world frame."""
+        return np.ascontiguousarray(self.rotations[:, :, 0])
+
+    def subset(self, index: Sequence[int] | FloatArray) -> GraspCandidates:
+        """Candidates at ``index`` (indices or a boolean mask)."""
+        idx = np.asarray(index)
+        return GraspCandidates(
+            self.scores[idx],
+            self.widths[idx],
+            self.heights[idx],
+            self.depths[idx],
+            self.rotations[idx],
+            self.translations[idx],
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class CameraSpec:
+    """Intrinsic limits of a depth camera."""
+
+    hfov_rad: float
+    """Horizontal field of view [rad]."""
+    vfov_rad: float
+    """Vertical field of view [rad]."""
+    min_range_m: float
+    """Closest valid depth [m]."""
+    max_range_m: float
+    """Farthest depth used [m]."""
+
+
+@dataclass(frozen=True, slots=True)
+class RobotModel:
+    """Static description of a mobile manipulator, everything the algorithms need to know."""
+
+    name: str
+    """Robot identifier, e.g. ``"go2_arx"``."""
+    urdf_path: Path
+    """URDF of the arm (and body collision shapes)."""
+    arm_base_frame: str
+    """URDF frame of the arm base."""
+    ee_frame: str
+    """URDF frame of the TCP (+x = approach)."""
+    T_base_armbase: Pose3
+    """Mount: the arm base in the floor-level chassis frame [m]."""
+    footprint_radius_m: float
+    """Radius of the circle about the base origin that bounds the chassis [m]."""
+    camera: CameraSpec
+    """The wrist depth camera."""
+    gripper_max_width_m: float
+    """Full gripper stroke [m]."""
+    shell_path: Path | None = None
+    """Fitted reachability shell JSON (``anchor.shell/1``), or ``None``."""
+
+    def arm_base_in_world(self, base_pose: Pose2) -> Pose3:
+        """T_world_armbase for the chassis at ``base_pose``."""
+        return base_pose.to_pose3() @ self.T_base_armbase
