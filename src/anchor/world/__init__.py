@@ -1,1 +1,45 @@
-"""See the package docstring of anchor."""
+"""World anchors A_t: the robot and object anchors, tracking, the scene graph and the maps.
+
+Public API: :class:`RobotAnchor`, :class:`ObjectAnchor`, :class:`Anchors` (one immutable snapshot
+per cycle), :class:`ObjectTracker` (detections -> anchors with stable ids), :class:`SceneGraph`
+(room -> region -> object with target-existence belief), :class:`OccupancyGrid` (2-D log-odds map,
+frontiers, paths) and :class:`OctreeMap` (3-D points in a coal octree).
+"""
+
+from anchor.world.anchors import Anchors as Anchors
+from anchor.world.anchors import ObjectAnchor as ObjectAnchor
+from anchor.world.anchors import RobotAnchor as RobotAnchor
+from anchor.world.occupancy import Frontier as Frontier
+from anchor.world.occupancy import GridPath as GridPath
+from anchor.world.occupancy import OccupancyGrid as OccupancyGrid
+from anchor.world.occupancy import OctreeMap as OctreeMap
+from anchor.world.occupancy import PathStatus as PathStatus
+from anchor.world.scene_graph import ObjectNode as ObjectNode
+from anchor.world.scene_graph import Region as Region
+from anchor.world.scene_graph import Room as Room
+from anchor.world.scene_graph import SceneGraph as SceneGraph
+from anchor.world.scene_graph import points_in_polygon as points_in_polygon
+from anchor.world.tracking import ObjectTracker as ObjectTracker
+from anchor.world.tracking import TrackerConfig as TrackerConfig
+from anchor.world.tracking import build_anchors as build_anchors
+from anchor.world.tracking import frustum_visibility as frustum_visibility
+
+__all__ = [
+    "Anchors",
+    "Frontier",
+    "GridPath",
+    "ObjectAnchor",
+    "ObjectNode",
+    "ObjectTracker",
+    "OccupancyGrid",
+    "OctreeMap",
+    "PathStatus",
+    "Region",
+    "RobotAnchor",
+    "Room",
+    "SceneGraph",
+    "TrackerConfig",
+    "build_anchors",
+    "frustum_visibility",
+    "points_in_polygon",
+]

@@ -1,0 +1,209 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import Pose3
+from anchor.world import OccupancyGrid, OctreeMap, PathStatus
+
+
+def _room_scan(origin, lo=(0.0, 0.0), hi=(4.0, 5.0), n=720, z=0.3):
+    """Exact hits of rays from ``origin`` on the walls of an axis-aligned room."""
+    ang = np.linspace(-np.pi, np.pi, n, endpoint=False)
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    o = np.asarray(origin[:2])
+    ts = []
+    for axis, lim in [(0, lo[0]), (0, hi[0]), (1, lo[1]), (1, hi[1])]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (lim - o[axis]) / d[:, axis]
+        ts.append(np.where(t > 1e-9, t, np.inf))
+    t = np.min(np.stack(ts), axis=0)
+    pts = o + t[:, None] * d
+    return np.column_stack([pts, np.full(n, z)])
+
+
+def test_single_ray_free_then_hit_hand_computed():
+    g = OccupancyGrid(1.0, (0.0, 0.0), (1, 10), grow=False)
+    g.update([0.5, 0.5, 0.0], [[5.5, 0.5, 0.0]])
+    expected = np.zeros(10)
+    expected[:5] = g.l_miss
+    expected[5] = g.l_hit
+    np.testing.assert_allclose(g.logodds[0], expected)
+    assert g.is_free([[0.5, 0.5], [4.5, 0.5]]).tolist() == [True, True]
+    assert g.is_occupied([[5.5, 0.5]]).tolist() == [True]
+    assert g.is_unknown([[6.5, 0.5], [50.0, 0.5]]).tolist() == [True, True]
+
+
+def test_log_odds_clamped_and_one_update_per_scan():
+    g = OccupancyGrid(1.0, (0.0, 0.0), (1, 10), grow=False)
+    # many rays through the same cells in one scan count once
+    hits = np.tile([[5.5, 0.5, 0.0]], (50, 1))
+    g.update([0.5, 0.5, 0.0], hits)
+    assert g.logodds[0, 5] == pytest.approx(g.l_hit)
+    for _ in range(20):
+        g.update([0.5, 0.5, 0.0], hits)
+    assert g.logodds[0, 5] == pytest.approx(g.l_max)
+    assert g.logodds[0, 0] == pytest.approx(g.l_min)
+
+
+def test_room_scan_walls_free_inside_unknown_outside():
+    g = OccupancyGrid(0.1, (0.0, 0.0), (20, 20), grow=True)
+    o = np.array([1.0, 2.5, 0.3])
+    for _ in range(3):
+        g.update(o, _room_scan(o))
+    assert g.bounds.hi[0] >= 4.0 and g.bounds.hi[1] >= 5.0
+    assert np.all(g.is_free([[1.0, 1.0], [3.5, 4.5], [2.0, 2.0]]))
+    assert g.is_occupied([[4.02, 2.5], [1.0, 5.02]]).all()
+    assert g.is_unknown([[4.6, 2.5], [-3.0, 0.0]]).all()
+    # footprint near the centre is free, one touching the wall is not
+    assert g.footprint_free([[2.0, 2.5], [3.9, 2.5]], 0.3).tolist() == [True, False]
+
+
+def test_floor_hits_are_free_and_ceiling_ignored():
+    g = OccupancyGrid(0.5, (0.0, 0.0), (1, 10), grow=False)
+    g.update(
+        [0.25, 0.25, 0.5], [[3.25, 0.25, 0.0], [4.25, 0.25, 2.5]], obstacle_z_range_m=(0.1, 1.5)
+    )
+    assert g.is_free([[3.25, 0.25]]).tolist() == [True]
+    assert g.is_unknown([[4.25, 0.25]]).tolist() == [True]
+
+
+def test_max_range_cuts_ray_without_hit():
+    g = OccupancyGrid(1.0, (0.0, 0.0), (1, 10), grow=False)
+    g.update([0.5, 0.5, 0.0], [[8.5, 0.5, 0.0]], max_range_m=3.0)
+    assert not g.occupied_mask().any()
+    assert g.is_free([[3.4, 0.5]]).tolist() == [True]
+    assert g.is_unknown([[5.5, 0.5]]).tolist() == [True]
+
+
+def test_bad_input_leaves_grid_unchanged():
+    g = OccupancyGrid(0.1, (0.0, 0.0), (10, 10))
+    before = g.logodds.copy()
+    with pytest.raises(AnchorValueError, match="non-finite"):
+        g.update([0.0, 0.0, 0.0], [[1.0, np.nan, 0.0]])
+    with pytest.raises(AnchorValueError, match="origin_world"):
+        g.update([np.inf, 0.0, 0.0], [[1.0, 1.0, 0.0]])
+    np.testing.assert_array_equal(g.logodds, before)
+    with pytest.raises(AnchorValueError):
+        OccupancyGrid(0.0)
+
+
+def _corridor_grid():
+    """Free 10 x 10 m area (0.25 m cells) with a wall at x in [4, 4.25) from y=0 to y=8."""
+    g = OccupancyGrid(0.25, (0.0, 0.0), (40, 40), grow=False)
+    g._logodds[:] = g.l_min
+    wall_col = 16
+    g._logodds[0:32, wall_col] = g.l_max
+    g._logodds[39, :] = g.l_max  # top wall: the gap is rows 32..38 (1.75 m)
+    g._cache.clear()
+    return g
+
+
+def test_shortest_path_goes_around_wall():
+    g = _corridor_grid()
+    res = g.shortest_path([2.0, 2.0], [6.0, 2.0], 0.0)
+    assert res.status is PathStatus.FOUND
+    np.testing.assert_allclose(res.waypoints_xy[0], [2.0, 2.0])
+    np.testing.assert_allclose(res.waypoints_xy[-1], [6.0, 2.0])
+    # must pass above the wall's end (y >= 8)
+    assert res.waypoints_xy[:, 1].max() >= 8.0
+    # lower bound: straight-line detour via the wall tip
+    lower = 2 * math.hypot(2.0, 6.0)
+    assert lower - 0.5 <= res.length_m <= lower * 1.12
+    # consecutive waypoints are grid neighbours (<= diagonal step)
+    steps = np.linalg.norm(np.diff(res.waypoints_xy[1:-1], axis=0), axis=1)
+    assert np.all(steps <= 0.25 * math.sqrt(2) + 1e-9)
+    assert not g.is_occupied(res.waypoints_xy).any()
+
+
+def test_shortest_path_straight_line_length_hand_computed():
+    g = OccupancyGrid(1.0, (0.0, 0.0), (5, 5), grow=False)
+    g._logodds[:] = g.l_min
+    res = g.shortest_path([0.5, 0.5], [4.5, 2.5], 0.0)
+    assert res.ok
+    # 2 diagonal + 2 straight steps
+    assert res.length_m == pytest.approx(2 * math.sqrt(2) + 2)
+    df = g.distance_field([0.5, 0.5], 0.0)
+    assert df[2, 4] == pytest.approx(res.length_m)
+    assert df[0, 0] == 0.0
+
+
+def test_shortest_path_statuses():
+    g = _corridor_grid()
+    assert g.shortest_path([2, 2], [20, 2], 0.0).status is PathStatus.GOAL_OUTSIDE
+    assert g.shortest_path([-2, 2], [2, 2], 0.0).status is PathStatus.START_OUTSIDE
+    assert g.shortest_path([2, 2], [4.1, 2], 0.0).status is PathStatus.GOAL_BLOCKED
+    # close the gap: no path
+    g._logodds[:, 16] = g.l_max
+    g._cache.clear()
+    res = g.shortest_path([2, 2], [6, 2], 0.0)
+    assert res.status is PathStatus.NO_PATH and not res.ok and math.isinf(res.length_m)
+    assert np.isinf(g.distance_field([2, 2], 0.0)[8, 24])
+
+
+def test_inflation_blocks_narrow_gap():
+    g = _corridor_grid()
+    # the gap is 1.75 m wide; a 0.5 m inflation leaves 3 free rows, a 1.2 m one closes it
+    assert g.shortest_path([2, 2], [6, 2], 0.5).ok
+    assert g.shortest_path([2, 2], [6, 2], 1.2).status is PathStatus.NO_PATH
+    infl = g.inflated(0.5)
+    assert infl[10, 16] and infl[10, 14] and not infl[10, 12]
+
+
+def test_frontiers_between_free_and_unknown():
+    g = OccupancyGrid(1.0, (0.0, 0.0), (10, 10), grow=False)
+    g._logodds[:, :5] = g.l_min  # left half known free, right half unknown
+    fr = g.frontiers(min_size=3)
+    assert len(fr) == 1
+    f = fr[0]
+    assert f.size == 10
+    assert set(f.cells[:, 1].tolist()) == {4}
+    np.testing.assert_allclose(f.centroid_xy, [4.5, 5.0])
+    assert g.is_free(f.goal_xy[None, :]).all()
+    assert g.frontiers(min_size=11) == []
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    ox=st.floats(0.6, 9.4),
+    oy=st.floats(0.6, 9.4),
+    ang=st.floats(-math.pi, math.pi),
+    rng=st.floats(0.5, 6.0),
+)
+def test_ray_cells_between_origin_and_hit_are_free(ox, oy, ang, rng):
+    g = OccupancyGrid(0.2, (0.0, 0.0), (50, 50), grow=True)
+    hit = np.array([ox + rng * math.cos(ang), oy + rng * math.sin(ang), 0.0])
+    g.update([ox, oy, 0.0], hit[None, :])
+    assert g.is_occupied(hit[None, :2]).all()
+    # points well inside the ray (away from the hit cell) are free
+    s = np.linspace(0.0, max(0.0, rng - 0.45), 10)
+    pts = np.column_stack([ox + s * math.cos(ang), oy + s * math.sin(ang)])
+    assert g.is_free(pts).all()
+
+
+def test_octree_sphere_and_box_queries():
+    rng = np.random.default_rng(0)
+    # a wall of points on the plane x = 1
+    pts = np.column_stack([np.ones(2000), rng.uniform(-1, 1, 2000), rng.uniform(0, 1, 2000)])
+    m = OctreeMap(0.05)
+    assert not m.collides_sphere([0, 0, 0.5], 0.1)
+    assert math.isinf(m.distance_sphere([0, 0, 0.5], 0.1))
+    m.insert(pts)
+    assert len(m) > 0
+    assert m.collides_sphere([0.95, 0.0, 0.5], 0.1)
+    assert not m.collides_sphere([0.5, 0.0, 0.5], 0.1)
+    # voxel of x = 1.0 spans [1.0, 1.05): distance from sphere surface = 1.0 - 0.5 - 0.1
+    assert m.distance_sphere([0.5, 0.0, 0.5], 0.1) == pytest.approx(0.4, abs=1e-6)
+    assert m.collides_box(Pose3.from_translation([0.95, 0, 0.5]), [0.2, 0.2, 0.2])
+    assert m.distance_box(Pose3.from_translation([0.5, 0, 0.5]), [0.2, 0.2, 0.2]) == pytest.approx(
+        0.4, abs=1e-6
+    )
+    with pytest.raises(AnchorValueError):
+        m.insert([[np.nan, 0, 0]])
+    with pytest.raises(AnchorValueError):
+        m.collides_box(Pose3.identity(), [0.1, -1, 0.1])
+    m.clear()
+    assert len(m) == 0
