@@ -1,0 +1,330 @@
+"""The planner interface, its results and the plan cache (paper Algorithm 1, lines 4-6).
+
+:class:`Planner.plan` is the driver users never override: it checks its inputs, renders
+``problem.pddl`` from the task and S_t, answers from the cache when S_t is unchanged, calls the
+one hook :meth:`Planner._solve`, picks the minimum-cost candidate (line 6), validates it with
+unified-planning's sequential plan validator and caches the result.
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+import re
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+
+from anchor.errors import AnchorError, AnchorParseError, AnchorPlanningError, AnchorTypeError
+from anchor.planning.domain import ACTION_COSTS, ACTIONS
+from anchor.planning.render import ProblemText, render_problem
+from anchor.planning.spec import TaskSpec
+from anchor.predicates.state import SymbolicState
+
+__all__ = [
+    "CandidatePlan",
+    "PlanCheck",
+    "PlanResult",
+    "PlanStatus",
+    "PlannedAction",
+    "Planner",
+    "SearchOutcome",
+    "plan_cost",
+]
+
+_TOKEN = re.compile(r"^[a-z][a-z0-9_\-]*$")
+
+
+class PlanStatus(enum.Enum):
+    """How a planning call ended."""
+
+    SOLVED = "solved"
+    """A plan was found (possibly empty: the goal already holds in S_t)."""
+    UNSOLVABLE = "unsolvable"
+    """The planner proved that no plan reaches the goal from S_t."""
+    TIMEOUT = "timeout"
+    """The time budget ran out before any plan was found."""
+    ERROR = "error"
+    """The backend failed (crash, out of memory, invalid plan); see ``PlanResult.message``."""
+
+
+@dataclass(frozen=True, slots=True, order=True)
+class PlannedAction:
+    """One ground action of a plan, e.g. ``(place orange bowl)``."""
+
+    name: str
+    """Action name: ``"obj_find"``, ``"align"``, ``"grasp"`` or ``"place"``."""
+    args: tuple[str, ...] = ()
+    """PDDL object names, in the action's parameter order (the robot is implicit)."""
+
+    @classmethod
+    def parse(cls, text: str) -> PlannedAction:
+        """Parse one plan line such as ``"(grasp orange)"``.
+
+        Raises:
+            AnchorParseError: The line is not a parenthesised action over PDDL names.
+        """
+        stripped = text.strip()
+        if not (stripped.startswith("(") and stripped.endswith(")")):
+            raise AnchorParseError(f"plan line {text!r} is not of the form '(action arg ...)'")
+        tokens = stripped[1:-1].lower().split()
+        if not tokens or not all(_TOKEN.match(t) for t in tokens):
+            raise AnchorParseError(f"plan line {text!r} does not name an action over PDDL names")
+        return cls(tokens[0], tuple(tokens[1:]))
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.name, *self.args)) + ")"
+
+
+def plan_cost(actions: tuple[PlannedAction, ...]) -> int:
+    """The domain cost of ``actions`` (sum of :data:`~anchor.planning.domain.ACTION_COSTS`)."""
+    return sum(ACTION_COSTS[a.name] for a in actions)
+
+
+@dataclass(frozen=True, slots=True)
+class CandidatePlan:
+    """One plan the backend found during its time budget (one element of Pi_t)."""
+
+    actions: tuple[PlannedAction, ...]
+    """The ground actions in execution order."""
+    cost: float
+    """Plan cost under the domain's ``total-cost`` metric (effort units)."""
+    found_after_s: float | None = None
+    """Time from the start of the search until this plan was written [s], if known."""
+
+
+@dataclass(frozen=True, slots=True)
+class SearchOutcome:
+    """What a backend's :meth:`Planner._solve` reports: status, candidates and timings."""
+
+    status: PlanStatus
+    """SOLVED when at least one candidate was found, otherwise why not."""
+    candidates: tuple[CandidatePlan, ...] = ()
+    """Every plan found, in the order found (anytime search improves them)."""
+    timings: Mapping[str, float] = field(default_factory=dict)
+    """Backend phases and their durations [s], e.g. ``{"translate_s": ..., "search_s": ...}``."""
+    message: str = ""
+    """Human-readable detail (exit code, stderr tail, limit hit)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PlanCheck:
+    """The verdict of a plan validator on one plan."""
+
+    valid: bool
+    """Whether every action is applicable in turn and the goal holds at the end."""
+    cost: float | None = None
+    """The plan's metric value as the validator computed it, when valid."""
+    reason: str = ""
+    """Why the plan is invalid (the first inapplicable action, or an unmet goal)."""
+
+
+PlanValidator = Callable[[ProblemText, tuple[PlannedAction, ...]], PlanCheck]
+"""A function checking a plan against a rendered problem."""
+
+
+@dataclass(frozen=True, slots=True)
+class PlanResult:
+    """The outcome of one planning call (paper Algorithm 1, lines 5-6)."""
+
+    status: PlanStatus
+    """How the call ended."""
+    plan: tuple[PlannedAction, ...] = ()
+    """The chosen (minimum-cost, validated) plan pi_t*; empty unless SOLVED."""
+    cost: float | None = None
+    """Cost of ``plan`` (effort units); ``None`` unless SOLVED."""
+    candidates: tuple[CandidatePlan, ...] = ()
+    """All candidate plans Pi_t found, with their costs, in the order found."""
+    timings: Mapping[str, float] = field(default_factory=dict)
+    """Phase durations [s]: ``render_s``, backend phases, ``validate_s``, ``total_s``."""
+    problem_hash: str = ""
+    """SHA-256 of the rendered ``problem.pddl`` (the cache key)."""
+    from_cache: bool = False
+    """Whether this result was answered from the plan cache (S_t unchanged)."""
+    message: str = ""
+    """Human-readable detail on failure."""
+    problem: ProblemText | None = field(default=None, repr=False)
+    """The rendered problem the plan was made for."""
+
+    @property
+    def solved(self) -> bool:
+        """Whether a plan was found."""
+        return self.status is PlanStatus.SOLVED
+
+    @property
+    def first_action(self) -> PlannedAction | None:
+        """The action receding-horizon execution dispatches, or ``None`` for an empty plan."""
+        return self.plan[0] if self.plan else None
+
+
+class Planner(abc.ABC):
+    """Plans from a task and S_t; subclasses implement only :meth:`_solve`.
+
+    Args:
+        cache_size: How many distinct problems (by hash) to remember; 0 disables the cache.
+        validate: Check the chosen plan with unified-planning's sequential plan validator.
+        validator: A replacement validator (tests); defaults to
+            :func:`anchor.planning.validate.validate_plan`.
+    """
+
+    def __init__(
+        self,
+        *,
+        cache_size: int = 256,
+        validate: bool = True,
+        validator: PlanValidator | None = None,
+    ) -> None:
+        if not isinstance(cache_size, int) or cache_size < 0:
+            raise AnchorTypeError(f"cache_size must be an int >= 0, got {cache_size!r}")
+        self._cache_size = cache_size
+        self._cache: OrderedDict[str, PlanResult] = OrderedDict()
+        self._cache_lock = threading.Lock()
+        self._validate = validate
+        self._validator = validator
+        self.cache_hits = 0
+        """How many calls were answered from the cache."""
+        self.cache_misses = 0
+        """How many calls ran the backend (or found the goal already satisfied)."""
+
+    def plan(self, spec: TaskSpec, state: SymbolicState) -> PlanResult:
+        """Plan from S_t to the task's goal and return the minimum-cost validated plan.
+
+        Args:
+            spec: The task (objects, goal).
+            state: The current symbolic state S_t.
+
+        Returns:
+            The result; expected failures (unsolvable, timeout, backend error) are statuses.
+
+        Raises:
+            AnchorTypeError: ``spec`` or ``state`` has the wrong type.
+            AnchorValueError: S_t holds an ill-typed atom over the task's objects.
+            AnchorPlanningError: The backend is not installed or cannot be started.
+        """
+        start = time.perf_counter()
+        problem = render_problem(spec, state)
+        render_s = time.perf_counter() - start
+        if self._cache_size:
+            with self._cache_lock:
+                hit = self._cache.get(problem.hash)
+                if hit is not None:
+                    self._cache.move_to_end(problem.hash)
+                    self.cache_hits += 1
+            if hit is not None:
+                return hit
+        self.cache_misses += 1
+        if state.satisfies(spec.goal):
+            result = PlanResult(
+                PlanStatus.SOLVED,
+                (),
+                0.0,
+                (CandidatePlan((), 0.0, 0.0),),
+                MappingProxyType({"render_s": render_s, "total_s": time.perf_counter() - start}),
+                problem.hash,
+                message="the goal already holds in S_t",
+                problem=problem,
+            )
+        else:
+            result = self._plan_uncached(problem, start, render_s)
+        self._store(result)
+        return result
+
+    def _plan_uncached(self, problem: ProblemText, start: float, render_s: float) -> PlanResult:
+        try:
+            outcome = self._solve(problem)
+        except AnchorPlanningError:
+            raise
+        except AnchorError as exc:
+            outcome = SearchOutcome(PlanStatus.ERROR, message=f"{type(exc).__name__}: {exc}")
+        except Exception as exc:  # a backend bug must not escape as a foreign exception type
+            raise AnchorPlanningError(
+                f"planner backend {type(self).__name__} raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if not isinstance(outcome, SearchOutcome):
+            raise AnchorPlanningError(
+                f"{type(self).__name__}._solve must return a SearchOutcome, got {outcome!r}"
+            )
+        timings = {"render_s": render_s, **outcome.timings}
+        status, message = outcome.status, outcome.message
+        chosen: CandidatePlan | None = None
+        cost: float | None = None
+        if outcome.candidates:
+            t0 = time.perf_counter()
+            chosen, cost, reason = self._choose(problem, outcome.candidates)
+            timings["validate_s"] = time.perf_counter() - t0
+            if chosen is None:
+                status, message = PlanStatus.ERROR, f"no candidate plan validated: {reason}"
+            else:
+                status = PlanStatus.SOLVED
+        elif status is PlanStatus.SOLVED:
+            status, message = PlanStatus.ERROR, "backend reported SOLVED without a plan"
+        timings["total_s"] = time.perf_counter() - start
+        return PlanResult(
+            status,
+            chosen.actions if chosen is not None else (),
+            cost,
+            outcome.candidates,
+            MappingProxyType(timings),
+            problem.hash,
+            False,
+            message,
+            problem,
+        )
+
+    def _choose(
+        self, problem: ProblemText, candidates: tuple[CandidatePlan, ...]
+    ) -> tuple[CandidatePlan | None, float | None, str]:
+        """The cheapest candidate that validates (ties: the earliest found), its cost, why not."""
+        reasons: list[str] = []
+        for candidate in sorted(candidates, key=lambda c: c.cost):
+            unknown = [a for a in candidate.actions if a.name not in ACTIONS]
+            if unknown:
+                reasons.append(f"unknown action {unknown[0]}")
+                continue
+            if not self._validate:
+                return candidate, float(plan_cost(candidate.actions)), ""
+            check = self._validator_fn()(problem, candidate.actions)
+            if check.valid:
+                cost = check.cost if check.cost is not None else float(plan_cost(candidate.actions))
+                return candidate, cost, ""
+            reasons.append(check.reason)
+        return None, None, "; ".join(reasons)
+
+    def _validator_fn(self) -> PlanValidator:
+        if self._validator is None:
+            from anchor.planning.validate import validate_plan
+
+            self._validator = validate_plan
+        return self._validator
+
+    def _store(self, result: PlanResult) -> None:
+        if not self._cache_size or result.status not in (PlanStatus.SOLVED, PlanStatus.UNSOLVABLE):
+            return
+        cached = replace(result, from_cache=True)
+        with self._cache_lock:
+            self._cache[result.problem_hash] = cached
+            self._cache.move_to_end(result.problem_hash)
+            while len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+
+    def clear_cache(self) -> None:
+        """Forget every cached result (e.g. after changing the backend's settings)."""
+        with self._cache_lock:
+            self._cache.clear()
+
+    @abc.abstractmethod
+    def _solve(self, problem: ProblemText) -> SearchOutcome:
+        """Search for plans for ``problem`` (the one hook a backend implements).
+
+        Args:
+            problem: The rendered problem; ``problem.text`` is valid PDDL over the fixed domain.
+
+        Returns:
+            The status, every candidate plan found (in order) and phase timings.
+
+        Raises:
+            AnchorPlanningError: The backend is missing or cannot be started.
+        """
