@@ -1,0 +1,437 @@
+"""OK-Robot's three geometric rules, as the adapted OK-Robot* baseline uses them (paper §IV-B).
+
+The facts (cell size, inflation, the score terms, the grasp rescoring, the place offset) are those
+of OK-Robot's public navigation and manipulation code; the code here is written from that
+description, not copied.
+
+* :func:`okrobot_endpoint` — the navigation endpoint (OK-Robot's ``get_end_xy`` rule) on a plain
+  occupancy array of :data:`FREE` / :data:`OCCUPIED` / :data:`UNKNOWN` cells.
+* :func:`okrobot_grasp_ranking` — proposals whose centre projects into the target mask, rescored
+  ``score - 0.1 * angle**4``.
+* :func:`okrobot_place_point` — the median of the receptacle's points at the top height of its
+  near half plus 0.1 m.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose2, Pose3, as_points
+from anchor.types import CameraSpec, GraspCandidates
+
+__all__ = [
+    "FREE",
+    "OCCUPIED",
+    "UNKNOWN",
+    "EndpointResult",
+    "EndpointStatus",
+    "GraspRanking",
+    "OccupancyArray",
+    "okrobot_endpoint",
+    "okrobot_grasp_ranking",
+    "okrobot_place_point",
+    "okrobot_score_grid",
+    "reachable_free_cells",
+]
+
+FREE = 0
+"""Cell code: observed free."""
+OCCUPIED = 1
+"""Cell code: observed occupied."""
+UNKNOWN = -1
+"""Cell code: never observed (OK-Robot treats it as occupied)."""
+
+_NEIGHBOURS_8 = np.ones((3, 3), dtype=bool)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class OccupancyArray:
+    """A planar occupancy array with its placement in the world frame.
+
+    Cell ``cells[row, col]`` covers ``x in [x0 + col*res, x0 + (col+1)*res)`` and
+    ``y in [y0 + row*res, y0 + (row+1)*res)``: rows run along +y, columns along +x.
+    """
+
+    cells: NDArray[np.int8]
+    """Cell codes ``(H, W)``: :data:`FREE`, :data:`OCCUPIED` or :data:`UNKNOWN`."""
+    origin_xy: tuple[float, float]
+    """World (x, y) of the outer corner of cell ``[0, 0]`` [m]."""
+    resolution_m: float = 0.1
+    """Cell edge length [m]; OK-Robot uses 0.1 m."""
+
+    def __post_init__(self) -> None:
+        cells = np.asarray(self.cells)
+        if cells.ndim != 2 or cells.size == 0:
+            raise AnchorValueError(
+                f"OccupancyArray.cells must be a non-empty (H, W) array, got shape {cells.shape}"
+            )
+        bad = ~np.isin(cells, (FREE, OCCUPIED, UNKNOWN))
+        if bad.any():
+            raise AnchorValueError(
+                f"OccupancyArray.cells may hold only FREE=0, OCCUPIED=1, UNKNOWN=-1; found "
+                f"{sorted({int(v) for v in np.unique(cells[bad])})[:5]}"
+            )
+        if not (math.isfinite(self.resolution_m) and self.resolution_m > 0.0):
+            raise AnchorValueError(
+                f"OccupancyArray.resolution_m must be a positive finite length [m], got "
+                f"{self.resolution_m!r}"
+            )
+        ox, oy = (float(v) for v in self.origin_xy)
+        if not (math.isfinite(ox) and math.isfinite(oy)):
+            raise AnchorValueError(f"OccupancyArray.origin_xy must be finite, got {self.origin_xy}")
+        frozen = cells.astype(np.int8, copy=True)
+        frozen.flags.writeable = False
+        object.__setattr__(self, "cells", frozen)
+        object.__setattr__(self, "origin_xy", (ox, oy))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) in cells."""
+        return (int(self.cells.shape[0]), int(self.cells.shape[1]))
+
+    def cell_of(self, xy: ArrayLike) -> tuple[float, float]:
+        """Fractional (row, col) of a world point (x, y) [m]; cell centres are integers."""
+        x, y = _xy(xy, "point")
+        col = (x - self.origin_xy[0]) / self.resolution_m - 0.5
+        row = (y - self.origin_xy[1]) / self.resolution_m - 0.5
+        return (row, col)
+
+    def centre_of(self, row: int, col: int) -> tuple[float, float]:
+        """World (x, y) [m] of the centre of cell ``(row, col)``."""
+        return (
+            self.origin_xy[0] + (col + 0.5) * self.resolution_m,
+            self.origin_xy[1] + (row + 0.5) * self.resolution_m,
+        )
+
+
+def _xy(value: ArrayLike, name: str) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    if arr.shape[0] < 2 or not np.all(np.isfinite(arr[:2])):
+        raise AnchorValueError(f"{name} must be a finite (x, y) [m], got {np.asarray(value)!r}")
+    return float(arr[0]), float(arr[1])
+
+
+def _disk(radius_cells: int) -> NDArray[np.bool_]:
+    r = radius_cells
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    return np.asarray(dx * dx + dy * dy <= r * r)
+
+
+def blocked_cells(grid: OccupancyArray, inflation_cells: int = 2) -> NDArray[np.bool_]:
+    """Cells OK-Robot will not stand in.
+
+    Occupied cells dilated by a disk of ``inflation_cells`` (Euclidean radius, in cells), plus
+    every unknown cell.
+    """
+    if inflation_cells < 0:
+        raise AnchorValueError(f"inflation_cells must be >= 0, got {inflation_cells}")
+    occupied = grid.cells == OCCUPIED
+    if inflation_cells > 0 and occupied.any():
+        occupied = ndimage.binary_dilation(occupied, structure=_disk(inflation_cells))
+    return np.asarray(occupied | (grid.cells == UNKNOWN))
+
+
+def reachable_free_cells(
+    blocked: NDArray[np.bool_], start_cell: tuple[int, int]
+) -> NDArray[np.bool_]:
+    """Free cells 8-connected to ``start_cell`` (the start is treated as free: the robot is there).
+
+    Args:
+        blocked: ``(H, W)`` mask of cells that cannot be entered.
+        start_cell: (row, col) of the robot; outside the array gives no reachable cell.
+
+    Returns:
+        ``(H, W)`` mask of the reachable cells, the start cell included.
+    """
+    h, w = blocked.shape
+    r, c = start_cell
+    if not (0 <= r < h and 0 <= c < w):
+        return np.zeros_like(blocked, dtype=bool)
+    free = ~blocked
+    free[r, c] = True
+    labels, _ = ndimage.label(free, structure=_NEIGHBOURS_8)
+    return np.asarray(labels == labels[r, c])
+
+
+class EndpointStatus(enum.Enum):
+    """How the endpoint search ended."""
+
+    FOUND = "found"
+    """A reachable free cell was chosen."""
+    START_OUTSIDE = "start_outside"
+    """The robot is outside the map: nothing is reachable."""
+    NO_CANDIDATE = "no_candidate"
+    """The robot's connected free region holds no standable cell."""
+
+
+@dataclass(frozen=True, slots=True)
+class EndpointResult:
+    """The navigation endpoint OK-Robot's rule picks, with its score terms (cell units)."""
+
+    status: EndpointStatus
+    """Outcome of the search."""
+    pose: Pose2 | None
+    """Chosen chassis pose in the world frame, heading at the target; ``None`` unless FOUND."""
+    cell: tuple[int, int] | None
+    """Chosen (row, col); ``None`` unless FOUND."""
+    score: float
+    """s1 + s2 + s3 of the chosen cell [cells]; ``inf`` unless FOUND."""
+    s1_distance: float
+    """Distance from the chosen cell to the target cell [cells]."""
+    s2_closeness: float
+    """8 * (4 - min(d, 4)): the penalty for standing closer than 0.4 m [cells]."""
+    s3_clearance: float
+    """Max over blocked cells in the neighbourhood of 8 / max(distance, 1) [cells]."""
+    n_reachable: int
+    """Number of candidate cells the rule scored."""
+
+    @property
+    def ok(self) -> bool:
+        """Whether an endpoint was found."""
+        return self.status is EndpointStatus.FOUND
+
+
+def okrobot_score_grid(
+    blocked: NDArray[np.bool_],
+    target_cell: tuple[float, float],
+    *,
+    window: int = 1,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """OK-Robot's endpoint score terms for every cell (cell units).
+
+    Args:
+        blocked: ``(H, W)`` mask of blocked cells (inflated obstacles and unknown).
+        target_cell: (row, col) of the target cell (may lie outside the array).
+        window: Half-size of the clearance neighbourhood; 1 gives OK-Robot's 3 x 3.
+
+    Returns:
+        ``(s1, s2, s3)``, each ``(H, W)``: s1 the distance to the target cell, s2 =
+        8 * (4 - min(s1, 4)), s3 = max over blocked cells within the window of 8 / max(dist, 1)
+        (0 when none; cells outside the array count as blocked).
+    """
+    h, w = blocked.shape
+    rows, cols = np.mgrid[0:h, 0:w]
+    s1 = np.hypot(rows - target_cell[0], cols - target_cell[1])
+    s2 = 8.0 * (4.0 - np.minimum(s1, 4.0))
+    padded = np.pad(blocked, window, constant_values=True)
+    s3 = np.zeros((h, w))
+    for dr in range(-window, window + 1):
+        for dc in range(-window, window + 1):
+            if dr == 0 and dc == 0:
+                continue
+            shifted = padded[window + dr : window + dr + h, window + dc : window + dc + w]
+            s3 = np.maximum(s3, np.where(shifted, 8.0 / max(math.hypot(dr, dc), 1.0), 0.0))
+    return s1, s2, s3
+
+
+def okrobot_endpoint(
+    grid: OccupancyArray,
+    robot_xy: ArrayLike,
+    target_xy: ArrayLike,
+    *,
+    inflation_cells: int = 2,
+    window: int = 1,
+) -> EndpointResult:
+    """OK-Robot's navigation endpoint for reaching ``target_xy`` (its ``get_end_xy`` rule).
+
+    Candidates are the free cells 8-connected to the robot after inflating obstacles by
+    ``inflation_cells`` and treating unknown cells as occupied; each is scored s1 + s2 + s3 (see
+    :func:`okrobot_score_grid`) and the argmin wins (ties: the first in row-major order). The
+    heading faces the target; the arm is front-mounted, so no extra quarter turn.
+
+    Args:
+        grid: The occupancy array (0.1 m cells in OK-Robot).
+        robot_xy: The robot's (x, y) in the world frame [m].
+        target_xy: The target's (x, y) in the world frame [m].
+        inflation_cells: Obstacle inflation radius [cells].
+        window: Half-size of the clearance neighbourhood [cells].
+
+    Returns:
+        The endpoint with its score terms; a status other than FOUND when no cell qualifies.
+    """
+    rx, ry = _xy(robot_xy, "robot_xy")
+    tx, ty = _xy(target_xy, "target_xy")
+    blocked = blocked_cells(grid, inflation_cells)
+    r_row, r_col = grid.cell_of((rx, ry))
+    start = (math.floor(r_row + 0.5), math.floor(r_col + 0.5))
+    h, w = grid.shape
+    if not (0 <= start[0] < h and 0 <= start[1] < w):
+        return _no_endpoint(EndpointStatus.START_OUTSIDE, 0)
+    reachable = reachable_free_cells(blocked, start)
+    candidates = reachable & ~blocked
+    n = int(candidates.sum())
+    if n == 0:
+        return _no_endpoint(EndpointStatus.NO_CANDIDATE, 0)
+    t_row, t_col = grid.cell_of((tx, ty))
+    target_cell = (float(math.floor(t_row + 0.5)), float(math.floor(t_col + 0.5)))
+    s1, s2, s3 = okrobot_score_grid(blocked, target_cell, window=window)
+    total = np.where(candidates, s1 + s2 + s3, np.inf)
+    flat = int(np.argmin(total))
+    row, col = divmod(flat, w)
+    cx, cy = grid.centre_of(row, col)
+    heading = math.atan2(ty - cy, tx - cx) if (tx, ty) != (cx, cy) else 0.0
+    return EndpointResult(
+        status=EndpointStatus.FOUND,
+        pose=Pose2(cx, cy, heading),
+        cell=(row, col),
+        score=float(total[row, col]),
+        s1_distance=float(s1[row, col]),
+        s2_closeness=float(s2[row, col]),
+        s3_clearance=float(s3[row, col]),
+        n_reachable=n,
+    )
+
+
+def _no_endpoint(status: EndpointStatus, n: int) -> EndpointResult:
+    nan = float("nan")
+    return EndpointResult(status, None, None, float("inf"), nan, nan, nan, n)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class GraspRanking:
+    """OK-Robot's ranking of grasp proposals."""
+
+    order: NDArray[np.intp]
+    """Indices into the proposals, best first; only proposals inside the mask."""
+    scores: FloatArray
+    """Rescored values ``(K,)`` (``-inf`` for proposals outside the mask)."""
+    in_mask: NDArray[np.bool_]
+    """``(K,)``: whether the proposal's centre projects into the target mask."""
+    angles_rad: FloatArray
+    """``(K,)``: angle between each approach axis and the horizontal reference [rad]."""
+
+    @property
+    def best(self) -> int | None:
+        """Index of the best proposal, or ``None`` when none is inside the mask."""
+        return int(self.order[0]) if self.order.size else None
+
+
+def target_mask(
+    points_world: FloatArray,
+    camera_pose: Pose3,
+    camera: CameraSpec,
+    *,
+    image_size: tuple[int, int] = (160, 120),
+    dilation_px: int = 2,
+) -> tuple[NDArray[np.bool_], float, float]:
+    """Rasterise a segmented cloud into a pinhole image mask of the wrist camera.
+
+    Args:
+        points_world: The target's segmented points ``(N, 3)`` [m].
+        camera_pose: T_world_camera (optical axis +z, x right, y down).
+        camera: Fields of view give the focal lengths.
+        image_size: (width, height) [px] of the mask.
+        dilation_px: Dilation radius [px] closing the gaps between projected points.
+
+    Returns:
+        ``(mask (H, W), fx, fy)``.
+    """
+    width, height = image_size
+    fx = (width / 2.0) / math.tan(camera.hfov_rad / 2.0)
+    fy = (height / 2.0) / math.tan(camera.vfov_rad / 2.0)
+    mask = np.zeros((height, width), dtype=bool)
+    uv, ok = _project(points_world, camera_pose, fx, fy, width, height)
+    mask[uv[ok, 1], uv[ok, 0]] = True
+    if dilation_px > 0 and mask.any():
+        mask = ndimage.binary_dilation(mask, structure=_disk(dilation_px))
+    return mask, fx, fy
+
+
+def _project(
+    points_world: FloatArray, camera_pose: Pose3, fx: float, fy: float, width: int, height: int
+) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    pts_cam = camera_pose.inverse().apply(points_world) if len(points_world) else points_world
+    z = pts_cam[:, 2] if len(pts_cam) else np.zeros(0)
+    safe_z = np.where(z > 1e-6, z, 1.0)
+    u = np.floor(fx * pts_cam[:, 0] / safe_z + width / 2.0) if len(pts_cam) else np.zeros(0)
+    v = np.floor(fy * pts_cam[:, 1] / safe_z + height / 2.0) if len(pts_cam) else np.zeros(0)
+    ok = (z > 1e-6) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    uv = np.stack([np.where(ok, u, 0), np.where(ok, v, 0)], axis=1).astype(np.intp)
+    return uv, ok
+
+
+def okrobot_grasp_ranking(
+    candidates: GraspCandidates,
+    target_points_world: ArrayLike,
+    camera_pose: Pose3,
+    camera: CameraSpec,
+    *,
+    angle_weight: float = 0.1,
+    image_size: tuple[int, int] = (160, 120),
+    dilation_px: int = 2,
+) -> GraspRanking:
+    """OK-Robot's grasp choice: in-mask proposals rescored ``score - 0.1 * angle**4``.
+
+    Proposals whose centre does not project into the target mask are dropped; the others are
+    rescored ``score - angle_weight * angle**4`` and sorted best first. The horizontal reference is the floor-parallel direction from the camera to the grasp centre
+    (a front grasp has angle 0; a top-down grasp pi/2).
+
+    Args:
+        candidates: The proposals (world frame; rotation column 0 is the approach axis).
+        target_points_world: The target's segmented points ``(N, 3)`` [m]; they define the mask.
+        camera_pose: T_world_camera when the points were captured.
+        camera: The camera's fields of view.
+        angle_weight: Weight of the angle**4 penalty (OK-Robot: 0.1).
+        image_size: (width, height) [px] of the rasterised mask.
+        dilation_px: Mask dilation [px].
+
+    Returns:
+        The ranking; empty ``order`` when no proposal's centre falls in the mask.
+    """
+    pts = as_points(target_points_world, "target_points_world")
+    k = len(candidates)
+    if k == 0 or len(pts) == 0:
+        empty = np.zeros(k)
+        return GraspRanking(
+            np.zeros(0, dtype=np.intp), np.full(k, -np.inf), np.zeros(k, bool), empty
+        )
+    mask, fx, fy = target_mask(
+        pts, camera_pose, camera, image_size=image_size, dilation_px=dilation_px
+    )
+    uv, ok = _project(candidates.translations, camera_pose, fx, fy, image_size[0], image_size[1])
+    in_mask = ok & mask[uv[:, 1], uv[:, 0]]
+    ref = candidates.translations[:, :2] - camera_pose.translation[:2]
+    norm = np.linalg.norm(ref, axis=1, keepdims=True)
+    ref3 = np.zeros((k, 3))
+    ref3[:, :2] = np.where(norm > 1e-9, ref / np.maximum(norm, 1e-9), [1.0, 0.0])
+    approach = candidates.approach_axes
+    approach = approach / np.linalg.norm(approach, axis=1, keepdims=True)
+    angles = np.arccos(np.clip(np.einsum("kd,kd->k", approach, ref3), -1.0, 1.0))
+    rescored = np.where(in_mask, candidates.scores - angle_weight * angles**4, -np.inf)
+    inside = np.flatnonzero(in_mask)
+    order = inside[np.argsort(-rescored[inside], kind="stable")]
+    return GraspRanking(order.astype(np.intp), rescored, in_mask, angles)
+
+
+def okrobot_place_point(
+    receptacle_points_world: ArrayLike, robot_xy: ArrayLike, *, clearance_m: float = 0.1
+) -> FloatArray:
+    """OK-Robot's place point: the receptacle's median, above the top of its near half.
+
+    (x, y) is the median of the receptacle's points; z is the top height of the half of the
+    points nearer the robot, plus ``clearance_m``.
+
+    Args:
+        receptacle_points_world: Segmented receptacle points ``(N, 3)`` [m], N >= 1.
+        robot_xy: The robot's (x, y) [m]; "near" is planar distance to it.
+        clearance_m: Release height above the top [m] (OK-Robot: 0.1).
+
+    Returns:
+        The release point ``(3,)`` in the world frame [m].
+
+    Raises:
+        AnchorValueError: Empty or non-finite points, or a non-finite robot position.
+    """
+    pts = as_points(receptacle_points_world, "receptacle_points_world", allow_empty=False)
+    rx, ry = _xy(robot_xy, "robot_xy")
+    dist = np.hypot(pts[:, 0] - rx, pts[:, 1] - ry)
+    near = dist <= np.median(dist)
+    top = float(pts[near, 2].max())
+    return np.array([float(np.median(pts[:, 0])), float(np.median(pts[:, 1])), top + clearance_m])

@@ -1,0 +1,240 @@
+"""OK-Robot's endpoint, grasp and place rules against hand-computed answers."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from anchor.baselines.okrobot import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    EndpointStatus,
+    OccupancyArray,
+    okrobot_endpoint,
+    okrobot_grasp_ranking,
+    okrobot_place_point,
+)
+from anchor.errors import AnchorValueError
+from anchor.geometry import Pose3
+from anchor.types import CameraSpec, GraspCandidates
+
+
+def centre(row: int, col: int, res: float = 0.1) -> tuple[float, float]:
+    return ((col + 0.5) * res, (row + 0.5) * res)
+
+
+def test_open_floor_stands_four_cells_away() -> None:
+    grid = OccupancyArray(np.zeros((11, 11), np.int8), (0.0, 0.0))
+    result = okrobot_endpoint(grid, centre(0, 0), centre(5, 5))
+    # The four cells at exactly d = 4 score 4 (s2 = s3 = 0); (1, 5) is first in row-major order.
+    assert result.status is EndpointStatus.FOUND
+    assert result.cell == (1, 5)
+    assert result.score == pytest.approx(4.0)
+    assert (result.s1_distance, result.s2_closeness, result.s3_clearance) == (4.0, 0.0, 0.0)
+    assert result.pose is not None
+    assert (result.pose.x, result.pose.y) == pytest.approx((0.55, 0.15))
+    assert result.pose.theta == pytest.approx(math.pi / 2)
+    assert result.n_reachable == 121
+
+
+def test_table_with_inflation_pushes_endpoint_out() -> None:
+    cells = np.zeros((15, 15), np.int8)
+    cells[6:9, 6:9] = OCCUPIED  # a table, the target on it at (7, 7)
+    grid = OccupancyArray(cells, (0.0, 0.0))
+    result = okrobot_endpoint(grid, centre(0, 0), centre(7, 7))
+    # Inflation by 2 blocks row 4 cols 6-8, so (3, 7) (d = 4) has s3 = 8 -> 12; the best cells are
+    # at d = 5 with no blocked neighbour: (2, 7) and (3, 4), both 5; (2, 7) comes first.
+    assert result.cell == (2, 7)
+    assert result.score == pytest.approx(5.0)
+    assert result.s3_clearance == 0.0
+    assert result.pose is not None
+    assert result.pose.theta == pytest.approx(math.pi / 2)
+    # Blocked: 9 table + 3+5+7+7+7+5+3 - 9 inflated ring = 37 cells; 225 - 37 reachable.
+    assert result.n_reachable == 225 - 37
+
+
+def test_wall_limits_candidates_to_the_robots_side() -> None:
+    cells = np.zeros((15, 15), np.int8)
+    cells[:, 11] = OCCUPIED  # a wall; inflated it blocks cols 9-13
+    grid = OccupancyArray(cells, (0.0, 0.0))
+    result = okrobot_endpoint(grid, centre(0, 14), centre(7, 7))
+    # Only col 14 is reachable; every cell there touches the map edge and col 13 -> s3 = 8.
+    assert result.n_reachable == 15
+    assert result.cell == (7, 14)
+    assert result.score == pytest.approx(7.0 + 0.0 + 8.0)
+    assert result.pose is not None
+    assert abs(result.pose.theta) == pytest.approx(math.pi)
+
+
+def test_unknown_cells_count_as_occupied() -> None:
+    cells = np.full((15, 15), UNKNOWN, np.int8)
+    cells[0:3, :] = FREE
+    grid = OccupancyArray(cells, (0.0, 0.0))
+    result = okrobot_endpoint(grid, centre(0, 0), centre(7, 7))
+    # Row 2 touches unknown row 3 (s3 = 8 -> 13), row 0 the map edge; (1, 7) scores 6 + 0 + 0.
+    assert result.cell == (1, 7)
+    assert result.score == pytest.approx(6.0)
+
+
+def test_diagonal_clearance_term() -> None:
+    cells = np.zeros((9, 9), np.int8)
+    cells[0, 0] = UNKNOWN
+    grid = OccupancyArray(cells, (0.0, 0.0))
+    # Target at (5, 5): (1, 1) is only diagonally next to the unknown cell: s3 = 8 / sqrt(2).
+    from anchor.baselines.okrobot import blocked_cells, okrobot_score_grid
+
+    s1, s2, s3 = okrobot_score_grid(blocked_cells(grid), (5.0, 5.0))
+    assert s3[1, 1] == pytest.approx(8.0 / math.sqrt(2.0))
+    assert s3[1, 0] == pytest.approx(8.0)
+    assert s3[4, 4] == 0.0
+    assert s2[4, 4] == pytest.approx(8.0 * (4.0 - math.sqrt(2.0)))
+    assert s1[1, 1] == pytest.approx(4.0 * math.sqrt(2.0))
+
+
+def test_start_outside_and_boxed_in() -> None:
+    grid = OccupancyArray(np.zeros((5, 5), np.int8), (0.0, 0.0))
+    assert okrobot_endpoint(grid, (-3.0, 0.0), (0.2, 0.2)).status is EndpointStatus.START_OUTSIDE
+    cells = np.full((5, 5), OCCUPIED, np.int8)
+    cells[2, 2] = FREE
+    boxed = okrobot_endpoint(OccupancyArray(cells, (0.0, 0.0)), centre(2, 2), (0.0, 0.0))
+    assert boxed.status is EndpointStatus.NO_CANDIDATE
+    assert boxed.pose is None and not boxed.ok
+
+
+def test_bad_grids_are_rejected() -> None:
+    with pytest.raises(AnchorValueError, match="only FREE"):
+        OccupancyArray(np.full((3, 3), 7, np.int8), (0.0, 0.0))
+    with pytest.raises(AnchorValueError, match="non-empty"):
+        OccupancyArray(np.zeros((0, 3), np.int8), (0.0, 0.0))
+    with pytest.raises(AnchorValueError, match="resolution"):
+        OccupancyArray(np.zeros((3, 3), np.int8), (0.0, 0.0), resolution_m=0.0)
+    grid = OccupancyArray(np.zeros((3, 3), np.int8), (0.0, 0.0))
+    with pytest.raises(AnchorValueError, match="target_xy"):
+        okrobot_endpoint(grid, (0.1, 0.1), (float("nan"), 0.0))
+
+
+def brute_force_endpoint(cells: np.ndarray, start: tuple[int, int], target: tuple[int, int]):
+    """Plain-Python rendering of the rule, cell by cell."""
+    h, w = cells.shape
+    blocked = np.zeros((h, w), bool)
+    for r in range(h):
+        for c in range(w):
+            if cells[r, c] == UNKNOWN:
+                blocked[r, c] = True
+            for rr in range(h):
+                for cc in range(w):
+                    if cells[rr, cc] == OCCUPIED and (rr - r) ** 2 + (cc - c) ** 2 <= 4:
+                        blocked[r, c] = True
+    seen = {start}
+    queue = deque([start])
+    while queue:
+        r, c = queue.popleft()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n = (r + dr, c + dc)
+                if 0 <= n[0] < h and 0 <= n[1] < w and n not in seen and not blocked[n]:
+                    seen.add(n)
+                    queue.append(n)
+    best, best_cell = math.inf, None
+    for r in range(h):
+        for c in range(w):
+            if (r, c) not in seen or blocked[r, c]:
+                continue
+            d = math.hypot(r - target[0], c - target[1])
+            s3 = 0.0
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    if (dr, dc) == (0, 0):
+                        continue
+                    rr, cc = r + dr, c + dc
+                    out = not (0 <= rr < h and 0 <= cc < w)
+                    if out or blocked[rr, cc]:
+                        s3 = max(s3, 8.0 / max(math.hypot(dr, dc), 1.0))
+            score = d + 8.0 * (4.0 - min(d, 4.0)) + s3
+            if score < best - 1e-12:
+                best, best_cell = score, (r, c)
+    return best, best_cell
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    data=st.data(),
+    h=st.integers(4, 12),
+    w=st.integers(4, 12),
+)
+def test_matches_brute_force_and_is_translation_invariant(data: st.DataObject, h: int, w: int):
+    flat = data.draw(
+        st.lists(st.sampled_from([FREE] * 6 + [OCCUPIED, UNKNOWN]), min_size=h * w, max_size=h * w)
+    )
+    cells = np.array(flat, np.int8).reshape(h, w)
+    start = (data.draw(st.integers(0, h - 1)), data.draw(st.integers(0, w - 1)))
+    target = (data.draw(st.integers(0, h - 1)), data.draw(st.integers(0, w - 1)))
+    best, best_cell = brute_force_endpoint(cells, start, target)
+    result = okrobot_endpoint(OccupancyArray(cells, (0.0, 0.0)), centre(*start), centre(*target))
+    if best_cell is None:
+        assert result.status is EndpointStatus.NO_CANDIDATE
+        return
+    assert result.cell == best_cell
+    assert result.score == pytest.approx(best)
+    shift = (data.draw(st.floats(-50, 50)), data.draw(st.floats(-50, 50)))
+    moved = okrobot_endpoint(
+        OccupancyArray(cells, shift),
+        (centre(*start)[0] + shift[0], centre(*start)[1] + shift[1]),
+        (centre(*target)[0] + shift[0], centre(*target)[1] + shift[1]),
+    )
+    assert moved.cell == result.cell
+
+
+CAMERA = CameraSpec(math.radians(87), math.radians(58), 0.28, 3.0)
+# Camera at the origin looking along world +x: optical z -> +x, x -> -y, y -> -z.
+CAM_POSE = Pose3(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]), np.zeros(3))
+
+
+def grasp(t, approach, score):
+    a = np.asarray(approach, float)
+    a /= np.linalg.norm(a)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    closing = np.cross(helper, a)
+    closing /= np.linalg.norm(closing)
+    return np.stack([a, closing, np.cross(a, closing)], axis=1), np.asarray(t, float), score
+
+
+def test_grasp_ranking_keeps_mask_and_penalises_angle() -> None:
+    rng = np.random.default_rng(0)
+    target = np.array([1.0, 0.0, 0.0]) + rng.uniform(-0.03, 0.03, size=(300, 3))
+    rows = [
+        grasp([1.0, 0.0, 0.0], [1, 0, 0], 0.5),  # front grasp, angle 0
+        grasp([1.0, 0.0, 0.0], [0, 0, -1], 0.9),  # top-down, angle pi/2
+        grasp([1.0, 0.5, 0.0], [1, 0, 0], 1.0),  # centre off the target mask
+    ]
+    cands = GraspCandidates(
+        np.array([r[2] for r in rows]),
+        np.full(3, 0.05),
+        np.full(3, 0.02),
+        np.full(3, 0.02),
+        np.stack([r[0] for r in rows]),
+        np.stack([r[1] for r in rows]),
+    )
+    ranking = okrobot_grasp_ranking(cands, target, CAM_POSE, CAMERA)
+    assert ranking.in_mask.tolist() == [True, True, False]
+    assert ranking.angles_rad[:2] == pytest.approx([0.0, math.pi / 2])
+    assert ranking.scores[1] == pytest.approx(0.9 - 0.1 * (math.pi / 2) ** 4)
+    assert ranking.order.tolist() == [0, 1]
+    assert ranking.best == 0
+    empty = okrobot_grasp_ranking(GraspCandidates.empty(), target, CAM_POSE, CAMERA)
+    assert empty.best is None
+
+
+def test_place_point_uses_near_half_top() -> None:
+    pts = [(1.0, -0.1, 0.3), (1.0, 0.1, 0.3), (1.2, -0.1, 0.5), (1.2, 0.1, 0.5)]
+    assert okrobot_place_point(pts, (0.0, 0.0)) == pytest.approx([1.1, 0.0, 0.4])
+    # Seen from the other side, the tall wall is the near half.
+    assert okrobot_place_point(pts, (3.0, 0.0)) == pytest.approx([1.1, 0.0, 0.6])
+    with pytest.raises(AnchorValueError, match="empty"):
+        okrobot_place_point(np.zeros((0, 3)), (0.0, 0.0))
