@@ -1,0 +1,768 @@
+"""Arm kinematics and collision checking for any URDF: :class:`ArmModel` over pinocchio + coal.
+
+An :class:`ArmModel` is the serial chain of a URDF from ``base_frame`` (the arm's mounting frame)
+to ``ee_frame`` (the TCP). Every joint that is not on that chain (fingers, legs, a torso, wheels)
+is locked at a reference value. Poses are expressed in the ``base_frame`` [m, rad].
+
+Kinematics are evaluated two ways: pinocchio for single configurations (``fk``,
+``frame_placements``, collisions, distances) and an equivalent vectorised numpy chain for batches
+(``fk_batch``, ``ik_batch``), used by the reachability sampler (Eq. 3) where thousands of IK trials
+run at once. Inverse kinematics is a Levenberg-Marquardt iteration with the error-dependent
+damping of Sugihara (2011), projected onto the joint limits, from random restarts.
+
+Collision model: every pair of collision geometries on links that can move relative to each other,
+minus (i) pairs of links joined directly by a URDF joint, (ii) pairs in collision at every one of
+``n_pair_samples`` random configurations (the "always in collision" rule of MoveIt's setup
+assistant; no SRDF needed), (iii) ``ignore_pairs``. Geometries fixed to the base (the robot body,
+e.g. the Go2 trunk) are checked against the arm when ``body_collision`` is true, and the ground is
+a half-space ``z <= ground_z`` (in the base frame) when ``ground_z`` is given.
+"""
+
+from __future__ import annotations
+
+import enum
+import itertools
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose3
+
+__all__ = [
+    "ArmModel",
+    "Clearance",
+    "IKResult",
+    "IKStatus",
+    "rotation_log_batch",
+]
+
+BoolArray = NDArray[np.bool_]
+
+_REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)}
+_REVOLUTE["JointModelRZ"] = (0.0, 0.0, 1.0)
+_PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0)}
+_PRISMATIC["JointModelPZ"] = (0.0, 0.0, 1.0)
+
+
+class IKStatus(enum.Enum):
+    """How an inverse-kinematics query ended."""
+
+    SUCCEEDED = "succeeded"
+    """A solution within tolerance, within the joint limits (and collision-free when checked)."""
+    NOT_CONVERGED = "not_converged"
+    """No restart reached the tolerance (the pose is probably out of reach)."""
+    IN_COLLISION = "in_collision"
+    """Solutions were found but every one of them is in collision."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class IKResult:
+    """Outcome of :meth:`ArmModel.ik`."""
+
+    status: IKStatus
+    """How the query ended."""
+    q: FloatArray
+    """Best configuration ``(nq,)`` [rad or m]: the solution, or the closest attempt on failure."""
+    position_error_m: float
+    """|p_target - p(q)| in the base frame [m]."""
+    rotation_error_rad: float
+    """Angle of R_target R(q)^T [rad] (0 when solved position-only)."""
+    iterations: int
+    """Solver iterations summed over the restarts that ran."""
+    restarts: int
+    """Initial configurations tried."""
+
+    @property
+    def success(self) -> bool:
+        """Whether ``status`` is ``SUCCEEDED``."""
+        return self.status is IKStatus.SUCCEEDED
+
+
+@dataclass(frozen=True, slots=True)
+class Clearance:
+    """The closest pair of checked collision geometries at one configuration."""
+
+    distance_m: float
+    """Signed distance [m] (negative = penetration depth) of the closest checked pair."""
+    link_a: str
+    """Link (or ``"ground"``) of the first geometry of the closest pair."""
+    link_b: str
+    """Link (or ``"ground"``) of the second geometry of the closest pair."""
+
+    @property
+    def in_collision(self) -> bool:
+        """Whether the closest pair touches or penetrates."""
+        return self.distance_m <= 0.0
+
+
+def _skew(v: ArrayLike) -> FloatArray:
+    x, y, z = np.asarray(v, dtype=np.float64)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rotation_log_batch(R: FloatArray) -> FloatArray:
+    """Rotation vectors ``(B, 3)`` (axis times angle in [0, pi]) of rotations ``(B, 3, 3)``."""
+    v = 0.5 * np.stack(
+        (R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]), axis=-1
+    )
+    s = np.linalg.norm(v, axis=-1)
+    c = np.clip(0.5 * (R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0), -1.0, 1.0)
+    theta = np.arctan2(s, c)
+    scale = np.where(s > 1e-12, theta / np.maximum(s, 1e-300), 1.0)
+    w = v * scale[:, None]
+    near_pi = (c < -0.99) & (s < 0.1)
+    if np.any(near_pi):
+        idx = np.flatnonzero(near_pi)
+        B = 0.5 * (R[idx] + np.eye(3))
+        diag = np.clip(np.diagonal(B, axis1=1, axis2=2), 0.0, None)
+        k = np.argmax(diag, axis=1)
+        col = B[np.arange(idx.size), :, k]
+        axis = col / np.sqrt(np.maximum(diag[np.arange(idx.size), k], 1e-300))[:, None]
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        sign = np.where(np.einsum("bi,bi->b", axis, v[idx]) < 0.0, -1.0, 1.0)
+        w[idx] = axis * (sign * theta[idx])[:, None]
+    return np.asarray(w, dtype=np.float64)
+
+
+class ArmModel:
+    """A URDF arm between ``base_frame`` and ``ee_frame``: FK, IK, collision checks.
+
+    Build it with :meth:`from_urdf`. Instances pickle by rebuilding from the URDF (worker
+    processes of the sampler receive a copy this way).
+    """
+
+    _spec: tuple[str, str, str, dict[str, Any]]
+
+    def __init__(self) -> None:
+        raise AnchorValueError("use ArmModel.from_urdf(path, base_frame, ee_frame) to build one")
+
+    # ------------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        base_frame: str,
+        ee_frame: str,
+        *,
+        body_collision: bool = True,
+        ground_z: float | None = None,
+        locked_joints: Mapping[str, float] | None = None,
+        home_q: Sequence[float] | None = None,
+        package_dirs: Sequence[str | Path] = (),
+        ignore_pairs: Iterable[tuple[str, str]] = (),
+        n_pair_samples: int = 200,
+        check_collisions: bool = True,
+    ) -> ArmModel:
+        """Load an arm from a URDF file.
+
+        Args:
+            path: URDF file.
+            base_frame: Frame the arm is mounted on; poses are expressed in it.
+            ee_frame: TCP frame (+x = approach direction by anchor's convention).
+            body_collision: Check the arm against geometries fixed to the base (robot body).
+            ground_z: Height [m] of the ground plane in ``base_frame``; ``None`` for no ground.
+            locked_joints: Values [rad or m] for joints off the chain (default: the value nearest
+                0 within the joint's limits).
+            home_q: Home configuration of the chain (default: 0 clipped into the limits).
+            package_dirs: Directories for ``package://`` mesh URIs.
+            ignore_pairs: Extra link-name pairs never checked against each other.
+            n_pair_samples: Random configurations for the "always in collision" pair rule
+                (0 disables it).
+            check_collisions: Load collision geometry at all (``False`` gives kinematics only).
+
+        Raises:
+            AnchorValueError: Missing file, unknown frame, a base frame that is not an ancestor
+                of the TCP, an unsupported joint type on the chain, or bad numbers.
+        """
+        import pinocchio as pin
+
+        urdf = Path(path)
+        if not urdf.is_file():
+            raise AnchorValueError(f"URDF file not found: {urdf}; pass the path of a .urdf file")
+        dirs = [str(d) for d in package_dirs]
+        try:
+            full = pin.buildModelFromUrdf(str(urdf))
+            if check_collisions:
+                gfull = pin.GeometryModel()
+                pin.buildGeomFromUrdf(
+                    full, str(urdf), pin.GeometryType.COLLISION, gfull, package_dirs=dirs
+                )
+            else:
+                gfull = pin.GeometryModel()
+        except (RuntimeError, ValueError) as exc:
+            raise AnchorValueError(f"pinocchio cannot load {urdf}: {exc}") from exc
+        self = object.__new__(cls)
+        self._spec = (
+            str(urdf),
+            base_frame,
+            ee_frame,
+            {
+                "body_collision": body_collision,
+                "ground_z": ground_z,
+                "locked_joints": dict(locked_joints or {}),
+                "home_q": None if home_q is None else list(home_q),
+                "package_dirs": dirs,
+                "ignore_pairs": [tuple(p) for p in ignore_pairs],
+                "n_pair_samples": n_pair_samples,
+                "check_collisions": check_collisions,
+            },
+        )
+        self._build(pin, full, gfull, base_frame, ee_frame, self._spec[3])
+        return self
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        path, base, ee, kwargs = self._spec
+        return (_rebuild, (path, base, ee, kwargs))
+
+    def _build(
+        self,
+        pin: Any,
+        full: Any,
+        gfull: Any,
+        base_frame: str,
+        ee_frame: str,
+        kw: Mapping[str, Any],
+    ) -> None:
+        for name in (base_frame, ee_frame):
+            if not full.existFrame(name):
+                frames = sorted({f.name for f in full.frames})
+                raise AnchorValueError(
+                    f"frame {name!r} is not in the URDF; known frames: {', '.join(frames)}"
+                )
+        j_ee = full.frames[full.getFrameId(ee_frame)].parentJoint
+        j_base = full.frames[full.getFrameId(base_frame)].parentJoint
+        support = list(full.supports[j_ee])
+        if j_base not in support:
+            raise AnchorValueError(
+                f"base frame {base_frame!r} is not an ancestor of {ee_frame!r} in the URDF tree"
+            )
+        chain = support[support.index(j_base) + 1 :]
+        if not chain:
+            raise AnchorValueError(f"no movable joint between {base_frame!r} and {ee_frame!r}")
+        locked = dict(kw["locked_joints"])
+        for name in locked:
+            if not full.existJointName(name):
+                raise AnchorValueError(f"locked joint {name!r} is not in the URDF")
+        q_ref = pin.neutral(full)
+        lo_full, hi_full = full.lowerPositionLimit, full.upperPositionLimit
+        to_lock = []
+        for j in range(1, full.njoints):
+            if j in chain:
+                continue
+            to_lock.append(j)
+            jm = full.joints[j]
+            name = full.names[j]
+            if jm.nq == 1:
+                lo, hi = lo_full[jm.idx_q], hi_full[jm.idx_q]
+                value = float(locked.get(name, min(max(0.0, lo), hi)))
+                if not lo - 1e-9 <= value <= hi + 1e-9:
+                    raise AnchorValueError(
+                        f"locked joint {name!r} value {value} is outside its limits [{lo}, {hi}]"
+                    )
+                q_ref[jm.idx_q] = value
+        for j in chain:
+            kind = full.joints[j].shortname()
+            if (
+                kind not in _REVOLUTE
+                and kind not in _PRISMATIC
+                and kind
+                not in (
+                    "JointModelRevoluteUnaligned",
+                    "JointModelPrismaticUnaligned",
+                )
+            ):
+                raise AnchorValueError(
+                    f"joint {full.names[j]!r} on the chain has type {kind}; ArmModel supports "
+                    "revolute (with limits) and prismatic joints"
+                )
+        # Link adjacency by URDF joints (body frame -> joint frame -> parent body frame).
+        adjacent: set[frozenset[str]] = set()
+        for f in full.frames:
+            if f.type == pin.FrameType.BODY and f.parentFrame < len(full.frames):
+                jf = full.frames[f.parentFrame]
+                if jf.parentFrame < len(full.frames) and jf.name != f.name:
+                    parent = full.frames[jf.parentFrame].name
+                    adjacent.add(frozenset((f.name, parent)))
+        if to_lock:
+            model, gmodel = pin.buildReducedModel(full, gfull, to_lock, q_ref)
+        else:
+            model, gmodel = full, gfull
+        self._pin = pin
+        self.model = model
+        """The reduced pinocchio model (only the chain's joints)."""
+        self.data = model.createData()
+        self.base_frame = base_frame
+        """Frame the arm is mounted on (poses are in it)."""
+        self.ee_frame = ee_frame
+        """TCP frame."""
+        self.joint_names: tuple[str, ...] = tuple(model.names[1:])
+        """Chain joint names, base to tip."""
+        self.nq: int = int(model.nq)
+        """Number of chain joints."""
+        self.lower: FloatArray = np.array(model.lowerPositionLimit, dtype=np.float64)
+        """Lower joint limits ``(nq,)``."""
+        self.upper: FloatArray = np.array(model.upperPositionLimit, dtype=np.float64)
+        """Upper joint limits ``(nq,)``."""
+        if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))) or np.any(
+            self.upper - self.lower > 4.0 * math.pi
+        ):
+            raise AnchorValueError(
+                f"chain joints need finite limits within 4 pi, got lower={self.lower.tolist()}, "
+                f"upper={self.upper.tolist()}"
+            )
+        if np.any(self.upper < self.lower):
+            raise AnchorValueError(f"joint limits cross: {self.lower} > {self.upper}")
+        home = (
+            np.clip(np.zeros(self.nq), self.lower, self.upper)
+            if kw["home_q"] is None
+            else np.asarray(kw["home_q"], dtype=np.float64).reshape(-1)
+        )
+        self.home_q: FloatArray = self._check_q(home, "home_q")
+        """Home configuration ``(nq,)``."""
+        self._base_fid = model.getFrameId(base_frame)
+        self._ee_fid = model.getFrameId(ee_frame)
+        pin.framesForwardKinematics(model, self.data, pin.neutral(model))
+        T_univ_base = Pose3.from_pinocchio(self.data.oMf[self._base_fid])
+        self._T_base_univ = T_univ_base.inverse()
+        self._setup_chain()
+        self._setup_collisions(gmodel, adjacent, kw)
+
+    def _setup_chain(self) -> None:
+        model = self.model
+        rots, trans, axes, revolute = [], [], [], []
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            kind = jm.shortname()
+            place = model.jointPlacements[j]
+            rots.append(np.array(place.rotation))
+            trans.append(np.array(place.translation))
+            if kind in _REVOLUTE or kind in _PRISMATIC:
+                axes.append(np.array(_REVOLUTE.get(kind, _PRISMATIC.get(kind))))
+            else:
+                axes.append(np.array(jm.extract().axis, dtype=np.float64))
+            revolute.append(kind in _REVOLUTE or kind == "JointModelRevoluteUnaligned")
+        self._M_rot = np.array(rots)
+        self._M_trans = np.array(trans)
+        self._axes = np.array(axes)
+        self._revolute = np.array(revolute, dtype=bool)
+        self._K = np.array([_skew(a) for a in self._axes])
+        self._M_identity = [bool(np.allclose(r, np.eye(3), atol=0.0)) for r in self._M_rot]
+        self._axis_index = [
+            int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 and a.max() == 1.0 else -1
+            for a in self._axes
+        ]
+        self._K2 = np.einsum("kij,kjl->kil", self._K, self._K)
+        fee = model.frames[self._ee_fid]
+        if fee.parentJoint != model.njoints - 1:
+            raise AnchorValueError(f"{self.ee_frame!r} is not attached to the last chain joint")
+        self._ee_rot = np.array(fee.placement.rotation)
+        self._ee_trans = np.array(fee.placement.translation)
+        # Upper bound on the reach from the first joint's origin (triangle inequality).
+        origin0 = self._T_base_univ.apply(self._M_trans[0])
+        self.first_joint_origin: FloatArray = np.asarray(origin0, dtype=np.float64)
+        """Origin of the first chain joint in the base frame [m]."""
+        links = [float(np.linalg.norm(t)) for t in self._M_trans[1:]]
+        links.append(float(np.linalg.norm(self._ee_trans)))
+        stroke = float(np.sum((self.upper - self.lower)[~self._revolute]))
+        self.max_reach_m: float = float(sum(links) + stroke)
+        """Upper bound [m] on |p_ee - first_joint_origin| over all configurations."""
+        q = self.home_q
+        Rb, pb, _ = self._fk_arrays(q[None, :])
+        ref = self.fk(q)
+        if not (
+            np.allclose(Rb[0], ref.rotation, atol=1e-9) and np.allclose(pb[0], ref.translation)
+        ):
+            raise AnchorValueError("internal: batched kinematics disagree with pinocchio")
+
+    def _setup_collisions(
+        self, gmodel: Any, adjacent: set[frozenset[str]], kw: Mapping[str, Any]
+    ) -> None:
+        pin = self._pin
+        model = self.model
+        if kw["ground_z"] is not None:
+            import coal
+
+            gz = float(kw["ground_z"])
+            if not math.isfinite(gz):
+                raise AnchorValueError(f"ground_z must be finite, got {gz}")
+            T_univ_ground = self._T_base_univ.inverse() @ Pose3.from_translation((0.0, 0.0, gz))
+            ground = pin.GeometryObject(
+                "ground",
+                0,
+                0,
+                T_univ_ground.to_pinocchio(),
+                coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0),
+            )
+            gmodel.addGeometryObject(ground)
+        names = []
+        for g in gmodel.geometryObjects:
+            names.append("ground" if g.name == "ground" else model.frames[g.parentFrame].name)
+        ignore = {frozenset(p) for p in kw["ignore_pairs"]}
+        pairs = []
+        for a, b in itertools.combinations(range(len(gmodel.geometryObjects)), 2):
+            ga, gb = gmodel.geometryObjects[a], gmodel.geometryObjects[b]
+            if ga.parentJoint == gb.parentJoint:
+                continue
+            key = frozenset((names[a], names[b]))
+            if key in adjacent or key in ignore:
+                continue
+            fixed = ga.parentJoint == 0 or gb.parentJoint == 0
+            is_ground = "ground" in (names[a], names[b])
+            if fixed and not is_ground and not kw["body_collision"]:
+                continue
+            pairs.append((a, b))
+        for a, b in pairs:
+            gmodel.addCollisionPair(pin.CollisionPair(a, b))
+        self.gmodel = gmodel
+        """The pinocchio geometry model (with the checked collision pairs)."""
+        self.gdata: Any = gmodel.createData() if pairs else None
+        """Pinocchio geometry data (``None`` without collision pairs)."""
+        self._geom_links = names
+        n_samples = int(kw["n_pair_samples"])
+        self.always_colliding_pairs: tuple[tuple[str, str], ...] = ()
+        """Link pairs dropped because they collided at every sampled configuration."""
+        if pairs and n_samples > 0:
+            rng = np.random.default_rng(0)
+            Q = self.random_configurations(n_samples, rng)
+            hits = np.zeros(len(pairs), dtype=np.int64)
+            gdata: Any = self.gdata
+            for q in Q:
+                pin.computeCollisions(model, self.data, gmodel, gdata, q, False)
+                hits += np.array([r.isCollision() for r in gdata.collisionResults])
+            drop = np.flatnonzero(hits == n_samples)
+            if drop.size:
+                self.always_colliding_pairs = tuple(
+                    (names[pairs[k][0]], names[pairs[k][1]]) for k in drop
+                )
+                keep = [p for k, p in enumerate(pairs) if k not in set(drop.tolist())]
+                gmodel.removeAllCollisionPairs()
+                for a, b in keep:
+                    gmodel.addCollisionPair(pin.CollisionPair(a, b))
+                pairs = keep
+                self.gdata = gmodel.createData()
+        self.collision_pairs: tuple[tuple[str, str], ...] = tuple(
+            (names[a], names[b]) for a, b in pairs
+        )
+        """Link-name pairs that are checked, one entry per geometry pair."""
+
+    # ------------------------------------------------------------------------ helpers
+
+    def _check_q(self, q: ArrayLike, name: str = "q") -> FloatArray:
+        arr = np.asarray(q, dtype=np.float64).reshape(-1)
+        if arr.shape != (self.nq,) or not np.all(np.isfinite(arr)):
+            raise AnchorValueError(
+                f"{name} must be {self.nq} finite joint values for {self.joint_names}, got {arr}"
+            )
+        return arr
+
+    def within_limits(self, q: ArrayLike, tol: float = 1e-9) -> bool:
+        """Whether ``q`` ``(nq,)`` respects the joint limits."""
+        arr = self._check_q(q)
+        return bool(np.all(arr >= self.lower - tol) and np.all(arr <= self.upper + tol))
+
+    def random_configurations(self, n: int, rng: np.random.Generator | int | None) -> FloatArray:
+        """``n`` configurations ``(n, nq)`` drawn uniformly within the limits."""
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        return np.asarray(
+            self.lower + gen.random((n, self.nq)) * (self.upper - self.lower), dtype=np.float64
+        )
+
+    # ------------------------------------------------------------------------ kinematics
+
+    def fk(self, q: ArrayLike, frame: str | None = None) -> Pose3:
+        """T_base_frame at ``q`` (default frame: the TCP), via pinocchio.
+
+        Raises:
+            AnchorValueError: Bad ``q`` or an unknown frame.
+        """
+        pin = self._pin
+        arr = self._check_q(q)
+        fid = self._ee_fid if frame is None else self._frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, arr)
+        oMf = pin.updateFramePlacement(self.model, self.data, fid)
+        return self._T_base_univ @ Pose3.from_pinocchio(oMf)
+
+    def _frame_id(self, frame: str) -> int:
+        if not self.model.existFrame(frame):
+            raise AnchorValueError(
+                f"frame {frame!r} is not in the model; known: "
+                + ", ".join(sorted({f.name for f in self.model.frames}))
+            )
+        return int(self.model.getFrameId(frame))
+
+    def frame_placements(self, q: ArrayLike, frames: Sequence[str]) -> dict[str, Pose3]:
+        """T_base_frame ``{frame: Pose3}`` for several frames (e.g. ``"camera"``) at ``q``."""
+        pin = self._pin
+        arr = self._check_q(q)
+        ids = [self._frame_id(f) for f in frames]
+        pin.framesForwardKinematics(self.model, self.data, arr)
+        return {
+            f: self._T_base_univ @ Pose3.from_pinocchio(self.data.oMf[i])
+            for f, i in zip(frames, ids, strict=True)
+        }
+
+    def _fk_arrays(
+        self, Q: FloatArray, with_jacobian: bool = False
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        """Batched chain FK: rotations ``(B, 3, 3)``, positions ``(B, 3)`` [, J ``(B, 6, nq)``]."""
+        B = Q.shape[0]
+        R = np.broadcast_to(self._T_base_univ.rotation, (B, 3, 3)).copy()
+        p = np.broadcast_to(self._T_base_univ.translation, (B, 3)).copy()
+        if with_jacobian:
+            w_all = np.empty((B, self.nq, 3))
+            o_all = np.empty((B, self.nq, 3))
+        for k in range(self.nq):
+            p = p + R @ self._M_trans[k]
+            if not self._M_identity[k]:
+                R = R @ self._M_rot[k]
+            qk = Q[:, k]
+            a = self._axis_index[k]
+            if self._revolute[k]:
+                s, c = np.sin(qk)[:, None], np.cos(qk)[:, None]
+                if a >= 0:
+                    # R @ R_axis(q) only mixes the two columns orthogonal to the axis.
+                    i, j = (a + 1) % 3, (a + 2) % 3
+                    ci, cj = R[:, :, i].copy(), R[:, :, j]
+                    R[:, :, i] = c * ci + s * cj
+                    R[:, :, j] = c * cj - s * ci
+                else:
+                    Rj = (
+                        np.eye(3) + s[:, :, None] * self._K[k] + (1.0 - c)[:, :, None] * self._K2[k]
+                    )
+                    R = R @ Rj
+            else:
+                p = p + (R @ self._axes[k]) * qk[:, None]
+            if with_jacobian:
+                w_all[:, k] = R[:, :, a] if a >= 0 else R @ self._axes[k]
+                o_all[:, k] = p
+        p_ee = p + R @ self._ee_trans
+        R_ee = R @ self._ee_rot
+        if not with_jacobian:
+            return R_ee, p_ee, None
+        J = np.empty((B, 6, self.nq))
+        rev = self._revolute
+        lin = np.cross(w_all, p_ee[:, None, :] - o_all)
+        J[:, :3, :] = np.where(rev[None, :, None], lin, w_all).transpose(0, 2, 1)
+        J[:, 3:, :] = np.where(rev[None, :, None], w_all, 0.0).transpose(0, 2, 1)
+        return R_ee, p_ee, J
+
+    def fk_batch(self, Q: ArrayLike) -> FloatArray:
+        """T_base_ee ``(B, 4, 4)`` for configurations ``(B, nq)`` (vectorised numpy)."""
+        arr = np.asarray(Q, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != self.nq or not np.all(np.isfinite(arr)):
+            raise AnchorValueError(f"Q must be finite (B, {self.nq}), got shape {arr.shape}")
+        R, p, _ = self._fk_arrays(arr)
+        T = np.zeros((arr.shape[0], 4, 4))
+        T[:, :3, :3] = R
+        T[:, :3, 3] = p
+        T[:, 3, 3] = 1.0
+        return T
+
+    def ik_batch(
+        self,
+        R_target: FloatArray | None,
+        p_target: FloatArray,
+        Q0: FloatArray,
+        *,
+        max_iterations: int = 60,
+        tol_position_m: float = 1e-5,
+        tol_rotation_rad: float = 1e-4,
+        rotation_weight_m: float = 0.25,
+        stall_iterations: int = 10,
+        damping: float = 0.1,
+        max_step_rad: float = 1.0,
+    ) -> tuple[FloatArray, BoolArray, FloatArray, FloatArray, NDArray[np.int64]]:
+        """Vectorised projected Levenberg-Marquardt IK for ``B`` independent targets.
+
+        Args:
+            R_target: Target rotations ``(B, 3, 3)`` in the base frame, or ``None`` for
+                position-only IK.
+            p_target: Target TCP positions ``(B, 3)`` [m] in the base frame.
+            Q0: Initial configurations ``(B, nq)``.
+            max_iterations: Iteration cap per target.
+            tol_position_m: Position tolerance [m].
+            tol_rotation_rad: Rotation tolerance [rad].
+            rotation_weight_m: Length [m] that makes 1 rad of rotation error cost as much as
+                that much position error.
+            stall_iterations: Stop a target whose error has not dropped 1 % in this many
+                iterations (a local minimum at the limits).
+            damping: Scale of the error-dependent damping ``damping * E(q) + 1e-6``.
+            max_step_rad: Largest joint step per iteration [rad or m].
+
+        Returns:
+            ``(Q, converged, position_error_m, rotation_error_rad, iterations)``; every ``Q``
+            row is within the limits.
+        """
+        Q = np.clip(np.array(Q0, dtype=np.float64), self.lower, self.upper)
+        B = Q.shape[0]
+        pos_only = R_target is None
+        m = 3 if pos_only else 6
+        weights = np.ones(m)
+        if not pos_only:
+            weights[3:] = rotation_weight_m**2
+        err_p = np.full(B, np.inf)
+        err_r = np.zeros(B)
+        converged = np.zeros(B, dtype=bool)
+        iters = np.zeros(B, dtype=np.int64)
+        best = np.full(B, np.inf)
+        since = np.zeros(B, dtype=np.int64)
+        active = np.arange(B)
+        eye = np.eye(self.nq)
+        for _ in range(max_iterations + 1):
+            if active.size == 0:
+                break
+            q = Q[active]
+            R, p, J_full = self._fk_arrays(q, with_jacobian=True)
+            assert J_full is not None
+            J = J_full
+            e = np.empty((active.size, m))
+            e[:, :3] = p_target[active] - p
+            if not pos_only:
+                assert R_target is not None
+                e[:, 3:] = rotation_log_batch(R_target[active] @ R.transpose(0, 2, 1))
+            else:
+                J = J[:, :3, :]
+            ep = np.linalg.norm(e[:, :3], axis=1)
+            er = np.zeros(active.size) if pos_only else np.linalg.norm(e[:, 3:], axis=1)
+            err_p[active], err_r[active] = ep, er
+            done = (ep <= tol_position_m) & (er <= tol_rotation_rad)
+            converged[active[done]] = True
+            cost = 0.5 * np.einsum("bi,i,bi->b", e, weights, e)
+            improved = cost < 0.99 * best[active]
+            best[active] = np.where(improved, cost, best[active])
+            since[active] = np.where(improved, 0, since[active] + 1)
+            stalled = since[active] >= stall_iterations
+            keep = ~(done | stalled)
+            if _ == max_iterations or not np.any(keep):
+                break
+            active, q, J, e, cost = active[keep], q[keep], J[keep], e[keep], cost[keep]
+            JtW = J.transpose(0, 2, 1) * weights[None, None, :]
+            H = JtW @ J + (damping * cost + 1e-6)[:, None, None] * eye
+            g = np.einsum("bij,bj->bi", JtW, e)
+            dq = np.linalg.solve(H, g[:, :, None])[:, :, 0]
+            step = np.abs(dq).max(axis=1, keepdims=True)
+            dq = dq * np.minimum(1.0, max_step_rad / np.maximum(step, 1e-300))
+            Q[active] = np.clip(q + dq, self.lower, self.upper)
+            iters[active] += 1
+        return Q, converged, err_p, err_r, iters
+
+    def ik(
+        self,
+        T_base_ee: Pose3,
+        *,
+        q0: ArrayLike | None = None,
+        rng: np.random.Generator | int | None = None,
+        restarts: int = 8,
+        position_only: bool = False,
+        check_collision: bool = True,
+        max_iterations: int = 80,
+        tol_position_m: float = 1e-5,
+        tol_rotation_rad: float = 1e-4,
+    ) -> IKResult:
+        """Inverse kinematics for one TCP pose in the base frame, from ``restarts`` seeds.
+
+        Seeds are ``q0`` (or ``home_q``) and ``restarts - 1`` uniform random configurations,
+        all solved together; of the converged (and, with ``check_collision``, collision-free)
+        solutions the one nearest to ``q0`` in joint space is returned.
+
+        Args:
+            T_base_ee: Target TCP pose in ``base_frame``.
+            q0: Preferred/initial configuration ``(nq,)``.
+            rng: Seed or generator for the random restarts (``None`` = seed 0: deterministic).
+            restarts: Number of initial configurations (>= 1).
+            position_only: Ignore the orientation.
+            check_collision: Reject solutions in collision.
+            max_iterations: Iteration cap per seed.
+            tol_position_m: Position tolerance [m].
+            tol_rotation_rad: Rotation tolerance [rad].
+
+        Returns:
+            An :class:`IKResult`; failures are results, not exceptions.
+
+        Raises:
+            AnchorValueError: Bad ``q0`` or ``restarts``.
+        """
+        if restarts < 1:
+            raise AnchorValueError(f"restarts must be >= 1, got {restarts}")
+        start = self.home_q if q0 is None else self._check_q(q0, "q0")
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
+        Q0 = np.vstack([start[None, :], self.random_configurations(restarts - 1, gen)])
+        R_t = None if position_only else np.broadcast_to(T_base_ee.rotation, (restarts, 3, 3))
+        p_t = np.broadcast_to(T_base_ee.translation, (restarts, 3))
+        Q, ok, ep, er, it = self.ik_batch(
+            None if R_t is None else np.ascontiguousarray(R_t),
+            np.ascontiguousarray(p_t),
+            Q0,
+            max_iterations=max_iterations,
+            tol_position_m=tol_position_m,
+            tol_rotation_rad=tol_rotation_rad,
+        )
+        total = int(it.sum())
+        order = np.argsort(np.linalg.norm(Q - start, axis=1), kind="stable")
+        any_converged = False
+        for k in order:
+            if not ok[k]:
+                continue
+            any_converged = True
+            if check_collision and self.in_collision(Q[k]):
+                continue
+            return IKResult(
+                IKStatus.SUCCEEDED, Q[k].copy(), float(ep[k]), float(er[k]), total, restarts
+            )
+        cost = ep + 0.25 * er
+        k = int(np.argmin(cost))
+        status = IKStatus.IN_COLLISION if any_converged else IKStatus.NOT_CONVERGED
+        return IKResult(status, Q[k].copy(), float(ep[k]), float(er[k]), total, restarts)
+
+    # ------------------------------------------------------------------------ collisions
+
+    def in_collision(self, q: ArrayLike) -> bool:
+        """Whether any checked pair collides at ``q`` (self, body, ground)."""
+        if self.gdata is None:
+            return False
+        arr = self._check_q(q)
+        return bool(
+            self._pin.computeCollisions(self.model, self.data, self.gmodel, self.gdata, arr, True)
+        )
+
+    def is_collision_free(self, q: ArrayLike) -> bool:
+        """``not in_collision(q)``."""
+        return not self.in_collision(q)
+
+    def collision_free_batch(self, Q: ArrayLike) -> BoolArray:
+        """``(B,)`` booleans: is each configuration ``(B, nq)`` collision-free."""
+        arr = np.asarray(Q, dtype=np.float64)
+        out = np.ones(arr.shape[0], dtype=bool)
+        if self.gdata is None:
+            return out
+        pin, model, data, gm, gd = self._pin, self.model, self.data, self.gmodel, self.gdata
+        for i in range(arr.shape[0]):
+            out[i] = not pin.computeCollisions(model, data, gm, gd, arr[i], True)
+        return out
+
+    def clearance(self, q: ArrayLike) -> Clearance:
+        """Distance of the closest checked pair at ``q`` (coal distance queries).
+
+        Raises:
+            AnchorValueError: The model has no collision pairs.
+        """
+        if self.gdata is None or not self.collision_pairs:
+            raise AnchorValueError("this ArmModel has no collision pairs to measure")
+        arr = self._check_q(q)
+        pin = self._pin
+        pin.computeDistances(self.model, self.data, self.gmodel, self.gdata, arr)
+        d = np.array([r.min_distance for r in self.gdata.distanceResults])
+        k = int(np.argmin(d))
+        pair = self.gmodel.collisionPairs[k]
+        return Clearance(float(d[k]), self._geom_links[pair.first], self._geom_links[pair.second])
+
+
+def _rebuild(path: str, base: str, ee: str, kwargs: Mapping[str, Any]) -> ArmModel:
+    return ArmModel.from_urdf(path, base, ee, **kwargs)
