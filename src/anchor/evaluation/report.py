@@ -1,0 +1,455 @@
+"""The benchmark report: numbers from traces, 95 % intervals, ``report.json``, ``report.md``, charts.
+
+Every number is recomputed from the stored traces through :func:`anchor.trace.metrics` (its
+counting rules define SR, SSR, RR, steps and time); this module adds the intervals
+(:mod:`anchor.evaluation.stats`), the per-stage failure reasons, and the paper's Tables II-V
+layout with the paper's numbers beside ours.
+
+``report.json`` has ``results`` (per method: per level and overall), ``failures``, ``trials``,
+``protocol``, ``settings``, ``paper`` — all a pure function of the traces and the protocol — and
+``run`` (executor, workers, wall time), which is not.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from anchor.errors import AnchorParseError
+from anchor.evaluation.protocol import PAPER, Method, TrialSpec
+from anchor.evaluation.stats import mean_interval, wilson_interval
+from anchor.evaluation.trial import TrialOutcome
+from anchor.trace import STAGES, TraceRecord, metrics, read_jsonl, write_jsonl
+
+__all__ = [
+    "REPORT_FORMAT",
+    "build_report",
+    "failure_reasons",
+    "load_outcomes",
+    "render_markdown",
+    "summarise",
+    "write_charts",
+    "write_report",
+]
+
+REPORT_FORMAT = "anchor.bench-report/1"
+"""The ``format`` tag of ``report.json``."""
+
+
+def _records(outcome: TrialOutcome) -> list[TraceRecord]:
+    return [TraceRecord.from_dict(r) for r in outcome.trace]
+
+
+def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dict[str, Any]:
+    """SR, SSR, RR (L1/L2 x/y), steps and time, each with an interval, over ``outcomes``."""
+    episodes = [_records(o) for o in outcomes]
+    m = metrics(episodes)
+    per_steps = []
+    per_time = []
+    for records in episodes:
+        one = metrics([records])
+        per_steps.append(one.mean_steps)
+        per_time.append(one.mean_time_s)
+    ssr = {
+        stage: wilson_interval(rate.succeeded, rate.attempted, confidence).to_dict()
+        for stage, rate in m.stages.items()
+        if stage in STAGES
+    }
+    total_rec = m.l1_recovered + m.l2_recovered
+    total = m.l1_total + m.l2_total
+    return {
+        "episodes": m.episodes,
+        "sr": wilson_interval(m.successes, m.episodes, confidence).to_dict(),
+        "ssr": ssr,
+        "recovery": {
+            "l1": wilson_interval(m.l1_recovered, m.l1_total, confidence).to_dict(),
+            "l2": wilson_interval(m.l2_recovered, m.l2_total, confidence).to_dict(),
+            "rr": wilson_interval(total_rec, total, confidence).to_dict(),
+        },
+        "steps": mean_interval(per_steps, confidence).to_dict(),
+        "time_s": mean_interval(per_time, confidence).to_dict(),
+        "errors": sum(1 for o in outcomes if o.status == "error"),
+        "seeds": [o.spec.seed for o in outcomes],
+    }
+
+
+def failure_reasons(outcome: TrialOutcome) -> str | None:
+    """Why a failed episode ended, as ``"stage: kind"`` of its last failure.
+
+    ``None`` if it succeeded; an episode that ended without a recorded failure gives
+    ``"end: <status>"``.
+    """
+    if outcome.success:
+        return None
+    last = None
+    for rec in _records(outcome):
+        if rec.kind == "cycle" and rec.failure is not None:
+            last = rec
+    if last is None or last.failure is None:
+        return f"end: {outcome.status}"
+    from anchor.trace import stage_of
+
+    stage = stage_of(last.failure.action or last.action) or "between actions"
+    return f"{stage}: {last.failure.kind.value}"
+
+
+def _anomaly_kinds(outcome: TrialOutcome) -> Counter[str]:
+    counts: Counter[str] = Counter()
+    for rec in _records(outcome):
+        if rec.kind == "cycle" and rec.failure is not None:
+            from anchor.trace import stage_of
+
+            stage = stage_of(rec.failure.action or rec.action) or "between actions"
+            counts[f"{stage}: {rec.failure.kind.value}"] += 1
+    return counts
+
+
+def build_report(
+    outcomes: Sequence[TrialOutcome],
+    *,
+    protocol: Mapping[str, Any],
+    settings: Mapping[str, Any],
+    run: Mapping[str, Any] | None = None,
+    confidence: float = 0.95,
+) -> dict[str, Any]:
+    """The report mapping (what ``report.json`` holds)."""
+    from anchor import __version__
+
+    methods = list(dict.fromkeys(o.spec.method for o in outcomes))
+    results: dict[str, Any] = {}
+    failures: dict[str, Any] = {}
+    for method in methods:
+        mine = [o for o in outcomes if o.spec.method == method]
+        levels = sorted({o.spec.level for o in mine})
+        results[method] = {
+            "label": Method(method).label,
+            "levels": {
+                str(lv): summarise([o for o in mine if o.spec.level == lv], confidence)
+                for lv in levels
+            },
+            "overall": summarise(mine, confidence),
+        }
+        terminal: dict[str, Counter[str]] = {}
+        anomalies: dict[str, Counter[str]] = {}
+        for o in mine:
+            reason = failure_reasons(o)
+            if reason is not None:
+                terminal.setdefault(str(o.spec.level), Counter())[reason] += 1
+            anomalies.setdefault(str(o.spec.level), Counter()).update(_anomaly_kinds(o))
+        failures[method] = {
+            "terminal": {lv: dict(sorted(c.items())) for lv, c in sorted(terminal.items())},
+            "anomalies": {lv: dict(sorted(c.items())) for lv, c in sorted(anomalies.items())},
+        }
+    trials = [
+        {
+            "key": o.spec.key,
+            "method": o.spec.method,
+            "level": o.spec.level,
+            "index": o.spec.index,
+            "seed": o.spec.seed,
+            "scenario": o.spec.scenario,
+            "category": o.spec.category,
+            "success": o.success,
+            "status": o.status,
+            "reason": failure_reasons(o),
+            "trace": f"traces/{o.spec.key}.jsonl",
+        }
+        for o in outcomes
+    ]
+    return {
+        "format": REPORT_FORMAT,
+        "package_version": __version__,
+        "confidence": confidence,
+        "intervals": {
+            "proportions": "Wilson score interval",
+            "means": "Student t interval (ddof=1); null for n < 2",
+        },
+        "protocol": dict(protocol),
+        "settings": dict(settings),
+        "results": results,
+        "failures": failures,
+        "trials": trials,
+        "paper": PAPER,
+        "run": dict(run or {}),
+    }
+
+
+def _pct(entry: Mapping[str, Any] | None, with_ci: bool = True) -> str:
+    if not entry or entry.get("rate") is None:
+        return "–"
+    text = f"{100.0 * entry['rate']:.1f}%"
+    if with_ci:
+        lo, hi = entry["ci"]
+        text += f" [{100.0 * lo:.0f}, {100.0 * hi:.0f}]"
+    return text
+
+
+def _paper(value: float | str | None, suffix: str = "%") -> str:
+    if value is None:
+        return "–"
+    return f"{value}{suffix}" if isinstance(value, float) else str(value)
+
+
+def _mean(entry: Mapping[str, Any], scale: float = 1.0, digits: int = 1) -> str:
+    mean = entry.get("mean")
+    if mean is None:
+        return "–"
+    text = f"{mean * scale:.{digits}f}"
+    lo, hi = entry["ci"]
+    if lo is not None and hi is not None:
+        text += f" [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
+    return text
+
+
+def _frac(entry: Mapping[str, Any]) -> str:
+    return f"{entry['k']}/{entry['n']}"
+
+
+def render_markdown(report: Mapping[str, Any]) -> str:
+    """``report.md``: Tables II-V with the paper's numbers beside ours, then failure reasons."""
+    results = report["results"]
+    paper = report["paper"]
+    proto = report["protocol"]
+    conf = round(100 * report["confidence"])
+    lines = [
+        "# ANCHOR evaluation (simulation)",
+        "",
+        f"anchor {report['package_version']}; {proto.get('trials')} trials per level, levels "
+        f"{proto.get('levels')}, base seed {proto.get('base_seed')}, environments "
+        f"{', '.join(proto.get('scenarios', []))}; categories "
+        f"{', '.join(proto.get('categories', []))}.",
+        f"Cells: ours with a {conf} % interval (Wilson for rates, Student t for means), then the "
+        "paper's number in parentheses (real robot, 20 trials per level). Same seeds for every "
+        "method.",
+        "",
+    ]
+    levels = sorted({lv for r in results.values() for lv in r["levels"]})
+
+    lines += ["## Table II: success rate by level", ""]
+    header = "| Method | " + " | ".join(f"Level {lv}" for lv in levels) + " | Overall |"
+    lines += [header, "|---" * (len(levels) + 2) + "|"]
+    t2 = paper["table2_sr_by_level"]
+    for method, r in results.items():
+        ref = t2.get(method, {})
+        cells = [
+            f"{_pct(r['levels'][lv]['sr'])} ({_paper(ref.get(lv))})" if lv in r["levels"] else "–"
+            for lv in levels
+        ]
+        cells.append(f"{_pct(r['overall']['sr'])} ({_paper(ref.get('overall'))})")
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+
+    lines += ["", "## Table III: overall performance and ablations", ""]
+    lines += ["| Method | SR | RR | Steps | Time [min] |", "|---|---|---|---|---|"]
+    t3 = paper["table3_overall"]
+    for method, r in results.items():
+        ref = t3.get(method, {})
+        o = r["overall"]
+        lines.append(
+            f"| {r['label']} | {_pct(o['sr'])} ({_paper(ref.get('sr'))}) | "
+            f"{_pct(o['recovery']['rr'])} ({_paper(ref.get('rr'))}) | "
+            f"{_mean(o['steps'])} ({_paper(ref.get('steps'), '')}) | "
+            f"{_mean(o['time_s'], 1 / 60.0, 2)} ({_paper(ref.get('time_min'), '')}) |"
+        )
+    lines.append(
+        f"| OK-Robot [1] (orig., paper only) | ({_paper(t3['okrobot_orig']['sr'])}) | – | – | – |"
+    )
+
+    lines += ["", "## Table IV: step-wise success rate (SSR)", ""]
+    lines += ["| Method | Find | Align | Grasp | Place |", "|---|---|---|---|---|"]
+    t4 = paper["table4_ssr"]
+    for method, r in results.items():
+        ref = t4.get("anchor" if method == "anchor" else method, {})
+        cells = []
+        for stage in STAGES:
+            entry = r["overall"]["ssr"].get(stage)
+            cells.append(f"{_pct(entry)} ({_paper(ref.get(stage))})")
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+
+    lines += ["", "## Table V: hierarchical recovery", ""]
+    lines += ["| Method | L1 Rec. | L2 Rec. | Total | RR |", "|---|---|---|---|---|"]
+    t5 = paper["table5_recovery"]
+    for method, r in results.items():
+        ref = t5.get(method, {})
+        rec = r["overall"]["recovery"]
+        lines.append(
+            f"| {r['label']} | {_frac(rec['l1'])} ({_paper(ref.get('l1'))}) | "
+            f"{_frac(rec['l2'])} ({_paper(ref.get('l2'))}) | {_frac(rec['rr'])} "
+            f"({_paper(ref.get('total'))}) | {_pct(rec['rr'])} ({_paper(ref.get('rr'))}) |"
+        )
+
+    lines += ["", "## Why failed episodes ended (last failure in the trace: stage: kind)", ""]
+    for method, by_level in report["failures"].items():
+        label = results[method]["label"]
+        for lv, counts in by_level["terminal"].items():
+            text = ", ".join(f"{k} × {v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+            lines.append(f"- {label}, level {lv}: {text}")
+    lines += ["", "## Anomalies detected (all failures in the traces, stage: kind)", ""]
+    for method, by_level in report["failures"].items():
+        label = results[method]["label"]
+        for lv, counts in by_level["anomalies"].items():
+            if counts:
+                text = ", ".join(
+                    f"{k} × {v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1])
+                )
+                lines.append(f"- {label}, level {lv}: {text}")
+    errors = sum(r["overall"]["errors"] for r in results.values())
+    if errors:
+        lines += ["", f"**{errors} trial(s) raised an exception** (status `error`, see traces)."]
+    run = report.get("run") or {}
+    if run:
+        lines += [
+            "",
+            "## Run",
+            "",
+            f"executor {run.get('executor')}, {run.get('workers')} worker(s), wall time "
+            f"{run.get('wall_time_s', float('nan')):.1f} s for {len(report['trials'])} trials.",
+        ]
+    lines += ["", "Charts: `sr_by_level.png`, `ssr.png`, `recovery.png`.", ""]
+    return "\n".join(lines)
+
+
+def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
+    """Bar charts (PNG, matplotlib's Agg backend): SR by level, SSR by stage, RR by method."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    results = report["results"]
+    methods = list(results)
+    paths = []
+
+    def bars(ax: Any, groups: list[str], getter: Any, paper_getter: Any) -> None:
+        width = 0.8 / max(len(methods), 1)
+        x = np.arange(len(groups))
+        for j, method in enumerate(methods):
+            vals, lo, hi, ref = [], [], [], []
+            for g in groups:
+                entry = getter(results[method], g)
+                rate = None if entry is None else entry.get("rate")
+                vals.append(math.nan if rate is None else 100 * rate)
+                lo.append(0.0 if rate is None else 100 * (rate - entry["ci"][0]))
+                hi.append(0.0 if rate is None else 100 * (entry["ci"][1] - rate))
+                p = paper_getter(method, g)
+                ref.append(math.nan if not isinstance(p, float) else p)
+            pos = x - 0.4 + width * (j + 0.5)
+            ax.bar(pos, vals, width, yerr=[lo, hi], capsize=3, label=results[method]["label"])
+            ax.plot(pos, ref, "k_", markersize=14, markeredgewidth=2)
+        ax.set_xticks(x, groups)
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("%")
+        ax.legend(fontsize=7, loc="lower left")
+
+    levels = sorted({lv for r in results.values() for lv in r["levels"]})
+    fig, ax = plt.subplots(figsize=(7, 4))
+    t2 = report["paper"]["table2_sr_by_level"]
+    bars(
+        ax,
+        [*levels, "overall"],
+        lambda r, g: r["overall"]["sr"] if g == "overall" else r["levels"].get(g, {}).get("sr"),
+        lambda m, g: t2.get(m, {}).get(g),
+    )
+    ax.set_title("Success rate by level (bars: ours, 95% CI; black ticks: paper)")
+    path = out_dir / "sr_by_level.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    paths.append(path)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    t4 = report["paper"]["table4_ssr"]
+    bars(
+        ax,
+        list(STAGES),
+        lambda r, g: r["overall"]["ssr"].get(g),
+        lambda m, g: t4.get(m, {}).get(g),
+    )
+    ax.set_title("Step-wise success rate (bars: ours, 95% CI; black ticks: paper)")
+    path = out_dir / "ssr.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    paths.append(path)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    t5 = report["paper"]["table5_recovery"]
+    bars(
+        ax,
+        ["l1", "l2", "rr"],
+        lambda r, g: r["overall"]["recovery"][g],
+        lambda m, g: t5.get(m, {}).get("rr") if g == "rr" else None,
+    )
+    ax.set_title("Recovery rate: L1, L2, total (bars: ours, 95% CI; black tick: paper RR)")
+    path = out_dir / "recovery.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    paths.append(path)
+    return paths
+
+
+def write_report(
+    report: Mapping[str, Any],
+    outcomes: Sequence[TrialOutcome],
+    out_dir: str | Path,
+    *,
+    charts: bool = True,
+) -> Path:
+    """Write ``report.json``, ``report.md``, the charts and one trace file per trial.
+
+    Returns:
+        The path of ``report.json``.
+    """
+    out = Path(out_dir)
+    (out / "traces").mkdir(parents=True, exist_ok=True)
+    for o in outcomes:
+        write_jsonl(_records(o), out / "traces" / f"{o.spec.key}.jsonl")
+        if o.error:
+            (out / "traces" / f"{o.spec.key}.error.txt").write_text(o.error, encoding="utf-8")
+    path = out / "report.json"
+    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    (out / "report.md").write_text(render_markdown(report), encoding="utf-8")
+    if charts:
+        write_charts(report, out)
+    return path
+
+
+def load_outcomes(out_dir: str | Path) -> list[TrialOutcome]:
+    """The trial outcomes of a written report, rebuilt from ``report.json`` and the stored traces.
+
+    Raises:
+        AnchorParseError: A missing or malformed report or trace.
+    """
+    out = Path(out_dir)
+    try:
+        report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise AnchorParseError(f"cannot read {out / 'report.json'}: {exc}") from exc
+    if report.get("format") != REPORT_FORMAT:
+        raise AnchorParseError(f"{out / 'report.json'} is not an {REPORT_FORMAT} report")
+    outcomes = []
+    for t in report["trials"]:
+        spec = TrialSpec(
+            t["method"],
+            int(t["level"]),
+            int(t["index"]),
+            int(t["seed"]),
+            t["scenario"],
+            t["category"],
+        )
+        records = read_jsonl(out / t["trace"])
+        outcomes.append(
+            TrialOutcome(
+                spec,
+                bool(t["success"]),
+                str(t["status"]),
+                tuple(r.to_dict() for r in records),
+                0.0,
+            )
+        )
+    return outcomes

@@ -1,0 +1,271 @@
+"""The evaluation protocol: intervals, trial grid, report from traces, executors, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from anchor.errors import AnchorValueError
+from anchor.evaluation.executors import LocalExecutor, make_executor
+from anchor.evaluation.protocol import (
+    CATEGORIES,
+    Method,
+    TrialSpec,
+    parse_levels,
+    parse_methods,
+    trial_specs,
+)
+from anchor.evaluation.report import build_report, load_outcomes, render_markdown, write_report
+from anchor.evaluation.stats import mean_interval, wilson_interval
+from anchor.evaluation.trial import TrialJob, TrialOutcome, error_outcome
+from anchor.recovery.failures import Failure, FailureKind
+from anchor.recovery.policy import RecoveryDecision, RecoveryLayer, TerminationCause
+from anchor.trace import TraceRecord, metrics
+
+# ----------------------------------------------------------------------------- intervals
+
+
+def test_wilson_known_values() -> None:
+    p = wilson_interval(16, 20)
+    assert p.rate == 0.8
+    assert (p.low, p.high) == pytest.approx((0.5840, 0.9193), abs=1e-4)
+    zero = wilson_interval(0, 20)
+    assert zero.low == 0.0 and zero.high == pytest.approx(0.1611, abs=1e-4)
+    full = wilson_interval(20, 20)
+    assert full.high == 1.0 and full.low == pytest.approx(0.8389, abs=1e-4)
+    empty = wilson_interval(0, 0)
+    assert empty.rate is None and (empty.low, empty.high) == (0.0, 1.0)
+    with pytest.raises(AnchorValueError, match="successes <= trials"):
+        wilson_interval(3, 2)
+    with pytest.raises(AnchorValueError, match="confidence"):
+        wilson_interval(1, 2, confidence=1.5)
+
+
+def test_t_interval_known_values() -> None:
+    m = mean_interval([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert m.mean == 3.0
+    assert m.std == pytest.approx(math.sqrt(2.5))
+    # t_{4, 0.975} = 2.7764451
+    half = 2.7764451 * math.sqrt(2.5) / math.sqrt(5)
+    assert (m.low, m.high) == pytest.approx((3.0 - half, 3.0 + half), rel=1e-6)
+    one = mean_interval([4.0])
+    assert one.mean == 4.0 and math.isnan(one.low)
+    assert mean_interval([]).to_dict()["mean"] is None
+    with pytest.raises(AnchorValueError, match="finite"):
+        mean_interval([1.0, float("nan")])
+
+
+def test_wilson_coverage_is_near_nominal() -> None:
+    rng = np.random.default_rng(3)
+    p_true, n = 0.55, 20
+    hits = 0
+    for k in rng.binomial(n, p_true, size=4000):
+        ci = wilson_interval(int(k), n)
+        hits += ci.low <= p_true <= ci.high
+    assert 0.92 <= hits / 4000 <= 0.98
+
+
+# ----------------------------------------------------------------------------- trial grid
+
+
+def test_same_episodes_for_every_method() -> None:
+    specs = trial_specs(list(Method), (1, 2, 3), 20, base_seed=7)
+    assert len(specs) == 4 * 3 * 20
+    by_method: dict[str, list[tuple[int, int, int, str, str]]] = {}
+    for s in specs:
+        by_method.setdefault(s.method, []).append(
+            (s.level, s.index, s.seed, s.scenario, s.category)
+        )
+    grids = list(by_method.values())
+    assert all(g == grids[0] for g in grids)
+    level1 = [s for s in specs if s.method == "anchor" and s.level == 1]
+    assert {s.scenario for s in level1} == {"lab", "home_office"}
+    assert {s.category for s in level1} == set(CATEGORIES)
+    assert len({s.seed for s in specs}) == 60
+    assert trial_specs([Method.ANCHOR], (2,), 3, 7)[1].seed == next(
+        s.seed for s in specs if s.level == 2 and s.index == 1
+    )
+
+
+def test_parsers_reject_bad_input() -> None:
+    assert parse_levels("1, 3") == (1, 3)
+    assert parse_methods(["okrobot,anchor"]) == (Method.OKROBOT, Method.ANCHOR)
+    with pytest.raises(AnchorValueError, match="valid levels"):
+        parse_levels("4")
+    with pytest.raises(AnchorValueError, match="integers"):
+        parse_levels("one")
+    with pytest.raises(AnchorValueError, match="choose from"):
+        parse_methods(["ok-robot"])
+    with pytest.raises(AnchorValueError, match=">= 1"):
+        trial_specs([Method.ANCHOR], (1,), 0)
+
+
+# ----------------------------------------------------------------------------- synthetic traces
+
+
+def synthetic_trial(job: TrialJob) -> TrialOutcome:
+    """A deterministic stand-in episode: random stage failures with L1/L2 recoveries."""
+    spec = job.spec
+    rng = np.random.default_rng(spec.seed + 1000 * len(spec.method))
+    recover = spec.method in ("anchor", "anchor_no_align")
+    ep = spec.key
+    recs: list[TraceRecord] = []
+    t = 0.0
+    cycle = 0
+    success = True
+    actions = [
+        "(obj_find robot orange)",
+        "(align robot orange)",
+        "(grasp robot orange)",
+        "(obj_find robot bowl)",
+        "(place robot orange bowl)",
+    ]
+    for action in actions:
+        done = False
+        for attempt in range(1, 4):
+            t += float(rng.uniform(5, 20))
+            if rng.random() < 0.8:
+                recs.append(TraceRecord("cycle", ep, cycle, t, action=action, outcome="succeeded"))
+                cycle += 1
+                done = True
+                break
+            kind = FailureKind.EMPTY_GRASP if "grasp" in action else FailureKind.TARGET_DISPLACED
+            fail = Failure(kind, action=action, time=t)
+            if recover and attempt < 3:
+                layer = RecoveryLayer.L1 if kind is FailureKind.EMPTY_GRASP else RecoveryLayer.L2
+                dec = RecoveryDecision(layer, attempt, "retry", action, kind)
+            else:
+                dec = RecoveryDecision(
+                    RecoveryLayer.TERMINATE,
+                    0,
+                    "stop",
+                    action,
+                    kind,
+                    (),
+                    TerminationCause.NO_RECOVERY,
+                )
+            recs.append(
+                TraceRecord(
+                    "cycle",
+                    ep,
+                    cycle,
+                    t,
+                    action=action,
+                    outcome="failed",
+                    failure=fail,
+                    decision=dec,
+                )
+            )
+            cycle += 1
+            if dec.layer is RecoveryLayer.TERMINATE:
+                break
+        if not done:
+            success = False
+            break
+    status = "succeeded" if success else "terminated"
+    recs.append(TraceRecord("end", ep, cycle, t + 1.0, status=status, success=success))
+    return TrialOutcome(spec, success, status, tuple(r.to_dict() for r in recs), 0.0)
+
+
+PROTO = {
+    "trials": 6,
+    "levels": [1, 2],
+    "methods": [m.value for m in Method],
+    "base_seed": 5,
+    "scenarios": ["lab", "home_office"],
+    "categories": list(CATEGORIES),
+}
+
+
+def synthetic_outcomes(executor: str = "local", workers: int = 1) -> list[TrialOutcome]:
+    specs = trial_specs(list(Method), (1, 2), 6, base_seed=5)
+    return make_executor(executor, workers).map(synthetic_trial, [TrialJob(s) for s in specs])
+
+
+def test_report_numbers_recomputed_from_stored_traces(tmp_path: Path) -> None:
+    outcomes = synthetic_outcomes()
+    report = build_report(outcomes, protocol=PROTO, settings={"x": 1})
+    # SR of each (method, level) cell equals the count of successful episodes.
+    for method in Method:
+        for level in (1, 2):
+            mine = [o for o in outcomes if o.spec.method == method.value and o.spec.level == level]
+            cell = report["results"][method.value]["levels"][str(level)]
+            assert cell["sr"]["k"] == sum(o.success for o in mine)
+            assert cell["sr"]["n"] == 6
+            m = metrics([[TraceRecord.from_dict(r) for r in o.trace] for o in mine])
+            assert cell["recovery"]["l1"]["k"] == m.l1_recovered
+            assert cell["recovery"]["l2"]["n"] == m.l2_total
+            assert cell["steps"]["mean"] == pytest.approx(m.mean_steps)
+            assert cell["time_s"]["mean"] == pytest.approx(m.mean_time_s)
+    # No-recovery methods never recover; recovering ones do on this data.
+    assert report["results"]["okrobot"]["overall"]["recovery"]["rr"]["k"] == 0
+    assert report["results"]["anchor"]["overall"]["recovery"]["rr"]["k"] > 0
+    write_report(report, outcomes, tmp_path)
+    assert {p.name for p in tmp_path.iterdir()} >= {
+        "report.json",
+        "report.md",
+        "sr_by_level.png",
+        "ssr.png",
+        "recovery.png",
+        "traces",
+    }
+    assert (tmp_path / "sr_by_level.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    reloaded = load_outcomes(tmp_path)
+    again = build_report(reloaded, protocol=PROTO, settings={"x": 1})
+    stored = json.loads((tmp_path / "report.json").read_text())
+    assert again["results"] == stored["results"]
+    assert again["failures"] == stored["failures"]
+
+
+def test_markdown_has_the_papers_tables() -> None:
+    report = build_report(synthetic_outcomes(), protocol=PROTO, settings={})
+    md = render_markdown(report)
+    for title in ("Table II", "Table III", "Table IV", "Table V"):
+        assert title in md
+    assert "(80.0%)" in md and "(71.4%)" in md and "(13/17)" in md
+    assert "| OK-Robot* |" in md and "| w/o Hier. Recovery |" in md
+
+
+def test_error_outcome_counts_as_failure() -> None:
+    spec = TrialSpec("anchor", 1, 0, 1, "lab", "orange")
+    bad = error_outcome(spec, "Traceback ...\nRuntimeError: boom")
+    report = build_report([bad], protocol=PROTO, settings={})
+    cell = report["results"]["anchor"]["overall"]
+    assert cell["sr"]["k"] == 0 and cell["errors"] == 1
+    assert report["failures"]["anchor"]["terminal"]["1"] == {"end: error": 1}
+
+
+# ----------------------------------------------------------------------------- executors
+
+
+def test_local_pool_matches_in_process_run() -> None:
+    serial = synthetic_outcomes("local", 1)
+    pooled = synthetic_outcomes("local", 2)
+    assert [o.spec for o in pooled] == [o.spec for o in serial]
+    assert [o.trace for o in pooled] == [o.trace for o in serial]
+    seen: list[int] = []
+    LocalExecutor(2).map(abs, [-3, 1, -2], progress=seen.append)
+    assert seen == [1, 1, 1]
+    assert LocalExecutor(2).map(abs, [-3, 1, -2]) == [3, 1, 2]
+    with pytest.raises(AnchorValueError, match="workers"):
+        LocalExecutor(0)
+    with pytest.raises(AnchorValueError, match="executor"):
+        make_executor("slurm")
+
+
+@pytest.mark.slow
+def test_ray_report_identical_to_local(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    local = build_report(synthetic_outcomes("local", 2), protocol=PROTO, settings={})
+    ray_report = build_report(synthetic_outcomes("ray", 2), protocol=PROTO, settings={})
+    local.pop("run")
+    ray_report.pop("run")
+    assert json.dumps(local, sort_keys=True) == json.dumps(ray_report, sort_keys=True)
