@@ -1,1 +1,42 @@
-"""See the package docstring of anchor."""
+"""Test doubles and the adapter conformance suite users run against their own robot.
+
+* :mod:`anchor.testing.scripted`: scripted doubles of every interface (queues of outcomes, in the
+  style of py_trees' ``StatusQueue``) and the small kinematic :class:`ScriptedScene` they share.
+* :mod:`anchor.testing.planner`: :class:`BreadthFirstPlanner`, an exact in-process planner for
+  the fixed domain (fast, dependency-free; for tests and property checks).
+* :mod:`anchor.testing.conformance`: :func:`run_conformance` checks adapters against the contracts
+  of :mod:`anchor.interfaces`; ``pytest --pyargs anchor.testing.conformance`` runs the same checks
+  as tests, against the factory named by ``ANCHOR_CONFORMANCE_FACTORY=module:function``.
+"""
+
+from anchor.testing.scripted import AUTO as AUTO
+from anchor.testing.scripted import EMPTY as EMPTY
+from anchor.testing.scripted import MISS as MISS
+from anchor.testing.scripted import Hang as Hang
+from anchor.testing.scripted import OutcomeQueue as OutcomeQueue
+from anchor.testing.scripted import ScriptedArm as ScriptedArm
+from anchor.testing.scripted import ScriptedBase as ScriptedBase
+from anchor.testing.scripted import ScriptedGraspProposer as ScriptedGraspProposer
+from anchor.testing.scripted import ScriptedLanguageModel as ScriptedLanguageModel
+from anchor.testing.scripted import ScriptedPerception as ScriptedPerception
+from anchor.testing.scripted import ScriptedScene as ScriptedScene
+from anchor.testing.scripted import ScriptExhaustedError as ScriptExhaustedError
+from anchor.testing.scripted import scripted_model as scripted_model
+from anchor.testing.scripted import scripted_shell as scripted_shell
+
+__all__ = [
+    "AUTO",
+    "EMPTY",
+    "MISS",
+    "Hang",
+    "OutcomeQueue",
+    "ScriptExhaustedError",
+    "ScriptedArm",
+    "ScriptedBase",
+    "ScriptedGraspProposer",
+    "ScriptedLanguageModel",
+    "ScriptedPerception",
+    "ScriptedScene",
+    "scripted_model",
+    "scripted_shell",
+]
