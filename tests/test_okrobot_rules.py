@@ -238,3 +238,23 @@ def test_place_point_uses_near_half_top() -> None:
     assert okrobot_place_point(pts, (3.0, 0.0)) == pytest.approx([1.1, 0.0, 0.6])
     with pytest.raises(AnchorValueError, match="empty"):
         okrobot_place_point(np.zeros((0, 3)), (0.0, 0.0))
+
+
+def test_adapter_from_occupancy_grid() -> None:
+    from anchor.baselines.okrobot import occupancy_array_from_grid
+    from anchor.world.occupancy import OccupancyGrid
+
+    grid = OccupancyGrid(0.05, (0.0, 0.0), (40, 40), grow=False)
+    grid.mark_free_disc((1.0, 1.0), 0.6)
+    for _ in range(5):  # from l_min = -2 past the 0.6 threshold at +0.85 per hit
+        grid.update((1.0, 1.0, 0.3), [(1.52, 1.01, 0.3)])
+    arr = occupancy_array_from_grid(grid)
+    assert arr.shape == (20, 20) and arr.resolution_m == 0.1
+    assert arr.cells[10, 15] == OCCUPIED
+    assert arr.cells[10, 10] == FREE
+    assert arr.cells[0, 0] == UNKNOWN
+    result = okrobot_endpoint(arr, (1.0, 1.0), (1.52, 1.01))
+    assert result.ok and result.pose is not None
+    # The endpoint stands in known-free space, >= 3 cells (inflation + 1) from the obstacle cell.
+    assert arr.cells[result.cell] == FREE
+    assert math.hypot(result.cell[0] - 10, result.cell[1] - 15) >= 3.0

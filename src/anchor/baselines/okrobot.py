@@ -25,6 +25,7 @@ from scipy import ndimage
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, as_points
 from anchor.types import CameraSpec, GraspCandidates
+from anchor.world.occupancy import OccupancyGrid
 
 __all__ = [
     "FREE",
@@ -34,6 +35,7 @@ __all__ = [
     "EndpointStatus",
     "GraspRanking",
     "OccupancyArray",
+    "occupancy_array_from_grid",
     "okrobot_endpoint",
     "okrobot_grasp_ranking",
     "okrobot_place_point",
@@ -435,3 +437,45 @@ def okrobot_place_point(
     near = dist <= np.median(dist)
     top = float(pts[near, 2].max())
     return np.array([float(np.median(pts[:, 0])), float(np.median(pts[:, 1])), top + clearance_m])
+
+
+def occupancy_array_from_grid(grid: OccupancyGrid, resolution_m: float = 0.1) -> OccupancyArray:
+    """Resample an :class:`~anchor.world.occupancy.OccupancyGrid` to OK-Robot's cells.
+
+    Each output cell is sampled at ``k x k`` points (``k = ceil(resolution_m / grid.resolution_m)``)
+    over the source grid: it is OCCUPIED if any sample is occupied, FREE if at least half of the
+    samples are free and none is occupied, UNKNOWN otherwise (samples outside the source grid are
+    unknown). The output covers the source grid's bounds, from the same origin.
+
+    Args:
+        grid: The log-odds grid.
+        resolution_m: Output cell edge [m] (OK-Robot: 0.1).
+
+    Returns:
+        The occupancy array.
+    """
+    if not (math.isfinite(resolution_m) and resolution_m > 0.0):
+        raise AnchorValueError(f"resolution_m must be a positive length [m], got {resolution_m!r}")
+    src_res = grid.resolution_m
+    rows_src, cols_src = grid.shape
+    rows = max(1, math.ceil(rows_src * src_res / resolution_m - 1e-9))
+    cols = max(1, math.ceil(cols_src * src_res / resolution_m - 1e-9))
+    k = max(1, math.ceil(resolution_m / src_res - 1e-9))
+    offsets = (np.arange(k) + 0.5) / k * resolution_m
+    ys = grid.origin_xy[1] + (np.arange(rows)[:, None] * resolution_m + offsets[None, :])
+    xs = grid.origin_xy[0] + (np.arange(cols)[:, None] * resolution_m + offsets[None, :])
+    src_r = np.floor((ys - grid.origin_xy[1]) / src_res).astype(np.int64)  # (rows, k)
+    src_c = np.floor((xs - grid.origin_xy[0]) / src_res).astype(np.int64)  # (cols, k)
+    rr = src_r[:, None, :, None]
+    cc = src_c[None, :, None, :]
+    inside = (rr >= 0) & (rr < rows_src) & (cc >= 0) & (cc < cols_src)
+    rr_c = np.clip(rr, 0, rows_src - 1)
+    cc_c = np.clip(cc, 0, cols_src - 1)
+    occ = grid.occupied_mask()[rr_c, cc_c] & inside  # (rows, cols, k, k)
+    free = grid.free_mask()[rr_c, cc_c] & inside
+    any_occ = occ.any(axis=(2, 3))
+    mostly_free = free.sum(axis=(2, 3)) * 2 >= k * k
+    cells = np.full((rows, cols), UNKNOWN, dtype=np.int8)
+    cells[mostly_free] = FREE
+    cells[any_occ] = OCCUPIED
+    return OccupancyArray(cells, (float(grid.origin_xy[0]), float(grid.origin_xy[1])), resolution_m)
