@@ -1,1 +1,47 @@
-"""See the package docstring of anchor."""
+"""Operability-aware base alignment (paper Sec. III-B.2, Eqs. 7-10).
+
+``build_objective`` turns a target, an approach direction and an observed cloud into a batched
+cost J over chassis poses; ``minimize_pso`` / ``ParticleSwarm`` is the generic swarm that
+minimises it; ``BasePoseRefiner.refine`` runs the two-stage coarse-to-fine schedule and returns a
+``RefinementResult``.
+"""
+
+from anchor.alignment.cost import TERM_NAMES as TERM_NAMES
+from anchor.alignment.cost import CropRegion as CropRegion
+from anchor.alignment.cost import Objective as Objective
+from anchor.alignment.cost import build_objective as build_objective
+from anchor.alignment.cost import softplus as softplus
+from anchor.alignment.pso import ParticleSwarm as ParticleSwarm
+from anchor.alignment.pso import PSOResult as PSOResult
+from anchor.alignment.pso import StopReason as StopReason
+from anchor.alignment.pso import minimize_pso as minimize_pso
+from anchor.alignment.refine import BasePoseRefiner as BasePoseRefiner
+from anchor.alignment.refine import FootprintOccupancy as FootprintOccupancy
+from anchor.alignment.refine import ReachAnnulus as ReachAnnulus
+from anchor.alignment.refine import RefinementResult as RefinementResult
+from anchor.alignment.refine import RefinementStatus as RefinementStatus
+from anchor.alignment.refine import RefinerConfig as RefinerConfig
+from anchor.alignment.refine import StageConfig as StageConfig
+from anchor.alignment.refine import StageResult as StageResult
+from anchor.alignment.refine import reach_annulus as reach_annulus
+
+__all__ = [
+    "TERM_NAMES",
+    "BasePoseRefiner",
+    "CropRegion",
+    "FootprintOccupancy",
+    "Objective",
+    "PSOResult",
+    "ParticleSwarm",
+    "ReachAnnulus",
+    "RefinementResult",
+    "RefinementStatus",
+    "RefinerConfig",
+    "StageConfig",
+    "StageResult",
+    "StopReason",
+    "build_objective",
+    "minimize_pso",
+    "reach_annulus",
+    "softplus",
+]

@@ -1,0 +1,573 @@
+"""The base-pose objective J of paper Eqs. (7)-(10), plus a target-reachability term.
+
+For a floor-level chassis pose x = (x, y, theta) in the world frame (floor = the plane z = 0),
+
+``J(x) = w_a J_align + w_s J_shell + w_c J_chassis + w_r J_reach``
+
+* ``J_align = 1 - d_base . d_ee`` (Eq. 8): ``d_base = (cos theta, sin theta)`` is the chassis
+  heading, ``d_ee`` the end-effector approach direction projected on the floor and normalised.
+  When the approach has no horizontal component (a top-down grasp) ``d_ee`` is the horizontal
+  direction from the candidate base to the target ("face the target").
+* ``J_shell = 1/|P| sum_p sigma(alpha (1 - d_out(p))) sigma(alpha (d_in(p) - 1))`` (Eq. 9) over the
+  obstacle points expressed in the candidate's arm-base frame.
+* ``J_chassis = 1/|P| sum_p softplus(beta ((r_b + delta) - ||p_xy - c_b||))`` (Eq. 10), with
+  ``c_b = (x, y)``, the stable softplus ``max(z, 0) + log1p(exp(-|z|))`` and a sharpness
+  ``beta`` [1/m] (``beta = 1`` is the literal Eq. 10).
+* ``J_reach = softplus(kappa (d_out(t) - 1)) + softplus(kappa (1 - d_in(t)))`` for the target t:
+  near zero deep inside the shell, ``ln 2`` on its boundary, growing linearly outside, so the swarm
+  is pulled towards poses that reach the target. The hard counterpart is
+  :meth:`Objective.target_in_shell` (``d_out(t) <= 1 and d_in(t) >= 1``).
+
+Which points count (documented semantics):
+
+* the obstacle set P is the cloud minus floor points (``z < ground_clearance_m``) minus the
+  target's own points (cloud points within ``target_points_tolerance_m`` of ``target_points_world``,
+  or, without those, within ``target_radius_m`` of the target position);
+* J_shell additionally ignores the target's support surface: points within ``support_radius_m``
+  horizontally of the target and at most ``support_depth_m`` below it (the table top under the
+  object), because the gripper must approach the object over its support;
+* J_chassis only counts points up to ``chassis_height_m`` (the chassis cannot pass under them);
+* ``|P|`` is the (weighted) size of the obstacle set before cropping, the same for both terms.
+
+Speed: a point's squared Mahalanobis distance to a posed ellipsoid is a quadratic polynomial in
+its world coordinates, so the whole swarm x points grid is one ``(2P, 10) @ (10, N)`` product over
+precomputed monomial features (coordinates relative to the target to avoid cancellation); the
+sigmoid is evaluated as ``(1 + tanh(z / 2)) / 2`` (several times faster than ``expit``). Points that
+cannot contribute more than ``crop_epsilon`` (1e-5) for any candidate in the search region are
+dropped beforehand, and the kernel runs in float32 or float64.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose3, as_points
+from anchor.reachability.shell import DualEllipsoidShell
+
+if TYPE_CHECKING:
+    from anchor.alignment.refine import RefinerConfig
+
+__all__ = ["TERM_NAMES", "CropRegion", "Objective", "build_objective", "softplus"]
+
+TERM_NAMES = ("align", "shell", "chassis", "reach")
+"""Keys of :meth:`Objective.terms`, in the order of Eq. (7) plus the reachability term."""
+
+
+def softplus(z: NDArray[Any], out: NDArray[Any] | None = None) -> NDArray[Any]:
+    """The numerically stable softplus ``max(z, 0) + log1p(exp(-|z|))``, dtype preserving."""
+    z = np.asarray(z)
+    tmp = np.abs(z)
+    np.negative(tmp, out=tmp)
+    np.exp(tmp, out=tmp)
+    np.log1p(tmp, out=tmp)
+    res: NDArray[Any] = np.maximum(z, 0, out=out)
+    res += tmp
+    return res
+
+
+@dataclass(frozen=True, slots=True)
+class CropRegion:
+    """Where the candidate chassis origins may lie: a disc in the floor plane (world frame)."""
+
+    center_xy: tuple[float, float]
+    """Disc centre (x, y) [m], world frame."""
+    radius_m: float
+    """Disc radius [m]; every candidate chassis origin is within it."""
+
+
+def _monomials(points_local: FloatArray) -> FloatArray:
+    """The (10, N) features [x^2, y^2, z^2, xy, xz, yz, x, y, z, 1] of local points."""
+    x, y, z = points_local[:, 0], points_local[:, 1], points_local[:, 2]
+    return np.stack([x * x, y * y, z * z, x * y, x * z, y * z, x, y, z, np.ones_like(x)])
+
+
+def _weighted_voxels(
+    points: FloatArray, weights: FloatArray, voxel_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """Weighted voxel centroids: one point per occupied voxel carrying the summed weight."""
+    if points.shape[0] == 0:
+        return points, np.asarray(weights, dtype=np.float64)
+    idx = np.floor((points - points.min(axis=0)) / voxel_m).astype(np.int64)
+    dims = idx.max(axis=0) + 1
+    keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    _, inverse, _ = np.unique(keys, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    m = int(inverse.max()) + 1
+    w = np.asarray(np.bincount(inverse, weights=weights, minlength=m), dtype=np.float64)
+    out = np.empty((m, 3))
+    for axis in range(3):
+        out[:, axis] = np.bincount(inverse, weights=weights * points[:, axis], minlength=m) / w
+    return out, w
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _ShellGeometry:
+    """An ellipsoid in the floor-level chassis frame: (q - c)^T E (q - c)."""
+
+    matrix: FloatArray
+    center: FloatArray
+
+
+class Objective:
+    """The batched cost J over chassis poses ``X (P, 3)`` = (x [m], y [m], theta [rad]), world frame.
+
+    Built by :func:`build_objective`; immutable. ``objective(X)`` returns the total ``(P,)`` in
+    float64 whatever the kernel dtype, :meth:`terms` the unweighted terms of :data:`TERM_NAMES`.
+    """
+
+    def __init__(
+        self,
+        *,
+        origin_world: FloatArray,
+        target_local: FloatArray,
+        d_ee: FloatArray | None,
+        outer: _ShellGeometry,
+        inner: _ShellGeometry | None,
+        footprint_radius_m: float,
+        weights: tuple[float, float, float, float],
+        alpha: float,
+        chassis_sharpness: float,
+        reach_sharpness: float,
+        delta_m: float,
+        shell_points_local: FloatArray,
+        shell_weights: FloatArray,
+        chassis_points_local: FloatArray,
+        chassis_weights: FloatArray,
+        normalizer: float,
+        region: CropRegion | None,
+        dtype: type[np.floating[Any]],
+        stats: dict[str, int],
+    ) -> None:
+        self._origin = origin_world
+        self._target = target_local
+        self._d_ee = d_ee
+        self._outer = outer
+        self._inner = inner
+        self.footprint_radius_m = footprint_radius_m
+        """Footprint radius r_b [m]."""
+        self.weights = weights
+        """(w_a, w_s, w_c, w_r)."""
+        self.alpha = alpha
+        """Sigmoid sharpness alpha of Eq. (9) (on the dimensionless quadratic forms)."""
+        self.chassis_sharpness = chassis_sharpness
+        """Softplus sharpness beta of Eq. (10) [1/m]."""
+        self.reach_sharpness = reach_sharpness
+        """Softplus sharpness kappa of the reachability term."""
+        self.delta_m = delta_m
+        """Footprint margin delta [m]."""
+        self.region = region
+        """The candidate region the point sets were cropped for (``None``: not cropped)."""
+        self.normalizer = normalizer
+        """|P| of Eqs. (9)-(10): weighted obstacle count before cropping (>= 1)."""
+        self.stats = dict(stats)
+        """Point counts: cloud, floor, target, obstacles, support, shell, chassis (after crop)."""
+        self._shell_pts = shell_points_local
+        self._shell_w = shell_weights
+        self._chassis_pts = chassis_points_local
+        self._chassis_w = chassis_weights
+        self.dtype = np.dtype(dtype)
+        """Kernel dtype (float32 or float64)."""
+        self._shell_feat = np.ascontiguousarray(_monomials(shell_points_local), dtype=dtype)
+        self._shell_wk = np.ascontiguousarray(shell_weights, dtype=dtype)
+        cp = chassis_points_local
+        self._chassis_feat = np.ascontiguousarray(
+            np.stack([cp[:, 0] ** 2 + cp[:, 1] ** 2, cp[:, 0], cp[:, 1], np.ones(cp.shape[0])]),
+            dtype=dtype,
+        )
+        self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
+
+    # ------------------------------------------------------------------ introspection
+    @property
+    def n_shell_points(self) -> int:
+        """Points J_shell is summed over (after exclusions, crop and any voxel merge)."""
+        return int(self._shell_pts.shape[0])
+
+    @property
+    def n_chassis_points(self) -> int:
+        """Points J_chassis is summed over."""
+        return int(self._chassis_pts.shape[0])
+
+    @property
+    def origin_world(self) -> FloatArray:
+        """World position ``(3,)`` [m] of the local frame the kernel works in (the target)."""
+        return self._origin.copy()
+
+    def shell_points_world(self) -> FloatArray:
+        """The J_shell points ``(N, 3)`` [m], world frame."""
+        return np.asarray(self._shell_pts + self._origin, dtype=np.float64)
+
+    def chassis_points_world(self) -> FloatArray:
+        """The J_chassis points ``(N, 3)`` [m], world frame."""
+        return np.asarray(self._chassis_pts + self._origin, dtype=np.float64)
+
+    def with_dtype(self, dtype: type[np.floating[Any]] | str) -> Objective:
+        """The same objective evaluated in another dtype (``float32`` or ``float64``)."""
+        dt = np.dtype(dtype)
+        if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+            raise AnchorValueError(f"dtype must be float32 or float64, got {dt}")
+        return Objective(
+            origin_world=self._origin,
+            target_local=self._target,
+            d_ee=self._d_ee,
+            outer=self._outer,
+            inner=self._inner,
+            footprint_radius_m=self.footprint_radius_m,
+            weights=self.weights,
+            alpha=self.alpha,
+            chassis_sharpness=self.chassis_sharpness,
+            reach_sharpness=self.reach_sharpness,
+            delta_m=self.delta_m,
+            shell_points_local=self._shell_pts,
+            shell_weights=self._shell_w,
+            chassis_points_local=self._chassis_pts,
+            chassis_weights=self._chassis_w,
+            normalizer=self.normalizer,
+            region=self.region,
+            dtype=dt.type,
+            stats=self.stats,
+        )
+
+    # ------------------------------------------------------------------ kernels
+    def _poses(self, X: ArrayLike) -> FloatArray:
+        x = np.asarray(X, dtype=np.float64)
+        if x.ndim == 1 and x.shape == (3,):
+            x = x.reshape(1, 3)
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise AnchorValueError(f"poses must have shape (P, 3) = (x, y, theta), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise AnchorValueError("poses contain non-finite values")
+        return x
+
+    def _quadric_coefficients(self, X: FloatArray, geom: _ShellGeometry) -> FloatArray:
+        """(P, 10) coefficients of d(p) on the monomials of local points, one row per pose.
+
+        With the ellipsoid posed by Rz(theta) and the chassis origin (x, y): M = Rz E Rz^T,
+        m = (x, y, 0) + Rz c; d(p) = p^T M p - 2 (M m)^T p + m^T M m (p local).
+        """
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        E, cen = geom.matrix, geom.center
+        a, b, d, e, f, g = E[0, 0], E[0, 1], E[0, 2], E[1, 1], E[1, 2], E[2, 2]
+        cc, ss, cs = c * c, s * s, c * s
+        m00 = a * cc - 2.0 * b * cs + e * ss
+        m11 = a * ss + 2.0 * b * cs + e * cc
+        m01 = (a - e) * cs + b * (cc - ss)
+        m02 = c * d - s * f
+        m12 = s * d + c * f
+        mx = X[:, 0] - self._origin[0] + c * cen[0] - s * cen[1]
+        my = X[:, 1] - self._origin[1] + s * cen[0] + c * cen[1]
+        mz = cen[2] - self._origin[2]
+        v0 = m00 * mx + m01 * my + m02 * mz
+        v1 = m01 * mx + m11 * my + m12 * mz
+        v2 = m02 * mx + m12 * my + g * mz
+        coef = np.empty((X.shape[0], 10))
+        coef[:, 0], coef[:, 1], coef[:, 2] = m00, m11, g
+        coef[:, 3], coef[:, 4], coef[:, 5] = 2.0 * m01, 2.0 * m02, 2.0 * m12
+        coef[:, 6], coef[:, 7], coef[:, 8] = -2.0 * v0, -2.0 * v1, -2.0 * v2
+        coef[:, 9] = mx * v0 + my * v1 + mz * v2
+        return coef
+
+    def _coefficients(self, X: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        out = self._quadric_coefficients(X, self._outer)
+        inner = None if self._inner is None else self._quadric_coefficients(X, self._inner)
+        return out, inner
+
+    def _target_quadrics(
+        self, coef: tuple[FloatArray, FloatArray | None]
+    ) -> tuple[FloatArray, FloatArray | None]:
+        # The target is the local origin: d(t) is the constant coefficient.
+        return coef[0][:, 9], (None if coef[1] is None else coef[1][:, 9])
+
+    def _align(self, X: FloatArray) -> FloatArray:
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        if self._d_ee is not None:
+            return np.asarray(1.0 - (c * self._d_ee[0] + s * self._d_ee[1]), dtype=np.float64)
+        dx = self._target[0] - (X[:, 0] - self._origin[0])
+        dy = self._target[1] - (X[:, 1] - self._origin[1])
+        norm = np.hypot(dx, dy)
+        safe = np.where(norm > 1e-12, norm, 1.0)
+        dot = np.where(norm > 1e-12, (c * dx + s * dy) / safe, 1.0)
+        return np.asarray(1.0 - dot, dtype=np.float64)
+
+    def _shell(self, X: FloatArray, coefs: tuple[FloatArray, FloatArray | None]) -> FloatArray:
+        if self._shell_pts.shape[0] == 0:
+            return np.zeros(X.shape[0])
+        half = 0.5 * self.alpha
+        P = X.shape[0]
+        # tanh argument: alpha (1 - d_out) / 2 and alpha (d_in - 1) / 2.
+        rows = [-half * coefs[0]]
+        rows[0][:, 9] += half
+        if coefs[1] is not None:
+            inner = half * coefs[1]
+            inner[:, 9] -= half
+            rows.append(inner)
+        coef = np.concatenate(rows, axis=0).astype(self.dtype, copy=False)
+        z = coef @ self._shell_feat
+        np.tanh(z, out=z)
+        z += 1
+        if self._inner is not None:
+            prod = z[:P]
+            prod *= z[P:]
+            scale = 0.25
+        else:
+            prod = z
+            scale = 0.5
+        return np.asarray(prod @ self._shell_wk, dtype=np.float64) * (scale / self.normalizer)
+
+    def _chassis(self, X: FloatArray) -> FloatArray:
+        if self._chassis_pts.shape[0] == 0:
+            return np.zeros(X.shape[0])
+        bx = X[:, 0] - self._origin[0]
+        by = X[:, 1] - self._origin[1]
+        coef = np.stack([np.ones_like(bx), -2.0 * bx, -2.0 * by, bx * bx + by * by], axis=1)
+        rho = coef.astype(self.dtype, copy=False) @ self._chassis_feat
+        np.maximum(rho, 0, out=rho)
+        np.sqrt(rho, out=rho)
+        beta = self.dtype.type(self.chassis_sharpness)
+        rho *= -beta
+        rho += self.dtype.type(self.chassis_sharpness * (self.footprint_radius_m + self.delta_m))
+        sp = softplus(rho, out=rho)
+        return np.asarray(sp @ self._chassis_wk, dtype=np.float64) / self.normalizer
+
+    def _reach(self, coefs: tuple[FloatArray, FloatArray | None]) -> FloatArray:
+        d_out, d_in = self._target_quadrics(coefs)
+        k = self.reach_sharpness
+        value = softplus(k * (d_out - 1.0))
+        if d_in is not None:
+            value = value + softplus(k * (1.0 - d_in))
+        return np.asarray(value, dtype=np.float64)
+
+    def terms(self, X: ArrayLike) -> dict[str, FloatArray]:
+        """Unweighted terms ``{"align", "shell", "chassis", "reach"}``, each ``(P,)`` float64."""
+        x = self._poses(X)
+        coefs = self._coefficients(x)
+        return {
+            "align": self._align(x),
+            "shell": self._shell(x, coefs),
+            "chassis": self._chassis(x),
+            "reach": self._reach(coefs),
+        }
+
+    def total_from_terms(self, terms: dict[str, FloatArray]) -> FloatArray:
+        """Eq. (7) plus the reach term from a :meth:`terms` mapping."""
+        w_a, w_s, w_c, w_r = self.weights
+        return np.asarray(
+            w_a * terms["align"]
+            + w_s * terms["shell"]
+            + w_c * terms["chassis"]
+            + w_r * terms["reach"],
+            dtype=np.float64,
+        )
+
+    def __call__(self, X: ArrayLike) -> FloatArray:
+        """Total cost ``(P,)`` (float64) for poses ``X (P, 3)``."""
+        x = self._poses(X)
+        coefs = self._coefficients(x)
+        w_a, w_s, w_c, w_r = self.weights
+        total = w_a * self._align(x) + w_r * self._reach(coefs)
+        if w_s != 0.0:
+            total += w_s * self._shell(x, coefs)
+        if w_c != 0.0:
+            total += w_c * self._chassis(x)
+        return np.asarray(total, dtype=np.float64)
+
+    # ------------------------------------------------------------------ hard checks
+    def target_quadrics(self, X: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """(d_out(t), d_in(t)) of the target per pose, ``(P,)`` each (d_in = +inf: no core)."""
+        x = self._poses(X)
+        d_out, d_in = self._target_quadrics(self._coefficients(x))
+        return d_out.copy(), (np.full(x.shape[0], np.inf) if d_in is None else d_in.copy())
+
+    def target_in_shell(self, X: ArrayLike) -> NDArray[np.bool_]:
+        """Hard reachability: ``d_out(t) <= 1 and d_in(t) >= 1`` per pose, ``(P,)``."""
+        d_out, d_in = self.target_quadrics(X)
+        return np.asarray((d_out <= 1.0) & (d_in >= 1.0), dtype=np.bool_)
+
+    def footprint_hits(self, X: ArrayLike) -> NDArray[np.int64]:
+        """Number of J_chassis points strictly inside the footprint disc r_b, ``(P,)``."""
+        x = self._poses(X)
+        if self._chassis_pts.shape[0] == 0:
+            return np.zeros(x.shape[0], dtype=np.int64)
+        dx = self._chassis_pts[None, :, 0] - (x[:, 0, None] - self._origin[0])
+        dy = self._chassis_pts[None, :, 1] - (x[:, 1, None] - self._origin[1])
+        inside = dx * dx + dy * dy < self.footprint_radius_m**2
+        return np.asarray(inside.sum(axis=1), dtype=np.int64)
+
+
+def _chassis_frame_shell(
+    shell: DualEllipsoidShell, T_base_armbase: Pose3
+) -> tuple[_ShellGeometry, _ShellGeometry | None]:
+    moved = shell.transformed(T_base_armbase)
+    outer = _ShellGeometry(np.array(moved.outer.matrix), np.array(moved.outer.center))
+    inner = (
+        None
+        if moved.inner is None
+        else _ShellGeometry(np.array(moved.inner.matrix), np.array(moved.inner.center))
+    )
+    return outer, inner
+
+
+def _vector3(name: str, value: ArrayLike) -> FloatArray:
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise AnchorValueError(f"{name} must be 3 numbers, got {value!r}") from exc
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise AnchorValueError(f"{name} must be 3 finite numbers [m], got {arr.tolist()}")
+    return arr
+
+
+def build_objective(
+    target_world: ArrayLike,
+    approach_world: ArrayLike,
+    cloud_world: ArrayLike,
+    shell: DualEllipsoidShell,
+    T_base_armbase: Pose3,
+    footprint_radius_m: float,
+    config: RefinerConfig | None = None,
+    *,
+    target_points_world: ArrayLike | None = None,
+    region: CropRegion | None = None,
+    voxel_size_m: float | None = None,
+    dtype: type[np.floating[Any]] | str | None = None,
+) -> Objective:
+    """Build the batched objective J (module docstring) for one target.
+
+    Args:
+        target_world: Target position t ``(3,)`` [m], world frame.
+        approach_world: End-effector approach direction ``(3,)``, world frame (any length > 0).
+        cloud_world: Observed cloud ``(N, 3)`` [m], world frame, N >= 1, finite.
+        shell: Reachability shell in the arm-base frame.
+        T_base_armbase: Arm base in the floor-level chassis frame (includes the standing height).
+        footprint_radius_m: Chassis footprint radius r_b [m] (> 0).
+        config: Weights and term parameters (:class:`~anchor.alignment.RefinerConfig` defaults).
+        target_points_world: The target's own points ``(M, 3)`` [m]; cloud points within
+            ``config.target_points_tolerance_m`` of them are not obstacles.
+        region: Disc holding every candidate chassis origin; points that cannot contribute more
+            than ``config.crop_epsilon`` for any candidate in it are dropped. ``None``: no crop.
+        voxel_size_m: Merge the (cropped) points into weighted voxel centroids of this size [m]
+            (a coarse stage); ``None`` keeps full resolution.
+        dtype: Kernel dtype, ``"float32"`` or ``"float64"`` (default ``config.dtype``).
+
+    Returns:
+        The :class:`Objective`.
+
+    Raises:
+        AnchorValueError: NaN/empty/malformed cloud, non-finite target, zero approach vector,
+            non-positive footprint radius or voxel size.
+    """
+    if config is None:
+        from anchor.alignment.refine import RefinerConfig
+
+        config = RefinerConfig()
+    target = _vector3("target_world", target_world)
+    approach = _vector3("approach_world", approach_world)
+    norm = float(np.linalg.norm(approach))
+    if norm <= 1e-12:
+        raise AnchorValueError(
+            f"approach_world must be a non-zero direction, got {approach.tolist()}"
+        )
+    cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
+    if not (math.isfinite(footprint_radius_m) and footprint_radius_m > 0.0):
+        raise AnchorValueError(f"footprint_radius_m must be > 0 [m], got {footprint_radius_m!r}")
+    if voxel_size_m is not None and not (math.isfinite(voxel_size_m) and voxel_size_m > 0.0):
+        raise AnchorValueError(f"voxel_size_m must be > 0 [m] or None, got {voxel_size_m!r}")
+    dt = np.dtype(config.dtype if dtype is None else dtype)
+    if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {dt}")
+
+    horiz = approach[:2] / norm
+    h = float(np.linalg.norm(horiz))
+    d_ee = horiz / h if h > 1e-6 else None
+
+    # --- which points are obstacles (module docstring) -------------------------------------
+    n_cloud = cloud.shape[0]
+    above_floor = cloud[:, 2] >= config.ground_clearance_m
+    pts = cloud[above_floor]
+    if target_points_world is not None:
+        own = as_points(target_points_world, "target_points_world")
+        if own.shape[0] > 0 and pts.shape[0] > 0:
+            dist, _ = cKDTree(own).query(
+                pts, k=1, distance_upper_bound=config.target_points_tolerance_m
+            )
+            is_target = np.isfinite(dist)
+        else:
+            is_target = np.zeros(pts.shape[0], dtype=bool)
+    else:
+        is_target = np.sum((pts - target) ** 2, axis=1) <= config.target_radius_m**2
+    obstacles = pts[~is_target]
+    normalizer = float(max(obstacles.shape[0], 1))
+    local = obstacles - target
+    horiz_d2 = local[:, 0] ** 2 + local[:, 1] ** 2
+    support = (
+        (horiz_d2 <= config.support_radius_m**2)
+        & (local[:, 2] <= 0.0)
+        & (local[:, 2] >= -config.support_depth_m)
+    )
+    shell_local = local[~support]
+    chassis_local = local[local[:, 2] + target[2] <= config.chassis_height_m]
+
+    outer, inner = _chassis_frame_shell(shell, T_base_armbase)
+    log_eps = math.log(1.0 / config.crop_epsilon)
+    if region is not None:
+        cx = float(region.center_xy[0]) - target[0]
+        cy = float(region.center_xy[1]) - target[1]
+        rad = float(region.radius_m)
+        if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(rad) and rad >= 0.0):
+            raise AnchorValueError(f"region must be finite with radius >= 0, got {region}")
+        # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
+        # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
+        lam = float(np.linalg.eigvalsh(outer.matrix)[0])
+        c_xy = float(np.hypot(outer.center[0], outer.center[1]))
+        rho_min = np.maximum(
+            np.hypot(shell_local[:, 0] - cx, shell_local[:, 1] - cy) - rad - c_xy, 0.0
+        )
+        dz = shell_local[:, 2] + target[2] - outer.center[2]
+        keep = lam * (rho_min**2 + dz**2) < 1.0 + log_eps / config.alpha
+        shell_local = shell_local[keep]
+        # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
+        # rho >= R + ln(1/eps)/beta.
+        reach_c = footprint_radius_m + config.delta_m + log_eps / config.chassis_sharpness
+        rho_c = np.hypot(chassis_local[:, 0] - cx, chassis_local[:, 1] - cy) - rad
+        chassis_local = chassis_local[rho_c < reach_c]
+    shell_w = np.ones(shell_local.shape[0])
+    chassis_w = np.ones(chassis_local.shape[0])
+    if voxel_size_m is not None:
+        shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_size_m)
+        chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_size_m)
+    stats = {
+        "cloud": n_cloud,
+        "floor": int(n_cloud - np.count_nonzero(above_floor)),
+        "target": int(np.count_nonzero(is_target)),
+        "obstacles": int(obstacles.shape[0]),
+        "support": int(np.count_nonzero(support)),
+        "shell": int(shell_local.shape[0]),
+        "chassis": int(chassis_local.shape[0]),
+    }
+    return Objective(
+        origin_world=target,
+        target_local=np.zeros(3),
+        d_ee=d_ee,
+        outer=outer,
+        inner=inner,
+        footprint_radius_m=float(footprint_radius_m),
+        weights=(config.w_a, config.w_s, config.w_c, config.w_r),
+        alpha=config.alpha,
+        chassis_sharpness=config.chassis_sharpness,
+        reach_sharpness=config.reach_sharpness,
+        delta_m=config.delta_m,
+        shell_points_local=np.ascontiguousarray(shell_local),
+        shell_weights=shell_w,
+        chassis_points_local=np.ascontiguousarray(chassis_local),
+        chassis_weights=chassis_w,
+        normalizer=normalizer,
+        region=region,
+        dtype=dt.type,
+        stats=stats,
+    )

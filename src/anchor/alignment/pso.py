@@ -1,0 +1,294 @@
+"""A generic, vectorised particle swarm optimiser (Kennedy and Eberhart; paper ref. [31]).
+
+The whole swarm is evaluated in one batched call ``f(X (P, d)) -> (P,)``, so the cost can be one
+numpy expression over particles x points. Features: linearly decreasing inertia, cognitive and
+social terms, velocity clamping, box bounds (clipping with the outward velocity zeroed), periodic
+dimensions (e.g. a heading theta) wrapped into their range with shortest-way differences, a
+stagnation stop, and bit-for-bit determinism per seed. The returned cost is never worse than the
+best initial particle: the global best only changes on a strict improvement.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray
+
+__all__ = ["PSOResult", "ParticleSwarm", "StopReason", "minimize_pso"]
+
+BatchedCost = Callable[[FloatArray], ArrayLike]
+"""A cost over a swarm: ``(P, d)`` positions -> ``(P,)`` costs (NaN is treated as +inf)."""
+
+
+class StopReason(enum.Enum):
+    """Why a swarm stopped."""
+
+    MAX_ITERATIONS = "max_iterations"
+    """The iteration budget was used up."""
+    STAGNATION = "stagnation"
+    """The global best did not improve by more than the tolerance for ``patience`` iterations."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PSOResult:
+    """Outcome of one swarm run."""
+
+    x: FloatArray
+    """Best position found ``(d,)`` (periodic dimensions wrapped into their range)."""
+    cost: float
+    """Cost at :attr:`x`; never above the best initial particle's cost."""
+    evaluations: int
+    """Particle evaluations spent (particles x batched calls)."""
+    iterations: int
+    """Velocity updates performed (0 means only the initial swarm was evaluated)."""
+    history: FloatArray
+    """Global-best cost after the initial swarm and after each iteration ``(iterations + 1,)``."""
+    stop_reason: StopReason
+    """Why the run stopped."""
+    initial_best_cost: float
+    """Best cost among the initial particles."""
+    personal_best_x: FloatArray
+    """Each particle's best position ``(P, d)``, e.g. to seed a refinement stage."""
+    personal_best_cost: FloatArray
+    """Each particle's best cost ``(P,)``."""
+
+
+def _as_bounds(lower: ArrayLike, upper: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    lo = np.asarray(lower, dtype=np.float64).reshape(-1)
+    hi = np.asarray(upper, dtype=np.float64).reshape(-1)
+    if lo.shape != hi.shape or lo.size == 0:
+        raise AnchorValueError(
+            f"lower and upper bounds must be non-empty with equal shapes, got {lo.shape}, {hi.shape}"
+        )
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(hi <= lo):
+        raise AnchorValueError(
+            f"bounds must be finite with lower < upper in every dimension, got {lo} and {hi}"
+        )
+    return lo, hi
+
+
+@dataclass(frozen=True, slots=True)
+class ParticleSwarm:
+    """Particle swarm settings; :meth:`minimize` runs one optimisation.
+
+    The update is ``v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x)``, ``|v| <= vmax``, with the
+    inertia ``w`` decreasing linearly from :attr:`inertia_start` to :attr:`inertia_end`.
+    """
+
+    particles: int = 32
+    """Swarm size P (>= 2)."""
+    iterations: int = 50
+    """Maximum number of velocity updates (>= 0)."""
+    inertia_start: float = 0.9
+    """Inertia weight at the first iteration."""
+    inertia_end: float = 0.4
+    """Inertia weight at the last iteration."""
+    cognitive: float = 1.5
+    """Attraction c1 to each particle's own best."""
+    social: float = 1.5
+    """Attraction c2 to the swarm's best."""
+    velocity_clamp: float = 0.25
+    """Maximum speed per iteration as a fraction of each dimension's range."""
+    patience: int = 10
+    """Stop after this many iterations without a relative improvement above :attr:`tolerance`."""
+    tolerance: float = 1e-6
+    """Relative improvement of the global best that resets the stagnation counter."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.particles, int) and self.particles >= 2):
+            raise AnchorValueError(f"particles must be an integer >= 2, got {self.particles!r}")
+        if not (isinstance(self.iterations, int) and self.iterations >= 0):
+            raise AnchorValueError(f"iterations must be an integer >= 0, got {self.iterations!r}")
+        for name in ("inertia_start", "inertia_end", "cognitive", "social"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise AnchorValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (math.isfinite(self.velocity_clamp) and self.velocity_clamp > 0.0):
+            raise AnchorValueError(f"velocity_clamp must be > 0, got {self.velocity_clamp!r}")
+        if not (isinstance(self.patience, int) and self.patience >= 1):
+            raise AnchorValueError(f"patience must be an integer >= 1, got {self.patience!r}")
+        if not (math.isfinite(self.tolerance) and self.tolerance >= 0.0):
+            raise AnchorValueError(f"tolerance must be >= 0, got {self.tolerance!r}")
+
+    def minimize(
+        self,
+        f: BatchedCost,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        *,
+        periodic_dims: Sequence[int] = (),
+        seed: int | np.random.Generator | None = None,
+        init: ArrayLike | None = None,
+    ) -> PSOResult:
+        """Minimise ``f`` over the box ``[lower, upper]``.
+
+        Args:
+            f: Batched cost ``(P, d) -> (P,)``; NaN costs count as +inf.
+            lower: Lower bounds ``(d,)``.
+            upper: Upper bounds ``(d,)``; a periodic dimension has period ``upper - lower``.
+            periodic_dims: Indices of dimensions that wrap around (angles).
+            seed: Seed or generator; the same seed gives the same result bit for bit.
+            init: Optional ``(K, d)`` starting positions (K <= P) used as the first particles,
+                clipped/wrapped into the box; the rest are drawn uniformly.
+
+        Returns:
+            The :class:`PSOResult`.
+
+        Raises:
+            AnchorValueError: Bad bounds, dimensions, ``init`` shape, or a cost of the wrong shape.
+        """
+        lo, hi = _as_bounds(lower, upper)
+        d = lo.size
+        periodic = np.zeros(d, dtype=bool)
+        for k in periodic_dims:
+            if not (isinstance(k, (int, np.integer)) and 0 <= int(k) < d):
+                raise AnchorValueError(
+                    f"periodic_dims entries must be dimension indices in [0, {d}), got {k!r}"
+                )
+            periodic[int(k)] = True
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        span = hi - lo
+        p = self.particles
+        x = lo + rng.random((p, d)) * span
+        if init is not None:
+            x0 = np.asarray(init, dtype=np.float64)
+            if x0.ndim == 1:
+                x0 = x0.reshape(1, -1)
+            if x0.ndim != 2 or x0.shape[1] != d or x0.shape[0] > p:
+                raise AnchorValueError(
+                    f"init must have shape (K, {d}) with K <= particles={p}, got {x0.shape}"
+                )
+            if not np.all(np.isfinite(x0)):
+                raise AnchorValueError("init positions must be finite")
+            x[: x0.shape[0]] = x0
+        x = self._project(x, lo, hi, periodic)
+        v = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
+        vmax = self.velocity_clamp * span
+
+        cost = self._evaluate(f, x)
+        evaluations = p
+        pbest_x = x.copy()
+        pbest_c = cost.copy()
+        g = int(np.argmin(pbest_c))
+        gbest_x = pbest_x[g].copy()
+        gbest_c = float(pbest_c[g])
+        initial_best = gbest_c
+        history = [gbest_c]
+        stop = StopReason.MAX_ITERATIONS
+        stale = 0
+        it = 0
+        for it in range(1, self.iterations + 1):
+            frac = (it - 1) / max(self.iterations - 1, 1)
+            w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
+            r1 = rng.random((p, d))
+            r2 = rng.random((p, d))
+            to_p = self._difference(pbest_x, x, span, periodic)
+            to_g = self._difference(gbest_x[None, :], x, span, periodic)
+            v = w * v + self.cognitive * r1 * to_p + self.social * r2 * to_g
+            np.clip(v, -vmax, vmax, out=v)
+            x = x + v
+            # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
+            below = (x < lo) & ~periodic
+            above = (x > hi) & ~periodic
+            v[below | above] = 0.0
+            x = self._project(x, lo, hi, periodic)
+            cost = self._evaluate(f, x)
+            evaluations += p
+            better = cost < pbest_c
+            pbest_x[better] = x[better]
+            pbest_c[better] = cost[better]
+            g = int(np.argmin(pbest_c))
+            previous = gbest_c
+            if pbest_c[g] < gbest_c:
+                gbest_c = float(pbest_c[g])
+                gbest_x = pbest_x[g].copy()
+            history.append(gbest_c)
+            if previous - gbest_c > self.tolerance * max(abs(previous), 1e-12):
+                stale = 0
+            else:
+                stale += 1
+                if stale >= self.patience:
+                    stop = StopReason.STAGNATION
+                    break
+        return PSOResult(
+            x=gbest_x,
+            cost=gbest_c,
+            evaluations=evaluations,
+            iterations=it,
+            history=np.asarray(history),
+            stop_reason=stop,
+            initial_best_cost=initial_best,
+            personal_best_x=pbest_x,
+            personal_best_cost=pbest_c,
+        )
+
+    @staticmethod
+    def _project(x: FloatArray, lo: FloatArray, hi: FloatArray, periodic: np.ndarray) -> FloatArray:
+        out = np.clip(x, lo, hi)
+        if np.any(periodic):
+            span = hi[periodic] - lo[periodic]
+            out[:, periodic] = lo[periodic] + np.mod(x[:, periodic] - lo[periodic], span)
+        return out
+
+    @staticmethod
+    def _difference(
+        a: FloatArray, b: FloatArray, span: FloatArray, periodic: np.ndarray
+    ) -> FloatArray:
+        diff = a - b
+        if np.any(periodic):
+            s = span[periodic]
+            diff[:, periodic] = np.mod(diff[:, periodic] + 0.5 * s, s) - 0.5 * s
+        return np.asarray(diff, dtype=np.float64)
+
+    @staticmethod
+    def _evaluate(f: BatchedCost, x: FloatArray) -> FloatArray:
+        raw = np.asarray(f(x), dtype=np.float64)
+        if raw.shape != (x.shape[0],):
+            raise AnchorValueError(
+                f"the batched cost must return shape ({x.shape[0]},) for {x.shape} positions, "
+                f"got {raw.shape}"
+            )
+        return np.where(np.isnan(raw), np.inf, raw)
+
+
+def minimize_pso(
+    f: BatchedCost,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    *,
+    particles: int = 32,
+    iterations: int = 50,
+    periodic_dims: Sequence[int] = (2,),
+    seed: int | np.random.Generator | None = None,
+    init: ArrayLike | None = None,
+    inertia: tuple[float, float] = (0.9, 0.4),
+    cognitive: float = 1.5,
+    social: float = 1.5,
+    velocity_clamp: float = 0.25,
+    patience: int = 10,
+    tolerance: float = 1e-6,
+) -> PSOResult:
+    """Minimise a batched cost with a particle swarm (see :class:`ParticleSwarm`).
+
+    ``periodic_dims`` defaults to ``(2,)``: the heading theta of an SE(2) pose (x, y, theta). For a
+    problem with fewer than three dimensions pass ``periodic_dims=()``.
+    """
+    swarm = ParticleSwarm(
+        particles=particles,
+        iterations=iterations,
+        inertia_start=inertia[0],
+        inertia_end=inertia[1],
+        cognitive=cognitive,
+        social=social,
+        velocity_clamp=velocity_clamp,
+        patience=patience,
+        tolerance=tolerance,
+    )
+    return swarm.minimize(f, lower, upper, periodic_dims=periodic_dims, seed=seed, init=init)

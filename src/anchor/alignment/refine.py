@@ -1,0 +1,556 @@
+"""Operability-aware base-pose refinement (paper Sec. III-B.2): two-stage coarse-to-fine PSO.
+
+Stage 1 searches the *reach annulus*: the chassis poses from which the target can lie inside the
+shell's outer ellipsoid, parameterised as (r, phi, psi): the chassis origin at distance r and
+bearing phi from the target, heading ``theta = phi + pi + psi`` (psi = 0 faces the target). The
+radii ``[r_min, r_max]`` and the psi range come from the horizontal slice of the outer ellipsoid at
+the target's height (:func:`reach_annulus`). Stage 1 runs on the obstacle cloud cropped to the
+annulus and merged into weighted voxel centroids (``stage1.voxel_m``); stage 2 runs a Cartesian
+swarm in a small window around the stage-1 best on the full-resolution cloud cropped to that window.
+Both stages use the same cost J (:mod:`anchor.alignment.cost`); the result is scored in float64.
+
+A pose is *feasible* when the target is inside the shell (``d_out <= 1, d_in >= 1``), no obstacle
+point lies inside the footprint disc ``r_b`` and, with an occupancy grid, the footprint is known
+free. The result reports the lowest-cost feasible candidate the swarms found, else the lowest-cost
+one with the reasons it is infeasible.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from anchor.alignment.cost import CropRegion, Objective, _vector3, build_objective
+from anchor.alignment.pso import ParticleSwarm, PSOResult
+from anchor.errors import AnchorAdapterError, AnchorValueError
+from anchor.geometry import FloatArray, Pose2, Pose3
+from anchor.reachability.shell import DualEllipsoidShell
+
+__all__ = [
+    "BasePoseRefiner",
+    "FootprintOccupancy",
+    "ReachAnnulus",
+    "RefinementResult",
+    "RefinementStatus",
+    "RefinerConfig",
+    "StageConfig",
+    "StageResult",
+    "reach_annulus",
+]
+
+
+@runtime_checkable
+class FootprintOccupancy(Protocol):
+    """What the refiner needs from an occupancy grid (e.g. ``anchor.world.occupancy``)."""
+
+    def footprint_free(self, centers_xy: FloatArray, radius_m: float) -> NDArray[np.bool_]:
+        """``(P,)``: every cell of the disc ``radius_m`` [m] around ``centers_xy (P, 2)`` is free."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class StageConfig:
+    """One swarm stage."""
+
+    particles: int
+    """Swarm size."""
+    iterations: int
+    """Maximum velocity updates."""
+    voxel_m: float | None = None
+    """Voxel edge [m] the cropped obstacle cloud is merged to (``None``: full resolution)."""
+    window_xy_m: float = 0.15
+    """Stage 2 only: half-width of the (x, y) search window around the stage-1 best [m]."""
+    window_theta_rad: float = 0.175
+    """Stage 2 only: half-width of the heading window around the stage-1 best [rad]."""
+    patience: int = 8
+    """Stop after this many iterations without relative improvement above 1e-6."""
+
+    def __post_init__(self) -> None:
+        if self.particles < 2 or self.iterations < 0 or self.patience < 1:
+            raise AnchorValueError(
+                f"stage needs particles >= 2, iterations >= 0, patience >= 1, got {self}"
+            )
+        if self.voxel_m is not None and not self.voxel_m > 0.0:
+            raise AnchorValueError(f"voxel_m must be > 0 or None, got {self.voxel_m}")
+        if not (self.window_xy_m > 0.0 and self.window_theta_rad > 0.0):
+            raise AnchorValueError(f"stage windows must be > 0, got {self}")
+
+
+def _stage1_default() -> StageConfig:
+    return StageConfig(particles=32, iterations=40, voxel_m=0.05)
+
+
+def _stage2_default() -> StageConfig:
+    return StageConfig(particles=20, iterations=25, voxel_m=None)
+
+
+@dataclass(frozen=True, slots=True)
+class RefinerConfig:
+    """Weights, term parameters and swarm schedule of the refinement.
+
+    Load from YAML/JSON with ``anchor.config.load_config(RefinerConfig, path)``.
+    """
+
+    w_a: float = 1.0
+    """Weight of J_align (Eq. 7)."""
+    w_s: float = 2.0
+    """Weight of J_shell (Eq. 7)."""
+    w_c: float = 10.0
+    """Weight of J_chassis (Eq. 7)."""
+    w_r: float = 1.0
+    """Weight of the target-reachability term J_reach."""
+    alpha: float = 10.0
+    """Sigmoid sharpness alpha of Eq. (9), on the dimensionless quadratic forms d."""
+    chassis_sharpness: float = 50.0
+    """Softplus sharpness beta of Eq. (10) [1/m]: phi(z) = softplus(beta z), z in metres."""
+    reach_sharpness: float = 10.0
+    """Softplus sharpness kappa of J_reach (on d_out(t) - 1 and 1 - d_in(t))."""
+    delta_m: float = 0.05
+    """Footprint safety margin delta of Eq. (10) [m]."""
+    ground_clearance_m: float = 0.03
+    """Points below this height [m] are floor, not obstacles (the floor is z = 0)."""
+    chassis_height_m: float = 1.0
+    """Only points up to this height [m] count for J_chassis and the footprint check."""
+    target_radius_m: float = 0.05
+    """Without ``target_points_world``: cloud points this close [m] to the target are its own."""
+    target_points_tolerance_m: float = 0.01
+    """With ``target_points_world``: cloud points this close [m] to one of them are the target's."""
+    support_radius_m: float = 0.15
+    """J_shell ignores points within this horizontal distance [m] of the target ..."""
+    support_depth_m: float = 0.12
+    """... and at most this far [m] below it: the support surface the gripper approaches over."""
+    crop_epsilon: float = 1e-5
+    """Points whose term contribution is below this for every candidate are cropped."""
+    occupancy_penalty: float = 100.0
+    """Cost added inside the swarms to poses whose footprint is not known free."""
+    stage1: StageConfig = field(default_factory=_stage1_default)
+    """Coarse stage over the reach annulus (voxel-merged cloud)."""
+    stage2: StageConfig = field(default_factory=_stage2_default)
+    """Fine stage in a window around the stage-1 best (full-resolution cloud)."""
+    dtype: Literal["float32", "float64"] = "float32"
+    """Kernel dtype inside the swarms (results are always re-scored in float64)."""
+    seed: int = 0
+    """Default seed of the swarms."""
+
+    def __post_init__(self) -> None:
+        for name in ("w_a", "w_s", "w_c", "w_r", "delta_m", "ground_clearance_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise AnchorValueError(f"RefinerConfig.{name} must be finite and >= 0, got {value}")
+        for name in (
+            "alpha",
+            "chassis_sharpness",
+            "reach_sharpness",
+            "chassis_height_m",
+            "target_radius_m",
+            "target_points_tolerance_m",
+            "support_radius_m",
+            "crop_epsilon",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise AnchorValueError(f"RefinerConfig.{name} must be finite and > 0, got {value}")
+        if not (math.isfinite(self.support_depth_m) and self.support_depth_m >= 0.0):
+            raise AnchorValueError(f"support_depth_m must be >= 0, got {self.support_depth_m}")
+        if self.dtype not in ("float32", "float64"):
+            raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+
+
+class RefinementStatus(enum.Enum):
+    """Outcome of :meth:`BasePoseRefiner.refine`."""
+
+    FEASIBLE = "feasible"
+    """A pose reaching the target with a free footprint was found."""
+    INFEASIBLE = "infeasible"
+    """The swarms found no feasible pose; ``pose`` is the lowest-cost one, ``reasons`` say why."""
+    UNREACHABLE = "unreachable"
+    """No chassis pose can reach the target's height; nothing was optimised."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReachAnnulus:
+    """Chassis poses that can hold the target in the outer ellipsoid (floor plane, target-centred)."""
+
+    r_min_m: float
+    """Smallest chassis-origin-to-target horizontal distance [m]."""
+    r_max_m: float
+    """Largest chassis-origin-to-target horizontal distance [m]."""
+    psi_min_rad: float
+    """Smallest heading offset psi from facing the target [rad]."""
+    psi_max_rad: float
+    """Largest heading offset psi [rad]."""
+    psi_periodic: bool
+    """Whether every heading is possible (psi spans [-pi, pi))."""
+
+
+@dataclass(frozen=True, slots=True)
+class StageResult:
+    """One swarm stage."""
+
+    name: str
+    """``"coarse"`` or ``"fine"``."""
+    pose: Pose2
+    """Stage best chassis pose, world frame."""
+    cost: float
+    """Stage best cost on the stage's own objective."""
+    evaluations: int
+    """Particle evaluations."""
+    iterations: int
+    """Swarm iterations run."""
+    stop_reason: str
+    """Why the swarm stopped."""
+    n_shell_points: int
+    """Points J_shell summed over in this stage."""
+    n_chassis_points: int
+    """Points J_chassis summed over in this stage."""
+    time_s: float
+    """Wall time [s] (objective build + swarm)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RefinementResult:
+    """Outcome of one refinement."""
+
+    status: RefinementStatus
+    """Feasible, infeasible or unreachable."""
+    pose: Pose2
+    """Refined chassis pose (world frame); the best found even when infeasible."""
+    cost: float
+    """Total J at :attr:`pose`, full-resolution objective, float64."""
+    terms: Mapping[str, float]
+    """Unweighted J_align, J_shell, J_chassis, J_reach at :attr:`pose`."""
+    feasible: bool
+    """``status is FEASIBLE``."""
+    reasons: tuple[str, ...]
+    """Why the pose is infeasible (empty when feasible)."""
+    evaluations: int
+    """Particle evaluations over all stages."""
+    time_s: float
+    """Wall time [s]."""
+    stages: tuple[StageResult, ...] = ()
+    """Per-stage results (coarse, fine)."""
+    target_d_out: float = math.inf
+    """d_out of the target at :attr:`pose` (<= 1 inside the outer ellipsoid)."""
+    target_d_in: float = math.inf
+    """d_in of the target at :attr:`pose` (>= 1 outside the inner ellipsoid)."""
+    footprint_hits: int = 0
+    """Obstacle points inside the footprint disc r_b at :attr:`pose`."""
+    annulus: ReachAnnulus | None = None
+    """The stage-1 search region (``None`` when unreachable)."""
+
+
+def reach_annulus(
+    shell: DualEllipsoidShell, T_base_armbase: Pose3, target_height_m: float, samples: int = 720
+) -> ReachAnnulus | None:
+    """The (r, psi) ranges of chassis poses whose outer ellipsoid contains a target at a height.
+
+    Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
+    and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
+    """
+    moved = shell.transformed(T_base_armbase).outer
+    E, c = moved.matrix, moved.center
+    A, e = E[:2, :2], E[:2, 2]
+    w = float(target_height_m) - float(c[2])
+    A_inv_e = np.linalg.solve(A, e)
+    k = 1.0 - E[2, 2] * w * w + w * w * float(e @ A_inv_e)
+    if k <= 0.0:
+        return None
+    q0 = c[:2] - w * A_inv_e
+    lam, V = np.linalg.eigh(A / k)
+    phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    boundary = q0 + (V @ (np.stack([np.cos(phi), np.sin(phi)]) / np.sqrt(lam)[:, None])).T
+    radii = np.hypot(boundary[:, 0], boundary[:, 1])
+    pad = 0.01
+    r_max = float(radii.max()) * 1.001 + pad
+    origin_inside = float(q0 @ (A / k) @ q0) <= 1.0
+    if origin_inside:
+        return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True)
+    r_min = max(float(radii.min()) - pad, 0.0)
+    ref = math.atan2(float(q0[1]), float(q0[0]))
+    bearing = np.mod(np.arctan2(boundary[:, 1], boundary[:, 0]) - ref + math.pi, 2 * math.pi)
+    bearing = bearing - math.pi + ref
+    # psi = -(target bearing in the chassis frame); pad by 2 degrees.
+    lo = -float(bearing.max()) - math.radians(2.0)
+    hi = -float(bearing.min()) + math.radians(2.0)
+    return ReachAnnulus(r_min, r_max, lo, hi, False)
+
+
+def _polar_to_poses(R: FloatArray, target_xy: FloatArray) -> FloatArray:
+    r, phi, psi = R[:, 0], R[:, 1], R[:, 2]
+    X = np.empty_like(R)
+    X[:, 0] = target_xy[0] + r * np.cos(phi)
+    X[:, 1] = target_xy[1] + r * np.sin(phi)
+    X[:, 2] = np.mod(phi + math.pi + psi + math.pi, 2 * math.pi) - math.pi
+    return X
+
+
+def _poses_to_polar(X: FloatArray, target_xy: FloatArray) -> FloatArray:
+    dx, dy = X[:, 0] - target_xy[0], X[:, 1] - target_xy[1]
+    phi = np.arctan2(dy, dx)
+    psi = np.mod(X[:, 2] - phi - math.pi + math.pi, 2 * math.pi) - math.pi
+    return np.stack([np.hypot(dx, dy), phi, psi], axis=1)
+
+
+class BasePoseRefiner:
+    """Refines a navigation endpoint into an operable chassis pose (Eqs. 7-10).
+
+    Args:
+        shell: Reachability shell in the arm-base frame.
+        T_base_armbase: Arm base in the floor-level chassis frame (includes the standing height).
+        footprint_radius_m: Chassis footprint radius r_b [m].
+        config: Weights, term parameters and swarm schedule.
+    """
+
+    def __init__(
+        self,
+        shell: DualEllipsoidShell,
+        T_base_armbase: Pose3,
+        footprint_radius_m: float,
+        config: RefinerConfig | None = None,
+    ) -> None:
+        if not isinstance(shell, DualEllipsoidShell):
+            raise AnchorValueError(
+                f"shell must be a DualEllipsoidShell, got {type(shell).__name__}"
+            )
+        if not isinstance(T_base_armbase, Pose3):
+            raise AnchorValueError(
+                f"T_base_armbase must be a Pose3, got {type(T_base_armbase).__name__}"
+            )
+        if not (math.isfinite(footprint_radius_m) and footprint_radius_m > 0.0):
+            raise AnchorValueError(f"footprint_radius_m must be > 0 [m], got {footprint_radius_m}")
+        self.shell = shell
+        self.T_base_armbase = T_base_armbase
+        self.footprint_radius_m = float(footprint_radius_m)
+        self.config = config if config is not None else RefinerConfig()
+
+    def build_objective(
+        self,
+        target_world: ArrayLike,
+        approach_world: ArrayLike,
+        cloud_world: ArrayLike,
+        *,
+        target_points_world: ArrayLike | None = None,
+        region: CropRegion | None = None,
+        voxel_size_m: float | None = None,
+        dtype: str | None = None,
+    ) -> Objective:
+        """The objective this refiner optimises (see :func:`~anchor.alignment.build_objective`)."""
+        return build_objective(
+            target_world,
+            approach_world,
+            cloud_world,
+            self.shell,
+            self.T_base_armbase,
+            self.footprint_radius_m,
+            self.config,
+            target_points_world=target_points_world,
+            region=region,
+            voxel_size_m=voxel_size_m,
+            dtype=dtype,
+        )
+
+    def refine(
+        self,
+        target_world: ArrayLike,
+        approach_world: ArrayLike,
+        cloud_world: ArrayLike,
+        current_pose: Pose2,
+        *,
+        occupancy: FootprintOccupancy | None = None,
+        target_points_world: ArrayLike | None = None,
+        seed: int | np.random.Generator | None = None,
+    ) -> RefinementResult:
+        """Find a low-cost feasible chassis pose for reaching ``target_world``.
+
+        Args:
+            target_world: Target position ``(3,)`` [m], world frame.
+            approach_world: End-effector approach direction ``(3,)``, world frame.
+            cloud_world: Observed cloud ``(N, 3)`` [m], world frame.
+            current_pose: The navigation endpoint; seeds the coarse swarm when inside the annulus.
+            occupancy: Optional grid; poses whose footprint is not known free are rejected.
+            target_points_world: The target's own points ``(M, 3)`` [m] (not obstacles).
+            seed: Seed or generator (default ``config.seed``).
+
+        Returns:
+            A :class:`RefinementResult`; an infeasible or unreachable target is a status, not an
+            exception.
+
+        Raises:
+            AnchorValueError: NaN/empty cloud, non-finite target, zero approach vector.
+            AnchorAdapterError: ``occupancy.footprint_free`` raised or returned a bad shape.
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        if not isinstance(current_pose, Pose2):
+            raise AnchorValueError(
+                f"current_pose must be a Pose2, got {type(current_pose).__name__}"
+            )
+        target = _vector3("target_world", target_world)
+        rng = (
+            seed
+            if isinstance(seed, np.random.Generator)
+            else np.random.default_rng(cfg.seed if seed is None else seed)
+        )
+        annulus = reach_annulus(self.shell, self.T_base_armbase, float(target[2]))
+        radius = 0.0 if annulus is None else annulus.r_max_m
+        # Validates the approach and the cloud before any optimisation.
+        coarse = self.build_objective(
+            target_world,
+            approach_world,
+            cloud_world,
+            target_points_world=target_points_world,
+            region=CropRegion((float(target[0]), float(target[1])), radius),
+            voxel_size_m=cfg.stage1.voxel_m,
+        )
+        if annulus is None:
+            return RefinementResult(
+                status=RefinementStatus.UNREACHABLE,
+                pose=current_pose,
+                cost=math.inf,
+                terms=MappingProxyType({}),
+                feasible=False,
+                reasons=(
+                    f"target height {target[2]:.3f} m is outside the shell's vertical reach for "
+                    "every chassis pose",
+                ),
+                evaluations=0,
+                time_s=time.perf_counter() - t0,
+            )
+        txy = target[:2]
+        r_b = self.footprint_radius_m
+
+        def penalised(obj: Objective, X: FloatArray) -> FloatArray:
+            cost = obj(X)
+            if occupancy is not None:
+                cost = cost + cfg.occupancy_penalty * ~self._free(occupancy, X, r_b)
+            return cost
+
+        # ---- stage 1: polar swarm over the reach annulus, voxel-merged cloud
+        ts = time.perf_counter()
+        lo1 = np.array([annulus.r_min_m, -math.pi, annulus.psi_min_rad])
+        hi1 = np.array([annulus.r_max_m, math.pi, annulus.psi_max_rad])
+        periodic1: tuple[int, ...] = (1, 2) if annulus.psi_periodic else (1,)
+        polar0 = _poses_to_polar(current_pose.as_array()[None, :], txy)
+        init1 = polar0 if np.all(polar0 >= lo1) and np.all(polar0 <= hi1) else None
+        s1 = cfg.stage1
+        res1 = self._swarm(s1).minimize(
+            lambda R: penalised(coarse, _polar_to_poses(R, txy)),
+            lo1,
+            hi1,
+            periodic_dims=periodic1,
+            seed=rng,
+            init=init1,
+        )
+        best1 = _polar_to_poses(res1.x[None, :], txy)[0]
+        stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
+
+        # ---- stage 2: Cartesian window around the stage-1 best, full-resolution cloud
+        ts = time.perf_counter()
+        s2 = cfg.stage2
+        win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
+        fine = self.build_objective(
+            target_world,
+            approach_world,
+            cloud_world,
+            target_points_world=target_points_world,
+            region=CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
+        )
+        cand1 = _polar_to_poses(res1.personal_best_x, txy)
+        cand1[:, 2] = best1[2] + np.mod(cand1[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
+        inside = np.all(np.abs(cand1 - best1) <= win, axis=1)
+        order = np.argsort(res1.personal_best_cost[inside], kind="stable")
+        init2 = np.vstack([best1[None, :], cand1[inside][order]])[: max(s2.particles // 2, 1)]
+        res2 = self._swarm(s2).minimize(
+            lambda X: penalised(fine, X), best1 - win, best1 + win, seed=rng, init=init2
+        )
+        stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
+
+        # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
+        exact = fine.with_dtype(np.float64)
+        cands = np.vstack([res2.x[None, :], res2.personal_best_x, best1[None, :]])
+        cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
+        costs = exact(cands)
+        d_out, d_in = exact.target_quadrics(cands)
+        hits = exact.footprint_hits(cands)
+        ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0)
+        free = np.ones(cands.shape[0], dtype=bool)
+        if occupancy is not None:
+            free = self._free(occupancy, cands, r_b)
+            ok &= free
+        pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
+        x = cands[pick]
+        terms = {k: float(v[0]) for k, v in exact.terms(x[None, :]).items()}
+        reasons: list[str] = []
+        if not d_out[pick] <= 1.0:
+            reasons.append(
+                f"target outside the shell's outer ellipsoid (d_out = {d_out[pick]:.3f} > 1)"
+            )
+        if not d_in[pick] >= 1.0:
+            reasons.append(f"target inside the shell's inner core (d_in = {d_in[pick]:.3f} < 1)")
+        if hits[pick] > 0:
+            reasons.append(
+                f"{int(hits[pick])} obstacle point(s) inside the footprint radius {r_b:.3f} m"
+            )
+        if not free[pick]:
+            reasons.append("footprint not known free in the occupancy grid")
+        feasible = not reasons
+        return RefinementResult(
+            status=RefinementStatus.FEASIBLE if feasible else RefinementStatus.INFEASIBLE,
+            pose=Pose2.from_array(x),
+            cost=float(costs[pick]),
+            terms=MappingProxyType(terms),
+            feasible=feasible,
+            reasons=tuple(reasons),
+            evaluations=res1.evaluations + res2.evaluations + int(cands.shape[0]),
+            time_s=time.perf_counter() - t0,
+            stages=(stage1, stage2),
+            target_d_out=float(d_out[pick]),
+            target_d_in=float(d_in[pick]),
+            footprint_hits=int(hits[pick]),
+            annulus=annulus,
+        )
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _swarm(stage: StageConfig) -> ParticleSwarm:
+        return ParticleSwarm(
+            particles=stage.particles, iterations=stage.iterations, patience=stage.patience
+        )
+
+    @staticmethod
+    def _stage_result(
+        name: str, x: FloatArray, res: PSOResult, obj: Objective, elapsed: float
+    ) -> StageResult:
+        return StageResult(
+            name=name,
+            pose=Pose2.from_array(x),
+            cost=res.cost,
+            evaluations=res.evaluations,
+            iterations=res.iterations,
+            stop_reason=res.stop_reason.value,
+            n_shell_points=obj.n_shell_points,
+            n_chassis_points=obj.n_chassis_points,
+            time_s=elapsed,
+        )
+
+    @staticmethod
+    def _free(occupancy: Any, X: FloatArray, radius_m: float) -> NDArray[np.bool_]:
+        try:
+            free = np.asarray(occupancy.footprint_free(np.ascontiguousarray(X[:, :2]), radius_m))
+        except Exception as exc:
+            raise AnchorAdapterError(
+                f"occupancy.footprint_free raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if free.shape != (X.shape[0],):
+            raise AnchorAdapterError(
+                f"occupancy.footprint_free must return ({X.shape[0]},) booleans, got {free.shape}"
+            )
+        return np.asarray(free, dtype=bool)

@@ -1,0 +1,255 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from anchor.alignment import CropRegion, RefinerConfig, build_objective, softplus
+from anchor.errors import AnchorValueError
+from anchor.geometry import Pose2, Pose3
+from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
+
+MOUNT = Pose3.from_translation([0.05, 0.0, 0.35])
+
+
+def analytic_shell(inner=True):
+    outer = Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7])
+    core = Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28) if inner else None
+    return DualEllipsoidShell(outer, core)
+
+
+def random_rotation(rng):
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def random_problem(rng):
+    outer = Ellipsoid.from_axes(
+        rng.uniform(-0.2, 0.3, 3), rng.uniform(0.4, 0.9, 3), random_rotation(rng)
+    )
+    inner = None
+    if rng.random() < 0.8:
+        inner = Ellipsoid.from_axes(
+            rng.uniform(-0.1, 0.1, 3), rng.uniform(0.1, 0.3, 3), random_rotation(rng)
+        )
+    shell = DualEllipsoidShell(outer, inner)
+    mount = Pose3(random_rotation(rng), rng.uniform([-0.1, -0.1, 0.2], [0.1, 0.1, 0.5]))
+    origin = rng.uniform(-20, 20, 2)
+    target = np.array([origin[0], origin[1], rng.uniform(0.2, 1.0)])
+    cloud = np.column_stack(
+        [
+            origin[0] + rng.uniform(-1.5, 1.5, 300),
+            origin[1] + rng.uniform(-1.5, 1.5, 300),
+            rng.uniform(0.0, 1.5, 300),
+        ]
+    )
+    approach = rng.normal(size=3)
+    poses = np.column_stack(
+        [
+            origin[0] + rng.uniform(-1, 1, 7),
+            origin[1] + rng.uniform(-1, 1, 7),
+            rng.uniform(-4, 4, 7),
+        ]
+    )
+    return shell, mount, target, cloud, approach, poses
+
+
+def reference_terms(obj, shell, mount, target, approach, pose, r_b, cfg):
+    """Plain per-point evaluation of Eqs. (8)-(10) and J_reach through Pose3 transforms."""
+    T_world_arm = Pose2(*pose).to_pose3() @ mount
+    T_arm_world = T_world_arm.inverse()
+    heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    d_ee = np.asarray(approach[:2], dtype=float)
+    if np.linalg.norm(d_ee) / np.linalg.norm(approach) > 1e-6:
+        d_ee = d_ee / np.linalg.norm(d_ee)
+    else:
+        d_ee = (target[:2] - pose[:2]) / np.linalg.norm(target[:2] - pose[:2])
+    align = 1.0 - float(heading @ d_ee)
+
+    def sig(z):
+        return 1.0 / (1.0 + math.exp(-z)) if z > -700 else 0.0
+
+    shell_sum = 0.0
+    for p in obj.shell_points_world():
+        q = T_arm_world.apply(p)
+        value = sig(cfg.alpha * (1.0 - float(shell.outer.distance(q))))
+        if shell.inner is not None:
+            value *= sig(cfg.alpha * (float(shell.inner.distance(q)) - 1.0))
+        shell_sum += value
+    chassis_sum = 0.0
+    for p in obj.chassis_points_world():
+        dist = math.hypot(p[0] - pose[0], p[1] - pose[1])
+        chassis_sum += float(np.logaddexp(0.0, cfg.chassis_sharpness * (r_b + cfg.delta_m - dist)))
+    qt = T_arm_world.apply(target)
+    reach = float(np.logaddexp(0.0, cfg.reach_sharpness * (float(shell.outer.distance(qt)) - 1)))
+    if shell.inner is not None:
+        reach += float(
+            np.logaddexp(0.0, cfg.reach_sharpness * (1 - float(shell.inner.distance(qt))))
+        )
+    return {
+        "align": align,
+        "shell": shell_sum / obj.normalizer,
+        "chassis": chassis_sum / obj.normalizer,
+        "reach": reach,
+    }
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_every_term_matches_the_per_point_reference_in_float64(seed):
+    rng = np.random.default_rng(seed)
+    shell, mount, target, cloud, approach, poses = random_problem(rng)
+    cfg = RefinerConfig(
+        alpha=float(rng.uniform(2, 20)), chassis_sharpness=float(rng.uniform(1, 80))
+    )
+    obj = build_objective(target, approach, cloud, shell, mount, 0.4, cfg, dtype="float64")
+    assert obj.n_shell_points > 0 and obj.n_chassis_points > 0
+    terms = obj.terms(poses)
+    for k, pose in enumerate(poses):
+        ref = reference_terms(obj, shell, mount, target, approach, pose, 0.4, cfg)
+        for name, value in ref.items():
+            assert terms[name][k] == pytest.approx(value, abs=1e-9, rel=1e-9), name
+    total = obj(poses)
+    np.testing.assert_allclose(total, obj.total_from_terms(terms), rtol=0, atol=1e-12)
+    expected = (
+        cfg.w_a * terms["align"]
+        + cfg.w_s * terms["shell"]
+        + cfg.w_c * terms["chassis"]
+        + cfg.w_r * terms["reach"]
+    )
+    np.testing.assert_allclose(total, expected, rtol=0, atol=1e-12)
+
+
+def test_vertical_approach_faces_the_target():
+    shell = analytic_shell()
+    target = np.array([1.0, 2.0, 0.7])
+    cloud = np.array([[5.0, 5.0, 0.5]])
+    obj = build_objective(target, [0, 0, -1], cloud, shell, MOUNT, 0.4, dtype="float64")
+    poses = np.array([[0.5, 2.0, 0.0], [0.5, 2.0, math.pi], [1.0, 1.5, math.pi / 2]])
+    align = obj.terms(poses)["align"]
+    np.testing.assert_allclose(align, [0.0, 2.0, 0.0], atol=1e-12)
+
+
+def test_point_selection_semantics():
+    shell = analytic_shell()
+    target = np.array([0.0, 0.0, 0.8])
+    cfg = RefinerConfig()
+    pts = np.array(
+        [
+            [0.5, 0.5, 0.01],  # floor
+            [0.01, 0.0, 0.81],  # the target's own point
+            [0.1, 0.0, 0.72],  # support under the target: chassis only
+            [0.4, 0.0, 0.72],  # table top further away: both
+            [0.3, 0.3, 1.4],  # above the chassis: shell only
+        ]
+    )
+    obj = build_objective(target, [1, 0, 0], pts, shell, MOUNT, 0.4, cfg, dtype="float64")
+    assert obj.stats["floor"] == 1 and obj.stats["target"] == 1 and obj.stats["support"] == 1
+    assert obj.normalizer == 3
+    shell_pts = {tuple(np.round(p, 6)) for p in obj.shell_points_world()}
+    chassis_pts = {tuple(np.round(p, 6)) for p in obj.chassis_points_world()}
+    assert shell_pts == {(0.4, 0.0, 0.72), (0.3, 0.3, 1.4)}
+    assert chassis_pts == {(0.1, 0.0, 0.72), (0.4, 0.0, 0.72)}
+    # With explicit target points, only cloud points on them are the target's.
+    own = np.array([[0.01, 0.0, 0.81]])
+    obj2 = build_objective(target, [1, 0, 0], pts, shell, MOUNT, 0.4, cfg, target_points_world=own)
+    assert obj2.stats["target"] == 1 and obj2.normalizer == 3
+
+
+def test_cropping_changes_each_term_by_less_than_epsilon():
+    rng = np.random.default_rng(4)
+    shell = analytic_shell()
+    target = np.array([3.0, -1.0, 0.75])
+    cloud = np.column_stack(
+        [rng.uniform(-2, 8, 20000), rng.uniform(-6, 4, 20000), rng.uniform(0, 2, 20000)]
+    )
+    region = CropRegion((3.0, -1.0), 0.9)
+    full = build_objective(target, [1, 1, 0], cloud, shell, MOUNT, 0.4, dtype="float64")
+    cropped = build_objective(
+        target, [1, 1, 0], cloud, shell, MOUNT, 0.4, region=region, dtype="float64"
+    )
+    assert cropped.n_shell_points < 0.5 * full.n_shell_points
+    assert cropped.n_chassis_points < 0.5 * full.n_chassis_points
+    assert cropped.normalizer == full.normalizer
+    r = 0.9 * np.sqrt(rng.random(50))
+    a = rng.uniform(-np.pi, np.pi, 50)
+    poses = np.column_stack([3.0 + r * np.cos(a), -1.0 + r * np.sin(a), rng.uniform(-4, 4, 50)])
+    t_full, t_crop = full.terms(poses), cropped.terms(poses)
+    for name in ("shell", "chassis"):
+        assert np.max(np.abs(t_full[name] - t_crop[name])) < 1e-5
+        assert np.max(np.abs(t_full[name])) > 1e-3
+
+
+def test_tiny_voxels_reproduce_the_full_objective_and_float32_is_close():
+    rng = np.random.default_rng(2)
+    shell, mount, target, cloud, approach, poses = random_problem(rng)
+    full = build_objective(target, approach, cloud, shell, mount, 0.4, dtype="float64")
+    vox = build_objective(
+        target, approach, cloud, shell, mount, 0.4, voxel_size_m=1e-6, dtype="float64"
+    )
+    np.testing.assert_allclose(vox(poses), full(poses), rtol=1e-10, atol=1e-12)
+    coarse = build_objective(target, approach, cloud, shell, mount, 0.4, voxel_size_m=0.2)
+    assert coarse.n_shell_points < full.n_shell_points
+    f32 = full.with_dtype("float32")
+    assert f32.dtype == np.float32
+    np.testing.assert_allclose(f32(poses), full(poses), rtol=1e-4, atol=1e-5)
+
+
+def test_softplus_is_stable_and_matches_logaddexp():
+    z = np.array([-1000.0, -30.0, -1.0, 0.0, 1.0, 30.0, 1000.0])
+    np.testing.assert_allclose(softplus(z), np.logaddexp(0.0, z), rtol=1e-15, atol=1e-300)
+    z32 = z.astype(np.float32)
+    assert softplus(z32).dtype == np.float32
+    assert np.all(np.isfinite(softplus(z32)))
+
+
+def test_hard_checks():
+    shell = analytic_shell()
+    target = np.array([0.0, 0.0, 0.8])
+    cloud = np.array([[1.0, 0.0, 0.3], [1.2, 0.0, 0.3]])
+    obj = build_objective(target, [1, 0, 0], cloud, shell, MOUNT, 0.4)
+    poses = np.array([[-0.6, 0.0, 0.0], [-3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.1, 0.0, 0.0]])
+    inside = obj.target_in_shell(poses)
+    for pose, flag in zip(poses, inside, strict=True):
+        T = Pose2(*pose).to_pose3() @ MOUNT
+        assert flag == bool(shell.contains(T.inverse().apply(target)[None, :])[0])
+    assert list(inside[:2]) == [True, False]
+    np.testing.assert_array_equal(obj.footprint_hits(poses), [0, 0, 0, 2])
+
+
+@pytest.mark.parametrize(
+    ("cloud", "match"),
+    [
+        (np.array([[0.0, 0.0, np.nan]]), "non-finite"),
+        (np.zeros((0, 3)), "empty"),
+        (np.zeros((4, 2)), "shape"),
+    ],
+)
+def test_bad_clouds_raise(cloud, match):
+    with pytest.raises(AnchorValueError, match=match):
+        build_objective([0, 0, 0.7], [1, 0, 0], cloud, analytic_shell(), MOUNT, 0.4)
+
+
+def test_bad_arguments_raise():
+    cloud = np.ones((3, 3))
+    shell = analytic_shell()
+    with pytest.raises(AnchorValueError, match="approach"):
+        build_objective([0, 0, 0.7], [0, 0, 0], cloud, shell, MOUNT, 0.4)
+    with pytest.raises(AnchorValueError, match="target_world"):
+        build_objective([0, np.nan, 0.7], [1, 0, 0], cloud, shell, MOUNT, 0.4)
+    with pytest.raises(AnchorValueError, match="footprint"):
+        build_objective([0, 0, 0.7], [1, 0, 0], cloud, shell, MOUNT, 0.0)
+    obj = build_objective([0, 0, 0.7], [1, 0, 0], cloud, shell, MOUNT, 0.4)
+    with pytest.raises(AnchorValueError, match="poses"):
+        obj(np.zeros((2, 2)))
+    with pytest.raises(AnchorValueError, match="dtype"):
+        obj.with_dtype("float16")
