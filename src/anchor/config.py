@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
-from pydantic import ConfigDict, TypeAdapter, ValidationError
+from pydantic import ConfigDict, PydanticUserError, TypeAdapter, ValidationError
 
 from anchor.errors import AnchorConfigError
 
@@ -49,6 +50,22 @@ def read_mapping(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def _reject_unknown_keys(cls: Any, data: Any, where: str) -> None:
+    """Raise on keys that are not fields of the (nested) config dataclass ``cls``."""
+    if not (dataclasses.is_dataclass(cls) and isinstance(data, Mapping)):
+        return
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(str(k) for k in data if k not in names)
+    if unknown:
+        raise AnchorConfigError(
+            f"invalid {getattr(cls, '__name__', cls)} config: unknown field(s) {', '.join(where + u for u in unknown)}"
+            f"; valid fields: {', '.join(sorted(names))}"
+        )
+    for name, value in data.items():
+        _reject_unknown_keys(hints.get(name), value, f"{where}{name}.")
+
+
 def load_config(cls: type[T], source: str | Path | Mapping[str, Any]) -> T:
     """Validate ``source`` (a path or a mapping) into the dataclass ``cls``.
 
@@ -60,7 +77,12 @@ def load_config(cls: type[T], source: str | Path | Mapping[str, Any]) -> T:
     data = dict(source) if isinstance(source, Mapping) else read_mapping(source)
     if not dataclasses.is_dataclass(cls):
         raise AnchorConfigError(f"{cls!r} is not a config dataclass")
-    adapter: TypeAdapter[T] = TypeAdapter(cls, config=ConfigDict(extra="forbid", strict=False))
+    try:
+        adapter: TypeAdapter[T] = TypeAdapter(cls, config=ConfigDict(extra="forbid", strict=False))
+    except PydanticUserError:
+        # pydantic >= 2.10 refuses a config for dataclasses: check unknown keys ourselves.
+        _reject_unknown_keys(cls, data, "")
+        adapter = TypeAdapter(cls)
     try:
         return adapter.validate_python(data)
     except ValidationError as exc:
