@@ -11,6 +11,10 @@ from anchor.planning.domain import ACTION_COSTS as ACTION_COSTS
 from anchor.planning.domain import ACTIONS as ACTIONS
 from anchor.planning.domain import PREDICATES as PREDICATES
 from anchor.planning.domain import domain_text as domain_text
+from anchor.planning.fast_downward import FastDownwardPlanner as FastDownwardPlanner
+from anchor.planning.generators import LLMProblemGenerator as LLMProblemGenerator
+from anchor.planning.generators import ProblemGenerator as ProblemGenerator
+from anchor.planning.generators import TemplateProblemGenerator as TemplateProblemGenerator
 from anchor.planning.planner import CandidatePlan as CandidatePlan
 from anchor.planning.planner import PlanCheck as PlanCheck
 from anchor.planning.planner import PlannedAction as PlannedAction
@@ -21,16 +25,23 @@ from anchor.planning.planner import SearchOutcome as SearchOutcome
 from anchor.planning.receding import ActionExecutor as ActionExecutor
 from anchor.planning.receding import ActionOutcome as ActionOutcome
 from anchor.planning.receding import CycleRecord as CycleRecord
+from anchor.planning.receding import CycleTimings as CycleTimings
+from anchor.planning.receding import DefaultRecovery as DefaultRecovery
 from anchor.planning.receding import DriverResult as DriverResult
 from anchor.planning.receding import DriverStatus as DriverStatus
 from anchor.planning.receding import RecedingHorizonDriver as RecedingHorizonDriver
 from anchor.planning.receding import RecoveryDecision as RecoveryDecision
 from anchor.planning.receding import RecoveryHook as RecoveryHook
 from anchor.planning.receding import ReplanKind as ReplanKind
+from anchor.planning.receding import StateSource as StateSource
 from anchor.planning.render import ProblemText as ProblemText
 from anchor.planning.render import render_problem as render_problem
+from anchor.planning.search import ReferencePlanner as ReferencePlanner
 from anchor.planning.spec import TaskObject as TaskObject
 from anchor.planning.spec import TaskSpec as TaskSpec
+from anchor.planning.validate import ProblemValidationError as ProblemValidationError
+from anchor.planning.validate import parse_problem_reply as parse_problem_reply
+from anchor.planning.validate import validate_plan as validate_plan
 
 render = render_problem
 """Alias of :func:`render_problem`."""

@@ -402,6 +402,16 @@ def up_problem(problem: ProblemText) -> Any:
     return up, objects
 
 
+_SUPPORTED: list[bool] = []
+
+
+def _validator_supports_domain(validator: Any, up: Any) -> bool:
+    """Whether the validator supports the domain's problem kind (computed on first use only)."""
+    if not _SUPPORTED:
+        _SUPPORTED.append(bool(validator.supports(up.kind)))
+    return _SUPPORTED[0]
+
+
 def validate_plan(problem: ProblemText, actions: tuple[PlannedAction, ...]) -> PlanCheck:
     """Check ``actions`` with unified-planning's ``SequentialPlanValidator``.
 
@@ -425,6 +435,8 @@ def validate_plan(problem: ProblemText, actions: tuple[PlannedAction, ...]) -> P
             return PlanCheck(False, None, f"{action}: wrong number of arguments")
         instances.append(plans.ActionInstance(up_action, [objects[a] for a in action.args]))
     validator = validator_mod.SequentialPlanValidator()
+    if _validator_supports_domain(validator, up):
+        validator.skip_checks = True  # the kind is the domain's, checked once below
     try:
         result = validator.validate(up, plans.SequentialPlan(instances))
     except Exception as exc:
