@@ -9,7 +9,7 @@ from types import MappingProxyType
 
 from anchor.errors import AnchorValueError
 
-__all__ = ["ROBOT", "Atom", "Evidence", "SymbolicState"]
+__all__ = ["ROBOT", "Atom", "Evidence", "EvidenceView", "SymbolicState"]
 
 ROBOT = "robot"
 """The PDDL object name of the robot in every problem."""
@@ -68,6 +68,14 @@ class Evidence:
     """Which conjunct decided, in words (e.g. ``"target outside the shell"``)."""
 
 
+class EvidenceView(Mapping[Atom, Evidence]):
+    """Base class of immutable (possibly lazily built) evidence mappings.
+
+    :class:`SymbolicState` keeps an ``EvidenceView`` as it is instead of copying it into a dict,
+    so an evaluator can build each atom's evidence on first access.
+    """
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class SymbolicState:
     """S_t = G(A_t): the true ground atoms at time ``t`` and the evidence for every evaluated atom."""
@@ -81,7 +89,8 @@ class SymbolicState:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "atoms", frozenset(self.atoms))
-        object.__setattr__(self, "evidence", MappingProxyType(dict(self.evidence)))
+        if not isinstance(self.evidence, EvidenceView):
+            object.__setattr__(self, "evidence", MappingProxyType(dict(self.evidence)))
 
     @classmethod
     def from_atoms(cls, atoms: Iterable[Atom | str], t: float = 0.0) -> SymbolicState:
