@@ -311,7 +311,7 @@ class ArmModel:
         self.upper: FloatArray = np.array(model.upperPositionLimit, dtype=np.float64)
         """Upper joint limits ``(nq,)``."""
         if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))) or np.any(
-            self.upper - self.lower > 4.0 * math.pi
+            self.upper - self.lower > 4.0 * math.pi + 1e-6
         ):
             raise AnchorValueError(
                 f"chain joints need finite limits within 4 pi, got lower={self.lower.tolist()}, "
