@@ -25,15 +25,15 @@ _PROBES = [(0.0, 0.0, 0.0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (-1, 0, 0), (0, -1,
 
 
 def _phi(o: ObjectAnchor, c: ObjectAnchor) -> float:
-    olo, ohi = o.aabb.lo, o.aabb.hi
-    clo, chi = c.aabb.lo, c.aabb.hi
+    olo, ohi = o.aabb.lo.tolist(), o.aabb.hi.tolist()
+    clo, chi = c.aabb.lo.tolist(), c.aabb.hi.tolist()
     area = (ohi[0] - olo[0]) * (ohi[1] - olo[1])
     if area <= 0.0:
         inside = all(olo[k] >= clo[k] and ohi[k] <= chi[k] for k in (0, 1))
         return 1.0 if inside else 0.0
     w = max(0.0, min(ohi[0], chi[0]) - max(olo[0], clo[0]))
     h = max(0.0, min(ohi[1], chi[1]) - max(olo[1], clo[1]))
-    return min(1.0, max(0.0, w * h / area))
+    return float(min(1.0, max(0.0, w * h / area)))
 
 
 def evaluate_reference(
@@ -65,7 +65,7 @@ def evaluate_reference(
     thr_w = th.min_closed_width_m - (th.width_band_m if previous_loaded else 0.0)
     loaded = bool(gr.closed and gr.current_a >= thr_c and gr.width_m >= thr_w)
     T_ab_w = robot.arm_base_pose.inverse()
-    roi = robot.wrist_roi_points
+    roi_list = robot.wrist_roi_points.tolist()
     objs: dict[str, ObjectAnchor | None] = {
         g.name: None if g.anchor_id is None else anchors.objects.get(g.anchor_id) for g in gs
     }
@@ -79,10 +79,10 @@ def evaluate_reference(
         o = objs[g.name]
         if g.kind != "item" or o is None:
             continue
-        lo = o.aabb.lo - th.roi_match_margin_m
-        hi = o.aabb.hi + th.roi_match_margin_m
+        lo = (o.aabb.lo - th.roi_match_margin_m).tolist()
+        hi = (o.aabb.hi + th.roi_match_margin_m).tolist()
         n = 0
-        for p in roi:
+        for p in roi_list:
             if lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]:
                 n += 1
         counts[g.name] = n
@@ -106,14 +106,14 @@ def evaluate_reference(
             continue
         found = bool(o.stable)
         evidence[a_found] = Evidence(a_found, found, {"stability": o.stability})
-        c = o.centroid
+        c = o.centroid.tolist()
         d = math.hypot(c[0] - robot.base_pose.x, c[1] - robot.base_pose.y)
         thr = th.eps_near_m + (th.near_band_m if a_near in previous else 0.0)
         is_held = held == g.name
         near = d <= thr or is_held
         evidence[a_near] = Evidence(a_near, near, {"distance_m": d}, {"eps_near_m": thr})
         segmented = o.stable and o.points_world.shape[0] >= th.stability_min_points
-        p = T_ab_w.apply(c)
+        p = T_ab_w.apply(o.centroid).tolist()
         probes = [
             [
                 p[0] + th.shell_margin_m * u[0],
@@ -159,8 +159,8 @@ def evaluate_reference(
             vertical = True
             if th.in_vertical_check:
                 tol = th.in_vertical_tolerance_m
-                bottom = o.aabb.lo[2]
-                vertical = c_obj.aabb.lo[2] - tol <= bottom <= c_obj.aabb.hi[2] + tol
+                bottom = float(o.aabb.lo[2])
+                vertical = float(c_obj.aabb.lo[2]) - tol <= bottom <= float(c_obj.aabb.hi[2]) + tol
             holds = phi >= thr and vertical and held != gi.name
             evidence[a_in] = Evidence(a_in, holds, {"phi_xy": phi}, {"eps_in": thr})
             if holds:
