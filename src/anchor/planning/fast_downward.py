@@ -28,7 +28,12 @@ import time
 from pathlib import Path
 from types import MappingProxyType, ModuleType
 
-from anchor.errors import AnchorDependencyError, AnchorPlanningError, AnchorValueError
+from anchor.errors import (
+    AnchorDependencyError,
+    AnchorParseError,
+    AnchorPlanningError,
+    AnchorValueError,
+)
 from anchor.planning.domain import domain_text
 from anchor.planning.planner import (
     CandidatePlan,
@@ -199,7 +204,11 @@ def read_plan_files(directory: Path, start_ns: int | None = None) -> tuple[Candi
             if cost_match:
                 cost = float(cost_match.group(1))
             elif not stripped.startswith(";"):
-                actions.append(PlannedAction.parse(stripped))
+                try:
+                    actions.append(PlannedAction.parse(stripped))
+                except AnchorParseError:
+                    cost = None
+                    break
         if cost is None:
             continue
         found_after = None
@@ -264,6 +273,8 @@ class FastDownwardPlanner(Planner):
                 f"Fast Downward binary {self.downward} is missing or not executable"
             )
         _translator()
+        self.last_search_pid: int | None = None
+        """Process id (and process-group id) of the most recent search child."""
 
     def _search_expression(self, unit_cost: bool) -> str:
         if self.search is not None:
@@ -322,6 +333,7 @@ class FastDownwardPlanner(Planner):
                 raise AnchorPlanningError(
                     f"cannot start Fast Downward {command[0]}: {exc}"
                 ) from exc
+            self.last_search_pid = proc.pid
             timed_out = False
             try:
                 # Limits first: the search cannot allocate before it has read its input.
