@@ -9,7 +9,9 @@ minimises it; ``BasePoseRefiner.refine`` runs the two-stage coarse-to-fine sched
 from anchor.alignment.cost import TERM_NAMES as TERM_NAMES
 from anchor.alignment.cost import CropRegion as CropRegion
 from anchor.alignment.cost import Objective as Objective
+from anchor.alignment.cost import PreparedCloud as PreparedCloud
 from anchor.alignment.cost import build_objective as build_objective
+from anchor.alignment.cost import prepare_cloud as prepare_cloud
 from anchor.alignment.cost import softplus as softplus
 from anchor.alignment.pso import ParticleSwarm as ParticleSwarm
 from anchor.alignment.pso import PSOResult as PSOResult
@@ -33,6 +35,7 @@ __all__ = [
     "Objective",
     "PSOResult",
     "ParticleSwarm",
+    "PreparedCloud",
     "ReachAnnulus",
     "RefinementResult",
     "RefinementStatus",
@@ -42,6 +45,7 @@ __all__ = [
     "StopReason",
     "build_objective",
     "minimize_pso",
+    "prepare_cloud",
     "reach_annulus",
     "softplus",
 ]

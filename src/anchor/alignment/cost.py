@@ -12,7 +12,9 @@ For a floor-level chassis pose x = (x, y, theta) in the world frame (floor = the
   obstacle points expressed in the candidate's arm-base frame.
 * ``J_chassis = 1/|P| sum_p softplus(beta ((r_b + delta) - ||p_xy - c_b||))`` (Eq. 10), with
   ``c_b = (x, y)``, the stable softplus ``max(z, 0) + log1p(exp(-|z|))`` and a sharpness
-  ``beta`` [1/m] (``beta = 1`` is the literal Eq. 10).
+  ``beta`` [1/m] (``beta = 1`` is the literal Eq. 10). Since ``rho >= 0`` bounds
+  ``z <= beta (r_b + delta)``, the kernel uses ``log1p(exp(z))`` (same value to rounding, no
+  overflow, a third of the passes) whenever that bound is <= 60, else the stable form.
 * ``J_reach = softplus(kappa (d_out(t) - 1)) + softplus(kappa (1 - d_in(t)))`` for the target t:
   near zero deep inside the shell, ``ln 2`` on its boundary, growing linearly outside, so the swarm
   is pulled towards poses that reach the target. The hard counterpart is
@@ -54,7 +56,15 @@ from anchor.reachability.shell import DualEllipsoidShell
 if TYPE_CHECKING:
     from anchor.alignment.refine import RefinerConfig
 
-__all__ = ["TERM_NAMES", "CropRegion", "Objective", "build_objective", "softplus"]
+__all__ = [
+    "TERM_NAMES",
+    "CropRegion",
+    "Objective",
+    "PreparedCloud",
+    "build_objective",
+    "prepare_cloud",
+    "softplus",
+]
 
 TERM_NAMES = ("align", "shell", "chassis", "reach")
 """Keys of :meth:`Objective.terms`, in the order of Eq. (7) plus the reachability term."""
@@ -150,6 +160,21 @@ class Objective:
         self._d_ee = d_ee
         self._outer = outer
         self._inner = inner
+        geoms = [outer] if inner is None else [outer, inner]
+        self._geom_matrices = np.array(
+            [
+                [
+                    q.matrix[0, 0],
+                    q.matrix[0, 1],
+                    q.matrix[0, 2],
+                    q.matrix[1, 1],
+                    q.matrix[1, 2],
+                    q.matrix[2, 2],
+                ]
+                for q in geoms
+            ]
+        )
+        self._geom_centers = np.array([q.center for q in geoms])
         self.footprint_radius_m = footprint_radius_m
         """Footprint radius r_b [m]."""
         self.weights = weights
@@ -182,6 +207,7 @@ class Objective:
             dtype=dtype,
         )
         self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
+        self._chassis_plain_softplus = chassis_sharpness * (footprint_radius_m + delta_m) <= 60.0
 
     # ------------------------------------------------------------------ introspection
     @property
@@ -245,38 +271,36 @@ class Objective:
             raise AnchorValueError("poses contain non-finite values")
         return x
 
-    def _quadric_coefficients(self, X: FloatArray, geom: _ShellGeometry) -> FloatArray:
-        """(P, 10) coefficients of d(p) on the monomials of local points, one row per pose.
+    def _coefficients(self, X: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """(P, 10) coefficients of d_out(p) (and d_in(p)) on the monomials of local points.
 
         With the ellipsoid posed by Rz(theta) and the chassis origin (x, y): M = Rz E Rz^T,
-        m = (x, y, 0) + Rz c; d(p) = p^T M p - 2 (M m)^T p + m^T M m (p local).
+        m = (x, y, 0) + Rz c; d(p) = p^T M p - 2 (M m)^T p + m^T M m (p local). Both ellipsoids
+        are processed in one broadcast over ``(G, P)``.
         """
-        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
-        E, cen = geom.matrix, geom.center
-        a, b, d, e, f, g = E[0, 0], E[0, 1], E[0, 2], E[1, 1], E[1, 2], E[2, 2]
+        E, cen = self._geom_matrices, self._geom_centers  # (G, 6), (G, 3)
+        c = np.cos(X[:, 2])[None, :]
+        s = np.sin(X[:, 2])[None, :]
+        a, b, d, e, f, g = (E[:, k, None] for k in range(6))
         cc, ss, cs = c * c, s * s, c * s
         m00 = a * cc - 2.0 * b * cs + e * ss
         m11 = a * ss + 2.0 * b * cs + e * cc
         m01 = (a - e) * cs + b * (cc - ss)
         m02 = c * d - s * f
         m12 = s * d + c * f
-        mx = X[:, 0] - self._origin[0] + c * cen[0] - s * cen[1]
-        my = X[:, 1] - self._origin[1] + s * cen[0] + c * cen[1]
-        mz = cen[2] - self._origin[2]
+        cx, cy, cz = cen[:, 0, None], cen[:, 1, None], cen[:, 2, None]
+        mx = (X[:, 0] - self._origin[0])[None, :] + c * cx - s * cy
+        my = (X[:, 1] - self._origin[1])[None, :] + s * cx + c * cy
+        mz = cz - self._origin[2]
         v0 = m00 * mx + m01 * my + m02 * mz
         v1 = m01 * mx + m11 * my + m12 * mz
         v2 = m02 * mx + m12 * my + g * mz
-        coef = np.empty((X.shape[0], 10))
-        coef[:, 0], coef[:, 1], coef[:, 2] = m00, m11, g
-        coef[:, 3], coef[:, 4], coef[:, 5] = 2.0 * m01, 2.0 * m02, 2.0 * m12
-        coef[:, 6], coef[:, 7], coef[:, 8] = -2.0 * v0, -2.0 * v1, -2.0 * v2
-        coef[:, 9] = mx * v0 + my * v1 + mz * v2
-        return coef
-
-    def _coefficients(self, X: FloatArray) -> tuple[FloatArray, FloatArray | None]:
-        out = self._quadric_coefficients(X, self._outer)
-        inner = None if self._inner is None else self._quadric_coefficients(X, self._inner)
-        return out, inner
+        coef = np.empty((E.shape[0], X.shape[0], 10))
+        coef[:, :, 0], coef[:, :, 1], coef[:, :, 2] = m00, m11, g
+        coef[:, :, 3], coef[:, :, 4], coef[:, :, 5] = 2.0 * m01, 2.0 * m02, 2.0 * m12
+        coef[:, :, 6], coef[:, :, 7], coef[:, :, 8] = -2.0 * v0, -2.0 * v1, -2.0 * v2
+        coef[:, :, 9] = mx * v0 + my * v1 + mz * v2
+        return coef[0], (coef[1] if coef.shape[0] > 1 else None)
 
     def _target_quadrics(
         self, coef: tuple[FloatArray, FloatArray | None]
@@ -332,7 +356,13 @@ class Objective:
         beta = self.dtype.type(self.chassis_sharpness)
         rho *= -beta
         rho += self.dtype.type(self.chassis_sharpness * (self.footprint_radius_m + self.delta_m))
-        sp = softplus(rho, out=rho)
+        if self._chassis_plain_softplus:
+            # z <= beta (r_b + delta) <= 60: log1p(exp(z)) cannot overflow and equals the stable
+            # form to rounding, in two passes instead of six.
+            np.exp(rho, out=rho)
+            sp = np.log1p(rho, out=rho)
+        else:
+            sp = softplus(rho, out=rho)
         return np.asarray(sp @ self._chassis_wk, dtype=np.float64) / self.normalizer
 
     def _reach(self, coefs: tuple[FloatArray, FloatArray | None]) -> FloatArray:
@@ -423,6 +453,94 @@ def _vector3(name: str, value: ArrayLike) -> FloatArray:
     return arr
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class PreparedCloud:
+    """The obstacle split of one cloud for one target (module docstring), reusable across stages."""
+
+    target_world: FloatArray
+    """Target position ``(3,)`` [m], world frame (the local origin)."""
+    approach_world: FloatArray
+    """Unit approach direction ``(3,)``, world frame."""
+    shell_local: FloatArray
+    """J_shell candidate points ``(N, 3)`` relative to the target [m]."""
+    chassis_local: FloatArray
+    """J_chassis candidate points ``(M, 3)`` relative to the target [m]."""
+    normalizer: float
+    """|P|: obstacle count (>= 1)."""
+    stats: dict[str, int]
+    """Point counts: cloud, floor, target, obstacles, support."""
+
+
+def prepare_cloud(
+    target_world: ArrayLike,
+    approach_world: ArrayLike,
+    cloud_world: ArrayLike,
+    config: RefinerConfig | None = None,
+    *,
+    target_points_world: ArrayLike | None = None,
+) -> PreparedCloud:
+    """Validate the inputs and split the cloud into the J_shell and J_chassis point sets.
+
+    Raises:
+        AnchorValueError: NaN/empty/malformed cloud, non-finite target, zero approach vector.
+    """
+    if config is None:
+        from anchor.alignment.refine import RefinerConfig
+
+        config = RefinerConfig()
+    target = _vector3("target_world", target_world)
+    approach = _vector3("approach_world", approach_world)
+    norm = float(np.linalg.norm(approach))
+    if norm <= 1e-12:
+        raise AnchorValueError(
+            f"approach_world must be a non-zero direction, got {approach.tolist()}"
+        )
+    cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
+    n_cloud = cloud.shape[0]
+    local = cloud - target
+    above_floor = cloud[:, 2] >= config.ground_clearance_m
+    local = local[above_floor]
+    d2 = np.einsum("ij,ij->i", local, local)
+    if target_points_world is not None:
+        own = as_points(target_points_world, "target_points_world") - target
+        is_target = np.zeros(local.shape[0], dtype=bool)
+        if own.shape[0] > 0 and local.shape[0] > 0:
+            # Only points near the target can lie on it: query those.
+            reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", own, own))))
+            near = np.flatnonzero(d2 <= (reach + config.target_points_tolerance_m) ** 2)
+            if near.size:
+                dist, _ = cKDTree(own).query(
+                    local[near], k=1, distance_upper_bound=config.target_points_tolerance_m
+                )
+                is_target[near] = np.isfinite(dist)
+    else:
+        is_target = d2 <= config.target_radius_m**2
+    local = local[~is_target]
+    horiz_d2 = local[:, 0] ** 2 + local[:, 1] ** 2
+    support = (
+        (horiz_d2 <= config.support_radius_m**2)
+        & (local[:, 2] <= 0.0)
+        & (local[:, 2] >= -config.support_depth_m)
+    )
+    stats = {
+        "cloud": n_cloud,
+        "floor": int(n_cloud - np.count_nonzero(above_floor)),
+        "target": int(np.count_nonzero(is_target)),
+        "obstacles": int(local.shape[0]),
+        "support": int(np.count_nonzero(support)),
+    }
+    return PreparedCloud(
+        target_world=target,
+        approach_world=approach / norm,
+        shell_local=np.ascontiguousarray(local[~support]),
+        chassis_local=np.ascontiguousarray(
+            local[local[:, 2] + target[2] <= config.chassis_height_m]
+        ),
+        normalizer=float(max(local.shape[0], 1)),
+        stats=stats,
+    )
+
+
 def build_objective(
     target_world: ArrayLike,
     approach_world: ArrayLike,
@@ -436,6 +554,7 @@ def build_objective(
     region: CropRegion | None = None,
     voxel_size_m: float | None = None,
     dtype: type[np.floating[Any]] | str | None = None,
+    prepared: PreparedCloud | None = None,
 ) -> Objective:
     """Build the batched objective J (module docstring) for one target.
 
@@ -454,6 +573,8 @@ def build_objective(
         voxel_size_m: Merge the (cropped) points into weighted voxel centroids of this size [m]
             (a coarse stage); ``None`` keeps full resolution.
         dtype: Kernel dtype, ``"float32"`` or ``"float64"`` (default ``config.dtype``).
+        prepared: A :func:`prepare_cloud` result for these inputs, to skip re-splitting the cloud
+            (then ``target_world``, ``approach_world`` and ``cloud_world`` are not re-read).
 
     Returns:
         The :class:`Objective`.
@@ -466,14 +587,14 @@ def build_objective(
         from anchor.alignment.refine import RefinerConfig
 
         config = RefinerConfig()
-    target = _vector3("target_world", target_world)
-    approach = _vector3("approach_world", approach_world)
-    norm = float(np.linalg.norm(approach))
-    if norm <= 1e-12:
-        raise AnchorValueError(
-            f"approach_world must be a non-zero direction, got {approach.tolist()}"
+    if prepared is None:
+        prepared = prepare_cloud(
+            target_world,
+            approach_world,
+            cloud_world,
+            config,
+            target_points_world=target_points_world,
         )
-    cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
     if not (math.isfinite(footprint_radius_m) and footprint_radius_m > 0.0):
         raise AnchorValueError(f"footprint_radius_m must be > 0 [m], got {footprint_radius_m!r}")
     if voxel_size_m is not None and not (math.isfinite(voxel_size_m) and voxel_size_m > 0.0):
@@ -481,37 +602,12 @@ def build_objective(
     dt = np.dtype(config.dtype if dtype is None else dtype)
     if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
         raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {dt}")
-
-    horiz = approach[:2] / norm
+    target = prepared.target_world
+    horiz = prepared.approach_world[:2]
     h = float(np.linalg.norm(horiz))
     d_ee = horiz / h if h > 1e-6 else None
-
-    # --- which points are obstacles (module docstring) -------------------------------------
-    n_cloud = cloud.shape[0]
-    above_floor = cloud[:, 2] >= config.ground_clearance_m
-    pts = cloud[above_floor]
-    if target_points_world is not None:
-        own = as_points(target_points_world, "target_points_world")
-        if own.shape[0] > 0 and pts.shape[0] > 0:
-            dist, _ = cKDTree(own).query(
-                pts, k=1, distance_upper_bound=config.target_points_tolerance_m
-            )
-            is_target = np.isfinite(dist)
-        else:
-            is_target = np.zeros(pts.shape[0], dtype=bool)
-    else:
-        is_target = np.sum((pts - target) ** 2, axis=1) <= config.target_radius_m**2
-    obstacles = pts[~is_target]
-    normalizer = float(max(obstacles.shape[0], 1))
-    local = obstacles - target
-    horiz_d2 = local[:, 0] ** 2 + local[:, 1] ** 2
-    support = (
-        (horiz_d2 <= config.support_radius_m**2)
-        & (local[:, 2] <= 0.0)
-        & (local[:, 2] >= -config.support_depth_m)
-    )
-    shell_local = local[~support]
-    chassis_local = local[local[:, 2] + target[2] <= config.chassis_height_m]
+    shell_local = prepared.shell_local
+    chassis_local = prepared.chassis_local
 
     outer, inner = _chassis_frame_shell(shell, T_base_armbase)
     log_eps = math.log(1.0 / config.crop_epsilon)
@@ -541,15 +637,9 @@ def build_objective(
     if voxel_size_m is not None:
         shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_size_m)
         chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_size_m)
-    stats = {
-        "cloud": n_cloud,
-        "floor": int(n_cloud - np.count_nonzero(above_floor)),
-        "target": int(np.count_nonzero(is_target)),
-        "obstacles": int(obstacles.shape[0]),
-        "support": int(np.count_nonzero(support)),
-        "shell": int(shell_local.shape[0]),
-        "chassis": int(chassis_local.shape[0]),
-    }
+    stats = dict(prepared.stats)
+    stats["shell"] = int(shell_local.shape[0])
+    stats["chassis"] = int(chassis_local.shape[0])
     return Objective(
         origin_world=target,
         target_local=np.zeros(3),
@@ -566,7 +656,7 @@ def build_objective(
         shell_weights=shell_w,
         chassis_points_local=np.ascontiguousarray(chassis_local),
         chassis_weights=chassis_w,
-        normalizer=normalizer,
+        normalizer=prepared.normalizer,
         region=region,
         dtype=dt.type,
         stats=stats,

@@ -28,7 +28,14 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from anchor.alignment.cost import CropRegion, Objective, _vector3, build_objective
+from anchor.alignment.cost import (
+    CropRegion,
+    Objective,
+    PreparedCloud,
+    _vector3,
+    build_objective,
+    prepare_cloud,
+)
 from anchor.alignment.pso import ParticleSwarm, PSOResult
 from anchor.errors import AnchorAdapterError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3
@@ -341,6 +348,7 @@ class BasePoseRefiner:
         region: CropRegion | None = None,
         voxel_size_m: float | None = None,
         dtype: str | None = None,
+        prepared: PreparedCloud | None = None,
     ) -> Objective:
         """The objective this refiner optimises (see :func:`~anchor.alignment.build_objective`)."""
         return build_objective(
@@ -355,6 +363,7 @@ class BasePoseRefiner:
             region=region,
             voxel_size_m=voxel_size_m,
             dtype=dtype,
+            prepared=prepared,
         )
 
     def refine(
@@ -402,13 +411,16 @@ class BasePoseRefiner:
         annulus = reach_annulus(self.shell, self.T_base_armbase, float(target[2]))
         radius = 0.0 if annulus is None else annulus.r_max_m
         # Validates the approach and the cloud before any optimisation.
+        prepared = prepare_cloud(
+            target, approach_world, cloud_world, cfg, target_points_world=target_points_world
+        )
         coarse = self.build_objective(
-            target_world,
+            target,
             approach_world,
             cloud_world,
-            target_points_world=target_points_world,
             region=CropRegion((float(target[0]), float(target[1])), radius),
             voxel_size_m=cfg.stage1.voxel_m,
+            prepared=prepared,
         )
         if annulus is None:
             return RefinementResult(
@@ -457,11 +469,11 @@ class BasePoseRefiner:
         s2 = cfg.stage2
         win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
         fine = self.build_objective(
-            target_world,
+            target,
             approach_world,
             cloud_world,
-            target_points_world=target_points_world,
             region=CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
+            prepared=prepared,
         )
         cand1 = _polar_to_poses(res1.personal_best_x, txy)
         cand1[:, 2] = best1[2] + np.mod(cand1[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
