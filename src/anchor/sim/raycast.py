@@ -1,0 +1,247 @@
+"""Vectorised analytic ray casting against primitive shapes (boxes, cylinders, tubes, spheres).
+
+All shapes are upright: boxes may be rotated about +z (yaw), cylinders and tubes have a vertical
+axis. Every function takes rays ``(R, 3)`` (unit directions) from one origin ``(3,)`` or from
+origins ``(R, 3)`` and returns hit distances ``(R, P)`` against ``P`` shapes (``inf`` for a miss).
+Shapes that contain the ray origin are ignored (a camera touching a wall still sees the room).
+This replaces a mesh BVH: a room has tens of shapes, and one ``(R, P)`` numpy expression per shape
+kind beats per-ray traversal at these sizes (see ``benchmarks/bench_sim.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from anchor.geometry import FloatArray
+
+__all__ = ["PrimitiveSet", "RayHits", "ray_boxes", "ray_cylinders", "ray_spheres"]
+
+_EPS = 1e-9
+IntArray = NDArray[np.int64]
+
+
+def _rel(origins: FloatArray, centers: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    o = origins.reshape(-1, 1, 3)
+    rel = o - centers[None, :, :]
+    return rel[..., 0], rel[..., 1], rel[..., 2]
+
+
+def ray_boxes(
+    origins: FloatArray, dirs: FloatArray, centers: FloatArray, yaws: FloatArray, halves: FloatArray
+) -> FloatArray:
+    """Slab test against yawed boxes: centres ``(P, 3)``, yaws ``(P,)``, half extents ``(P, 3)``."""
+    c, s = np.cos(yaws)[None, :], np.sin(yaws)[None, :]
+    ox, oy, oz = _rel(origins, centers)
+    lx = c * ox + s * oy
+    ly = -s * ox + c * oy
+    dx = c * dirs[:, 0:1] + s * dirs[:, 1:2]
+    dy = -s * dirs[:, 0:1] + c * dirs[:, 1:2]
+    dz = np.broadcast_to(dirs[:, 2:3], dx.shape)
+    tnear = np.full(dx.shape, -np.inf)
+    tfar = np.full(dx.shape, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for lo, d, h in ((lx, dx, halves[:, 0]), (ly, dy, halves[:, 1]), (oz, dz, halves[:, 2])):
+            safe = np.where(np.abs(d) < _EPS, _EPS, d)
+            inv = 1.0 / safe
+            t1 = (-h[None, :] - lo) * inv
+            t2 = (h[None, :] - lo) * inv
+            np.maximum(tnear, np.minimum(t1, t2), out=tnear)
+            np.minimum(tfar, np.maximum(t1, t2), out=tfar)
+    hit = (tfar >= tnear) & (tnear > _EPS)
+    return np.where(hit, tnear, np.inf)
+
+
+def ray_cylinders(
+    origins: FloatArray,
+    dirs: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    half_heights: FloatArray,
+    capped: NDArray[np.bool_],
+) -> FloatArray:
+    """Vertical cylinders (mid-height centres ``(P, 3)``); uncapped ones are open tubes.
+
+    A tube (``capped[p] = False``) is its lateral surface only, hit from outside or inside.
+    """
+    ox, oy, oz = _rel(origins, centers)
+    dx, dy, dz = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
+    a = dx * dx + dy * dy
+    b = 2.0 * (ox * dx + oy * dy)
+    cc = ox * ox + oy * oy - (radii * radii)[None, :]
+    disc = b * b - 4.0 * a * cc
+    ok = (disc >= 0.0) & (a > _EPS)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    inv2a = np.where(a > _EPS, 0.5 / np.where(a > _EPS, a, 1.0), 0.0)
+    hh = half_heights[None, :]
+    best = np.full(b.shape, np.inf)
+    inside_radius = cc < 0.0
+    inside = inside_radius & (np.abs(oz) <= hh)
+    for sign, allow in ((-1.0, ~inside_radius | ~capped[None, :]), (1.0, ~capped[None, :])):
+        t = (-b + sign * sq) * inv2a
+        z = oz + t * dz
+        valid = ok & allow & (t > _EPS) & (np.abs(z) <= hh)
+        best = np.where(valid & (t < best), t, best)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        safe = np.where(np.abs(dz) < _EPS, _EPS, dz)
+        for zc in (-hh, hh):
+            t = (zc - oz) / safe
+            px = ox + t * dx
+            py = oy + t * dy
+            r2 = px * px + py * py
+            valid = capped[None, :] & (t > _EPS) & (r2 <= (radii * radii)[None, :])
+            best = np.where(valid & (t < best), t, best)
+    # a capped cylinder containing the origin is ignored
+    return np.where(inside & capped[None, :], np.inf, best)
+
+
+def ray_spheres(
+    origins: FloatArray, dirs: FloatArray, centers: FloatArray, radii: FloatArray
+) -> FloatArray:
+    """Spheres: centres ``(P, 3)``, radii ``(P,)``."""
+    ox, oy, oz = _rel(origins, centers)
+    b = ox * dirs[:, 0:1] + oy * dirs[:, 1:2] + oz * dirs[:, 2:3]
+    c = ox * ox + oy * oy + oz * oz - (radii * radii)[None, :]
+    disc = b * b - c
+    t = -b - np.sqrt(np.where(disc >= 0.0, disc, 0.0))
+    return np.where((disc >= 0.0) & (t > _EPS) & (c > 0.0), t, np.inf)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class RayHits:
+    """The nearest hit of each ray."""
+
+    distance_m: FloatArray
+    """Distance along each ray ``(R,)`` [m]; ``inf`` for no hit within range."""
+    owner: IntArray
+    """Owner index of the hit shape ``(R,)``; -1 for no hit."""
+    unoccluded: dict[int, IntArray] = field(default_factory=dict)
+    """For each requested owner, the rays ``(K,)`` that hit it ignoring every other owner."""
+
+
+class PrimitiveSet:
+    """A mutable collection of shapes, each tagged with an integer owner (object, wall, ...)."""
+
+    def __init__(self) -> None:
+        self._boxes: list[tuple[int, FloatArray, float, FloatArray]] = []
+        self._cyls: list[tuple[int, FloatArray, float, float, bool]] = []
+        self._spheres: list[tuple[int, FloatArray, float]] = []
+        self._packed: dict[str, tuple[FloatArray, ...]] | None = None
+
+    def add_box(self, owner: int, center: FloatArray, yaw: float, size: FloatArray) -> None:
+        """A box with full extents ``size`` ``(3,)`` [m] centred at ``center``, rotated by ``yaw``."""
+        self._boxes.append(
+            (owner, np.asarray(center, float), float(yaw), 0.5 * np.asarray(size, float))
+        )
+        self._packed = None
+
+    def add_cylinder(
+        self, owner: int, center: FloatArray, radius: float, height: float, *, capped: bool = True
+    ) -> None:
+        """A vertical cylinder (or open tube when ``capped=False``) centred at ``center``."""
+        self._cyls.append(
+            (owner, np.asarray(center, float), float(radius), 0.5 * float(height), capped)
+        )
+        self._packed = None
+
+    def add_sphere(self, owner: int, center: FloatArray, radius: float) -> None:
+        """A sphere."""
+        self._spheres.append((owner, np.asarray(center, float), float(radius)))
+        self._packed = None
+
+    def remove_owner(self, owner: int) -> None:
+        """Drop every shape of ``owner``."""
+        self._boxes = [b for b in self._boxes if b[0] != owner]
+        self._cyls = [c for c in self._cyls if c[0] != owner]
+        self._spheres = [s for s in self._spheres if s[0] != owner]
+        self._packed = None
+
+    def __len__(self) -> int:
+        return len(self._boxes) + len(self._cyls) + len(self._spheres)
+
+    def _pack(self) -> dict[str, tuple[FloatArray, ...]]:
+        if self._packed is None:
+            b, c, s = self._boxes, self._cyls, self._spheres
+            self._packed = {
+                "box": (
+                    np.array([x[0] for x in b], dtype=np.int64),
+                    np.array([x[1] for x in b]).reshape(-1, 3),
+                    np.array([x[2] for x in b]),
+                    np.array([x[3] for x in b]).reshape(-1, 3),
+                ),
+                "cyl": (
+                    np.array([x[0] for x in c], dtype=np.int64),
+                    np.array([x[1] for x in c]).reshape(-1, 3),
+                    np.array([x[2] for x in c]),
+                    np.array([x[3] for x in c]),
+                    np.array([x[4] for x in c], dtype=bool),
+                ),
+                "sph": (
+                    np.array([x[0] for x in s], dtype=np.int64),
+                    np.array([x[1] for x in s]).reshape(-1, 3),
+                    np.array([x[2] for x in s]),
+                ),
+            }
+        return self._packed
+
+    def cast(
+        self,
+        origin: FloatArray,
+        dirs: FloatArray,
+        max_range_m: float,
+        *,
+        track: tuple[int, ...] = (),
+    ) -> RayHits:
+        """Nearest hits of rays ``dirs`` ``(R, 3)`` (unit) from ``origin`` ``(3,)``.
+
+        Args:
+            origin: Common ray origin [m].
+            dirs: Unit directions ``(R, 3)``.
+            max_range_m: Hits farther than this are dropped [m].
+            track: Owners whose occlusion-free hits to report in :attr:`RayHits.unoccluded`.
+        """
+        origin = np.asarray(origin, dtype=np.float64).reshape(3)
+        packed = self._pack()
+        columns: list[FloatArray] = []
+        owners: list[IntArray] = []
+        b_own, b_c, b_yaw, b_h = packed["box"]
+        if b_own.size:
+            radius = np.linalg.norm(b_h, axis=1)
+            keep = np.linalg.norm(b_c - origin, axis=1) - radius < max_range_m
+            if np.any(keep):
+                columns.append(ray_boxes(origin, dirs, b_c[keep], b_yaw[keep], b_h[keep]))
+                owners.append(b_own[keep])
+        c_own, c_c, c_r, c_hh, c_cap = packed["cyl"]
+        if c_own.size:
+            radius = np.hypot(c_r, c_hh)
+            keep = np.linalg.norm(c_c - origin, axis=1) - radius < max_range_m
+            if np.any(keep):
+                columns.append(
+                    ray_cylinders(origin, dirs, c_c[keep], c_r[keep], c_hh[keep], c_cap[keep])
+                )
+                owners.append(c_own[keep])
+        s_own, s_c, s_r = packed["sph"]
+        if s_own.size:
+            keep = np.linalg.norm(s_c - origin, axis=1) - s_r < max_range_m
+            if np.any(keep):
+                columns.append(ray_spheres(origin, dirs, s_c[keep], s_r[keep]))
+                owners.append(s_own[keep])
+        n = dirs.shape[0]
+        if not columns:
+            return RayHits(np.full(n, np.inf), np.full(n, -1, dtype=np.int64), {})
+        tmat = np.concatenate(columns, axis=1)
+        own = np.concatenate(owners)
+        idx = np.argmin(tmat, axis=1)
+        dist = tmat[np.arange(n), idx]
+        hit = dist <= max_range_m
+        owner = np.where(hit, own[idx], -1)
+        unoccluded = {}
+        for o in track:
+            cols = own == o
+            if np.any(cols):
+                unoccluded[o] = np.flatnonzero(np.any(tmat[:, cols] <= max_range_m, axis=1))
+            else:
+                unoccluded[o] = np.zeros(0, dtype=np.int64)
+        return RayHits(np.where(hit, dist, np.inf), owner.astype(np.int64), unoccluded)

@@ -1,0 +1,39 @@
+# The home office of the paper's experiments (§IV-A), re-created: an office and a living/kitchen
+# room joined by a door.
+name: home_office
+rooms:
+  - {id: office, box: [0.0, 0.0, 5.0, 4.5]}
+  - {id: living, box: [5.0, 0.0, 10.0, 4.5]}
+regions:
+  - {id: desk_area, room: office, box: [0.8, 3.0, 3.4, 4.5]}
+  - {id: bookshelf_area, room: office, box: [0.0, 0.6, 1.3, 2.6]}
+  - {id: side_table_area, room: office, box: [3.6, 0.0, 5.0, 1.4]}
+  - {id: lounge_area, room: living, box: [6.6, 1.4, 8.6, 3.0]}
+  - {id: dining_area, room: living, box: [6.0, 3.2, 8.0, 4.5]}
+  - {id: kitchen_area, room: living, box: [8.8, 1.0, 10.0, 4.0]}
+walls:
+  - {id: south, start: [0.0, 0.0], end: [10.0, 0.0]}
+  - {id: north, start: [0.0, 4.5], end: [10.0, 4.5]}
+  - {id: west, start: [0.0, 0.0], end: [0.0, 4.5]}
+  - {id: east, start: [10.0, 0.0], end: [10.0, 4.5]}
+  - {id: door_south, start: [5.0, 0.0], end: [5.0, 1.5]}
+  - {id: door_north, start: [5.0, 2.6], end: [5.0, 4.5]}
+furniture:
+  - {id: desk, kind: desk, center: [2.0, 4.1], yaw: 0.0, size: [1.6, 0.7, 0.75], region: desk_area}
+  - {id: bookshelf, kind: shelf, center: [0.26, 1.6], yaw: 1.5707963, size: [1.0, 0.4, 1.2], levels: [0.5, 0.85], region: bookshelf_area}
+  - {id: side_table, kind: table, center: [4.3, 0.36], yaw: 3.1415927, size: [0.9, 0.6, 0.6], region: side_table_area}
+  - {id: coffee_table, kind: table, center: [7.6, 2.2], yaw: 0.0, size: [1.2, 0.6, 0.45], region: lounge_area}
+  - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.75], region: dining_area}
+  - {id: kitchen_counter, kind: counter, center: [9.64, 2.5], yaw: -1.5707963, size: [2.4, 0.6, 0.9], region: kitchen_area}
+objects:
+  - {id: orange_1, category: orange, support: dining_table, xy: [6.8, 3.75]}
+  - {id: apple_1, category: apple, support: desk, xy: [2.4, 3.86]}
+  - {id: mug_1, category: mug, support: desk, xy: [1.6, 3.87]}
+  - {id: bottle_1, category: bottle, support: kitchen_counter, xy: [9.48, 2.0]}
+  - {id: block_1, category: block, support: bookshelf, level: 0, xy: [0.38, 1.4]}
+  - {id: cup_1, category: cup, support: coffee_table, xy: [7.3, 2.05]}
+  - {id: can_1, category: can, support: kitchen_counter, xy: [9.48, 3.1]}
+containers:
+  - {id: bowl_1, category: bowl, support: coffee_table, xy: [7.85, 2.1]}
+  - {id: basket_1, category: basket, support: side_table, xy: [4.3, 0.5]}
+robot_start: [2.0, 1.6, 0.0]

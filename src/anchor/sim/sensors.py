@@ -1,0 +1,191 @@
+"""Simulated sensors: the wrist D435i (ray-cast depth), open-vocabulary detection, the Mid-360.
+
+* Depth: one ray per pixel of a ``depth_width_px`` x ``depth_height_px`` pinhole image with the
+  D435i's 87 x 58 degree field of view, cast against the scene's primitives (occlusion is exact).
+  Noise follows the Intel BKM model of FACTS.md: sigma_z = Z^2 s / (f B) with the 640 x 480
+  focal length; pixels beyond ``depth_max_m`` read 0, a fraction ``depth_dropout_prob`` drops out.
+  Depth below ``depth_min_m`` is kept in the frame (the adapter drops it from the cloud and the
+  detections but uses it for the gripper region of interest; see the docs' Limitations).
+* Detection: the "segmenter" knows each pixel's owner. An object answers a query when its
+  category (or a synonym) is the query's noun and every other query word is its colour; recall
+  falls with distance and occlusion (the occlusion-free pixel count comes from the same cast);
+  a visible look-alike is reported as the queried category with the configured probability.
+* Lidar: rings of rays over 360 degrees from the chassis, range noise, blind zone.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from anchor.geometry import FloatArray, Pose3
+from anchor.robots.go2_arx.adapters import Mask2D
+from anchor.robots.go2_arx.transports import CameraIntrinsics
+from anchor.sim.scenario import CATEGORIES
+from anchor.sim.settings import SimSettings
+from anchor.sim.world import SimWorld
+
+__all__ = [
+    "DepthRender",
+    "QueryMatch",
+    "lidar_directions",
+    "match_query",
+    "render_depth",
+    "simulate_detections",
+]
+
+IntArray = NDArray[np.int64]
+
+_WORDS = re.compile(r"[a-z]+")
+
+
+@dataclass(frozen=True)
+class QueryMatch:
+    """A parsed open-vocabulary phrase."""
+
+    category: str | None
+    """The category the phrase names (``None`` when no known noun is in it)."""
+    adjectives: tuple[str, ...]
+    """The remaining words (colours)."""
+
+
+def match_query(query: str) -> QueryMatch:
+    """Parse ``"red mug"`` into its category and adjectives (longest synonym wins)."""
+    text = " ".join(_WORDS.findall(query.lower()))
+    best: tuple[int, str, str] | None = None
+    for name, cat in CATEGORIES.items():
+        for noun in (name, *cat.synonyms):
+            for form in (noun, noun + "s", noun + "es"):
+                hit = re.search(rf"(^| ){re.escape(form)}$", text)
+                if hit and (best is None or len(form) > best[0]):
+                    best = (len(form), name, form)
+    if best is None:
+        return QueryMatch(None, tuple(text.split()))
+    rest = text[: len(text) - len(best[2])].split()
+    rest = [w for w in rest if w not in ("the", "a", "an")]
+    return QueryMatch(best[1], tuple(rest))
+
+
+@dataclass(frozen=True, eq=False)
+class DepthRender:
+    """One rendered depth frame with the ground truth needed by the simulated segmenter."""
+
+    frame_id: int
+    """Frame number."""
+    depth_m: FloatArray
+    """Noisy depth ``(H, W)`` [m], 0 = invalid."""
+    owner: IntArray
+    """Owner index per pixel ``(H, W)`` (-1 = nothing in range)."""
+    unoccluded_pixels: dict[int, int]
+    """Per tracked object owner: pixels it would cover with nothing in front."""
+    T_world_camera: Pose3
+    """The true camera pose."""
+
+
+def render_depth(
+    world: SimWorld,
+    T_world_camera: Pose3,
+    intr: CameraIntrinsics,
+    settings: SimSettings,
+    rng: np.random.Generator,
+    frame_id: int,
+    rays_cam: FloatArray,
+) -> DepthRender:
+    """Ray-cast one depth frame (``rays_cam`` ``(H*W, 3)`` with z = 1 from the intrinsics)."""
+    norms = np.linalg.norm(rays_cam, axis=1)
+    dirs_cam = rays_cam / norms[:, None]
+    dirs_world = dirs_cam @ T_world_camera.rotation.T
+    tracked = tuple(o.index for o in world.objects.values())
+    max_t = settings.depth_max_m * float(norms.max())
+    hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=tracked)
+    z = hits.distance_m * dirs_cam[:, 2]
+    valid = np.isfinite(z) & (z <= settings.depth_max_m)
+    z = np.where(valid, z, 0.0)
+    sigma = z * z * settings.depth_subpixel / (settings.depth_focal_px * settings.depth_baseline_m)
+    noisy = z + sigma * rng.standard_normal(z.shape[0])
+    if settings.depth_dropout_prob > 0.0:
+        valid &= rng.random(z.shape[0]) >= settings.depth_dropout_prob
+    noisy = np.where(valid, np.maximum(noisy, 1e-3), 0.0)
+    owner = np.where(valid, hits.owner, -1)
+    shape = (intr.height, intr.width)
+    return DepthRender(
+        frame_id,
+        noisy.reshape(shape),
+        owner.reshape(shape),
+        {o: int(v.size) for o, v in hits.unoccluded.items()},
+        T_world_camera,
+    )
+
+
+def simulate_detections(
+    world: SimWorld,
+    render: DepthRender,
+    queries: Sequence[str],
+    settings: SimSettings,
+    rng: np.random.Generator,
+) -> list[Mask2D]:
+    """The simulated open-vocabulary segmenter's masks for ``queries`` on ``render``."""
+    owner = render.owner
+    flat = owner.reshape(-1)
+    depth = render.depth_m.reshape(-1)
+    counts = (
+        np.bincount(flat[flat >= 0], minlength=max(world.owner_names) + 1)
+        if np.any(flat >= 0)
+        else np.zeros(1, dtype=np.int64)
+    )
+    cam = render.T_world_camera.translation
+    out: list[Mask2D] = []
+    for query in queries:
+        parsed = match_query(query)
+        if parsed.category is None:
+            continue
+        look_alikes = settings.confusions_for(parsed.category)
+        for obj in world.objects.values():
+            i = obj.index
+            n_vis = int(counts[i]) if i < counts.shape[0] else 0
+            if n_vis < settings.detect_min_pixels:
+                continue
+            cat = obj.spec.category
+            colour_ok = all(a == obj.spec.color for a in parsed.adjectives)
+            true_match = cat == parsed.category and colour_ok
+            p_confuse = look_alikes.get(cat, 0.0) if not true_match else 0.0
+            if not true_match and p_confuse <= 0.0:
+                continue
+            n_free = max(render.unoccluded_pixels.get(i, n_vis), n_vis)
+            occluded = 1.0 - n_vis / n_free
+            if occluded > settings.detect_max_occlusion:
+                continue
+            mask = flat == i
+            dist = float(np.median(depth[mask])) if np.any(mask) else math.inf
+            if not math.isfinite(dist) or dist <= 0.0:
+                dist = float(np.linalg.norm(obj.center - cam))
+            recall = settings.detect_recall_max / (1.0 + (dist / settings.detect_half_range_m) ** 3)
+            recall *= (1.0 - occluded) ** settings.detect_occlusion_exponent
+            u_detect, u_conf, u_noise = rng.random(), rng.random(), rng.standard_normal()
+            if not true_match and u_conf >= p_confuse:
+                continue
+            if u_detect >= recall:
+                continue
+            conf = settings.detect_confidence_mean + settings.detect_confidence_sd * u_noise
+            conf *= 1.0 - 0.5 * occluded
+            if not true_match:
+                conf *= settings.confusion_confidence_factor
+            out.append(
+                Mask2D(query, float(np.clip(conf, 0.05, 0.99)), mask.reshape(owner.shape), i)
+            )
+    return out
+
+
+def lidar_directions(settings: SimSettings) -> FloatArray:
+    """Unit ray directions ``(K, 3)`` of one sweep in the lidar frame (x forward, z up)."""
+    az = np.linspace(-math.pi, math.pi, settings.lidar_azimuth_bins, endpoint=False)
+    el = np.radians(np.asarray(settings.lidar_elevations_deg, dtype=np.float64))
+    aa, ee = np.meshgrid(az, el)
+    return np.stack(
+        [np.cos(ee) * np.cos(aa), np.cos(ee) * np.sin(aa), np.sin(ee)], axis=-1
+    ).reshape(-1, 3)
