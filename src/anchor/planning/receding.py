@@ -355,7 +355,7 @@ class RecedingHorizonDriver:
                 return finish(DriverStatus.SUCCEEDED, f"goal holds after {index} cycle(s)")
             result: PlanResult | None = None
             if pending_retry is not None:
-                action, kind, t2 = pending_retry, ReplanKind.RETRY, clock()
+                action, kind, t2 = pending_retry, ReplanKind.RETRY, t1
             else:
                 kind = next_kind
                 result = self.planner.plan(spec, state)
