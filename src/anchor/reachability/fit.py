@@ -26,9 +26,10 @@ Precision, recall, F1 and IoU are measured on the held-out samples.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -142,6 +143,22 @@ class ShellFit:
 
 
 # ------------------------------------------------------------------------------ validation
+
+
+@contextlib.contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """Run BLAS single-threaded inside the fit.
+
+    The fit's products are tiny; a BLAS thread pool contending for busy cores (parallel
+    samplers, CI) made fits up to 10x slower in wall time.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a core dependency; degrade to the default pool
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 def _as_labels_input(
@@ -454,18 +471,27 @@ def _refine(
     alphas: Sequence[float],
     dual: bool,
     max_iter: int,
+    keep_after: int = 2,
+    keep: int = 2,
 ) -> tuple[_Candidate, int]:
-    """Run the sharpness schedule from every start; best candidate by hard training score."""
+    """Run the sharpness schedule from every start; best candidate by hard training score.
+
+    After ``keep_after`` stages only the ``keep`` starts with the best hard score go on.
+    """
     n = 2 * _N_PARAMS if dual else _N_PARAMS
     bounds: list[tuple[float | None, float | None]] = []
     for _ in range(n // _N_PARAMS):
         bounds += [(None, None)] * 3 + [_LOG_DIAG_BOUNDS] * 3 + [(None, None)] * 3
-    best: _Candidate | None = None
+
+    def score(theta: FloatArray) -> float:
+        return _hard_score(_predict(theta, prep.train, dual), prep.train_y, weight)
+
+    states = [(k, np.array(t, dtype=np.float64)) for k, t in enumerate(starts)]
+    cands = [_Candidate(t, score(t), k, 0, 0) for k, t in states]
     total_iter = 0
-    for k, theta0 in enumerate(starts):
-        theta = np.array(theta0, dtype=np.float64)
-        cands = [(theta, 0, 0)]
-        for stage, alpha in enumerate(alphas, start=1):
+    for stage, alpha in enumerate(alphas, start=1):
+        stage_cands = []
+        for k, theta in states:
             res = minimize(
                 _smooth_objective,
                 theta,
@@ -476,15 +502,16 @@ def _refine(
                 options={"maxiter": max_iter},
             )
             total_iter += int(res.nit)
-            if np.all(np.isfinite(res.x)):
-                theta = np.asarray(res.x, dtype=np.float64)
-            cands.append((theta, stage, int(res.nit)))
-        for th, stage, nit in cands:
-            score = _hard_score(_predict(th, prep.train, dual), prep.train_y, weight)
-            if best is None or score > best.score:
-                best = _Candidate(th, score, k, stage, nit)
-    if best is None:  # pragma: no cover - starts is never empty
-        raise AnchorValueError("no refinement start")
+            new = np.asarray(res.x, dtype=np.float64) if np.all(np.isfinite(res.x)) else theta
+            stage_cands.append(_Candidate(new, score(new), k, stage, int(res.nit)))
+        cands += stage_cands
+        if stage == keep_after and len(stage_cands) > keep:
+            stage_cands = sorted(stage_cands, key=lambda c: -c.score)[:keep]
+        states = [(c.start, c.theta) for c in stage_cands]
+    best = cands[0]
+    for cand in cands[1:]:
+        if cand.score > best.score:
+            best = cand
     return best, total_iter
 
 
@@ -594,8 +621,9 @@ def fit_shell(
     alphas_t = _validate_alphas(alphas)
     if max_iter < 1:
         raise AnchorValueError(f"max_iter must be >= 1, got {max_iter}")
-    prep = _prepare(positions, mu, mu_threshold, holdout_fraction, seed, max_optimiser_samples)
-    single_c, dual_c, details = _fit_prepared(prep, weight, alphas_t, max_iter)
+    with _one_blas_thread():
+        prep = _prepare(positions, mu, mu_threshold, holdout_fraction, seed, max_optimiser_samples)
+        single_c, dual_c, details = _fit_prepared(prep, weight, alphas_t, max_iter)
     return _assemble(
         prep,
         single_c,
@@ -710,10 +738,11 @@ def precision_recall_curve(
     if not ws:
         raise AnchorValueError("weights is empty; pass e.g. [0.5, 0.7, 0.9]")
     alphas_t = _validate_alphas(alphas)
-    prep = _prepare(positions, mu, mu_threshold, holdout_fraction, seed, max_optimiser_samples)
     out = []
-    for w in ws:
-        _, dual_c, _ = _fit_prepared(prep, w, alphas_t, max_iter)
+    with _one_blas_thread():
+        prep = _prepare(positions, mu, mu_threshold, holdout_fraction, seed, max_optimiser_samples)
+        fits = [_fit_prepared(prep, w, alphas_t, max_iter)[1] for w in ws]
+    for w, dual_c in zip(ws, fits, strict=True):
         outer = _ellipsoid(dual_c.theta[:_N_PARAMS], prep.mean, prep.scale)
         inner = _ellipsoid(dual_c.theta[_N_PARAMS:], prep.mean, prep.scale)
         shell = DualEllipsoidShell(outer, inner, float(mu_threshold))
