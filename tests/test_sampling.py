@@ -145,3 +145,22 @@ def test_bad_arguments(arm: ArmModel) -> None:
         sample_manipulability(arm, SMALL, workers=0, progress=False, positions=[[0.3, 0, 0.1]])
     with pytest.raises(AnchorValueError):
         ManipulabilitySamples(np.zeros((2, 3)), np.array([0.5, 1.5]), 1, SMALL, 0)
+
+
+def test_voxel_map_known_answer() -> None:
+    from anchor.reachability.sampling import VoxelMuMap
+
+    pts = np.array([[0.01, 0.01, 0.01], [0.04, 0.02, 0.03], [0.11, 0.01, 0.01], [0.19, 0.19, 0.19]])
+    mu = np.array([0.2, 0.6, 1.0, 0.5])
+    vm = VoxelMuMap.from_samples(pts, mu, 0.1, box_min_m=np.zeros(3), box_max_m=np.full(3, 0.2))
+    assert vm.mu_grid.shape == (2, 2, 2) and vm.n_voxels == 8 and vm.bitmap_nbytes() == 1
+    np.testing.assert_allclose(
+        vm.lookup(
+            np.array([[0.05, 0.05, 0.05], [0.15, 0.05, 0.05], [0.15, 0.15, 0.15], [1, 1, 1]])
+        ),
+        [0.4, 1.0, 0.5, 0.0],
+        rtol=1e-6,
+    )
+    np.testing.assert_array_equal(vm.contains(pts, 0.5), [False, False, True, True])
+    with pytest.raises(AnchorValueError):
+        VoxelMuMap.from_samples(pts, mu, 0.0)

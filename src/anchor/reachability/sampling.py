@@ -39,6 +39,8 @@ from anchor.reachability.kinematics import ArmModel
 __all__ = [
     "ManipulabilitySamples",
     "SamplingConfig",
+    "VoxelMuMap",
+    "grid_positions",
     "orientation_set",
     "sample_manipulability",
 ]
@@ -252,6 +254,81 @@ def grid_positions(arm: ArmModel, config: SamplingConfig) -> FloatArray:
         axes.append(start + res * np.arange(n))
     Z, Y, X = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
     return np.asarray(np.stack((X.ravel(), Y.ravel(), Z.ravel()), axis=1), dtype=np.float64)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class VoxelMuMap:
+    """A dense voxel map of mu (the reachability-map representation, e.g. Reuleaux), for comparison.
+
+    Voxel ``(i, j, k)`` covers ``origin + size * [i, i+1) x [j, j+1) x [k, k+1)`` in the arm-base
+    frame and stores the mean mu of the samples inside it (0 where there are none).
+    """
+
+    origin: FloatArray
+    """Lower corner ``(3,)`` of voxel (0, 0, 0) [m]."""
+    voxel_size_m: float
+    """Edge length of a voxel [m]."""
+    mu_grid: NDArray[np.float32]
+    """Mean mu per voxel ``(nx, ny, nz)``."""
+
+    @classmethod
+    def from_samples(
+        cls,
+        positions: FloatArray,
+        mu: FloatArray,
+        voxel_size_m: float,
+        box_min_m: FloatArray | None = None,
+        box_max_m: FloatArray | None = None,
+    ) -> VoxelMuMap:
+        """Average ``mu`` ``(N,)`` of ``positions`` ``(N, 3)`` into voxels of ``voxel_size_m``.
+
+        The default box extends half a voxel beyond the samples, so samples on a grid of the
+        same spacing are voxel centres.
+
+        Raises:
+            AnchorValueError: Bad shapes or size.
+        """
+        pts = np.asarray(positions, dtype=np.float64)
+        values = np.asarray(mu, dtype=np.float64).reshape(-1)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] != values.shape[0] or not len(pts):
+            raise AnchorValueError(f"need (N, 3) positions and (N,) mu, got {pts.shape}")
+        if not (math.isfinite(voxel_size_m) and voxel_size_m > 0.0):
+            raise AnchorValueError(f"voxel_size_m must be > 0, got {voxel_size_m}")
+        half = 0.5 * voxel_size_m  # grid samples sit at voxel centres by default
+        lo = pts.min(axis=0) - half if box_min_m is None else np.asarray(box_min_m, np.float64)
+        hi = pts.max(axis=0) + half if box_max_m is None else np.asarray(box_max_m, np.float64)
+        shape = np.maximum(np.ceil((hi - lo) / voxel_size_m - 1e-9).astype(np.int64), 1)
+        idx = np.floor((pts - lo) / voxel_size_m).astype(np.int64)
+        idx = np.clip(idx, 0, shape - 1)
+        flat = np.ravel_multi_index(idx.T, tuple(shape))
+        total = np.bincount(flat, weights=values, minlength=int(np.prod(shape)))
+        count = np.bincount(flat, minlength=int(np.prod(shape)))
+        grid = np.where(count > 0, total / np.maximum(count, 1), 0.0).astype(np.float32)
+        return cls(lo, float(voxel_size_m), grid.reshape(tuple(shape)))
+
+    def lookup(self, points: FloatArray) -> NDArray[np.float32]:
+        """Mean mu ``(N,)`` of the voxel of each point ``(N, 3)`` (0 outside the map)."""
+        pts = np.asarray(points, dtype=np.float64)
+        idx = np.floor((pts - self.origin) / self.voxel_size_m).astype(np.int64)
+        shape = np.array(self.mu_grid.shape)
+        inside = np.all((idx >= 0) & (idx < shape), axis=1)
+        out = np.zeros(pts.shape[0], dtype=np.float32)
+        ok = idx[inside]
+        out[inside] = self.mu_grid[ok[:, 0], ok[:, 1], ok[:, 2]]
+        return out
+
+    def contains(self, points: FloatArray, mu_threshold: float) -> NDArray[np.bool_]:
+        """Whether each point's voxel has mean mu >= ``mu_threshold``."""
+        return np.asarray(self.lookup(points) >= mu_threshold, dtype=np.bool_)
+
+    @property
+    def n_voxels(self) -> int:
+        """Number of voxels."""
+        return int(self.mu_grid.size)
+
+    def bitmap_nbytes(self) -> int:
+        """Bytes of the thresholded map at one bit per voxel (its smallest lossless form)."""
+        return (self.n_voxels + 7) // 8
 
 
 # ----------------------------------------------------------------------------- the work
