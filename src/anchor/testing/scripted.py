@@ -202,10 +202,17 @@ def _box_surface(center: FloatArray, size: FloatArray, spacing: float) -> FloatA
 
 
 def scripted_shell() -> DualEllipsoidShell:
-    """The scripted robot's shell: a 0.7 m sphere minus a 0.2 m core, about the shoulder."""
+    """The scripted robot's shell in the arm-base frame.
+
+    A 0.35 m sphere 0.35 m ahead of the shoulder minus a 0.2 m core about the shoulder: a
+    conservative front part of the scripted arm's 0.7 m reach.
+    """
     shoulder = np.array([0.0, 0.0, 0.1])
     return DualEllipsoidShell(
-        Ellipsoid.sphere(shoulder, 0.7), Ellipsoid.sphere(shoulder, 0.2), 0.5, "scripted"
+        Ellipsoid.sphere(shoulder + np.array([0.35, 0.0, 0.0]), 0.35),
+        Ellipsoid.sphere(shoulder, 0.2),
+        0.5,
+        "scripted",
     )
 
 
@@ -361,6 +368,10 @@ class ScriptedScene:
     def tcp_world(self) -> Pose3:
         """T_world_ee for the current base pose and TCP command."""
         return self.model.arm_base_in_world(self.base_pose) @ self.T_armbase_ee
+
+    def ik_check(self, T_armbase_ee: Pose3) -> bool:
+        """Alias of :meth:`reachable`, the scripted arm's exact IK answer."""
+        return self.reachable(T_armbase_ee)
 
     def reachable(self, T_armbase_ee: Pose3) -> bool:
         """Whether the scripted arm reaches ``T_armbase_ee`` (sphere about the shoulder)."""

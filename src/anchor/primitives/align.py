@@ -1,0 +1,182 @@
+"""``align``: operability-aware base alignment on the latest target anchor (§III-D.2).
+
+The target is the latest anchor of the object in A_t, or x̂_o when it is momentarily undetected.
+:class:`~anchor.alignment.BasePoseRefiner` turns it into an operable chassis pose (Eqs. 7-10:
+approach alignment, shell intrusion, chassis footprint, target in the shell); the base drives
+there along the occupancy grid's path (a short SE(2) motion when already close), then the
+primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when ``aligned`` holds.
+
+With ``use_refiner=False`` (the base-alignment ablation) the endpoint is the naive one: ``standoff_m``
+from the detection on the line towards the robot, facing it; success then only needs ``near``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from anchor.alignment.refine import BasePoseRefiner, RefinementStatus
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose2
+from anchor.predicates.state import ROBOT
+from anchor.primitives.context import (
+    Deadline,
+    Primitive,
+    PrimitiveConfig,
+    PrimitiveResult,
+    WorldModel,
+    motion_failure,
+)
+from anchor.primitives.find import path_via
+from anchor.recovery.failures import Failure, FailureKind
+
+__all__ = ["Align", "naive_endpoint"]
+
+
+def naive_endpoint(target_xy: FloatArray, robot_xy: FloatArray, standoff_m: float) -> Pose2:
+    """The detection's endpoint: ``standoff_m`` from the target towards the robot, facing it."""
+    away = np.asarray(robot_xy, float) - np.asarray(target_xy, float)
+    norm = float(np.linalg.norm(away))
+    unit = away / norm if norm > 1e-9 else np.array([-1.0, 0.0])
+    xy = np.asarray(target_xy, float) + standoff_m * unit
+    return Pose2(float(xy[0]), float(xy[1]), math.atan2(-float(unit[1]), -float(unit[0])))
+
+
+class Align(Primitive):
+    """Refine the base pose for a target, drive there, confirm ``aligned``.
+
+    Args:
+        config: Primitive settings.
+        refiner: The base-pose refiner (``None`` with ``use_refiner=False``).
+        use_refiner: ``False`` runs the base-alignment ablation (naive endpoint).
+        rng: Generator for the refiner's swarms (deterministic per seed).
+    """
+
+    name = "align"
+    arity = 1
+
+    def __init__(
+        self,
+        config: PrimitiveConfig | None = None,
+        refiner: BasePoseRefiner | None = None,
+        *,
+        use_refiner: bool = True,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        super().__init__(config)
+        if use_refiner and refiner is None:
+            raise AnchorValueError("Align needs a BasePoseRefiner unless use_refiner=False")
+        self.refiner = refiner
+        self.use_refiner = use_refiner
+        self.rng = np.random.default_rng(0) if rng is None else rng
+
+    def _goal(
+        self, world: WorldModel, name: str, target: FloatArray, action: str
+    ) -> tuple[Pose2 | None, Failure | None, dict[str, object]]:
+        pose = world.robot.pose()
+        if not self.use_refiner or self.refiner is None:
+            return naive_endpoint(target[:2], pose.xy, self.config.standoff_m), None, {}
+        anchor = world.anchor_of(name)
+        d = target[:2] - pose.xy
+        approach = np.array([d[0], d[1], 0.0])
+        if float(np.linalg.norm(approach)) < 1e-6:
+            approach = np.array([math.cos(pose.theta), math.sin(pose.theta), 0.0])
+        obs = world.observation
+        cloud = obs.cloud_world if obs is not None else np.zeros((0, 3))
+        target_pts = anchor.points_world if anchor is not None else None
+        if cloud.shape[0] == 0:
+            cloud = target_pts if target_pts is not None else target[None, :]
+        result = self.refiner.refine(
+            target,
+            approach,
+            cloud,
+            pose,
+            occupancy=world.grid,
+            target_points_world=target_pts,
+            seed=self.rng,
+        )
+        info: dict[str, object] = {
+            "refined_pose": result.pose.as_array().tolist(),
+            "refine_cost": result.cost,
+            "refine_status": result.status.value,
+            "refine_time_s": result.time_s,
+        }
+        if result.status is RefinementStatus.UNREACHABLE or not result.feasible:
+            return (
+                None,
+                Failure(
+                    FailureKind.NO_FEASIBLE_BASE_POSE,
+                    action,
+                    {"status": result.status.value, "reasons": list(result.reasons)},
+                    "no feasible base pose: " + "; ".join(result.reasons),
+                    world.t_last,
+                ),
+                info,
+            )
+        return result.pose, None, info
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Refine, move, re-anchor; success only when ``aligned`` (``near`` in the ablation)."""
+        (name,) = args
+        world.perceive()
+        target = world.target_xyz(name)
+        if target is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TARGET_NOT_DETECTED,
+                    action,
+                    {},
+                    f"no anchor and no expected anchor for {name!r}",
+                    world.t_last,
+                )
+            )
+        deadline.check()
+        goal, failure, info = self._goal(world, name, target, action)
+        info["target_xyz"] = target.tolist()
+        if failure is not None or goal is None:
+            assert failure is not None
+            return PrimitiveResult.failed(failure, **info)
+        info["goal_pose"] = goal.as_array().tolist()
+        pose = world.robot.pose()
+        via: tuple[Pose2, ...] = ()
+        if world.grid is not None and pose.distance_to(goal) > 0.5:
+            path = world.grid.shortest_path(
+                pose.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
+            )
+            if path.ok:
+                via = path_via(path.waypoints_xy)
+                info["path_xy"] = path.waypoints_xy.tolist()
+        deadline.check()
+        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
+        if not result.ok:
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=False, t=world.t_last), **info
+            )
+        state = world.refresh(self.config.confirm_frames)
+        info["base_pose_after"] = world.robot.pose().as_array().tolist()
+        predicate = "aligned" if self.use_refiner else "near"
+        if state.holds(predicate, ROBOT, name):
+            return PrimitiveResult.success(f"{predicate} {name} confirmed", **info)
+        evidence = state.why("aligned", ROBOT, name)
+        note = evidence.note if evidence is not None else ""
+        anchor = world.anchor_of(name)
+        if anchor is None or "not in A_t" in note or "not grounded" in note:
+            kind = FailureKind.TARGET_NOT_DETECTED
+        elif "stabl" in note:
+            kind = FailureKind.UNSTABLE_SEGMENTATION
+        else:
+            kind = FailureKind.TARGET_OUTSIDE_SHELL
+        values = dict(evidence.values) if evidence is not None else {}
+        return PrimitiveResult.failed(
+            Failure(
+                kind,
+                action,
+                {"note": note, **values},
+                f"{predicate} not confirmed: {note}",
+                world.t_last,
+            ),
+            **info,
+        )

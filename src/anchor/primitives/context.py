@@ -1,0 +1,513 @@
+"""What the four primitives share: the agent's world model, the primitive driver and its result.
+
+:class:`WorldModel` turns guarded adapter calls into A_t and S_t: every :meth:`WorldModel.perceive`
+observes once, integrates the detections into the :class:`~anchor.world.ObjectTracker` (with the
+camera frustum as the visibility test), the range scan into the :class:`~anchor.world.OccupancyGrid`,
+the viewed floor area into the :class:`~anchor.world.SceneGraph` beliefs, and builds the snapshot
+A_t; :meth:`WorldModel.evaluate` grounds the task's objects on anchors and runs
+:class:`~anchor.predicates.PredicateEvaluator` (S_t = G(A_t), Eq. 1). It also keeps x̂_o, the
+expected arrival anchor ``obj_find`` returns for each object.
+
+:class:`Primitive` is the driver every action primitive shares: it validates the action's
+arguments, sets the primitive's deadline, runs the hook :meth:`Primitive.execute`, and turns a
+timeout or a misbehaving adapter into a typed :class:`~anchor.recovery.Failure` result, so a
+primitive never raises into the loop.
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+import numpy as np
+
+from anchor.errors import AnchorError, AnchorTimeoutError, AnchorValueError
+from anchor.geometry import FloatArray, Pose2, Pose3
+from anchor.planning.spec import TaskSpec
+from anchor.predicates.evaluator import PredicateEvaluator
+from anchor.predicates.grounding import Grounding
+from anchor.predicates.state import ROBOT, SymbolicState
+from anchor.primitives.guard import GuardedRobot
+from anchor.recovery.failures import Failure, FailureKind
+from anchor.types import MotionResult, MotionStatus, Observation
+from anchor.world.anchors import Anchors, ObjectAnchor, RobotAnchor
+from anchor.world.occupancy import OccupancyGrid
+from anchor.world.scene_graph import SceneGraph
+from anchor.world.tracking import ObjectTracker, TrackerConfig, frustum_visibility
+
+__all__ = [
+    "Deadline",
+    "IKCheck",
+    "Primitive",
+    "PrimitiveConfig",
+    "PrimitiveResult",
+    "PrimitiveStatus",
+    "WorldModel",
+    "motion_failure",
+]
+
+IKCheck = Any
+"""``Callable[[Pose3], bool]``: whether a TCP pose in the arm-base frame has an IK solution."""
+
+
+@dataclass(frozen=True, slots=True)
+class PrimitiveConfig:
+    """Settings of the four primitives (units in each field)."""
+
+    look_headings: int = 4
+    """obj_find: headings of a look-around at each viewpoint (evenly spaced over 360 deg)."""
+    confirm_frames: int = 3
+    """Frames observed in place to stabilise a detected target (segmentation stability)."""
+    frontier_min_size: int = 3
+    """obj_find: smallest frontier considered [cells]."""
+    visited_radius_m: float = 0.6
+    """obj_find: frontier goals this close to a visited viewpoint are skipped [m]."""
+    max_viewpoints: int = 40
+    """obj_find: viewpoints visited before the search gives up (exploration budget)."""
+    nav_timeout_s: float = 60.0
+    """Timeout passed to ``navigate_to`` [s]."""
+    arm_timeout_s: float = 10.0
+    """Timeout passed to ``move_to`` / ``home`` [s]."""
+    standoff_m: float = 0.55
+    """Base-alignment ablation: distance from the target of the naive endpoint [m]."""
+    displaced_m: float = 0.3
+    """A target re-anchored farther than this from x̂_o has been displaced [m]."""
+    match_translation_m: float = 0.03
+    """grasp: translation tolerance of a two-frame match [m]."""
+    match_rotation_rad: float = math.radians(20.0)
+    """grasp: rotation tolerance of a two-frame match [rad]."""
+    tilt_free_rad: float = math.radians(25.0)
+    """grasp, Eq. (11) F: approach tilt from gravity tolerated without penalty [rad]."""
+    tilt_scale_rad: float = math.radians(8.0)
+    """grasp, Eq. (11) F: beyond the free band F = exp(-((tilt - free)/scale)^2) [rad]."""
+    min_score: float = 0.05
+    """grasp: candidates scoring below this are discarded."""
+    pregrasp_offset_m: float = 0.08
+    """grasp/place: back-off along the approach axis before the final motion [m]."""
+    lift_m: float = 0.10
+    """grasp: lift after closing [m]."""
+    drop_clearance_m: float = 0.05
+    """place: safety clearance of the held object above the container's surface [m]."""
+    lidar_max_range_m: float = 8.0
+    """Occupancy update: rays are cut at this range [m]."""
+    obstacle_z_band_m: tuple[float, float] = (0.05, 2.0)
+    """Occupancy update: scan points in this height band are obstacles [m]."""
+
+    def __post_init__(self) -> None:
+        for name in ("look_headings", "confirm_frames", "frontier_min_size", "max_viewpoints"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise AnchorValueError(f"PrimitiveConfig.{name} must be an int >= 1, got {value!r}")
+        for name in (
+            "visited_radius_m",
+            "nav_timeout_s",
+            "arm_timeout_s",
+            "standoff_m",
+            "displaced_m",
+            "match_translation_m",
+            "match_rotation_rad",
+            "tilt_scale_rad",
+            "lidar_max_range_m",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise AnchorValueError(f"PrimitiveConfig.{name} must be > 0, got {value!r}")
+
+
+class Deadline:
+    """A wall-clock deadline for one primitive (host monotonic clock)."""
+
+    def __init__(self, seconds: float, what: str) -> None:
+        self.end = time.monotonic() + float(seconds)
+        self.seconds = float(seconds)
+        self.what = what
+
+    def remaining(self) -> float:
+        """Seconds left (negative when expired)."""
+        return self.end - time.monotonic()
+
+    def check(self) -> None:
+        """Raise :class:`~anchor.errors.AnchorTimeoutError` once expired."""
+        if self.remaining() <= 0.0:
+            raise AnchorTimeoutError(f"{self.what} exceeded its {self.seconds:g} s budget")
+
+
+def motion_failure(result: MotionResult, action: str, *, arm: bool, t: float) -> Failure:
+    """The typed failure for a motion that did not succeed."""
+    kinds = {
+        MotionStatus.UNREACHABLE: FailureKind.IK_INFEASIBLE if arm else FailureKind.MOTION_FAILED,
+        MotionStatus.COLLISION: FailureKind.COLLISION,
+        MotionStatus.TIMEOUT: FailureKind.TIMEOUT,
+    }
+    return Failure(
+        kinds.get(result.status, FailureKind.MOTION_FAILED),
+        action,
+        {"status": result.status.value, "arm": arm, "duration_s": result.duration_s},
+        f"{'arm' if arm else 'base'} motion ended {result.status.value}: {result.message}",
+        t,
+    )
+
+
+class WorldModel:
+    """The agent's physically anchored world model (A_t and S_t), fed only by guarded adapters.
+
+    Args:
+        robot: The guarded robot.
+        spec: The task (objects and phrases).
+        evaluator: The predicate evaluator G.
+        tracker_config: Tracker settings (stability rule from the thresholds).
+        scene_graph: Rooms and regions with priors (``None``: an empty graph, i.e. no regional
+            belief; frontiers are then ranked by travel cost alone).
+        grid: Occupancy grid (``None``: 5 cm cells about the start pose, growing).
+        config: Primitive settings (occupancy update parameters).
+    """
+
+    def __init__(
+        self,
+        robot: GuardedRobot,
+        spec: TaskSpec,
+        evaluator: PredicateEvaluator,
+        *,
+        tracker_config: TrackerConfig | None = None,
+        scene_graph: SceneGraph | None = None,
+        grid: OccupancyGrid | None = None,
+        config: PrimitiveConfig | None = None,
+    ) -> None:
+        self.robot = robot
+        self.spec = spec
+        self.evaluator = evaluator
+        self.config = PrimitiveConfig() if config is None else config
+        self.tracker = ObjectTracker(tracker_config)
+        self.scene_graph = SceneGraph() if scene_graph is None else scene_graph
+        self.grid = grid
+        self.expected: dict[str, FloatArray] = {}
+        """x̂_o: expected arrival anchor (world xyz [m]) per PDDL object name."""
+        self.grounded: dict[str, str] = {}
+        """PDDL object name -> the anchor id it is grounded on."""
+        self.held: str | None = None
+        """PDDL name of the item the last successful grasp picked (cleared by place/forget)."""
+        self.observation: Observation | None = None
+        self.anchors: Anchors | None = None
+        self.state: SymbolicState | None = None
+        self.t_first = math.nan
+        self.t_last = -math.inf
+        self.observations = 0
+        self.coverage_cell_m = 0.5
+        """Edge of the camera-coverage cells [m]."""
+        self.covered: set[tuple[int, int]] = set()
+        """Coverage cells the camera has looked at (within ``coverage_range_m`` and the FOV)."""
+        self.coverage_range_m = min(2.0, float(self.model.camera.max_range_m))
+        """Range [m] within which a look counts as having covered the floor."""
+
+    @property
+    def model(self) -> Any:
+        """The robot model."""
+        return self.robot.model
+
+    def phrase(self, name: str) -> str:
+        """The detector phrase of PDDL object ``name``."""
+        return self.spec.phrase_of(name)
+
+    def perceive(self) -> Anchors:
+        """Observe once and integrate it: tracker, occupancy grid, scene-graph belief, A_t."""
+        obs = self.robot.observe(self.spec.queries)
+        pose = self.robot.pose()
+        gripper = self.robot.gripper()
+        t = float(obs.timestamp)
+        if not math.isfinite(t):
+            raise AnchorValueError(f"perception returned a non-finite timestamp {t}")
+        t = max(t, self.tracker.t if math.isfinite(self.tracker.t) else t, self.t_last)
+        if math.isnan(self.t_first):
+            self.t_first = t
+        self.t_last = t
+        self.observations += 1
+        self.tracker.update(
+            obs.detections, t, in_view=frustum_visibility(obs.camera_pose, self.model.camera)
+        )
+        self._update_grid(obs, pose)
+        self._update_beliefs(obs, pose)
+        self._update_coverage(obs, pose)
+        robot = RobotAnchor(
+            base_pose=pose,
+            arm_base_pose=self.model.arm_base_in_world(pose),
+            gripper=gripper,
+            camera_pose=obs.camera_pose,
+            wrist_roi_points=obs.wrist_roi_points,
+            timestamp=t,
+        )
+        self.observation = obs
+        self.anchors = self.tracker.snapshot(robot, t)
+        return self.anchors
+
+    def _update_grid(self, obs: Observation, pose: Pose2) -> None:
+        cfg = self.config
+        if self.grid is None:
+            self.grid = OccupancyGrid(0.05, (pose.x - 5.0, pose.y - 5.0), (200, 200))
+        if obs.scan_world.shape[0] > 0:
+            self.grid.update(
+                obs.scan_origin_world,
+                obs.scan_world,
+                max_range_m=cfg.lidar_max_range_m,
+                obstacle_z_range_m=cfg.obstacle_z_band_m,
+            )
+        self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
+
+    def _camera_yaw(self, obs: Observation) -> float:
+        axis = obs.camera_pose.rotation[:, 2]
+        return math.atan2(float(axis[1]), float(axis[0]))
+
+    def _update_coverage(self, obs: Observation, pose: Pose2) -> None:
+        c = self.coverage_cell_m
+        r = self.coverage_range_m
+        k = math.ceil(r / c)
+        i0, j0 = math.floor(pose.x / c), math.floor(pose.y / c)
+        ii, jj = np.meshgrid(np.arange(i0 - k, i0 + k + 1), np.arange(j0 - k, j0 + k + 1))
+        centres = np.stack([(ii.ravel() + 0.5) * c, (jj.ravel() + 0.5) * c], axis=1)
+        d = centres - pose.xy
+        dist = np.linalg.norm(d, axis=1)
+        bearing = np.arctan2(d[:, 1], d[:, 0]) - self._camera_yaw(obs)
+        bearing = np.mod(bearing + np.pi, 2 * np.pi) - np.pi
+        seen = (dist <= r) & ((np.abs(bearing) <= self.model.camera.hfov_rad / 2) | (dist <= c))
+        for i, j in zip(ii.ravel()[seen], jj.ravel()[seen], strict=True):
+            self.covered.add((int(i), int(j)))
+
+    def _update_beliefs(self, obs: Observation, pose: Pose2) -> None:
+        if not self.scene_graph.regions:
+            return
+        cam = self.model.camera
+        yaw = self._camera_yaw(obs)
+        reach = self.coverage_range_m
+        half = cam.hfov_rad / 2
+        polygon = np.array(
+            [
+                pose.xy,
+                pose.xy + reach * np.array([math.cos(yaw - half), math.sin(yaw - half)]),
+                pose.xy + reach * np.array([math.cos(yaw), math.sin(yaw)]),
+                pose.xy + reach * np.array([math.cos(yaw + half), math.sin(yaw + half)]),
+            ]
+        )
+        for obj in self.spec.objects:
+            seen = [
+                d.points_world.mean(axis=0)[:2] for d in obs.detections if d.label == obj.phrase
+            ]
+            self.scene_graph.observe(
+                obj.phrase,
+                viewed_polygon_xy=polygon,
+                detections_xy=np.array(seen) if seen else None,
+            )
+
+    def anchor_of(self, name: str, *, stable_only: bool = False) -> ObjectAnchor | None:
+        """The anchor grounding PDDL object ``name`` in the latest A_t, if any.
+
+        The held object is the anchor of its label nearest the wrist-ROI points. Otherwise the
+        current grounding is kept while it is seen in the latest frame or no other anchor of the
+        label is; else the freshest, stablest anchor of the label closest to x̂_o takes over.
+        """
+        if self.anchors is None:
+            return None
+        label = self.phrase(name)
+        candidates = self.anchors.with_label(label)
+        if stable_only:
+            candidates = [a for a in candidates if a.stable]
+        if not candidates:
+            return None
+        t = self.anchors.t
+        roi = self.anchors.robot.wrist_roi_points
+        if name == self.held and roi.shape[0] > 0:
+            centre = roi.mean(axis=0)
+            fresh = [a for a in candidates if a.last_seen >= t] or candidates
+            return min(fresh, key=lambda a: float(np.linalg.norm(a.centroid - centre)))
+        tid = self.grounded.get(name)
+        current = next((a for a in candidates if a.id == tid), None)
+        any_fresh = any(a.last_seen >= t for a in candidates)
+        if current is not None and (current.last_seen >= t or not any_fresh):
+            return current
+        expected = self.expected.get(name)
+
+        def key(a: ObjectAnchor) -> tuple[bool, bool, float, str]:
+            gap = 0.0 if expected is None else float(np.linalg.norm(a.centroid - expected))
+            return (
+                a.last_seen < t,
+                not a.stable,
+                gap if expected is not None else -a.confidence,
+                a.id,
+            )
+
+        return min(candidates, key=key)
+
+    def groundings(self) -> list[Grounding]:
+        """Ground every task object on its anchor (or ``None`` while it has none)."""
+        out = []
+        for obj in self.spec.objects:
+            anchor = self.anchor_of(obj.name)
+            if anchor is not None:
+                self.grounded[obj.name] = anchor.id
+            out.append(Grounding(obj.name, obj.kind, None if anchor is None else anchor.id))
+        return out
+
+    def evaluate(self) -> SymbolicState:
+        """S_t = G(A_t) on the latest snapshot (perceive first)."""
+        if self.anchors is None:
+            self.perceive()
+        assert self.anchors is not None
+        self.state = self.evaluator.evaluate(self.anchors, self.groundings())
+        return self.state
+
+    def refresh(self, frames: int = 1) -> SymbolicState:
+        """Perceive ``frames`` times and evaluate."""
+        for _ in range(max(1, frames)):
+            self.perceive()
+        return self.evaluate()
+
+    def holds(self, predicate: str, *args: str) -> bool:
+        """Whether the atom holds in the latest S_t."""
+        return self.state is not None and self.state.holds(predicate, *args)
+
+    def forget(self, name: str) -> None:
+        """Drop what is known about ``name`` (its track, grounding and x̂_o): it must be re-found."""
+        if self.held == name:
+            self.held = None
+        tid = self.grounded.pop(name, None)
+        if tid is not None and tid in self.tracker.anchors():
+            self.tracker.remove(tid)
+        self.expected.pop(name, None)
+
+    def target_xyz(self, name: str) -> FloatArray | None:
+        """The latest anchor centroid of ``name``, else x̂_o, else ``None``."""
+        anchor = self.anchor_of(name)
+        if anchor is not None:
+            return np.asarray(anchor.centroid, dtype=np.float64)
+        return self.expected.get(name)
+
+    def arm_base(self) -> Pose3:
+        """T_world_armbase at the latest base pose."""
+        assert self.anchors is not None
+        return self.anchors.robot.arm_base_pose
+
+    def check_robot_arg(self, args: Sequence[str]) -> tuple[str, ...]:
+        """Strip a leading ``robot`` argument (both action spellings are accepted)."""
+        return tuple(a for a in args if a != ROBOT)
+
+
+class PrimitiveStatus(enum.Enum):
+    """How a primitive run ended."""
+
+    SUCCEEDED = "succeeded"
+    """The action's effect was confirmed by re-anchoring."""
+    FAILED = "failed"
+    """A failure was detected; see ``PrimitiveResult.failure``."""
+
+
+@dataclass(frozen=True, slots=True)
+class PrimitiveResult:
+    """What one primitive run produced."""
+
+    status: PrimitiveStatus
+    """Succeeded or failed."""
+    failure: Failure | None = None
+    """The detected failure (``None`` on success)."""
+    message: str = ""
+    """Human-readable detail."""
+    geometry: Mapping[str, Any] = field(default_factory=dict)
+    """World-frame geometry for traces (goal and refined poses, grasp pose, drop position...)."""
+    duration_s: float = 0.0
+    """Host wall time of the run [s]."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, PrimitiveStatus):
+            raise AnchorValueError(f"PrimitiveResult.status {self.status!r} is not valid")
+        if (self.status is PrimitiveStatus.FAILED) != (self.failure is not None):
+            raise AnchorValueError("a FAILED result needs a failure, a SUCCEEDED one none")
+        object.__setattr__(self, "geometry", MappingProxyType(dict(self.geometry)))
+
+    @property
+    def ok(self) -> bool:
+        """Whether the primitive succeeded."""
+        return self.status is PrimitiveStatus.SUCCEEDED
+
+    @classmethod
+    def success(cls, message: str = "", **geometry: Any) -> PrimitiveResult:
+        """A success."""
+        return cls(PrimitiveStatus.SUCCEEDED, None, message, geometry)
+
+    @classmethod
+    def failed(cls, failure: Failure, **geometry: Any) -> PrimitiveResult:
+        """A failure."""
+        return cls(PrimitiveStatus.FAILED, failure, failure.message, geometry)
+
+
+class Primitive(abc.ABC):
+    """The driver shared by the action primitives; subclasses implement :meth:`execute`.
+
+    Args:
+        config: Primitive settings.
+    """
+
+    name: ClassVar[str] = ""
+    """The PDDL action this primitive implements."""
+    arity: ClassVar[int] = 1
+    """Number of PDDL object arguments (the robot is implicit)."""
+
+    def __init__(self, config: PrimitiveConfig | None = None) -> None:
+        self.config = PrimitiveConfig() if config is None else config
+
+    def run(self, world: WorldModel, args: Sequence[str], timeout_s: float) -> PrimitiveResult:
+        """Run the primitive once with a wall-clock budget; never raises for adapter trouble.
+
+        Raises:
+            AnchorValueError: Wrong number of arguments or unknown object names (misuse).
+        """
+        objs = world.check_robot_arg(args)
+        if len(objs) != self.arity:
+            raise AnchorValueError(
+                f"{self.name} takes {self.arity} object argument(s), got {list(args)}"
+            )
+        for name in objs:
+            world.spec.object(name)
+        action = "(" + " ".join((self.name, *objs)) + ")"
+        start = time.monotonic()
+        deadline = Deadline(timeout_s, action)
+        try:
+            result = self.execute(world, objs, deadline, action)
+        except AnchorTimeoutError as exc:
+            result = PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TIMEOUT, action, {"timeout_s": timeout_s}, str(exc), world.t_last
+                )
+            )
+        except AnchorError as exc:
+            result = PrimitiveResult.failed(
+                Failure(
+                    FailureKind.ADAPTER_ERROR,
+                    action,
+                    {"error": type(exc).__name__},
+                    str(exc),
+                    world.t_last,
+                )
+            )
+        return PrimitiveResult(
+            result.status,
+            result.failure,
+            result.message,
+            result.geometry,
+            time.monotonic() - start,
+        )
+
+    @abc.abstractmethod
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """The primitive's behaviour (the hook).
+
+        Args:
+            world: The world model (adapters behind it are guarded).
+            args: The PDDL object arguments (robot stripped).
+            deadline: Check it between long steps (``deadline.check()``).
+            action: The action string for failures, e.g. ``"(grasp orange)"``.
+        """

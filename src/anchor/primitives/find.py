@@ -1,0 +1,260 @@
+"""``obj_find``: open-vocabulary search by frontier exploration with regional belief (§III-D.1).
+
+The primitive repeats perceive -> update -> navigate until the target's anchor is stable:
+
+1. **Look around** at the current viewpoint (``look_headings`` headings over 360 degrees); when a
+   detection of the phrase appears, observe ``confirm_frames`` more frames in place so the track
+   can meet the stability rule (seen in k of the last m frames). A stable anchor ends the search:
+   its centroid is x̂_o, the expected arrival anchor handed to ``align`` and the predicates.
+2. Otherwise **score the candidates**: the occupancy grid's frontiers (free cells next to unknown
+   space) and the free floor cells the camera has not yet covered. Utility = the scene graph's
+   target-existence belief of the candidate's region / (travel cost + 0.5 m), the travel cost
+   being the grid's shortest-path length from the robot, so regions already looked at without
+   seeing the target (lower belief) fall behind unexplored ones. Candidates near a visited
+   viewpoint or unreachable are skipped.
+3. **Navigate** to the best candidate along the grid path and repeat.
+
+No candidate left means every frontier has been explored: the target is confirmed missing
+(``TARGET_MISSING``, which terminates the episode). An unstable track of the target seen earlier
+is approached first (a viewpoint facing it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from anchor.geometry import FloatArray, Pose2
+from anchor.primitives.context import (
+    Deadline,
+    Primitive,
+    PrimitiveResult,
+    WorldModel,
+    motion_failure,
+)
+from anchor.recovery.failures import Failure, FailureKind
+from anchor.world.anchors import ObjectAnchor
+
+__all__ = ["ObjFind", "path_via"]
+
+_REGULARISER_M = 0.5
+
+
+def path_via(waypoints_xy: FloatArray, spacing_m: float = 0.5) -> tuple[Pose2, ...]:
+    """Intermediate waypoints of a grid path (every ``spacing_m``), headed along the path."""
+    pts = np.asarray(waypoints_xy, dtype=np.float64)
+    if pts.shape[0] <= 2:
+        return ()
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    marks = np.arange(spacing_m, s[-1] - 1e-9, spacing_m)
+    out = []
+    for m in marks:
+        k = int(np.searchsorted(s, m, side="right") - 1)
+        k = min(k, pts.shape[0] - 2)
+        d = pts[k + 1] - pts[k]
+        frac = (m - s[k]) / max(seg[k], 1e-12)
+        p = pts[k] + frac * d
+        out.append(Pose2(float(p[0]), float(p[1]), math.atan2(float(d[1]), float(d[0]))))
+    return tuple(out)
+
+
+class ObjFind(Primitive):
+    """Frontier + belief exploration until the target's anchor is stable."""
+
+    name = "obj_find"
+    arity = 1
+
+    def _stable_target(self, world: WorldModel, name: str) -> ObjectAnchor | None:
+        return world.anchor_of(name, stable_only=True)
+
+    def _confirm(self, world: WorldModel, name: str, deadline: Deadline) -> ObjectAnchor | None:
+        for _ in range(self.config.confirm_frames):
+            deadline.check()
+            world.perceive()
+            anchor = self._stable_target(world, name)
+            if anchor is not None:
+                return anchor
+        return None
+
+    def _look(self, world: WorldModel, name: str, deadline: Deadline) -> ObjectAnchor | None:
+        """Perceive here; if the target shows up, stabilise it."""
+        world.perceive()
+        anchor = self._stable_target(world, name)
+        if anchor is not None:
+            return anchor
+        seen = world.anchor_of(name)
+        if seen is not None and world.anchors is not None and seen.last_seen >= world.anchors.t:
+            return self._confirm(world, name, deadline)
+        return None
+
+    def _look_around(
+        self, world: WorldModel, name: str, deadline: Deadline, action: str
+    ) -> ObjectAnchor | Failure | None:
+        anchor = self._look(world, name, deadline)
+        if anchor is not None:
+            return anchor
+        n = self.config.look_headings
+        start = world.robot.pose()
+        for k in range(1, n):
+            deadline.check()
+            goal = Pose2(start.x, start.y, start.theta + 2.0 * math.pi * k / n)
+            result = world.robot.navigate_to(goal, timeout_s=self.config.nav_timeout_s)
+            if not result.ok:
+                return motion_failure(result, action, arm=False, t=world.t_last)
+            anchor = self._look(world, name, deadline)
+            if anchor is not None:
+                return anchor
+        return None
+
+    def candidates(
+        self, world: WorldModel, phrase: str, visited: list[FloatArray]
+    ) -> list[tuple[float, FloatArray, float, str]]:
+        """Scored exploration goals ``(utility, goal_xy, travel_m, source)``, best first."""
+        grid = world.grid
+        if grid is None:
+            return []
+        pose = world.robot.pose()
+        radius = world.model.footprint_radius_m
+        dist = grid.distance_field(pose.xy, radius)
+        goals: list[tuple[FloatArray, str]] = []
+        for frontier in grid.frontiers(self.config.frontier_min_size):
+            cells = frontier.cells
+            d = dist[cells[:, 0], cells[:, 1]]
+            ok = np.isfinite(d)
+            if not np.any(ok):
+                continue
+            centres = grid.cell_to_world(cells[ok])
+            k = int(np.argmin(np.linalg.norm(centres - frontier.centroid_xy, axis=1)))
+            goals.append((centres[k], "frontier"))
+        c = world.coverage_cell_m
+        free = np.flatnonzero(grid.free_mask().reshape(-1))
+        if free.size:
+            cols = grid.shape[1]
+            centres = grid.cell_to_world(np.stack([free // cols, free % cols], axis=1))
+            keys = np.floor(centres / c).astype(np.int64)
+            _, first = np.unique(keys, axis=0, return_index=True)
+            for idx in first:
+                key = (int(keys[idx, 0]), int(keys[idx, 1]))
+                if key in world.covered:
+                    continue
+                centre = (np.array(key, dtype=np.float64) + 0.5) * c
+                goals.append((centre, "uncovered"))
+        out = []
+        for goal, source in goals:
+            if any(
+                float(np.linalg.norm(goal - v)) <= self.config.visited_radius_m for v in visited
+            ):
+                continue
+            cell = grid.world_to_cell(goal)
+            r, col = int(cell[0, 0]), int(cell[0, 1])
+            if not (0 <= r < grid.shape[0] and 0 <= col < grid.shape[1]):
+                continue
+            travel = float(dist[r, col])
+            if not math.isfinite(travel):
+                continue
+            belief = float(world.scene_graph.belief_at(goal, phrase)[0])
+            if belief <= 0.0:
+                continue
+            out.append((belief / (travel + _REGULARISER_M), goal, travel, source))
+        out.sort(key=lambda u: (-u[0], u[2], float(u[1][0]), float(u[1][1])))
+        return out
+
+    def _go(
+        self, world: WorldModel, goal_xy: FloatArray, action: str, face: FloatArray | None = None
+    ) -> tuple[Failure | None, list[list[float]]]:
+        grid = world.grid
+        pose = world.robot.pose()
+        via: tuple[Pose2, ...] = ()
+        path_xy = [[pose.x, pose.y], [float(goal_xy[0]), float(goal_xy[1])]]
+        heading = math.atan2(float(goal_xy[1] - pose.y), float(goal_xy[0] - pose.x))
+        if grid is not None:
+            path = grid.shortest_path(pose.xy, goal_xy, world.model.footprint_radius_m)
+            if path.ok and path.waypoints_xy.shape[0] >= 2:
+                via = path_via(path.waypoints_xy)
+                path_xy = path.waypoints_xy.tolist()
+                d = path.waypoints_xy[-1] - path.waypoints_xy[-2]
+                if float(np.linalg.norm(d)) > 1e-9:
+                    heading = math.atan2(float(d[1]), float(d[0]))
+        if face is not None:
+            heading = math.atan2(float(face[1] - goal_xy[1]), float(face[0] - goal_xy[0]))
+        goal = Pose2(float(goal_xy[0]), float(goal_xy[1]), heading)
+        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
+        if not result.ok:
+            return motion_failure(result, action, arm=False, t=world.t_last), path_xy
+        return None, path_xy
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Search until the target's anchor is stable; x̂_o goes to ``world.expected``."""
+        (name,) = args
+        phrase = world.phrase(name)
+        visited: list[FloatArray] = [world.robot.pose().xy]
+        viewpoints = 0
+        motion_failures = 0
+        paths: list[list[list[float]]] = []
+        while True:
+            deadline.check()
+            found = self._look_around(world, name, deadline, action)
+            if isinstance(found, Failure):
+                motion_failures += 1
+                if motion_failures >= 3:
+                    return PrimitiveResult.failed(found, paths=paths)
+                found = None
+            if isinstance(found, ObjectAnchor):
+                xyz = np.asarray(found.centroid, dtype=np.float64)
+                world.expected[name] = xyz
+                world.grounded[name] = found.id
+                return PrimitiveResult.success(
+                    f"{phrase!r} anchored as {found.id} after {viewpoints} viewpoint(s)",
+                    target_xyz=xyz.tolist(),
+                    anchor_id=found.id,
+                    viewpoints=viewpoints,
+                    paths=paths,
+                )
+            seen = world.anchor_of(name)
+            face: FloatArray | None = None
+            if seen is not None and not any(
+                float(np.linalg.norm(seen.centroid[:2] - v)) <= 1.25 for v in visited[1:]
+            ):
+                face = np.asarray(seen.centroid[:2], dtype=np.float64)
+                pose_xy = world.robot.pose().xy
+                away = pose_xy - face
+                norm = float(np.linalg.norm(away))
+                goal = face + (away / norm if norm > 1e-9 else np.array([1.0, 0.0])) * 1.0
+            else:
+                ranked = self.candidates(world, phrase, visited)
+                if not ranked:
+                    return PrimitiveResult.failed(
+                        Failure(
+                            FailureKind.TARGET_MISSING,
+                            action,
+                            {"viewpoints": viewpoints, "covered_cells": len(world.covered)},
+                            f"every frontier explored; {phrase!r} was never stably detected",
+                            world.t_last,
+                        ),
+                        paths=paths,
+                    )
+                goal = ranked[0][1]
+            viewpoints += 1
+            if viewpoints > self.config.max_viewpoints:
+                return PrimitiveResult.failed(
+                    Failure(
+                        FailureKind.TARGET_MISSING,
+                        action,
+                        {"viewpoints": viewpoints - 1, "budget": self.config.max_viewpoints},
+                        f"exploration budget of {self.config.max_viewpoints} viewpoints used; "
+                        f"{phrase!r} not found",
+                        world.t_last,
+                    ),
+                    paths=paths,
+                )
+            visited.append(np.asarray(goal, dtype=np.float64))
+            failure, path_xy = self._go(world, goal, action, face)
+            paths.append(path_xy)
+            if failure is not None:
+                motion_failures += 1
+                if motion_failures >= 3:
+                    return PrimitiveResult.failed(failure, paths=paths)

@@ -1,0 +1,148 @@
+"""``place``: release the held item into the container (§III-D.4).
+
+The container's anchor gives the drop pose: its point-cloud centroid in x-y and its surface
+height (the top of its points) plus the held item's half height and a safety clearance in z, with
+a top-down approach. The drop and a pre-drop pose above it are IK-checked before any motion; the
+arm moves there, opens, retreats and stows; the primitive re-anchors and succeeds **only** when
+``in(item, container)`` holds (Eq. 2). A missing load before the motion is a ``SLIP``; a release
+that does not end in the container a ``PLACEMENT_MISS``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from anchor.geometry import FloatArray, Pose3
+from anchor.primitives.context import (
+    Deadline,
+    Primitive,
+    PrimitiveConfig,
+    PrimitiveResult,
+    WorldModel,
+    motion_failure,
+)
+from anchor.recovery.failures import Failure, FailureKind
+
+__all__ = ["Place", "drop_position", "top_down_rotation"]
+
+
+def top_down_rotation(yaw: float) -> FloatArray:
+    """TCP rotation ``(3, 3)`` (columns approach, closing, binormal) approaching straight down."""
+    a = np.array([0.0, 0.0, -1.0])
+    c = np.array([math.cos(yaw + math.pi / 2), math.sin(yaw + math.pi / 2), 0.0])
+    return np.column_stack([a, c, np.cross(a, c)])
+
+
+def drop_position(
+    container_points_world: FloatArray, item_height_m: float, clearance_m: float
+) -> FloatArray:
+    """TCP drop position ``(3,)``: container centroid x-y, surface + item half height + clearance."""
+    pts = np.asarray(container_points_world, dtype=np.float64)
+    centroid = pts.mean(axis=0)
+    top = float(pts[:, 2].max())
+    return np.array([centroid[0], centroid[1], top + 0.5 * item_height_m + clearance_m])
+
+
+class Place(Primitive):
+    """Drop the held item above the container's centroid; success only with ``in``.
+
+    Args:
+        config: Primitive settings.
+        ik_check: ``f(T_armbase_ee) -> bool``, whether a TCP pose is kinematically feasible.
+    """
+
+    name = "place"
+    arity = 2
+
+    def __init__(
+        self, config: PrimitiveConfig | None = None, ik_check: Callable[[Pose3], bool] | None = None
+    ) -> None:
+        super().__init__(config)
+        self.ik_check = ik_check if ik_check is not None else (lambda T: True)
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Place ``args[0]`` into ``args[1]``."""
+        item, container = args
+        cfg = self.config
+        th = world.evaluator.thresholds
+        world.perceive()
+        reading = world.robot.gripper()
+        if reading.current_a < th.loaded_current_a or reading.width_m < th.min_closed_width_m:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.SLIP,
+                    action,
+                    {"width_m": reading.width_m, "current_a": reading.current_a},
+                    f"{item!r} is no longer in the gripper",
+                    world.t_last,
+                )
+            )
+        box = world.anchor_of(container)
+        if box is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TARGET_NOT_DETECTED,
+                    action,
+                    {},
+                    f"container {container!r} not detected",
+                    world.t_last,
+                )
+            )
+        held = world.anchor_of(item)
+        height = float(held.aabb.extent[2]) if held is not None else 0.05
+        drop = drop_position(box.points_world, height, cfg.drop_clearance_m)
+        T_world_armbase = world.arm_base()
+        base_yaw = world.robot.pose().theta
+        T_world_drop = Pose3(top_down_rotation(base_yaw), drop)
+        T_drop = T_world_armbase.inverse() @ T_world_drop
+        T_pre = Pose3(
+            T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
+        )
+        info: dict[str, object] = {
+            "drop_position": drop.tolist(),
+            "container_xyz": box.centroid.tolist(),
+        }
+        if not (self.ik_check(T_pre) and self.ik_check(T_drop)):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.IK_INFEASIBLE,
+                    action,
+                    info,
+                    f"drop pose above {container!r} fails the IK check",
+                    world.t_last,
+                ),
+                **info,
+            )
+        robot = world.robot
+        for T in (T_pre, T_drop):
+            deadline.check()
+            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
+            if not result.ok:
+                return PrimitiveResult.failed(
+                    motion_failure(result, action, arm=True, t=world.t_last), **info
+                )
+        robot.open_gripper()
+        world.held = None
+        robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
+        robot.home(timeout_s=cfg.arm_timeout_s)
+        state = world.refresh(cfg.confirm_frames)
+        if state.holds("in", item, container):
+            return PrimitiveResult.success(f"in {item} {container} confirmed", **info)
+        evidence = state.why("in", item, container)
+        note = evidence.note if evidence is not None else "no evidence"
+        values = dict(evidence.values) if evidence is not None else {}
+        return PrimitiveResult.failed(
+            Failure(
+                FailureKind.PLACEMENT_MISS,
+                action,
+                {"note": note, **values},
+                f"in {item} {container} not re-anchored after release: {note}",
+                world.t_last,
+            ),
+            **info,
+        )
