@@ -507,15 +507,20 @@ def crop_radius(
     return np.ascontiguousarray(pts[d2 <= radius * radius])
 
 
-def voxel_downsample(points: ArrayLike, voxel_size: float) -> FloatArray:
+def voxel_downsample(
+    points: ArrayLike, voxel_size: float, *, open3d_grid: bool = False
+) -> FloatArray:
     """Replace the points in each cubic voxel by their centroid.
 
-    Same semantics as Open3D's ``voxel_down_sample``: voxels are aligned to the cloud's minimum
-    corner and the output holds one centroid per occupied voxel, in no guaranteed order.
+    Voxels are aligned to the cloud's minimum corner and the output holds one centroid per
+    occupied voxel, in no guaranteed order. With ``open3d_grid=True`` the grid is shifted by half
+    a voxel (origin at the minimum corner minus ``voxel_size / 2``), as Open3D's
+    ``voxel_down_sample`` does; the output then equals Open3D's up to order and rounding.
 
     Args:
         points: ``(N, 3)`` finite cloud [m].
         voxel_size: Edge length [m], > 0.
+        open3d_grid: Use Open3D's half-voxel-shifted grid.
 
     Returns:
         ``(M, 3)`` centroids, M <= N.
@@ -527,7 +532,8 @@ def voxel_downsample(points: ArrayLike, voxel_size: float) -> FloatArray:
     n = pts.shape[0]
     if n == 0:
         return pts.copy()
-    idx = np.floor((pts - pts.min(axis=0)) / voxel_size).astype(np.int64)
+    origin = pts.min(axis=0) - (0.5 * voxel_size if open3d_grid else 0.0)
+    idx = np.floor((pts - origin) / voxel_size).astype(np.int64)
     dims = idx.max(axis=0) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) < 2**62:
         keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]

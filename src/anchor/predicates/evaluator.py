@@ -465,21 +465,20 @@ class PredicateEvaluator:
             else f"anchor {g.anchor_id!r} not in A_t"
             for g in gs
         )
+        used = [o for o in objs if o is not None]
         centroid = np.zeros((G, 3))
         lo = np.zeros((G, 3))
         hi = np.zeros((G, 3))
         n_points = np.zeros(G)
         stable = np.zeros(G, dtype=bool)
         stability = np.zeros(G)
-        for k, o in enumerate(objs):
-            if o is None:
-                continue
-            centroid[k] = o.centroid
-            lo[k] = o.aabb.lo
-            hi[k] = o.aabb.hi
-            n_points[k] = o.points_world.shape[0]
-            stable[k] = o.stable
-            stability[k] = o.stability
+        if used:
+            centroid[present] = np.array([o.centroid for o in used], dtype=np.float64)
+            lo[present] = np.array([o.aabb.lo for o in used], dtype=np.float64)
+            hi[present] = np.array([o.aabb.hi for o in used], dtype=np.float64)
+            n_points[present] = [o.points_world.shape[0] for o in used]
+            stable[present] = [bool(o.stable) for o in used]
+            stability[present] = [o.stability for o in used]
         self._check_geometry(gs, present, centroid, lo, hi, n_points)
         gr = robot.gripper
         if not (math.isfinite(gr.width_m) and math.isfinite(gr.current_a)):
@@ -517,7 +516,7 @@ class PredicateEvaluator:
 
         # -- the rules
         loaded, thr_c, thr_w = loaded_grasp(gr.width_m, gr.current_a, gr.closed, mem.loaded, th)
-        counts = roi_counts(roi, lo, hi, th.roi_match_margin_m)
+        counts = roi_counts(roi, lo, hi, th.roi_match_margin_m, present & is_item)
         held, roi_thr = holding_rule(loaded, counts, present & is_item, prev_holding, th)
         near, dist, near_thr = near_rule(robot.base_pose.xy, centroid[:, :2], prev_near, th)
         near = (near | held) & present

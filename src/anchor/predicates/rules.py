@@ -139,22 +139,40 @@ def loaded_grasp(
 
 
 def roi_counts(
-    roi_points: FloatArray, lo: FloatArray, hi: FloatArray, margin_m: float
+    roi_points: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    margin_m: float,
+    mask: BoolArray | None = None,
 ) -> NDArray[np.int64]:
     """Count the wrist-ROI points ``(M, 3)`` inside each box (lo, hi ``(K, 3)``) grown by a margin.
+
+    Only boxes selected by ``mask`` ``(K,)`` (default: all) that overlap the ROI's bounding box
+    are tested point by point; the others count 0.
 
     Returns:
         ``(K,)`` counts.
     """
-    if roi_points.shape[0] == 0 or lo.shape[0] == 0:
-        return np.zeros(lo.shape[0], dtype=np.int64)
+    k = lo.shape[0]
+    out = np.zeros(k, dtype=np.int64)
+    if roi_points.shape[0] == 0 or k == 0:
+        return out
     lo_m = lo - margin_m
     hi_m = hi + margin_m
-    inside = np.all(
-        (roi_points[None, :, :] >= lo_m[:, None, :]) & (roi_points[None, :, :] <= hi_m[:, None, :]),
-        axis=2,
-    )
-    return np.asarray(np.count_nonzero(inside, axis=1), dtype=np.int64)
+    r_lo = roi_points.min(axis=0)
+    r_hi = roi_points.max(axis=0)
+    cand = np.all((lo_m <= r_hi) & (hi_m >= r_lo), axis=1)
+    if mask is not None:
+        cand &= mask
+    idx = np.flatnonzero(cand)
+    if idx.size == 0:
+        return out
+    inside = np.ones((idx.size, roi_points.shape[0]), dtype=bool)
+    for axis in range(3):
+        coord = roi_points[:, axis][None, :]
+        inside &= (coord >= lo_m[idx, axis][:, None]) & (coord <= hi_m[idx, axis][:, None])
+    out[idx] = np.count_nonzero(inside, axis=1)
+    return out
 
 
 def holding_rule(
