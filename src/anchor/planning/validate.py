@@ -338,11 +338,13 @@ def parse_problem_reply(reply: str) -> TaskSpec:
         raise ProblemValidationError([str(exc)]) from exc
     if not isinstance(tree, list):
         raise ProblemValidationError(["the problem is not a list"])
-    empty_init: SExpr = [":init", ["=", ["total-cost"], "0"]]
-    sanitized: list[SExpr] = [
-        empty_init if isinstance(s, list) and s and s[0] == ":init" else s for s in tree
-    ]
-    up_error = _up_parse_error(_unparse(sanitized))
+    # The reply's own sections, in the grammar's order, with :init replaced by an empty one.
+    by_key = {s[0]: s for s in sections if isinstance(s, list) and s}
+    canonical: list[SExpr] = [tree[0], tree[1]]
+    canonical += [by_key[k] for k in (":domain", ":requirements", ":objects") if k in by_key]
+    canonical.append([":init", ["=", ["total-cost"], "0"]])
+    canonical += [by_key[k] for k in (":goal", ":metric") if k in by_key]
+    up_error = _up_parse_error(_unparse(canonical))
     if up_error:
         raise ProblemValidationError([f"unified-planning rejects the problem: {up_error}"])
     return spec
