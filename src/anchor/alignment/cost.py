@@ -161,20 +161,8 @@ class Objective:
         self._outer = outer
         self._inner = inner
         geoms = [outer] if inner is None else [outer, inner]
-        self._geom_matrices = np.array(
-            [
-                [
-                    q.matrix[0, 0],
-                    q.matrix[0, 1],
-                    q.matrix[0, 2],
-                    q.matrix[1, 1],
-                    q.matrix[1, 2],
-                    q.matrix[2, 2],
-                ]
-                for q in geoms
-            ]
-        )
         self._geom_centers = np.array([q.center for q in geoms])
+        self._geom_full = np.array([q.matrix for q in geoms])
         self.footprint_radius_m = footprint_radius_m
         """Footprint radius r_b [m]."""
         self.weights = weights
@@ -274,33 +262,44 @@ class Objective:
     def _coefficients(self, X: FloatArray) -> tuple[FloatArray, FloatArray | None]:
         """(P, 10) coefficients of d_out(p) (and d_in(p)) on the monomials of local points.
 
-        With the ellipsoid posed by Rz(theta) and the chassis origin (x, y): M = Rz E Rz^T,
-        m = (x, y, 0) + Rz c; d(p) = p^T M p - 2 (M m)^T p + m^T M m (p local). Both ellipsoids
-        are processed in one broadcast over ``(G, P)``.
+        With the ellipsoid posed by R = Rz(theta) and the chassis origin b: M = R E R^T and
+        d(p) = p^T M p - 2 (M m)^T p + m^T M m with m = b + R c. Writing m = R u,
+        u = R^T b + c: M m = R (E u) and m^T M m = u^T E u. Both ellipsoids are processed in one
+        broadcast over ``(G, P)``.
         """
-        E, cen = self._geom_matrices, self._geom_centers  # (G, 6), (G, 3)
-        c = np.cos(X[:, 2])[None, :]
-        s = np.sin(X[:, 2])[None, :]
-        a, b, d, e, f, g = (E[:, k, None] for k in range(6))
-        cc, ss, cs = c * c, s * s, c * s
-        m00 = a * cc - 2.0 * b * cs + e * ss
-        m11 = a * ss + 2.0 * b * cs + e * cc
-        m01 = (a - e) * cs + b * (cc - ss)
-        m02 = c * d - s * f
-        m12 = s * d + c * f
-        cx, cy, cz = cen[:, 0, None], cen[:, 1, None], cen[:, 2, None]
-        mx = (X[:, 0] - self._origin[0])[None, :] + c * cx - s * cy
-        my = (X[:, 1] - self._origin[1])[None, :] + s * cx + c * cy
-        mz = cz - self._origin[2]
-        v0 = m00 * mx + m01 * my + m02 * mz
-        v1 = m01 * mx + m11 * my + m12 * mz
-        v2 = m02 * mx + m12 * my + g * mz
-        coef = np.empty((E.shape[0], X.shape[0], 10))
-        coef[:, :, 0], coef[:, :, 1], coef[:, :, 2] = m00, m11, g
-        coef[:, :, 3], coef[:, :, 4], coef[:, :, 5] = 2.0 * m01, 2.0 * m02, 2.0 * m12
-        coef[:, :, 6], coef[:, :, 7], coef[:, :, 8] = -2.0 * v0, -2.0 * v1, -2.0 * v2
-        coef[:, :, 9] = mx * v0 + my * v1 + mz * v2
-        return coef[0], (coef[1] if coef.shape[0] > 1 else None)
+        E, cen = self._geom_full, self._geom_centers  # (G, 3, 3), (G, 3)
+        c = np.cos(X[:, 2])
+        s = np.sin(X[:, 2])
+        bx = X[:, 0] - self._origin[0]
+        by = X[:, 1] - self._origin[1]
+        G, P = E.shape[0], X.shape[0]
+        u = np.empty((G, P, 3))
+        u[:, :, 0] = (c * bx + s * by)[None, :] + cen[:, 0, None]
+        u[:, :, 1] = (c * by - s * bx)[None, :] + cen[:, 1, None]
+        u[:, :, 2] = (cen[:, 2] - self._origin[2])[:, None]
+        Eu = np.matmul(u, E)  # E symmetric: rows of u @ E are E u
+        c2 = (c * c - s * s)[None, :]
+        s2 = (2.0 * c * s)[None, :]
+        a, b, d, e, f = (
+            E[:, 0, 0, None],
+            E[:, 0, 1, None],
+            E[:, 0, 2, None],
+            E[:, 1, 1, None],
+            E[:, 1, 2, None],
+        )
+        half_sum, half_diff = 0.5 * (a + e), 0.5 * (a - e)
+        coef = np.empty((G, P, 10))
+        coef[:, :, 0] = half_sum + half_diff * c2 - b * s2
+        coef[:, :, 1] = half_sum - half_diff * c2 + b * s2
+        coef[:, :, 2] = E[:, 2, 2, None]
+        coef[:, :, 3] = 2.0 * (half_diff * s2 + b * c2)
+        coef[:, :, 4] = 2.0 * (c[None, :] * d - s[None, :] * f)
+        coef[:, :, 5] = 2.0 * (s[None, :] * d + c[None, :] * f)
+        coef[:, :, 6] = -2.0 * (c[None, :] * Eu[:, :, 0] - s[None, :] * Eu[:, :, 1])
+        coef[:, :, 7] = -2.0 * (s[None, :] * Eu[:, :, 0] + c[None, :] * Eu[:, :, 1])
+        coef[:, :, 8] = -2.0 * Eu[:, :, 2]
+        coef[:, :, 9] = np.einsum("gpi,gpi->gp", u, Eu)
+        return coef[0], (coef[1] if G > 1 else None)
 
     def _target_quadrics(
         self, coef: tuple[FloatArray, FloatArray | None]

@@ -92,11 +92,11 @@ class StageConfig:
 
 
 def _stage1_default() -> StageConfig:
-    return StageConfig(particles=32, iterations=40, voxel_m=0.05)
+    return StageConfig(particles=24, iterations=30, voxel_m=0.10)
 
 
 def _stage2_default() -> StageConfig:
-    return StageConfig(particles=20, iterations=25, voxel_m=None)
+    return StageConfig(particles=12, iterations=15, voxel_m=None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +110,7 @@ class RefinerConfig:
     """Weight of J_align (Eq. 7)."""
     w_s: float = 2.0
     """Weight of J_shell (Eq. 7)."""
-    w_c: float = 10.0
+    w_c: float = 30.0
     """Weight of J_chassis (Eq. 7)."""
     w_r: float = 1.0
     """Weight of the target-reachability term J_reach."""
@@ -120,7 +120,7 @@ class RefinerConfig:
     """Softplus sharpness beta of Eq. (10) [1/m]: phi(z) = softplus(beta z), z in metres."""
     reach_sharpness: float = 10.0
     """Softplus sharpness kappa of J_reach (on d_out(t) - 1 and 1 - d_in(t))."""
-    delta_m: float = 0.05
+    delta_m: float = 0.08
     """Footprint safety margin delta of Eq. (10) [m]."""
     ground_clearance_m: float = 0.03
     """Points below this height [m] are floor, not obstacles (the floor is z = 0)."""
