@@ -253,3 +253,45 @@ def test_bad_arguments_raise():
         obj(np.zeros((2, 2)))
     with pytest.raises(AnchorValueError, match="dtype"):
         obj.with_dtype("float16")
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_cost_is_invariant_under_a_planar_rigid_motion_of_the_whole_scene(seed):
+    rng = np.random.default_rng(seed)
+    shell, mount, target, cloud, approach, poses = random_problem(rng)
+    phi = float(rng.uniform(-np.pi, np.pi))
+    shift = np.array([*rng.uniform(-5, 5, 2), 0.0])
+    Rz = Pose2(0.0, 0.0, phi).to_pose3().rotation
+    moved_poses = poses.copy()
+    moved_poses[:, :2] = poses[:, :2] @ Rz[:2, :2].T + shift[:2]
+    moved_poses[:, 2] = poses[:, 2] + phi
+    a = build_objective(target, approach, cloud, shell, mount, 0.4, dtype="float64")
+    b = build_objective(
+        Rz @ target + shift,
+        Rz @ approach,
+        cloud @ Rz.T + shift,
+        shell,
+        mount,
+        0.4,
+        dtype="float64",
+    )
+    ta, tb = a.terms(poses), b.terms(moved_poses)
+    for name in ta:
+        np.testing.assert_allclose(ta[name], tb[name], rtol=1e-9, atol=1e-9)
+
+
+def test_sharp_sigmoid_tends_to_the_hard_shell_indicator():
+    rng = np.random.default_rng(9)
+    shell = analytic_shell()
+    target = np.array([0.0, 0.0, 0.8])
+    cloud = np.column_stack(
+        [rng.uniform(-1.5, 1.5, 3000), rng.uniform(-1.5, 1.5, 3000), rng.uniform(0.05, 1.6, 3000)]
+    )
+    cfg = RefinerConfig(alpha=1e5, support_radius_m=1e-6)
+    obj = build_objective(target, [1, 0, 0], cloud, shell, MOUNT, 0.4, cfg, dtype="float64")
+    pose = np.array([-0.5, 0.1, 0.3])
+    T = Pose2(*pose).to_pose3() @ MOUNT
+    inside = shell.contains(T.inverse().apply(obj.shell_points_world())).sum()
+    assert inside > 50
+    assert obj.terms(pose[None, :])["shell"][0] * obj.normalizer == pytest.approx(inside, abs=0.5)
