@@ -322,77 +322,59 @@ class OccupancyGrid:
                 is_obstacle = is_obstacle & ~too_far
         if self.grow:
             self._ensure_covers(np.vstack([o_xy[None, :], end_xy]))
-        cols = self.shape[1]
+        rows, cols = self.shape
         ends = self.world_to_cell(end_xy)
         cells = self._traverse(o_xy, end_xy)
-        cells = cells[self._inside(cells)]
-        free_flat = np.unique(cells[:, 0] * cols + cells[:, 1])
         # end points that are not obstacles (floor, range-cut) are free too
-        free_ends = ends[~is_obstacle]
-        free_ends = free_ends[self._inside(free_ends)]
+        cells = np.vstack([cells, ends[~is_obstacle]])
+        cells = cells[self._inside(cells)]
         hit_cells = ends[is_obstacle]
         hit_cells = hit_cells[self._inside(hit_cells)]
-        hit_flat = np.unique(hit_cells[:, 0] * cols + hit_cells[:, 1])
-        free_flat = np.union1d(free_flat, free_ends[:, 0] * cols + free_ends[:, 1])
-        free_flat = np.setdiff1d(free_flat, hit_flat, assume_unique=True)
+        free = np.zeros(rows * cols, dtype=bool)
+        free[cells[:, 0] * cols + cells[:, 1]] = True
+        hit = np.zeros(rows * cols, dtype=bool)
+        hit[hit_cells[:, 0] * cols + hit_cells[:, 1]] = True
+        free &= ~hit
         flat = self._logodds.reshape(-1)
-        flat[free_flat] = np.maximum(flat[free_flat] + self.l_miss, self.l_min)
-        flat[hit_flat] = np.minimum(flat[hit_flat] + self.l_hit, self.l_max)
+        flat[free] = np.maximum(flat[free] + self.l_miss, self.l_min)
+        flat[hit] = np.minimum(flat[hit] + self.l_hit, self.l_max)
         self._cache.clear()
 
     def _traverse(self, o_xy: FloatArray, end_xy: FloatArray) -> IntArray:
         """Cells ``(C, 2)`` crossed by the segments from ``o_xy`` to each end, ends excluded.
 
-        Exact grid traversal (Amanatides-Woo), vectorised: every crossing of a vertical or
-        horizontal cell boundary is an event; sorting the events of each ray by their ray
-        parameter and accumulating the column/row steps gives the cells in order.
+        Exact grid traversal, vectorised without sorting: every crossing of a vertical (or
+        horizontal) cell boundary enters a new cell whose column (row) is known from the boundary
+        and whose row (column) is the floor of the other coordinate at the crossing. The set of
+        those cells plus the start cell is the set the ray passes through (corner crossings may
+        go either way). Cells may repeat.
         """
         u = (o_xy - self.origin_xy) / self.resolution_m
         e = (end_xy - self.origin_xy) / self.resolution_m
         s = np.floor(u).astype(np.int64)
         c = np.floor(e).astype(np.int64)
-        n_rays = e.shape[0]
+        d = e - u
         d_cell = c - s  # (K, 2) in (x, y) = (col, row)
-        steps = np.sign(d_cell)
-        n_ev = np.abs(d_cell)
-        parts_t: list[FloatArray] = []
-        parts_ray: list[IntArray] = []
-        parts_axis: list[IntArray] = []
+        parts: list[IntArray] = [np.array([[s[1], s[0]]], dtype=np.int64)]
         for axis in (0, 1):
-            n = n_ev[:, axis]
+            other = 1 - axis
+            n = np.abs(d_cell[:, axis])
             total = int(n.sum())
             if total == 0:
                 continue
-            ray = np.repeat(np.arange(n_rays), n)
+            ray = np.repeat(np.arange(e.shape[0]), n)
             j = np.arange(total) - np.repeat(np.cumsum(n) - n, n) + 1
-            line = np.where(steps[ray, axis] > 0, s[axis] + j, s[axis] + 1 - j)
-            denom = e[ray, axis] - u[axis]
-            parts_t.append((line - u[axis]) / denom)
-            parts_ray.append(ray)
-            parts_axis.append(np.full(total, axis, dtype=np.int64))
-        start_cell = np.array([[s[1], s[0]]], dtype=np.int64)
-        if not parts_t:
-            return start_cell
-        t_all = np.concatenate(parts_t)
-        ray_all = np.concatenate(parts_ray)
-        axis_all = np.concatenate(parts_axis)
-        order = np.lexsort((t_all, ray_all))
-        ray_all, axis_all = ray_all[order], axis_all[order]
-        step_x = np.where(axis_all == 0, steps[ray_all, 0], 0)
-        step_y = np.where(axis_all == 1, steps[ray_all, 1], 0)
-        counts = n_ev.sum(axis=1)
-        first = np.cumsum(counts) - counts
-        cx = np.cumsum(step_x)
-        cy = np.cumsum(step_y)
-        # per-ray cumulative sums: subtract the running total before the ray's first event
-        base_x = np.repeat(cx[first[counts > 0]] - step_x[first[counts > 0]], counts[counts > 0])
-        base_y = np.repeat(cy[first[counts > 0]] - step_y[first[counts > 0]], counts[counts > 0])
-        col = s[0] + cx - base_x
-        row = s[1] + cy - base_y
-        last = np.zeros(ray_all.shape[0], dtype=bool)
-        last[np.cumsum(counts[counts > 0]) - 1] = True
-        cells = np.stack([row[~last], col[~last]], axis=1)
-        return np.vstack([start_cell, cells])
+            positive = d_cell[ray, axis] > 0
+            line = np.where(positive, s[axis] + j, s[axis] + 1 - j)
+            t = (line - u[axis]) / d[ray, axis]
+            along = np.where(positive, line, line - 1)
+            lo = np.minimum(s[other], c[ray, other])
+            hi = np.maximum(s[other], c[ray, other])
+            across = np.clip(np.floor(u[other] + t * d[ray, other]).astype(np.int64), lo, hi)
+            col, row = (along, across) if axis == 0 else (across, along)
+            keep = (col != c[ray, 0]) | (row != c[ray, 1])
+            parts.append(np.stack([row[keep], col[keep]], axis=1))
+        return np.vstack(parts)
 
     def mark_free_disc(self, center_xy: ArrayLike, radius_m: float) -> None:
         """Set the cells within ``radius_m`` of ``center_xy`` to confidently free.
