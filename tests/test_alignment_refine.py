@@ -240,3 +240,12 @@ def test_reach_annulus_matches_the_ellipsoid_slice():
     assert ann.psi_min_rad == pytest.approx(-half, abs=1e-3)
     assert ann.psi_max_rad == pytest.approx(half, abs=1e-3)
     assert reach_annulus(shell, Pose3.identity(), 1.31) is None
+
+
+def test_floor_only_cloud_gives_a_free_space_answer():
+    rng = np.random.default_rng(0)
+    floor = np.column_stack([rng.uniform(-2, 2, (500, 2)), np.zeros(500)])
+    res = refiner().refine([1.0, 1.0, 0.7], [0, 1, 0], floor, Pose2(0, 0, 0), seed=0)
+    assert res.feasible and res.terms["shell"] == 0.0 and res.terms["chassis"] == 0.0
+    assert abs(res.pose.theta - math.pi / 2) < 0.05
+    assert target_in_shell(res.pose, np.array([1.0, 1.0, 0.7]))
