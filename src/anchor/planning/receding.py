@@ -354,16 +354,18 @@ class RecedingHorizonDriver:
                 self._emit(cycles, record)
                 return finish(DriverStatus.SUCCEEDED, f"goal holds after {index} cycle(s)")
             result: PlanResult | None = None
+            plan_s = 0.0
             if pending_retry is not None:
-                action, kind, t2 = pending_retry, ReplanKind.RETRY, t1
+                action, kind = pending_retry, ReplanKind.RETRY
             else:
                 kind = next_kind
+                tp = clock()
                 result = self.planner.plan(spec, state)
-                t2 = clock()
+                plan_s = clock() - tp
                 if result.status is not PlanStatus.SOLVED or not result.plan:
                     record = CycleRecord(
                         index, state.t, atoms, False, kind, result, None, None, None,
-                        CycleTimings(t1 - t0, t2 - t1, 0.0, clock() - t0),
+                        CycleTimings(t1 - t0, plan_s, 0.0, clock() - t0),
                     )  # fmt: skip
                     self._emit(cycles, record)
                     if result.status is PlanStatus.UNSOLVABLE:
@@ -378,8 +380,9 @@ class RecedingHorizonDriver:
                     continue
                 planner_failures = 0
                 action = result.plan[0]
+            te = clock()
             outcome = self._execute(index, action, state)
-            t3 = clock()
+            execute_s = clock() - te
             decision = self.recovery.decide(action, outcome, state)
             if not isinstance(decision, RecoveryDecision):
                 raise AnchorAdapterError(
@@ -387,7 +390,7 @@ class RecedingHorizonDriver:
                 )
             record = CycleRecord(
                 index, state.t, atoms, False, kind, result, action, outcome, decision,
-                CycleTimings(t1 - t0, t2 - t1, t3 - t2, clock() - t0),
+                CycleTimings(t1 - t0, plan_s, execute_s, clock() - t0),
             )  # fmt: skip
             self._emit(cycles, record)
             pending_retry = action if decision is RecoveryDecision.RETRY else None
