@@ -446,3 +446,9 @@ def test_user_rule_that_raises_is_wrapped_and_state_kept():
     assert ev.evaluate(snap(robot_at(), cube("orange#0", [0.85, 0, 0.4])), [G_ORANGE]).holds(
         "near", ROBOT, "orange"
     )
+
+
+def test_no_groundings_gives_only_handempty():
+    s = PredicateEvaluator().evaluate(snap(robot_at(gripper=LOADED)), [])
+    assert s.atoms == frozenset() and list(s.evidence) == [Atom("handempty", (ROBOT,))]
+    assert s.why("handempty", ROBOT).note.startswith("gripper closed")

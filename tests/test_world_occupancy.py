@@ -207,3 +207,32 @@ def test_octree_sphere_and_box_queries():
         m.collides_box(Pose3.identity(), [0.1, -1, 0.1])
     m.clear()
     assert len(m) == 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(0.0, 10.0),
+    st.floats(0.0, 10.0),
+    st.floats(0.0, 10.0),
+    st.floats(0.0, 10.0),
+)
+def test_traversal_covers_every_cell_a_dense_sampling_visits(x0, y0, x1, y1):
+    g = OccupancyGrid(0.5, (0.0, 0.0), (21, 21), grow=False)
+    cells = g._traverse(np.array([x0, y0]), np.array([[x1, y1]]))
+    got = {tuple(c) for c in cells.tolist()}
+    s = np.linspace(0.0, 1.0, 4001)
+    pts = np.column_stack([x0 + s * (x1 - x0), y0 + s * (y1 - y0)])
+    # ignore samples within 1e-6 of a cell boundary (corner crossings may go either way)
+    frac = pts / 0.5 - np.floor(pts / 0.5)
+    clear = np.all((frac > 1e-6) & (frac < 1 - 1e-6), axis=1)
+    sampled = {tuple(c) for c in g.world_to_cell(pts[clear]).tolist()}
+    end = tuple(g.world_to_cell([[x1, y1]])[0].tolist())
+    assert sampled - {end} <= got
+    assert end not in got or end == tuple(g.world_to_cell([[x0, y0]])[0].tolist())
+    # no cell far from the segment: each returned cell centre is within a cell diagonal
+    centres = g.cell_to_world(cells)
+    d = np.array([x1 - x0, y1 - y0])
+    L2 = float(d @ d)
+    t = np.clip(((centres - [x0, y0]) @ d) / L2, 0, 1) if L2 > 0 else np.zeros(len(centres))
+    dist = np.linalg.norm(centres - ([x0, y0] + t[:, None] * d), axis=1)
+    assert np.all(dist <= 0.5 * math.sqrt(2) / 2 + 1e-9)

@@ -23,7 +23,11 @@ __all__ = ["Thresholds"]
 
 @dataclass(frozen=True, slots=True)
 class Thresholds:
-    """Thresholds of the built-in rules, with units. Defaults suit the Go2 + ARX X5 robot."""
+    """Thresholds of the built-in rules, with units.
+
+    The defaults are starting points (the paper does not publish its values); calibrate the
+    gripper current and width on your robot.
+    """
 
     eps_near_m: float = 0.8
     """ε_near: planar distance [m] between the chassis origin and the object centroid for
