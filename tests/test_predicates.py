@@ -452,3 +452,14 @@ def test_no_groundings_gives_only_handempty():
     s = PredicateEvaluator().evaluate(snap(robot_at(gripper=LOADED)), [])
     assert s.atoms == frozenset() and list(s.evidence) == [Atom("handempty", (ROBOT,))]
     assert s.why("handempty", ROBOT).note.startswith("gripper closed")
+
+
+def test_state_with_lazy_evidence_pickles():
+    import pickle
+
+    a = snap(robot_at(), cube("orange#0", [0.5, 0, 0.4]), cube("bowl#0", [1, 0, 0.4], half=0.1))
+    s = PredicateEvaluator(shell=SHELL).evaluate(a, [G_ORANGE, G_BOWL])
+    s2 = pickle.loads(pickle.dumps(s))
+    assert s2.atoms == s.atoms
+    assert list(s2.evidence) == list(s.evidence)
+    assert all(s2.evidence[k] == s.evidence[k] for k in s.evidence)

@@ -106,11 +106,29 @@ class _Cycle:
 class _LazyEvidence(EvidenceView):
     """Evidence for every evaluated atom, built on first access."""
 
-    def __init__(self, cycle: _Cycle, user: dict[Atom, Evidence], atom: Any) -> None:
+    def __init__(
+        self,
+        cycle: _Cycle,
+        user: dict[Atom, Evidence],
+        cache: dict[tuple[str, tuple[str, ...]], Atom],
+    ) -> None:
         self._c = cycle
         self._user = user
-        self._atom = atom
+        self._cache = cache
         self._built: dict[Atom, Evidence] = {}
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the evaluator's atom cache is shared and may be large: do not pickle it
+        state = dict(self.__dict__)
+        state["_cache"] = {}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    def _atom(self, predicate: str, args: tuple[str, ...]) -> Atom:
+        a = self._cache.get((predicate, args))
+        return a if a is not None else Atom(predicate, args)
 
     def __len__(self) -> int:
         c = self._c
@@ -612,7 +630,7 @@ class PredicateEvaluator:
                     if verdict.holds:
                         true.add(a)
         atoms = frozenset(true)
-        state = SymbolicState(anchors.t, atoms, _LazyEvidence(cycle, user, atom))
+        state = SymbolicState(anchors.t, atoms, _LazyEvidence(cycle, user, self._atoms))
         self._memory = _Memory(atoms, loaded)
         return state
 
