@@ -70,8 +70,8 @@ def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dic
             "l2": wilson_interval(m.l2_recovered, m.l2_total, confidence).to_dict(),
             "rr": wilson_interval(total_rec, total, confidence).to_dict(),
         },
-        "steps": mean_interval(per_steps, confidence).to_dict(),
-        "time_s": mean_interval(per_time, confidence).to_dict(),
+        "steps": mean_interval(per_steps, confidence, lower_bound=0.0).to_dict(),
+        "time_s": mean_interval(per_time, confidence, lower_bound=0.0).to_dict(),
         "errors": sum(1 for o in outcomes if o.status == "error"),
         "seeds": [o.spec.seed for o in outcomes],
     }
@@ -166,7 +166,7 @@ def build_report(
         "confidence": confidence,
         "intervals": {
             "proportions": "Wilson score interval",
-            "means": "Student t interval (ddof=1); null for n < 2",
+            "means": "Student t interval (ddof=1), lower end clipped at 0; null for n < 2",
         },
         "protocol": dict(protocol),
         "settings": dict(settings),

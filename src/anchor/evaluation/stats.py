@@ -6,7 +6,7 @@ Both are closed-form, so a report is a pure function of its traces (no resamplin
   ``(p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)``, which stays inside [0, 1] and behaves at
   p = 0 or 1 and small n, where the normal (Wald) interval collapses.
 * Means (steps, time): ``mean ± t_{n-1, 1-α/2} s / sqrt(n)`` with the sample standard deviation s;
-  undefined (nan bounds) for n < 2.
+  undefined (nan bounds) for n < 2; the report clips the lower end at 0 (counts and durations).
 """
 
 from __future__ import annotations
@@ -114,8 +114,15 @@ class MeanEstimate:
         }
 
 
-def mean_interval(values: Sequence[float], confidence: float = 0.95) -> MeanEstimate:
+def mean_interval(
+    values: Sequence[float], confidence: float = 0.95, *, lower_bound: float | None = None
+) -> MeanEstimate:
     """The mean of ``values`` with a two-sided Student-t interval.
+
+    Args:
+        values: The sample.
+        confidence: Nominal coverage in (0, 1).
+        lower_bound: Clip the interval's lower end here (e.g. 0 for counts and durations).
 
     Raises:
         AnchorValueError: Non-finite values or a confidence outside (0, 1).
@@ -134,4 +141,5 @@ def mean_interval(values: Sequence[float], confidence: float = 0.95) -> MeanEsti
     std = float(arr.std(ddof=1))
     t = float(_scipy_stats.t.ppf(0.5 + confidence / 2.0, df=n - 1))
     half = t * std / math.sqrt(n)
-    return MeanEstimate(n, mean, std, mean - half, mean + half, confidence)
+    low = mean - half if lower_bound is None else max(lower_bound, mean - half)
+    return MeanEstimate(n, mean, std, low, mean + half, confidence)
