@@ -4,11 +4,15 @@
   style of py_trees' ``StatusQueue``) and the small kinematic :class:`ScriptedScene` they share.
 * :mod:`anchor.testing.planner`: :class:`BreadthFirstPlanner`, an exact in-process planner for
   the fixed domain (fast, dependency-free; for tests and property checks).
-* :mod:`anchor.testing.conformance`: :func:`run_conformance` checks adapters against the contracts
-  of :mod:`anchor.interfaces`; ``pytest --pyargs anchor.testing.conformance`` runs the same checks
-  as tests, against the factory named by ``ANCHOR_CONFORMANCE_FACTORY=module:function``.
+* :mod:`anchor.testing.checks`: :func:`run_conformance` checks adapters against the contracts of
+  :mod:`anchor.interfaces`; ``pytest --pyargs anchor.testing.conformance`` runs the same checks as
+  tests, against the factory named by ``ANCHOR_CONFORMANCE_FACTORY=module:function``.
 """
 
+from anchor.testing.checks import ConformanceCheck as ConformanceCheck
+from anchor.testing.checks import ConformanceReport as ConformanceReport
+from anchor.testing.checks import run_conformance as run_conformance
+from anchor.testing.planner import BreadthFirstPlanner as BreadthFirstPlanner
 from anchor.testing.scripted import AUTO as AUTO
 from anchor.testing.scripted import EMPTY as EMPTY
 from anchor.testing.scripted import MISS as MISS
@@ -28,6 +32,9 @@ __all__ = [
     "AUTO",
     "EMPTY",
     "MISS",
+    "BreadthFirstPlanner",
+    "ConformanceCheck",
+    "ConformanceReport",
     "Hang",
     "OutcomeQueue",
     "ScriptExhaustedError",
@@ -37,6 +44,7 @@ __all__ = [
     "ScriptedLanguageModel",
     "ScriptedPerception",
     "ScriptedScene",
+    "run_conformance",
     "scripted_model",
     "scripted_shell",
 ]
