@@ -382,9 +382,17 @@ def _denoise_positives(pts: FloatArray, y: NDArray[np.bool_], k: int = 10) -> Fl
 
 
 def _inner_seeds(
-    outer_theta: FloatArray, pts: FloatArray, y: NDArray[np.bool_]
+    outer_theta: FloatArray,
+    pts: FloatArray,
+    y: NDArray[np.bool_],
+    n_centres: int = 1,
+    radius_factors: Sequence[float] = (1.0, 1.4),
 ) -> list[FloatArray]:
-    """Spheres around the deepest negative inside the outer ellipsoid (largest empty sphere)."""
+    """Spheres at the deepest negatives inside the outer ellipsoid (largest empty spheres).
+
+    The centres are picked greedily: the negative farthest from every positive, then the farthest
+    one outside the spheres already picked, up to ``n_centres``.
+    """
     inside = _distance_terms(outer_theta, pts)[0] < 1.0
     neg_in = pts[inside & ~y]
     pos = pts[y]
@@ -393,11 +401,21 @@ def _inner_seeds(
         radius = 0.01 / float(np.exp(outer_theta[3:6]).max())
         return [np.concatenate([center, np.full(3, -math.log(radius)), np.zeros(3)])]
     dist, _ = cKDTree(pos).query(neg_in, k=1)
-    j = int(np.argmax(dist))
-    center, radius = neg_in[j], max(float(dist[j]), 1e-3)
-    return [
-        np.concatenate([center, np.full(3, -math.log(radius * f)), np.zeros(3)]) for f in (1.0, 1.4)
-    ]
+    free = np.ones(neg_in.shape[0], dtype=np.bool_)
+    seeds = []
+    for _ in range(n_centres):
+        if not free.any():
+            break
+        j = int(np.flatnonzero(free)[np.argmax(dist[free])])
+        center, radius = neg_in[j], max(float(dist[j]), 1e-3)
+        if seeds and radius < 0.25 * float(dist.max()):
+            break
+        seeds += [
+            np.concatenate([center, np.full(3, -math.log(radius * f)), np.zeros(3)])
+            for f in radius_factors
+        ]
+        free &= np.linalg.norm(neg_in - center, axis=1) > 1.5 * radius
+    return seeds
 
 
 def _prepare(
