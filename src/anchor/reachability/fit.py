@@ -402,7 +402,7 @@ def _inner_seeds(
         return [np.concatenate([center, np.full(3, -math.log(radius)), np.zeros(3)])]
     dist, _ = cKDTree(pos).query(neg_in, k=1)
     free = np.ones(neg_in.shape[0], dtype=np.bool_)
-    seeds = []
+    seeds: list[FloatArray] = []
     for _ in range(n_centres):
         if not free.any():
             break
