@@ -352,12 +352,20 @@ def parse_problem_reply(reply: str) -> TaskSpec:
 
 def _up_parse_error(problem_text: str) -> str:
     """unified-planning's complaint about ``problem_text`` over the fixed domain, or ``""``."""
-    io = _need("unified_planning.io")
+    reader = _reader()
     try:
-        io.PDDLReader().parse_problem_string(domain_text(), problem_text)
+        with _UP_LOCK:
+            reader.parse_problem_string(domain_text(), problem_text)
     except Exception as exc:  # unified-planning raises many unrelated exception types
         return f"{type(exc).__name__}: {exc}"
     return ""
+
+
+@functools.cache
+def _reader() -> Any:
+    """One unified-planning PDDL reader (building its grammar is the expensive part)."""
+    _need("unified_planning.shortcuts").get_environment().credits_stream = None
+    return _need("unified_planning.io").PDDLReader()
 
 
 def _need(module: str) -> Any:
@@ -370,7 +378,7 @@ def _need(module: str) -> Any:
         ) from exc
 
 
-_UP_LOCK = threading.Lock()
+_UP_LOCK = threading.RLock()
 _METRIC_PROBLEM = (
     f"(define (problem base) (:domain {DOMAIN_NAME}) (:init (= (total-cost) 0)) (:goal (and)) "
     "(:metric minimize (total-cost)))"
@@ -380,10 +388,9 @@ _METRIC_PROBLEM = (
 @functools.cache
 def _up_base() -> Any:
     """The domain parsed once by unified-planning (objects and goals are added per problem)."""
-    shortcuts = _need("unified_planning.shortcuts")
-    shortcuts.get_environment().credits_stream = None
-    io = _need("unified_planning.io")
-    return io.PDDLReader().parse_problem_string(domain_text(), _METRIC_PROBLEM)
+    reader = _reader()
+    with _UP_LOCK:
+        return reader.parse_problem_string(domain_text(), _METRIC_PROBLEM)
 
 
 def up_problem(problem: ProblemText) -> Any:
