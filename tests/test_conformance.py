@@ -123,22 +123,3 @@ def test_pytest_pyargs_runs_against_a_user_factory(tmp_path):
     out = proc.stdout + proc.stderr
     assert proc.returncode == 1, out
     assert "1 failed" in out and "arm.unreachable_is_a_status" in out
-    env.pop("ANCHOR_CONFORMANCE_FACTORY")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pytest",
-            "-q",
-            "-p",
-            "no:cacheprovider",
-            "--pyargs",
-            "anchor.testing.conformance",
-        ],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr

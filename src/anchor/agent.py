@@ -445,27 +445,26 @@ def _aligned_is_near(state: SymbolicState) -> SymbolicState:
     return SymbolicState(state.t, frozenset(atoms), state.evidence)
 
 
-def shrunk_shell(shell: DualEllipsoidShell, margin_m: float) -> DualEllipsoidShell:
-    """The shell with ``margin_m`` [m] of clearance: outer ellipsoid scaled in, inner scaled out.
+def _offset_ellipsoid(ellipsoid: Ellipsoid, delta_m: float) -> Ellipsoid:
+    """The ellipsoid with every semi-axis changed by ``delta_m`` [m] (same centre and axes)."""
+    eig, vec = np.linalg.eigh(ellipsoid.matrix)
+    axes = 1.0 / np.sqrt(eig) + delta_m
+    return Ellipsoid(ellipsoid.center, vec @ np.diag(1.0 / axes**2) @ vec.T)
 
-    Scaling by the smallest semi-axis is conservative: every point of the result lies at least
-    ``margin_m`` inside the original shell. The refiner aims at it so that a refined pose leaves
-    the margin the ``aligned`` predicate demands.
+
+def shrunk_shell(shell: DualEllipsoidShell, margin_m: float) -> DualEllipsoidShell:
+    """The shell with about ``margin_m`` [m] of clearance on both surfaces.
+
+    The outer semi-axes are shortened and the inner ones lengthened by the margin. The refiner aims at it so that a refined pose leaves the margin the ``aligned`` predicate
+    demands (points ``shell_margin_m`` around the target inside the shell). A shell whose outer
+    ellipsoid is thinner than the margin is returned unchanged.
     """
-    outer = shell.outer
-    a = float(np.min(outer.semi_axes))
-    if margin_m <= 0.0 or a <= margin_m:
+    if margin_m <= 0.0 or float(np.min(shell.outer.semi_axes)) <= 2.0 * margin_m:
         return shell
-    s_out = (a - margin_m) / a
-    new_outer = Ellipsoid(outer.center, outer.matrix / s_out**2)
-    new_inner = shell.inner
-    if shell.inner is not None:
-        b = float(np.min(shell.inner.semi_axes))
-        s_in = (b + margin_m) / b
-        new_inner = Ellipsoid(shell.inner.center, shell.inner.matrix / s_in**2)
+    inner = None if shell.inner is None else _offset_ellipsoid(shell.inner, margin_m)
     return DualEllipsoidShell(
-        new_outer,
-        new_inner,
+        _offset_ellipsoid(shell.outer, -margin_m),
+        inner,
         shell.mu_threshold,
         shell.robot,
         shell.arm_base_frame,

@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from anchor.errors import AnchorError, AnchorTimeoutError, AnchorValueError
-from anchor.geometry import FloatArray, Pose2, Pose3
+from anchor.geometry import FloatArray, Pose2, Pose3, voxel_downsample
 from anchor.planning.spec import TaskSpec
 from anchor.predicates.evaluator import PredicateEvaluator
 from anchor.predicates.grounding import Grounding
@@ -97,7 +97,13 @@ class PrimitiveConfig:
     lidar_max_range_m: float = 8.0
     """Occupancy update: rays are cut at this range [m]."""
     obstacle_z_band_m: tuple[float, float] = (0.05, 2.0)
-    """Occupancy update: scan points in this height band are obstacles [m]."""
+    """Occupancy update: scan and depth points in this height band are obstacles [m]."""
+    cloud_voxel_m: float = 0.05
+    """Depth cloud voxel size for the occupancy update [m] (0 disables the depth update)."""
+    approach_view_m: float = 0.9
+    """obj_find: distance of the close viewpoint from a detected but unstable target [m]."""
+    backoff_m: float = 0.25
+    """obj_find: back-off distance after the base was stopped by contact [m]."""
 
     def __post_init__(self) -> None:
         for name in ("look_headings", "confirm_frames", "frontier_min_size", "max_viewpoints"):
@@ -114,6 +120,8 @@ class PrimitiveConfig:
             "match_rotation_rad",
             "tilt_scale_rad",
             "lidar_max_range_m",
+            "approach_view_m",
+            "backoff_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -256,6 +264,19 @@ class WorldModel:
                 max_range_m=cfg.lidar_max_range_m,
                 obstacle_z_range_m=cfg.obstacle_z_band_m,
             )
+        if cfg.cloud_voxel_m > 0 and obs.cloud_world.shape[0] > 0:
+            cloud = voxel_downsample(obs.cloud_world, cfg.cloud_voxel_m)
+            held = self.anchor_of(self.held) if self.held is not None else None
+            if held is not None:
+                keep = ~held.aabb.contains(cloud)
+                cloud = cloud[keep]
+            if cloud.shape[0] > 0:
+                self.grid.update(
+                    obs.camera_pose.translation,
+                    cloud,
+                    max_range_m=float(self.model.camera.max_range_m),
+                    obstacle_z_range_m=cfg.obstacle_z_band_m,
+                )
         self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
 
     def _camera_yaw(self, obs: Observation) -> float:

@@ -92,6 +92,7 @@ class ObjFind(Primitive):
     def _look_around(
         self, world: WorldModel, name: str, deadline: Deadline, action: str
     ) -> ObjectAnchor | Failure | None:
+        """Look at ``look_headings`` headings; a failed turn backs off and ends the look-around."""
         anchor = self._look(world, name, deadline)
         if anchor is not None:
             return anchor
@@ -102,10 +103,37 @@ class ObjFind(Primitive):
             goal = Pose2(start.x, start.y, start.theta + 2.0 * math.pi * k / n)
             result = world.robot.navigate_to(goal, timeout_s=self.config.nav_timeout_s)
             if not result.ok:
+                self._back_off(world)
                 return motion_failure(result, action, arm=False, t=world.t_last)
             anchor = self._look(world, name, deadline)
             if anchor is not None:
                 return anchor
+        return None
+
+    def _back_off(self, world: WorldModel) -> None:
+        """After contact: reverse ``backoff_m`` along the heading (result ignored)."""
+        pose = world.robot.pose()
+        goal = Pose2(
+            pose.x - self.config.backoff_m * math.cos(pose.theta),
+            pose.y - self.config.backoff_m * math.sin(pose.theta),
+            pose.theta,
+        )
+        world.robot.navigate_to(goal, timeout_s=min(10.0, self.config.nav_timeout_s))
+
+    def approach_point(self, world: WorldModel, target_xy: FloatArray) -> FloatArray | None:
+        """A known-free viewpoint ``approach_view_m`` (or a little farther) from the target."""
+        grid = world.grid
+        pose = world.robot.pose()
+        away = pose.xy - target_xy
+        bearing = math.atan2(float(away[1]), float(away[0]))
+        radius = world.model.footprint_radius_m
+        base = self.config.approach_view_m
+        for dist in (base, base + 0.2, base + 0.4):
+            for offset in (0.0, 0.35, -0.35, 0.7, -0.7):
+                a = bearing + offset
+                xy = target_xy + dist * np.array([math.cos(a), math.sin(a)])
+                if grid is None or bool(grid.footprint_free(xy[None], radius)[0]):
+                    return np.asarray(xy, dtype=np.float64)
         return None
 
     def candidates(
@@ -191,7 +219,9 @@ class ObjFind(Primitive):
         """Search until the target's anchor is stable; x̂_o goes to ``world.expected``."""
         (name,) = args
         phrase = world.phrase(name)
+        world.covered.clear()
         visited: list[FloatArray] = [world.robot.pose().xy]
+        approached: list[FloatArray] = []
         viewpoints = 0
         motion_failures = 0
         paths: list[list[list[float]]] = []
@@ -216,15 +246,16 @@ class ObjFind(Primitive):
                 )
             seen = world.anchor_of(name)
             face: FloatArray | None = None
+            goal: FloatArray | None = None
             if seen is not None and not any(
-                float(np.linalg.norm(seen.centroid[:2] - v)) <= 1.25 for v in visited[1:]
+                float(np.linalg.norm(seen.centroid[:2] - a)) <= 0.3 for a in approached
             ):
                 face = np.asarray(seen.centroid[:2], dtype=np.float64)
-                pose_xy = world.robot.pose().xy
-                away = pose_xy - face
-                norm = float(np.linalg.norm(away))
-                goal = face + (away / norm if norm > 1e-9 else np.array([1.0, 0.0])) * 1.0
-            else:
+                approached.append(face)
+                goal = self.approach_point(world, face)
+                if goal is None:
+                    face = None
+            if goal is None:
                 ranked = self.candidates(world, phrase, visited)
                 if not ranked:
                     return PrimitiveResult.failed(
@@ -255,6 +286,7 @@ class ObjFind(Primitive):
             failure, path_xy = self._go(world, goal, action, face)
             paths.append(path_xy)
             if failure is not None:
+                self._back_off(world)
                 motion_failures += 1
                 if motion_failures >= 3:
                     return PrimitiveResult.failed(failure, paths=paths)
