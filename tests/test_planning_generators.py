@@ -174,6 +174,11 @@ def test_hostile_and_malformed_replies_are_rejected(reply: str, violation: str) 
     assert info.value.violations
 
 
+def test_comments_with_parentheses_do_not_cut_the_problem() -> None:
+    reply = "```pddl\n(define (problem p) ; the user said :) and (maybe\n (:domain anchor)\n (:objects o - item c - container) ; (x\n (:goal (in o c)))\n```"
+    assert parse_problem_reply(reply).goal == frozenset({Atom("in", ("o", "c"))})
+
+
 def test_any_init_in_the_reply_is_discarded() -> None:
     reply = "(define (problem p) (:domain anchor) (:objects o - item c - container) (:goal (in o c)) (:init (__import__ os) (in o c)))"
     spec = parse_problem_reply(reply)

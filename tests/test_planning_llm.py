@@ -204,3 +204,21 @@ def test_configuration_from_environment(monkeypatch: pytest.MonkeyPatch) -> None
         OpenAIChatModel(base_url="ftp://x", model="m")
     with pytest.raises(AnchorValueError, match="timeout_s"):
         OpenAIChatModel(timeout_s=0)
+
+
+def test_plan_command_with_llm_base_url(
+    server: FakeModelServer, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import argparse
+
+    from anchor.planning import command
+
+    server.script.append((200, _completion(GOOD), 0.0))
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(
+        ["put the orange in the bowl", "--llm-base-url", server.url, "--llm-model", "m"]
+    )
+    assert command.run(args) == 0
+    out = capsys.readouterr().out
+    assert "orange = 'ripe orange' (item)" in out and "(place orange bowl)" in out

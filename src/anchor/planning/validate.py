@@ -122,26 +122,24 @@ def _extract_problem(reply: str, violations: list[str]) -> str | None:
     """The problem definition's text from a reply (fenced ``pddl`` block or bare), or None."""
     candidates = [body for _, body in _FENCE.findall(reply) if "(define" in body.lower()]
     sources = candidates or [reply]
-    lowered = [s.lower() for s in sources]
-    if any(re.search(r"\(\s*define\s*\(\s*domain\b", s) for s in lowered):
+    if any(re.search(r"\(\s*define\s*\(\s*domain\b", s, re.IGNORECASE) for s in sources):
         violations.append("the reply defines a domain; the domain is fixed, write only a problem")
     found: list[str] = []
-    for source, low in zip(sources, lowered, strict=True):
-        for match in re.finditer(r"\(\s*define\s*\(\s*problem\b", low):
-            depth = 0
-            for end in range(match.start(), len(source)):
+    for source in sources:
+        for match in re.finditer(r"\(\s*define\s*\(\s*problem\b", source, re.IGNORECASE):
+            depth, end, closed = 0, match.start(), False
+            while end < len(source):
                 char = source[end]
-                if char == ";":
+                if char == ";":  # a comment runs to the end of the line
                     newline = source.find("\n", end)
-                    if newline < 0:
-                        break
+                    end = len(source) if newline < 0 else newline
                     continue
                 depth += (char == "(") - (char == ")")
                 if depth == 0:
-                    found.append(source[match.start() : end + 1])
+                    closed = True
                     break
-            else:
-                found.append(source[match.start() :])
+                end += 1
+            found.append(source[match.start() : end + 1] if closed else source[match.start() :])
     if not found:
         violations.append("no '(define (problem ...))' found in the reply")
         return None
