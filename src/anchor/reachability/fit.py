@@ -68,7 +68,10 @@ MIN_NEGATIVES = 1
 
 _N_PARAMS = 9  # centre (3) + log-diagonal (3) + strictly lower entries (3) per ellipsoid
 _TRIL = (np.array([1, 2, 2]), np.array([0, 0, 1]))
-_LOG_DIAG_BOUNDS = (-6.0, 6.0)
+_LOG_DIAG_BOUNDS = (-2.0, 6.0)
+"""Bounds on log diag(L) in the normalised frame: semi-axes stay within about [scale / 400,
+7 scale] (scale = the positives' largest standard deviation), so no ellipsoid degenerates into an
+unbounded slab or a point."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -138,7 +138,7 @@ def plot_shell(
         sel = np.flatnonzero(np.abs(pts[:, k] - c_out[k]) <= half)
         if sel.shape[0] > max_points:
             sel = np.sort(rng.choice(sel, max_points, replace=False))
-        order = sel[np.argsort(mu_arr[sel], kind="stable")[::-1]]  # low mu drawn on top
+        order = sel[np.argsort(mu_arr[sel], kind="stable")]  # high mu (the region S) on top
         scatter = axis.scatter(
             pts[order, i],
             pts[order, j],
@@ -160,10 +160,17 @@ def plot_shell(
             axis.plot(
                 xy[:, 0], xy[:, 1], color=colour, lw=1.0, ls="--", label=f"{label} silhouette"
             )
+        # frame the samples and the outer silhouette; a large inner ellipsoid is clipped
+        outline = ellipse_points(*projection(shell.outer, (i, j)))
+        frame = np.vstack([pts[:, [i, j]], outline]) if pts.shape[0] else outline
+        lo, hi = frame.min(axis=0), frame.max(axis=0)
+        pad = 0.05 * float(np.max(hi - lo))
+        axis.set_xlim(lo[0] - pad, hi[0] + pad)
+        axis.set_ylim(lo[1] - pad, hi[1] + pad)
         axis.set_xlabel(f"{name[0]} [m]")
         axis.set_ylabel(f"{name[1]} [m]")
         axis.set_title(f"{name} (|{'xyz'[k]} - c_out| <= {half:.2f} m)")
-        axis.set_aspect("equal", adjustable="datalim")
+        axis.set_aspect("equal", adjustable="box")
     axes[0].legend(loc="upper right", fontsize="small")
     if scatter is not None:
         fig.colorbar(scatter, ax=axes, label="mu(p) (Eq. 3)", shrink=0.8)
