@@ -154,6 +154,13 @@ def test_precision_weight_trades_recall_for_precision():
     assert precision[-1] > 0.95
 
 
+def test_curve_point_equals_the_fit_at_that_weight():
+    pts, mu, _ = armlike_samples(4000, 5)
+    [(w, curve_metrics)] = precision_recall_curve(pts, mu, 0.5, [0.6], seed=2)
+    assert w == 0.6
+    assert curve_metrics == fit_shell(pts, mu, 0.5, precision_weight=0.6, seed=2).metrics
+
+
 def test_dual_beats_single_on_hollow_graded_workspace():
     pts, mu, _ = armlike_samples(15000, 1)
     fit = fit_shell(pts, mu, 0.5)

@@ -186,6 +186,7 @@ def _valid_dict():
         (lambda d: d.update(mu_threshold=1.5), "mu_threshold"),
         (lambda d: d.update(mu_threshold=math.nan), "mu_threshold"),
         (lambda d: d.update(mu_threshold="0.5"), "mu_threshold"),
+        (lambda d: d.update(mu_threshold=True), "mu_threshold"),
         (lambda d: d.update(fit=[1, 2]), r"shell\.fit"),
         (lambda d: d.update(sampling="fine"), r"shell\.sampling"),
     ],

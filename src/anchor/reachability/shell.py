@@ -237,7 +237,7 @@ class DualEllipsoidShell:
         inner_data = data.get("inner")
         inner = None if inner_data is None else Ellipsoid.from_dict(inner_data, "shell.inner")
         mu = data.get("mu_threshold", 0.0)
-        if not isinstance(mu, (int, float)) or not 0.0 <= float(mu) <= 1.0:
+        if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0.0 <= float(mu) <= 1.0:
             raise AnchorValueError(f"shell.mu_threshold must be a number in [0, 1], got {mu!r}")
         for key in ("fit", "sampling"):
             if not isinstance(data.get(key, {}), Mapping):
