@@ -181,6 +181,22 @@ def main() -> None:
                 "driver_cycles": len(run.cycles),
             }
         )
+    # An unsolvable task (the robot cannot hold the orange and have it in the bowl at once).
+    orange, bowl = TaskObject("orange", "item", "orange"), TaskObject("bowl", "container", "bowl")
+    impossible = TaskSpec(
+        (orange, bowl),
+        frozenset({Atom("holding", ("robot", "orange")), Atom("in", ("orange", "bowl"))}),
+    )
+    up_impossible = PDDLReader().parse_problem_string(
+        domain_text(), render_problem(impossible, START).text
+    )
+    unsolvable = {
+        "UP lama-first": peer.solve(up_impossible).status.name,
+        "UP seq-sat-lama-2011": peer_anytime.solve(up_impossible).status.name,
+        "FD first": first.plan(impossible, START).status.name,
+        "FD anytime": anytime.plan(impossible, START).status.name,
+        "greedy-py": lower.plan(impossible, START).status.name,
+    }
     peer.__exit__(None, None, None)
     peer_anytime.__exit__(None, None, None)
 
@@ -218,6 +234,10 @@ def main() -> None:
             f"{r['peer_wrong']}, {r['first_wrong']}, {r['any_wrong']}, {r['lower_wrong']}"
             f"{'':<33}{','.join(r['peer_any_status'])} ({r['peer_any_ms']:.0f} ms)"
         )
+    print(
+        "\nUnsolvable task (hold the orange and have it in the bowl): "
+        + ", ".join(f"{k}: {v}" for k, v in unsolvable.items())
+    )
     print(
         "\ndriver: median own overhead per cycle (excluding planner, state source, executor); "
         + ", ".join(

@@ -295,3 +295,36 @@ def test_validate_plan_reasons() -> None:
     assert "unknown object" in validate_plan(problem, (PlannedAction("align", ("pear",)),)).reason
     short = validate_plan(problem, (PlannedAction("obj_find", ("orange",)),))
     assert not short.valid and "goal" in short.reason
+
+
+def test_validated_suffix_is_reused_only_for_the_same_state_and_actions() -> None:
+    from anchor.planning import CandidatePlan
+
+    spec = GOLDEN[0][1]  # orange into bowl, from (handempty robot): 18
+    plan = tuple(
+        PlannedAction.parse(a)
+        for a in ("(obj_find orange)", "(obj_find bowl)", "(align orange)", "(grasp orange)",
+                  "(align bowl)", "(place orange bowl)")
+    )  # fmt: skip
+    planner = _FixedPlanner(SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(plan, 18),)))
+    planner.plan(spec, SymbolicState.from_atoms([HANDEMPTY]))
+    s1 = ["(handempty robot)", "(found orange)"]  # the state after (obj_find orange)
+    planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(plan[1:], 14),))
+    reused = planner.plan(spec, SymbolicState.from_atoms(s1))
+    assert (
+        reused.status is PlanStatus.SOLVED and reused.cost == 14 and planner.validations_reused == 1
+    )
+    # same state, different (invalid) actions: validated afresh and rejected
+    bogus = (plan[1], plan[3], *plan[4:])
+    planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(bogus, 9),))
+    planner.clear_cache()
+    planner.plan(spec, SymbolicState.from_atoms([HANDEMPTY]))  # nothing reusable after clear
+    planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(plan, 18),))
+    planner.plan(spec, SymbolicState.from_atoms([HANDEMPTY, "(near robot bowl)"]))  # other S_0
+    planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(bogus, 9),))
+    rejected = planner.plan(spec, SymbolicState.from_atoms(s1))
+    assert rejected.status is PlanStatus.ERROR and planner.validations_reused == 1
+    # a different state that happens to admit the suffix is validated, not assumed
+    planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(plan[1:], 14),))
+    other = planner.plan(spec, SymbolicState.from_atoms([*s1, "(near robot orange)"]))
+    assert other.status is PlanStatus.SOLVED and planner.validations_reused == 1

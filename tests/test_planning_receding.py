@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 
 import pytest
@@ -241,6 +242,19 @@ def test_constructor_checks() -> None:
         _driver(world).run("put the orange in the bowl")  # type: ignore[arg-type]
 
 
+def test_fast_downward_nominal_episode_reuses_validated_suffixes() -> None:
+    from anchor.planning import validate_plan
+
+    world = FakeWorld(["(handempty robot)"])
+    planner = FastDownwardPlanner(time_budget_s=1.0)
+    result = _driver(world, planner=planner).run(SPEC)
+    assert result.status is DriverStatus.SUCCEEDED and len(result.actions) == 11
+    assert planner.validations_reused >= 5  # nominal cycles: S_t is the validator's predicted state
+    for record in result.cycles[:-1]:  # and every plan, reused verdict or not, really is valid
+        assert record.plan_result is not None and record.plan_result.problem is not None
+        assert validate_plan(record.plan_result.problem, record.plan).valid
+
+
 def test_with_fast_downward_the_disturbed_episode_succeeds() -> None:
     pushed: list[int] = []
 
@@ -257,3 +271,7 @@ def test_with_fast_downward_the_disturbed_episode_succeeds() -> None:
     assert sum(a.name == "place" for a in result.actions) == 2
     assert sum(a.name == "align" for a in result.actions) == 5  # one extra align after the push
     assert result.actions[pushed[0] + 1] == PlannedAction("align", ("bowl",))
+    pgid = planner.last_search_pid
+    assert pgid is not None
+    with pytest.raises(ProcessLookupError):
+        os.killpg(pgid, 0)  # the last search's process group is gone

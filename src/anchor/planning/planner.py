@@ -22,7 +22,7 @@ from anchor.errors import AnchorError, AnchorParseError, AnchorPlanningError, An
 from anchor.planning.domain import ACTION_COSTS, ACTIONS
 from anchor.planning.render import ProblemText, render_problem
 from anchor.planning.spec import TaskSpec
-from anchor.predicates.state import SymbolicState
+from anchor.predicates.state import Atom, SymbolicState
 
 __all__ = [
     "CandidatePlan",
@@ -120,6 +120,9 @@ class PlanCheck:
     """The plan's metric value as the validator computed it, when valid."""
     reason: str = ""
     """Why the plan is invalid (the first inapplicable action, or an unmet goal)."""
+    states: tuple[frozenset[Atom], ...] = ()
+    """The validator's own states after each action (atoms over the problem's objects), when
+    valid and known: lets later cycles reuse this verdict for the plan's suffixes."""
 
 
 PlanValidator = Callable[[ProblemText, tuple[PlannedAction, ...]], PlanCheck]
@@ -184,6 +187,12 @@ class Planner(abc.ABC):
         self._cache_lock = threading.Lock()
         self._validate = validate
         self._validator = validator
+        self._validated: dict[
+            tuple[tuple[tuple[str, str], ...], tuple[Atom, ...], frozenset[Atom]],
+            tuple[tuple[PlannedAction, ...], float],
+        ] = {}
+        self.validations_reused = 0
+        """How many chosen plans were accepted as the validated suffix of an earlier plan."""
         self.cache_hits = 0
         """How many calls were answered from the cache."""
         self.cache_misses = 0
@@ -286,12 +295,42 @@ class Planner(abc.ABC):
                 continue
             if not self._validate:
                 return candidate, float(plan_cost(candidate.actions)), ""
+            key = (problem.objects, problem.goal, frozenset(problem.init))
+            with self._cache_lock:
+                known = self._validated.get(key)
+            if known is not None and known[0] == candidate.actions:
+                self.validations_reused += 1
+                return candidate, known[1], ""
             check = self._validator_fn()(problem, candidate.actions)
             if check.valid:
                 cost = check.cost if check.cost is not None else float(plan_cost(candidate.actions))
+                self._remember_suffixes(problem, candidate.actions, cost, check.states)
                 return candidate, cost, ""
             reasons.append(check.reason)
         return None, None, "; ".join(reasons)
+
+    def _remember_suffixes(
+        self,
+        problem: ProblemText,
+        actions: tuple[PlannedAction, ...],
+        cost: float,
+        states: tuple[frozenset[Atom], ...],
+    ) -> None:
+        """Record that ``actions[i:]`` is valid from the validator's state after ``actions[:i]``.
+
+        The validator established exactly that while checking ``actions``; when a later cycle's
+        S_t equals one of those states and the planner returns the matching suffix, the verdict
+        is reused instead of simulating the same actions again.
+        """
+        if len(states) != len(actions):
+            return
+        with self._cache_lock:
+            for i in range(1, len(actions)):
+                cost -= ACTION_COSTS[actions[i - 1].name]
+                key = (problem.objects, problem.goal, states[i - 1])
+                self._validated[key] = (actions[i:], cost)
+            while len(self._validated) > 64 * max(self._cache_size, 1):
+                self._validated.pop(next(iter(self._validated)))
 
     def _validator_fn(self) -> PlanValidator:
         if self._validator is None:
@@ -311,9 +350,10 @@ class Planner(abc.ABC):
                 self._cache.popitem(last=False)
 
     def clear_cache(self) -> None:
-        """Forget every cached result (e.g. after changing the backend's settings)."""
+        """Forget every cached result and validated suffix (e.g. after changing settings)."""
         with self._cache_lock:
             self._cache.clear()
+            self._validated.clear()
 
     @abc.abstractmethod
     def _solve(self, problem: ProblemText) -> SearchOutcome:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import itertools
 import json
 import re
 import threading
@@ -25,6 +26,7 @@ from anchor.planning.domain import (
     RESERVED_NAMES,
     ROBOT,
     domain_text,
+    is_subtype,
 )
 from anchor.planning.planner import PlanCheck, PlannedAction
 from anchor.planning.render import ProblemText
@@ -454,4 +456,24 @@ def validate_plan(problem: ProblemText, actions: tuple[PlannedAction, ...]) -> P
         return PlanCheck(False, None, f"{reason}" + (f" at {where}" if where is not None else ""))
     metrics = list(result.metric_evaluations.values()) if result.metric_evaluations else []
     cost = float(str(metrics[0])) if metrics else None
-    return PlanCheck(True, cost, "")
+    trace = getattr(result, "trace", None) or ()
+    ground = _ground_fluents(up, objects, problem)
+    states = tuple(
+        frozenset(atom for atom, fluent in ground if state.get_value(fluent).is_true())
+        for state in trace[1:]
+    )
+    return PlanCheck(True, cost, "", states)
+
+
+def _ground_fluents(
+    up: Any, objects: dict[str, Any], problem: ProblemText
+) -> list[tuple[Atom, Any]]:
+    """Every type-correct ground atom of the problem with its unified-planning expression."""
+    kinds = {**dict(problem.objects), ROBOT: "agent"}
+    ground = []
+    for predicate, signature in PREDICATES.items():
+        fluent = up.fluent(predicate)
+        choices = [[n for n, k in kinds.items() if is_subtype(k, t)] for t in signature]
+        for args in itertools.product(*choices):
+            ground.append((Atom(predicate, args), fluent(*(objects[a] for a in args))))
+    return ground
