@@ -609,14 +609,18 @@ class AnchorAgent:
     def build_primitives(self) -> dict[str, Primitive]:
         """The four primitives, configured for this agent (ablations applied)."""
         cfg = self.config
-        refiner = None
+        refiner = fallback = None
         if cfg.base_alignment:
             refiner_cfg = cfg.refiner if cfg.refiner is not None else RefinerConfig(seed=cfg.seed)
+            model = self.robot.model
             refiner = BasePoseRefiner(
                 shrunk_shell(self.shell, 2.0 * self.thresholds.shell_margin_m),
-                self.robot.model.T_base_armbase,
-                self.robot.model.footprint_radius_m,
+                model.T_base_armbase,
+                model.footprint_radius_m,
                 refiner_cfg,
+            )
+            fallback = BasePoseRefiner(
+                self.shell, model.T_base_armbase, model.footprint_radius_m, refiner_cfg
             )
         ik = self.ik_check()
         return {
@@ -624,6 +628,7 @@ class AnchorAgent:
             "align": Align(
                 cfg.primitives,
                 refiner,
+                fallback_refiner=fallback,
                 use_refiner=cfg.base_alignment,
                 rng=np.random.default_rng(cfg.seed),
             ),
@@ -682,7 +687,7 @@ class AnchorAgent:
                 "",
                 {"error": type(exc).__name__},
                 str(exc),
-                world.t_last if math.isfinite(world.t_last) else 0.0,
+                world.t_last,
             )
             return self._finish(
                 episode, spec, records, EpisodeStatus.ERROR, str(exc), start, world, failure
@@ -723,7 +728,7 @@ class AnchorAgent:
     ) -> EpisodeResult:
         wall = time.monotonic() - start
         t_first = world.t_first if world is not None else math.nan
-        t_last = world.t_last if world is not None else math.nan
+        t_last = world.t_last if world is not None and world.observations else math.nan
         robot_time = t_last - t_first if math.isfinite(t_first) and math.isfinite(t_last) else 0.0
         t_end = t_last if math.isfinite(t_last) else 0.0
         success = status is EpisodeStatus.SUCCEEDED

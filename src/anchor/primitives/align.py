@@ -49,6 +49,8 @@ class Align(Primitive):
     Args:
         config: Primitive settings.
         refiner: The base-pose refiner (``None`` with ``use_refiner=False``).
+        fallback_refiner: Tried when ``refiner`` finds no feasible pose (e.g. the same robot with
+            the unshrunk shell: less margin, but feasible in tight spots).
         use_refiner: ``False`` runs the base-alignment ablation (naive endpoint).
         rng: Generator for the refiner's swarms (deterministic per seed).
     """
@@ -61,6 +63,7 @@ class Align(Primitive):
         config: PrimitiveConfig | None = None,
         refiner: BasePoseRefiner | None = None,
         *,
+        fallback_refiner: BasePoseRefiner | None = None,
         use_refiner: bool = True,
         rng: np.random.Generator | None = None,
     ) -> None:
@@ -68,6 +71,7 @@ class Align(Primitive):
         if use_refiner and refiner is None:
             raise AnchorValueError("Align needs a BasePoseRefiner unless use_refiner=False")
         self.refiner = refiner
+        self.fallback_refiner = fallback_refiner
         self.use_refiner = use_refiner
         self.rng = np.random.default_rng(0) if rng is None else rng
 
@@ -87,16 +91,21 @@ class Align(Primitive):
         target_pts = anchor.points_world if anchor is not None else None
         if cloud.shape[0] == 0:
             cloud = target_pts if target_pts is not None else target[None, :]
-        result = self.refiner.refine(
-            target,
-            approach,
-            cloud,
-            pose,
-            occupancy=world.grid,
-            target_points_world=target_pts,
-            seed=self.rng,
-        )
+        refiners = [r for r in (self.refiner, self.fallback_refiner) if r is not None]
+        for refiner in refiners:
+            result = refiner.refine(
+                target,
+                approach,
+                cloud,
+                pose,
+                occupancy=world.grid,
+                target_points_world=target_pts,
+                seed=self.rng,
+            )
+            if result.feasible:
+                break
         info: dict[str, object] = {
+            "refiner": refiners.index(refiner),
             "refined_pose": result.pose.as_array().tolist(),
             "refine_cost": result.cost,
             "refine_status": result.status.value,
@@ -121,6 +130,7 @@ class Align(Primitive):
     ) -> PrimitiveResult:
         """Refine, move, re-anchor; success only when ``aligned`` (``near`` in the ablation)."""
         (name,) = args
+        world.robot.home(timeout_s=self.config.arm_timeout_s)
         world.perceive()
         target = world.target_xyz(name)
         if target is None:

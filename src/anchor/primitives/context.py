@@ -86,8 +86,9 @@ class PrimitiveConfig:
     """grasp, Eq. (11) F: approach tilt from gravity tolerated without penalty [rad]."""
     tilt_scale_rad: float = math.radians(8.0)
     """grasp, Eq. (11) F: beyond the free band F = exp(-((tilt - free)/scale)^2) [rad]."""
-    min_score: float = 0.05
-    """grasp: candidates scoring below this are discarded."""
+    min_score: float = 0.0
+    """grasp: candidates scoring at or below this are discarded (0 keeps every consistent pair:
+    F then only orders them, so a scene offering only side grasps still gets its best one)."""
     pregrasp_offset_m: float = 0.08
     """grasp/place: back-off along the approach axis before the final motion [m]."""
     lift_m: float = 0.10
@@ -204,7 +205,8 @@ class WorldModel:
         self.anchors: Anchors | None = None
         self.state: SymbolicState | None = None
         self.t_first = math.nan
-        self.t_last = -math.inf
+        """Timestamp of the first observation [s] (nan before it)."""
+        self._t_last = -math.inf
         self.observations = 0
         self.coverage_cell_m = 0.5
         """Edge of the camera-coverage cells [m]."""
@@ -212,6 +214,11 @@ class WorldModel:
         """Coverage cells the camera has looked at (within ``coverage_range_m`` and the FOV)."""
         self.coverage_range_m = min(2.0, float(self.model.camera.max_range_m))
         """Range [m] within which a look counts as having covered the floor."""
+
+    @property
+    def t_last(self) -> float:
+        """Timestamp of the latest observation [s] (0 before the first)."""
+        return self._t_last if math.isfinite(self._t_last) else 0.0
 
     @property
     def model(self) -> Any:
@@ -230,10 +237,10 @@ class WorldModel:
         t = float(obs.timestamp)
         if not math.isfinite(t):
             raise AnchorValueError(f"perception returned a non-finite timestamp {t}")
-        t = max(t, self.tracker.t if math.isfinite(self.tracker.t) else t, self.t_last)
+        t = max(t, self.tracker.t if math.isfinite(self.tracker.t) else t, self._t_last)
         if math.isnan(self.t_first):
             self.t_first = t
-        self.t_last = t
+        self._t_last = t
         self.observations += 1
         self.tracker.update(
             obs.detections, t, in_view=frustum_visibility(obs.camera_pose, self.model.camera)

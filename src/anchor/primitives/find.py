@@ -220,6 +220,7 @@ class ObjFind(Primitive):
         (name,) = args
         phrase = world.phrase(name)
         world.covered.clear()
+        world.robot.home(timeout_s=self.config.arm_timeout_s)
         visited: list[FloatArray] = [world.robot.pose().xy]
         approached: list[FloatArray] = []
         viewpoints = 0

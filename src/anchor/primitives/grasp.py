@@ -248,6 +248,7 @@ class Grasp(Primitive):
             deadline.check()
             result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
             if not result.ok:
+                robot.home(timeout_s=cfg.arm_timeout_s)
                 return PrimitiveResult.failed(
                     motion_failure(result, action, arm=True, t=world.t_last), **info
                 )
@@ -255,6 +256,7 @@ class Grasp(Primitive):
         if not self._loaded(world, reading):
             robot.open_gripper()
             robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
+            robot.home(timeout_s=cfg.arm_timeout_s)
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.EMPTY_GRASP,
@@ -269,6 +271,7 @@ class Grasp(Primitive):
         lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
         result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
         if not result.ok:
+            robot.home(timeout_s=cfg.arm_timeout_s)
             return PrimitiveResult.failed(
                 motion_failure(result, action, arm=True, t=world.t_last), **info
             )

@@ -123,6 +123,7 @@ class Place(Primitive):
             deadline.check()
             result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
             if not result.ok:
+                robot.home(timeout_s=cfg.arm_timeout_s)
                 return PrimitiveResult.failed(
                     motion_failure(result, action, arm=True, t=world.t_last), **info
                 )

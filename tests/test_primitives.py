@@ -1,0 +1,215 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from anchor.agent import shrunk_shell
+from anchor.errors import AnchorValueError
+from anchor.geometry import Box2, Pose2, Pose3
+from anchor.planning import TaskObject, TaskSpec
+from anchor.predicates.evaluator import PredicateEvaluator
+from anchor.predicates.state import Atom
+from anchor.primitives import GuardedRobot, PrimitiveConfig, WorldModel, score_grasps, tilt_penalty
+from anchor.primitives.align import naive_endpoint
+from anchor.primitives.find import ObjFind, path_via
+from anchor.primitives.grasp import _rotation_angles
+from anchor.primitives.place import drop_position, top_down_rotation
+from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
+from anchor.testing import ScriptedScene, scripted_shell
+from anchor.types import GraspCandidates
+from anchor.world.scene_graph import SceneGraph
+
+CFG = PrimitiveConfig()
+
+
+def top_down(yaw):
+    a = np.array([0.0, 0.0, -1.0])
+    c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    return np.column_stack([a, c, np.cross(a, c)])
+
+
+def tilted(deg):
+    t = math.radians(deg)
+    a = np.array([math.sin(t), 0.0, -math.cos(t)])
+    c = np.array([0.0, 1.0, 0.0])
+    return np.column_stack([a, c, np.cross(a, c)])
+
+
+def cands(rots, trans, scores):
+    k = len(rots)
+    return GraspCandidates(
+        np.asarray(scores, float),
+        np.full(k, 0.05),
+        np.full(k, 0.02),
+        np.full(k, 0.02),
+        np.array(rots),
+        np.array(trans, float),
+    )
+
+
+def test_tilt_penalty_is_free_then_sharp():
+    f = tilt_penalty(
+        np.array([tilted(0)[:, 0], tilted(20)[:, 0], tilted(33)[:, 0], tilted(60)[:, 0]]),
+        math.radians(25),
+        math.radians(8),
+    )
+    assert f[0] == pytest.approx(1.0) and f[1] == pytest.approx(1.0)
+    assert f[2] == pytest.approx(math.exp(-1.0))
+    assert f[3] < 1e-6
+
+
+def test_eq11_prefers_consistent_upright_grasp_over_higher_raw_score():
+    prev = cands(
+        [top_down(0.0), tilted(60), top_down(1.0)],
+        [[0, 0, 0.5], [0, 0, 0.5], [0.2, 0, 0.5]],
+        [0.8, 0.95, 0.9],
+    )
+    # current frame: same grasps jittered by 5 mm, plus one new grasp with no match
+    curr = cands(
+        [top_down(0.02), tilted(60), top_down(1.0), top_down(0.0)],
+        [[0.005, 0, 0.5], [0, 0.005, 0.5], [0.2, 0.0, 0.5], [0.5, 0.5, 0.5]],
+        [0.7, 0.99, 0.9, 1.0],
+    )
+    s = score_grasps(curr, prev, CFG)
+    assert s.match.tolist() == [0.0, 1.0, 2.0, -1.0]
+    assert s.score[3] == 0.0  # unmatched: dropped
+    assert s.score[1] < 1e-6  # steep tilt sharply penalised despite the best raw score
+    assert s.score[2] == pytest.approx(0.9)  # exact match, upright: R = confidence
+    c0 = math.exp(-((0.005 / CFG.match_translation_m) ** 2) - (0.02 / CFG.match_rotation_rad) ** 2)
+    assert s.score[0] == pytest.approx(0.7 * c0, rel=1e-6)
+    assert s.order() == [2, 0, 1]  # F only orders: the tilted grasp comes last
+    assert s.order(0.05) == [2, 0]
+
+
+def test_gripper_symmetry_is_one_grasp():
+    R = top_down(0.3)
+    flipped = R @ np.diag([1.0, -1.0, -1.0])
+    assert _rotation_angles(R[None], flipped[None])[0, 0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_no_previous_frame_gives_no_consistent_grasp():
+    curr = cands([top_down(0.0)], [[0, 0, 0.5]], [0.9])
+    s = score_grasps(curr, GraspCandidates.empty(), CFG)
+    assert s.order() == [] and score_grasps(GraspCandidates.empty(), curr, CFG).order() == []
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-math.pi, math.pi), st.floats(-1, 1), st.floats(-1, 1))
+def test_score_invariant_under_yaw_of_the_scene(yaw, x, y):
+    """Rotating both frames about gravity changes nothing (F and R depend on relative poses)."""
+    prev = cands([top_down(0.0), tilted(30)], [[x, y, 0.5], [x + 0.1, y, 0.5]], [0.8, 0.6])
+    curr = cands(
+        [top_down(0.1), tilted(30)], [[x + 0.004, y, 0.5], [x + 0.1, y + 0.003, 0.5]], [0.7, 0.9]
+    )
+    Rz = Pose3.from_rpy(0, 0, yaw).rotation
+    rot = lambda g: cands(Rz @ g.rotations, (Rz @ g.translations.T).T, g.scores)  # noqa: E731
+    np.testing.assert_allclose(
+        score_grasps(curr, prev, CFG).score,
+        score_grasps(rot(curr), rot(prev), CFG).score,
+        atol=1e-9,
+    )
+
+
+def test_drop_pose_and_top_down_rotation():
+    pts = np.array([[0.0, 0.0, 0.40], [0.2, 0.2, 0.48], [0.1, 0.1, 0.45]])
+    np.testing.assert_allclose(drop_position(pts, 0.06, 0.05), [0.1, 0.1, 0.48 + 0.03 + 0.05])
+    R = top_down_rotation(0.7)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0) and R[2, 0] == pytest.approx(-1.0)
+
+
+def test_naive_endpoint_and_path_via():
+    p = naive_endpoint(np.array([2.0, 0.0]), np.array([0.0, 0.0]), 0.5)
+    assert (p.x, p.y) == pytest.approx((1.5, 0.0)) and p.theta == pytest.approx(0.0)
+    via = path_via(np.array([[0, 0], [1, 0], [1, 1]]), 0.5)
+    assert [(v.x, v.y) for v in via] == [
+        pytest.approx((0.5, 0)),
+        pytest.approx((1, 0)),
+        pytest.approx((1, 0.5)),
+    ]
+    assert via[-1].theta == pytest.approx(math.pi / 2)
+    assert path_via(np.array([[0, 0], [1, 0]])) == ()
+
+
+def test_shrunk_shell_keeps_a_margin():
+    shell = scripted_shell()
+    s = shrunk_shell(shell, 0.04)
+    np.testing.assert_allclose(s.outer.semi_axes, 0.31)
+    np.testing.assert_allclose(s.inner.semi_axes, 0.24)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-0.8, 0.8, (4000, 3))
+    inside = pts[s.contains(pts)]
+    for d in np.eye(3):
+        assert shell.contains(inside + 0.039 * d).all() and shell.contains(inside - 0.039 * d).all()
+    thin = DualEllipsoidShell(Ellipsoid.from_axes(np.zeros(3), [0.05, 0.5, 0.5]))
+    assert shrunk_shell(thin, 0.04) is thin
+
+
+def world_for(scene, spec):
+    return WorldModel(GuardedRobot(scene.robot()), spec, PredicateEvaluator(shell=scripted_shell()))
+
+
+SPEC = TaskSpec(
+    (TaskObject("orange", "item", "orange"),), frozenset({Atom("holding", ("robot", "orange"))})
+)
+
+
+def test_frontier_utility_prefers_the_believed_region():
+    s = ScriptedScene()
+    for lo, hi in (
+        ((-3, -3), (3, -2.9)),
+        ((-3, 2.9), (3, 3)),
+        ((-3, -3), (-2.9, 3)),
+        ((2.9, -3), (3, 3)),
+    ):
+        s.add_wall(lo, hi)
+    w = world_for(s, SPEC)
+    graph = SceneGraph()
+    graph.add_room("room")
+    graph.add_region("room", "west", Box2(np.array([-3.0, -3.0]), np.array([0.0, 3.0])), prior=0.1)
+    graph.add_region("room", "east", Box2(np.array([0.0, -3.0]), np.array([3.0, 3.0])), prior=0.9)
+    w.scene_graph = graph
+    w.perceive()
+    ranked = ObjFind().candidates(w, "orange", [np.zeros(2)])
+    assert ranked
+    assert ranked[0][1][0] > 0.0  # the best goal lies in the high-belief east region
+    for utility, goal, travel, _ in ranked:
+        assert utility == pytest.approx(float(graph.belief_at(goal, "orange")[0]) / (travel + 0.5))
+    assert [u[0] for u in ranked] == sorted((u[0] for u in ranked), reverse=True)
+    east = max(u[0] for u in ranked if u[1][0] > 0)
+    west = max(u[0] for u in ranked if u[1][0] < 0)
+    assert east > 3 * west
+
+
+def test_primitive_argument_errors():
+    s = ScriptedScene()
+    w = world_for(s, SPEC)
+    with pytest.raises(AnchorValueError):
+        ObjFind().run(w, ("orange", "bowl"), 1.0)
+    with pytest.raises(AnchorValueError):
+        ObjFind().run(w, ("apple",), 1.0)
+    with pytest.raises(AnchorValueError):
+        PrimitiveConfig(look_headings=0)
+
+
+def test_find_timeout_is_a_typed_failure():
+    s = ScriptedScene()
+    w = world_for(s, SPEC)
+    result = ObjFind().run(w, ("orange",), 1e-9)
+    assert not result.ok and result.failure.kind.value == "timeout"
+
+
+def test_world_model_grounds_held_object_by_roi():
+    s = ScriptedScene()
+    s.add_object("orange", "orange", (0.6, 0.0, 0.35), (0.07, 0.07, 0.07))
+    w = world_for(s, SPEC)
+    state = w.refresh(3)
+    assert state.holds("found", "orange")
+    s.T_armbase_ee = Pose3.from_translation((0.6, 0.0, 0.05))
+    s.arm.close_gripper()
+    w.held = "orange"
+    s.base.navigate_to(Pose2(0.0, 0.0, math.pi / 2))  # turn: the held object jumps in the world
+    state = w.refresh(1)
+    assert state.holds("holding", "robot", "orange"), state.why("holding", "robot", "orange")
