@@ -1,0 +1,44 @@
+"""End-to-end episodes on the built-in simulator (slow: run with ``-m slow``)."""
+
+import pytest
+
+from anchor.agent import AgentConfig, AnchorAgent, EpisodeStatus
+from anchor.predicates.thresholds import Thresholds
+from anchor.testing.planner import BreadthFirstPlanner
+from anchor.trace import metrics
+
+sim = pytest.importorskip("anchor.sim")
+levels = pytest.importorskip("anchor.sim.levels")
+
+
+def run(scenario, level, seed, **config):
+    setup = levels.episode(sim.load_scenario(scenario), level, seed)
+    world = setup.make_sim()
+    agent = AnchorAgent(
+        world.robot(),
+        planner=BreadthFirstPlanner(),
+        # the simulator's 128x76 depth image gives ~10-60 points per object
+        thresholds=Thresholds(stability_min_points=8),
+        config=AgentConfig(max_cycles=25, **config),
+    )
+    return setup, agent.run(setup.instruction)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario,seed", [("lab", 0), ("home_office", 2)])
+def test_level1_episode_runs_closed_loop(scenario, seed):
+    _, result = run(scenario, 1, seed)
+    assert isinstance(result.status, EpisodeStatus) and result.status is not EpisodeStatus.ERROR
+    assert result.stages["find"] is True  # Level 1: the target is in the first frame
+    assert result.robot_time_s >= 0 and result.cycles <= 25
+    for rec in result.trace[:-1]:
+        if rec.failure is not None:
+            assert rec.decision is not None
+    assert metrics([result]).episodes == 1
+
+
+@pytest.mark.slow
+def test_level3_disturbed_episode_never_raises():
+    setup, result = run("home_office", 3, 1)
+    assert setup.disturbances
+    assert result.trace[-1].kind == "end" and result.status is not EpisodeStatus.ERROR
