@@ -127,7 +127,10 @@ def test_determinism_per_seed(office):
 def test_occluded_object_is_not_detected(office):
     start = Pose2(6.5, 2.5, math.atan2(1.25, 0.3))
     settings = SimSettings(
-        detect_recall_max=1.0, confusion=(), detect_occlusion_exponent=0.0, detect_half_range_m=100.0
+        detect_recall_max=1.0,
+        confusion=(),
+        detect_occlusion_exponent=0.0,
+        detect_half_range_m=100.0,
     )
     sim = HouseholdSim(office, settings, seed=0, start=start)
     seen = sum(

@@ -443,10 +443,10 @@ class HouseholdSim:
         d = self.true_base_pose.xy - obj.center[:2]
         n = float(np.linalg.norm(d))
         u = d / n if n > 1e-6 else np.array([1.0, 0.0])
-        height = 0.45
-        center = np.array(
-            [*(obj.center[:2] + (obj.radius_xy + 0.08) * u), obj.position[2] + height / 2]
-        )
+        # a panel standing on the floor up to 0.25 m above the object (a person, a box in the
+        # way); it is seen by the sensors but not a collision obstacle
+        height = float(obj.position[2] + obj.spec.size[2] + 0.25)
+        center = np.array([*(obj.center[:2] + (obj.radius_xy + 0.08) * u), height / 2])
         owner = _OCCLUDER_OWNER_BASE + len(self.step_log)
         self.world.shapes.add_box(
             owner, center, math.atan2(u[1], u[0]), np.array([0.03, 0.4, height])
@@ -540,6 +540,7 @@ class SimBaseTransport(BaseTransport):
         if not np.all(np.isfinite(v)):
             raise AnchorValueError(f"velocity command must be finite, got {v}")
         self.sim._v_cmd = v
+        self.sim._base_fault = ""
 
     def state(self) -> BaseState:
         """The pose estimate (true pose + localisation noise) and executed velocities."""

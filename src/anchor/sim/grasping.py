@@ -134,13 +134,16 @@ def _normals(points: FloatArray, k: int) -> FloatArray:
 class AntipodalGraspProposer(GraspProposer):
     """Antipodal parallel-jaw grasps on a segmented cloud (numpy; AnyGrasp-compatible output).
 
-    For each approach direction (top-down, eight horizontal, eight 45-degree oblique) and each of
+    For each approach direction (top-down; eight yaws at 0, 20 and 45 degrees down) and each of
     ``n_closing`` closing directions perpendicular to it, the points within the finger slab are
     projected on the closing axis: their extent is the required width, and the normals of the
     points at the two extremes, compared with the closing axis, give the antipodal quality
     (parallel-jaw contacts need opposing normals inside the friction cone). The grasp centre is
     the midpoint between the extremes, pushed along the approach axis to half the width (the
-    centre of a round object seen from one side). Scores combine antipodal quality, width margin
+    centre of a round object seen from one side). In a partial view the extreme points of a face
+    seen head-on are silhouette edges of hidden side faces; they count at reduced quality. When
+    the cloud is a one-sided view (its mean outward normal is long), only approaches from the seen
+    side are kept. Scores combine antipodal quality, width margin
     and a mild preference for top-down approaches, normalised to [0, 1].
     """
 
@@ -153,7 +156,7 @@ class AntipodalGraspProposer(GraspProposer):
         n_closing: int = 12,
         voxel_m: float = 0.005,
         friction_deg: float = 35.0,
-        max_candidates: int = 32,
+        max_candidates: int = 64,
         min_points: int = 8,
     ) -> None:
         """Configure the gripper geometry [m] and the search resolution."""
@@ -181,12 +184,13 @@ class AntipodalGraspProposer(GraspProposer):
 
     @staticmethod
     def approach_directions() -> FloatArray:
-        """The approach axes tried ``(17, 3)``: top-down, 8 horizontal, 8 oblique (45 degrees)."""
+        """The approach axes tried ``(25, 3)``: top-down, then 8 yaws at 0, 20 and 45 degrees down."""
         yaws = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
-        horiz = np.stack([np.cos(yaws), np.sin(yaws), np.zeros(8)], axis=1)
-        s = math.sqrt(0.5)
-        oblique = np.stack([s * np.cos(yaws), s * np.sin(yaws), -s * np.ones(8)], axis=1)
-        return np.vstack([[[0.0, 0.0, -1.0]], horiz, oblique])
+        rings = [np.array([[0.0, 0.0, -1.0]])]
+        for down_deg in (0.0, 20.0, 45.0):
+            c, s = math.cos(math.radians(down_deg)), math.sin(math.radians(down_deg))
+            rings.append(np.stack([c * np.cos(yaws), c * np.sin(yaws), -s * np.ones(8)], axis=1))
+        return np.vstack(rings)
 
     def propose(
         self, points_world: FloatArray, colors: FloatArray | None = None
@@ -237,9 +241,18 @@ class AntipodalGraspProposer(GraspProposer):
             q_min = np.where(near_min, -n_dot_u, 0.0).sum(axis=1) / np.maximum(
                 near_min.sum(axis=1), 1
             )
-        # a side never seen (partial view) gives no normals: accept it at half quality
-        q_max = np.where(near_max.sum(axis=1) > 0, q_max, 0.5)
-        q_min = np.where(near_min.sum(axis=1) > 0, q_min, 0.5)
+        # partial views: an extreme on a face seen head-on (normal along the approach) is a
+        # silhouette edge whose side face is hidden; accept it at reduced quality
+        n_dot_a = np.abs(np.einsum("gi,ni->gn", A, normals))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e_max = np.where(near_max, n_dot_a, 0.0).sum(axis=1) / np.maximum(
+                near_max.sum(axis=1), 1
+            )
+            e_min = np.where(near_min, n_dot_a, 0.0).sum(axis=1) / np.maximum(
+                near_min.sum(axis=1), 1
+            )
+        q_max = np.maximum(q_max, 0.55 * e_max)
+        q_min = np.maximum(q_min, 0.55 * e_min)
         antipodal = np.clip(np.minimum(q_max, q_min), 0.0, 1.0)
         opening = width + 0.02
         feasible = (count >= self.min_points) & (opening <= self.max_width_m) & (width > 0.005)
@@ -248,11 +261,25 @@ class AntipodalGraspProposer(GraspProposer):
             return GraspCandidates.empty()
         first_contact = np.where(in_slab, proj_a, big).min(axis=1)
         depth = np.clip(0.5 * width, 0.01, self.max_depth_m)
+        b_max = np.where(in_slab, proj_b, -big).max(axis=1)
+        b_min = np.where(in_slab, proj_b, big).min(axis=1)
+        all_b_max, all_b_min = proj_b.max(axis=1), proj_b.min(axis=1)
+        # along the binormal: the middle of the object's extent (the centroid is biased towards
+        # the surfaces the camera sees), limited to the slab the fingers span
+        b_mid = np.clip(0.5 * (all_b_max + all_b_min), b_min, b_max)
         centre = (
             centroid[None, :]
             + U * (0.5 * (u_max + u_min))[:, None]
+            + B * b_mid[:, None]
             + A * (first_contact + depth)[:, None]
         )
+        # a partial view: the mean outward normal points at the sensor; the fingers come from
+        # that side (a grasp approaching from the hidden side would pass through the support)
+        mean_normal = normals.mean(axis=0)
+        if float(np.linalg.norm(mean_normal)) > 0.3:
+            feasible &= (A @ mean_normal) < 0.1
+            if not np.any(feasible):
+                return GraspCandidates.empty()
         top_down = np.clip(-A[:, 2], 0.0, 1.0)
         margin = np.clip((self.max_width_m - opening) / 0.02, 0.0, 1.0)
         score = antipodal * (0.6 + 0.4 * margin) * (0.85 + 0.15 * top_down)

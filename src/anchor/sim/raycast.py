@@ -11,6 +11,7 @@ kind beats per-ray traversal at these sizes (see ``benchmarks/bench_sim.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -128,7 +129,7 @@ class PrimitiveSet:
         self._boxes: list[tuple[int, FloatArray, float, FloatArray]] = []
         self._cyls: list[tuple[int, FloatArray, float, float, bool]] = []
         self._spheres: list[tuple[int, FloatArray, float]] = []
-        self._packed: dict[str, tuple[FloatArray, ...]] | None = None
+        self._packed: dict[str, tuple[Any, ...]] | None = None
 
     def add_box(self, owner: int, center: FloatArray, yaw: float, size: FloatArray) -> None:
         """A box with full extents ``size`` ``(3,)`` [m] centred at ``center``, rotated by ``yaw``."""
@@ -161,7 +162,7 @@ class PrimitiveSet:
     def __len__(self) -> int:
         return len(self._boxes) + len(self._cyls) + len(self._spheres)
 
-    def _pack(self) -> dict[str, tuple[FloatArray, ...]]:
+    def _pack(self) -> dict[str, tuple[Any, ...]]:
         if self._packed is None:
             b, c, s = self._boxes, self._cyls, self._spheres
             self._packed = {
@@ -193,6 +194,7 @@ class PrimitiveSet:
         max_range_m: float,
         *,
         track: tuple[int, ...] = (),
+        cone: tuple[FloatArray, float] | None = None,
     ) -> RayHits:
         """Nearest hits of rays ``dirs`` ``(R, 3)`` (unit) from ``origin`` ``(3,)``.
 
@@ -201,22 +203,36 @@ class PrimitiveSet:
             dirs: Unit directions ``(R, 3)``.
             max_range_m: Hits farther than this are dropped [m].
             track: Owners whose occlusion-free hits to report in :attr:`RayHits.unoccluded`.
+            cone: ``(axis (3,), half_angle_rad)`` containing every ray: shapes outside it are
+                culled before the cast (a camera frustum).
         """
         origin = np.asarray(origin, dtype=np.float64).reshape(3)
         packed = self._pack()
+
+        def visible(centers: FloatArray, radius: FloatArray) -> NDArray[np.bool_]:
+            v = centers - origin
+            dist = np.linalg.norm(v, axis=1)
+            keep = dist - radius < max_range_m
+            if cone is not None:
+                axis, half = cone
+                inside = dist <= radius
+                cos_t = (v @ axis) / np.maximum(dist, 1e-12)
+                theta = np.arccos(np.clip(cos_t, -1.0, 1.0))
+                spread = np.arcsin(np.clip(radius / np.maximum(dist, 1e-12), 0.0, 1.0))
+                keep &= inside | (theta - spread <= half)
+            return np.asarray(keep)
+
         columns: list[FloatArray] = []
         owners: list[IntArray] = []
         b_own, b_c, b_yaw, b_h = packed["box"]
         if b_own.size:
-            radius = np.linalg.norm(b_h, axis=1)
-            keep = np.linalg.norm(b_c - origin, axis=1) - radius < max_range_m
+            keep = visible(b_c, np.linalg.norm(b_h, axis=1))
             if np.any(keep):
                 columns.append(ray_boxes(origin, dirs, b_c[keep], b_yaw[keep], b_h[keep]))
                 owners.append(b_own[keep])
         c_own, c_c, c_r, c_hh, c_cap = packed["cyl"]
         if c_own.size:
-            radius = np.hypot(c_r, c_hh)
-            keep = np.linalg.norm(c_c - origin, axis=1) - radius < max_range_m
+            keep = visible(c_c, np.hypot(c_r, c_hh))
             if np.any(keep):
                 columns.append(
                     ray_cylinders(origin, dirs, c_c[keep], c_r[keep], c_hh[keep], c_cap[keep])
@@ -224,7 +240,7 @@ class PrimitiveSet:
                 owners.append(c_own[keep])
         s_own, s_c, s_r = packed["sph"]
         if s_own.size:
-            keep = np.linalg.norm(s_c - origin, axis=1) - s_r < max_range_m
+            keep = visible(s_c, s_r)
             if np.any(keep):
                 columns.append(ray_spheres(origin, dirs, s_c[keep], s_r[keep]))
                 owners.append(s_own[keep])

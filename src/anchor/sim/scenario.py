@@ -658,7 +658,7 @@ def generate_scenario(
             n_levels = len(f.get("levels") or [0])
             lx = float(rng.uniform(-length / 2 + radius + 0.03, length / 2 - radius - 0.03))
             # items sit near the front edge (local -y, facing the room) to be reachable
-            ly = -max(0.0, fdepth / 2 - radius - float(rng.uniform(0.03, 0.12)))
+            ly = -max(0.0, fdepth / 2 - radius - float(rng.uniform(0.02, 0.06)))
             c, s = math.cos(f["yaw"]), math.sin(f["yaw"])
             px = f["center"][0] + c * lx - s * ly
             py = f["center"][1] + s * lx + c * ly

@@ -102,7 +102,11 @@ def render_depth(
     dirs_world = dirs_cam @ T_world_camera.rotation.T
     tracked = tuple(o.index for o in world.objects.values())
     max_t = settings.depth_max_m * float(norms.max())
-    hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=tracked)
+    half = float(np.arccos(np.clip(dirs_cam[:, 2].min(), -1.0, 1.0)))
+    cone = (np.ascontiguousarray(T_world_camera.rotation[:, 2]), half + 1e-3)
+    hits = world.shapes.cast(
+        T_world_camera.translation, dirs_world, max_t, track=tracked, cone=cone
+    )
     z = hits.distance_m * dirs_cam[:, 2]
     valid = np.isfinite(z) & (z <= settings.depth_max_m)
     z = np.where(valid, z, 0.0)

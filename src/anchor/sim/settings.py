@@ -121,13 +121,13 @@ class SimSettings:
     """Approach tilt from vertical (top-down) or horizontal (side) tolerated for free [deg]."""
     grasp_tilt_scale_deg: float = 20.0
     """Beyond the tolerance, success falls as exp(-(excess / scale)^2) [deg]."""
-    grasp_centring_sigma_m: float = 0.012
+    grasp_centring_sigma_m: float = 0.015
     """Success falls as exp(-0.5 (d / sigma)^2) with the object's offset d from the finger pads [m]."""
     grasp_capture_depth_m: float = 0.045
     """Object centre must lie within this distance of the TCP along the approach axis [m]."""
     grasp_width_margin_m: float = 0.004
     """The opening must exceed the object's width across the fingers by this much [m]."""
-    grasp_width_sigma_m: float = 0.02
+    grasp_width_sigma_m: float = 0.006
     """Tight openings (little clearance) cost success as 1 - exp(-clearance / sigma) [m]."""
     gripper_hold_current_a: float = 1.1
     """Motor current when squeezing an object [A]."""

@@ -25,6 +25,8 @@ __all__ = ["ObjectState", "SimWorld", "Surface"]
 _WALL_OWNER_BASE = 10_000
 _BOARD = 0.02
 _CONTAINER_WALL = 0.008
+_LINK_BOUND_M = 0.2
+"""Radius bounding every arm link's collision shape about its origin [m] (broad phase)."""
 
 
 @dataclass
@@ -194,9 +196,11 @@ class SimWorld:
         import coal
 
         out = []
-        for _name, center, yaw, size in self._static_boxes:
-            if _name == "floor":
-                continue
+        kept = [b for b in self._static_boxes if b[0] != "floor"]
+        self._static_centers = np.array([b[1] for b in kept]).reshape(-1, 3)
+        self._static_cs = np.array([(math.cos(b[2]), math.sin(b[2])) for b in kept]).reshape(-1, 2)
+        self._static_halves = np.array([0.5 * np.asarray(b[3]) for b in kept]).reshape(-1, 3)
+        for _name, center, yaw, size in kept:
             tf = coal.Transform3s(rotation_about_z(yaw), np.asarray(center, dtype=np.float64))
             out.append(
                 (coal.Box(*[float(v) for v in size]), tf, center, float(np.linalg.norm(size) / 2))
@@ -313,12 +317,13 @@ class SimWorld:
         return bool(self._collision.in_collision_single(self._body_mesh, T))
 
     def arm_scene_collision(
-        self, link_shapes: list[tuple[Any, FloatArray]], *, include_containers: bool = True
+        self, link_shapes: list[tuple[Any, FloatArray]], *, include_containers: bool = False
     ) -> bool:
         """Whether any of the arm's coal shapes (shape, T_world_shape (4, 4)) hits the scene.
 
-        Walls, furniture and (optionally) containers are checked; items are not (the fingers
-        may touch the object being grasped).
+        Walls and furniture are checked, containers only on request (their solid boxes would
+        block a gripper reaching over the rim); items are not (the fingers may touch the object
+        being grasped).
         """
         import coal
 
@@ -338,15 +343,35 @@ class SimWorld:
                         float(np.linalg.norm([sx, sy, sz]) / 2),
                     )
                 )
-        for shape, T in link_shapes:
-            pos = T[:3, 3]
-            tf_link = coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(pos))
-            for geom, tf, center, radius in boxes:
-                if np.linalg.norm(pos - center) > radius + 0.25:
-                    continue
-                res = coal.CollisionResult()
-                if coal.collide(shape, tf_link, geom, tf, req, res) > 0:
-                    return True
+        if not link_shapes or not boxes:
+            return False
+        # broad phase, vectorised: a sphere bound of each link against each (yawed) box
+        pos = np.array([T[:3, 3] for _, T in link_shapes])
+        if include_containers:
+            centers = np.array([b[2] for b in boxes])
+            radii = np.array([b[3] for b in boxes])
+            near = (
+                np.linalg.norm(pos[:, None, :] - centers[None, :, :], axis=2)
+                < radii + _LINK_BOUND_M
+            )
+        else:
+            cy, sy = self._static_cs[:, 0], self._static_cs[:, 1]
+            d = pos[:, None, :] - self._static_centers[None, :, :]
+            local = np.stack(
+                [cy * d[..., 0] + sy * d[..., 1], -sy * d[..., 0] + cy * d[..., 1], d[..., 2]],
+                axis=-1,
+            )
+            outside = np.maximum(np.abs(local) - self._static_halves[None, :, :], 0.0)
+            near = np.linalg.norm(outside, axis=2) < _LINK_BOUND_M
+        for i, j in zip(*np.nonzero(near), strict=True):
+            shape, T = link_shapes[int(i)]
+            geom, tf, _center, _radius = boxes[int(j)]
+            tf_link = coal.Transform3s(
+                np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3])
+            )
+            res = coal.CollisionResult()
+            if coal.collide(shape, tf_link, geom, tf, req, res) > 0:
+                return True
         return False
 
     # -------------------------------------------------------------------- helpers

@@ -167,9 +167,10 @@ class Go2BaseController(BaseController):
         last_xy = np.array([s.x, s.y])
         k = 0
         window_t, window_d = t0, math.inf
+        commanded = False
         while True:
             now = self.clock.now()
-            if s.fault:
+            if s.fault and commanded:
                 self.transport.stop()
                 status = MotionStatus.COLLISION if "collision" in s.fault else MotionStatus.ERROR
                 return MotionResult(status, f"base fault: {s.fault}", now - t0, travelled)
@@ -227,6 +228,7 @@ class Go2BaseController(BaseController):
             vx, vy = vx * (1.0 - 0.7 * turn), vy * (1.0 - 0.7 * turn)
             wz = max(-cfg.max_angular_rps, min(cfg.max_angular_rps, cfg.gain_angular * heading_err))
             self.transport.send_velocity(vx, vy, wz)
+            commanded = True
             self.clock.sleep(cfg.control_period_s)
             s = self._state()
             xy = np.array([s.x, s.y])
@@ -305,9 +307,12 @@ class ArxArmController(ArmController):
             q0 = np.array(self.transport.joint_state().q)
         except Exception as exc:
             return MotionResult(MotionStatus.ERROR, f"arm transport error: {exc}")
-        result = self.kinematics.ik(
-            T_armbase_ee, q0=q0, rng=self.config.ik_seed, restarts=self.config.ik_restarts
-        )
+        # the current configuration first (continuity, cheap), then random restarts
+        result = self.kinematics.ik(T_armbase_ee, q0=q0, rng=self.config.ik_seed, restarts=1)
+        if not result.success and self.config.ik_restarts > 1:
+            result = self.kinematics.ik(
+                T_armbase_ee, q0=q0, rng=self.config.ik_seed, restarts=self.config.ik_restarts
+            )
         if not result.success:
             return MotionResult(
                 MotionStatus.UNREACHABLE,

@@ -26,14 +26,14 @@ furniture:
   - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.75], region: dining_area}
   - {id: kitchen_counter, kind: counter, center: [9.64, 2.5], yaw: -1.5707963, size: [2.4, 0.6, 0.9], region: kitchen_area}
 objects:
-  - {id: orange_1, category: orange, support: dining_table, xy: [6.8, 3.75]}
-  - {id: apple_1, category: apple, support: desk, xy: [2.4, 3.86]}
-  - {id: mug_1, category: mug, support: desk, xy: [1.6, 3.87]}
-  - {id: bottle_1, category: bottle, support: kitchen_counter, xy: [9.48, 2.0]}
-  - {id: block_1, category: block, support: bookshelf, level: 0, xy: [0.38, 1.4]}
-  - {id: cup_1, category: cup, support: coffee_table, xy: [7.3, 2.05]}
-  - {id: can_1, category: can, support: kitchen_counter, xy: [9.48, 3.1]}
+  - {id: orange_1, category: orange, support: dining_table, xy: [6.8, 3.70]}
+  - {id: apple_1, category: apple, support: desk, xy: [2.4, 3.81]}
+  - {id: mug_1, category: mug, support: desk, xy: [1.6, 3.82]}
+  - {id: bottle_1, category: bottle, support: coffee_table, xy: [8.05, 1.96]}
+  - {id: block_1, category: block, support: bookshelf, level: 0, xy: [0.41, 1.4]}
+  - {id: cup_1, category: cup, support: coffee_table, xy: [7.3, 1.96]}
+  - {id: can_1, category: can, support: kitchen_counter, xy: [9.40, 3.1]}
 containers:
-  - {id: bowl_1, category: bowl, support: coffee_table, xy: [7.85, 2.1]}
-  - {id: basket_1, category: basket, support: side_table, xy: [4.3, 0.5]}
+  - {id: bowl_1, category: bowl, support: coffee_table, xy: [7.7, 2.01]}
+  - {id: basket_1, category: basket, support: side_table, xy: [4.3, 0.52]}
 robot_start: [2.0, 1.6, 0.0]

@@ -23,14 +23,14 @@ furniture:
   - {id: island, kind: table, center: [5.9, 4.0], yaw: 0.0, size: [1.2, 0.8, 0.75], region: island_area}
   - {id: counter, kind: counter, center: [7.64, 3.6], yaw: -1.5707963, size: [2.0, 0.6, 0.9], region: counter_area}
 objects:
-  - {id: orange_1, category: orange, support: workbench, xy: [1.6, 5.26]}
-  - {id: apple_1, category: apple, support: workbench, xy: [2.5, 5.27]}
-  - {id: mug_1, category: mug, support: desk, xy: [5.6, 0.67]}
-  - {id: cup_1, category: cup, support: island, xy: [6.2, 3.72]}
-  - {id: bottle_1, category: bottle, support: counter, xy: [7.45, 3.0]}
-  - {id: block_1, category: block, support: shelf, level: 0, xy: [0.38, 2.7]}
-  - {id: can_1, category: can, support: desk, xy: [6.5, 0.64]}
+  - {id: orange_1, category: orange, support: workbench, xy: [1.6, 5.21]}
+  - {id: apple_1, category: apple, support: workbench, xy: [2.5, 5.21]}
+  - {id: mug_1, category: mug, support: desk, xy: [5.6, 0.694]}
+  - {id: cup_1, category: cup, support: island, xy: [6.2, 3.66]}
+  - {id: bottle_1, category: bottle, support: island, xy: [6.35, 3.66]}
+  - {id: block_1, category: block, support: shelf, level: 0, xy: [0.41, 2.7]}
+  - {id: can_1, category: can, support: desk, xy: [6.5, 0.70]}
 containers:
-  - {id: bowl_1, category: bowl, support: island, xy: [5.7, 3.8]}
-  - {id: box_1, category: box, support: counter, xy: [7.5, 4.1], yaw: 1.5707963}
+  - {id: bowl_1, category: bowl, support: island, xy: [5.7, 3.71]}
+  - {id: box_1, category: box, support: counter, xy: [7.46, 4.1], yaw: 1.5707963}
 robot_start: [2.0, 2.2, 0.0]

@@ -1,0 +1,225 @@
+"""The paper's difficulty levels (§IV-A) as seeded episode setups.
+
+* **Level 1 (Direct)**: the robot starts facing the target's furniture, 0.9-1.4 m from the
+  target, with the target visible in the initial wrist-camera frame (checked by rendering it from
+  the start pose with the arm at home) - no exploration, only the short alignment motion.
+* **Level 2 (Navigation)**: the robot starts at least 2.5 m from the target (in another room when
+  the scenario has several) and the target is not in the initial frame: the robot must explore
+  and navigate.
+* **Level 3 (Disturbed)**: Level 2 plus unannounced disturbances drawn per seed with the
+  probabilities in :class:`~anchor.sim.SimSettings` (at least one): the target displaced after the
+  robot arrives, occluded during the approach, or knocked from the gripper in transport.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from anchor.errors import AnchorValueError
+from anchor.geometry import FloatArray, Pose2
+from anchor.sim.disturbances import DisplaceObject, Disturbance, KnockFromGripper, OccludeTarget
+from anchor.sim.scenario import Scenario, SceneObject
+from anchor.sim.settings import SimSettings
+
+if TYPE_CHECKING:
+    from anchor.sim.core import HouseholdSim
+
+__all__ = ["EpisodeSetup", "episode", "target_pixels_from"]
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeSetup:
+    """Everything needed to run one trial."""
+
+    scenario: Scenario
+    """The scenario, with ``robot_start`` set to :attr:`start`."""
+    level: int
+    """Difficulty level 1, 2 or 3."""
+    seed: int
+    """Seed of the setup and of the simulator."""
+    instruction: str
+    """Natural-language instruction, e.g. ``"put the orange in the bowl"``."""
+    target_id: str
+    """Scenario id of the item to move."""
+    container_id: str
+    """Scenario id of the receptacle."""
+    target_query: str
+    """Open-vocabulary phrase for the target (its category)."""
+    container_query: str
+    """Open-vocabulary phrase for the container (its category)."""
+    start: Pose2
+    """Robot start pose, world frame."""
+    disturbances: tuple[Disturbance, ...] = ()
+    """Disturbances of a Level-3 episode."""
+
+    def make_sim(self, settings: SimSettings | None = None) -> HouseholdSim:
+        """A :class:`~anchor.sim.HouseholdSim` for this episode (seeded with :attr:`seed`)."""
+        from anchor.sim.core import HouseholdSim
+
+        return HouseholdSim(
+            self.scenario,
+            settings,
+            seed=self.seed,
+            disturbances=self.disturbances,
+            start=self.start,
+        )
+
+
+class _Probe:
+    """One simulator reused to test candidate start poses (collision and visibility)."""
+
+    def __init__(self, scenario: Scenario, settings: SimSettings | None = None) -> None:
+        from anchor.sim.core import HouseholdSim
+
+        self.scenario = scenario
+        self.sim = HouseholdSim(scenario, settings or SimSettings(depth_dropout_prob=0.0), seed=0)
+
+    def free(self, pose: Pose2) -> bool:
+        from anchor.sim.core import BODY_OFFSET_M, BODY_SIZE_M
+
+        if self.scenario.room_of(pose.xy) is None:
+            return False
+        # free at eight headings: the robot can turn in place where it starts
+        return not any(
+            self.sim.world.base_in_collision(
+                Pose2(pose.x, pose.y, pose.theta + k * math.pi / 4), BODY_SIZE_M, BODY_OFFSET_M
+            )
+            for k in range(8)
+        )
+
+    def pixels(self, pose: Pose2, target_id: str) -> tuple[int, int]:
+        self.sim.true_base_pose = pose
+        render = self.sim.render()
+        i = self.sim.world.owner_of(target_id)
+        return int(np.count_nonzero(render.owner == i)), int(render.unoccluded_pixels.get(i, 0))
+
+
+def target_pixels_from(
+    scenario: Scenario, start: Pose2, target_id: str, settings: SimSettings | None = None
+) -> tuple[int, int]:
+    """(visible, occlusion-free) pixels of ``target_id`` in the wrist frame seen from ``start``.
+
+    The camera is where the wrist camera is with the arm at its home configuration.
+    """
+    return _Probe(scenario, settings).pixels(start, target_id)
+
+
+def _front_normal(scenario: Scenario, obj: SceneObject) -> FloatArray:
+    if obj.support is None:
+        return np.array([1.0, 0.0])
+    f = scenario.furniture_by_id(obj.support)
+    # furniture faces its local -y
+    return np.array([math.sin(f.yaw), -math.cos(f.yaw)])
+
+
+def _level1_start(probe: _Probe, target: SceneObject, rng: np.random.Generator) -> Pose2 | None:
+    normal = _front_normal(probe.scenario, target)
+    lateral = np.array([-normal[1], normal[0]])
+    for _ in range(60):
+        d = float(rng.uniform(0.9, 1.4))
+        off = float(rng.uniform(-0.3, 0.3))
+        xy = target.position[:2] + d * normal + off * lateral
+        to_target = target.position[:2] - xy
+        heading = math.atan2(to_target[1], to_target[0]) + float(rng.normal(0.0, 0.08))
+        pose = Pose2(float(xy[0]), float(xy[1]), heading)
+        if not probe.free(pose):
+            continue
+        vis, free = probe.pixels(pose, target.id)
+        if vis >= 6 and vis >= 0.5 * max(free, 1):
+            return pose
+    return None
+
+
+def _level2_start(probe: _Probe, target: SceneObject, rng: np.random.Generator) -> Pose2 | None:
+    scenario = probe.scenario
+    target_room = scenario.room_of(target.position[:2])
+    rooms = [r for r in scenario.rooms if r.id != target_room] or list(scenario.rooms)
+    for _ in range(120):
+        room = rooms[int(rng.integers(len(rooms)))]
+        lo, hi = room.box.lo + 0.6, room.box.hi - 0.6
+        if np.any(hi <= lo):
+            continue
+        xy = rng.uniform(lo, hi)
+        if float(np.linalg.norm(xy - target.position[:2])) < 2.5:
+            continue
+        pose = Pose2(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)))
+        if not probe.free(pose):
+            continue
+        vis, _free = probe.pixels(pose, target.id)
+        if vis == 0:
+            return pose
+    return None
+
+
+def episode(
+    scenario: Scenario,
+    level: int,
+    seed: int,
+    category: str | None = None,
+    *,
+    settings: SimSettings | None = None,
+) -> EpisodeSetup:
+    """A seeded trial at ``level`` (1, 2 or 3) in ``scenario``.
+
+    Args:
+        scenario: The layout.
+        level: 1 (target in view, no navigation), 2 (out of sight) or 3 (2 + disturbances).
+        seed: Selects the target, the container, the start pose and the disturbances.
+        category: Restrict the target to this item category (e.g. ``"orange"``).
+        settings: Disturbance probabilities for Level 3 (defaults: :class:`SimSettings`).
+
+    Raises:
+        AnchorValueError: Bad level, unknown category, or no start pose satisfies the level.
+    """
+    if level not in (1, 2, 3):
+        raise AnchorValueError(f"level must be 1, 2 or 3, got {level!r}")
+    settings = settings or SimSettings()
+    rng = np.random.default_rng([seed, level])
+    items = [o for o in scenario.objects if category is None or o.category == category]
+    if not items:
+        raise AnchorValueError(
+            f"scenario {scenario.name!r} has no item of category {category!r}; categories: "
+            f"{sorted({o.category for o in scenario.objects})}"
+        )
+    probe = _Probe(scenario)
+    order = rng.permutation(len(items))
+    for k in order:
+        target = items[int(k)]
+        start = (
+            _level1_start(probe, target, rng) if level == 1 else _level2_start(probe, target, rng)
+        )
+        if start is not None:
+            break
+    else:
+        raise AnchorValueError(
+            f"no start pose satisfies level {level} for {[o.id for o in items]} in {scenario.name!r}"
+        )
+    containers = list(scenario.containers)
+    container = containers[int(rng.integers(len(containers)))]
+    disturbances: list[Disturbance] = []
+    if level == 3:
+        if rng.random() < settings.displace_prob:
+            disturbances.append(DisplaceObject(target.id))
+        if rng.random() < settings.occlude_prob:
+            disturbances.append(OccludeTarget(target.id))
+        if rng.random() < settings.knock_prob:
+            disturbances.append(KnockFromGripper(target.id))
+        if not disturbances:
+            disturbances.append(DisplaceObject(target.id))
+    instruction = f"put the {target.category} in the {container.category}"
+    return EpisodeSetup(
+        scenario.with_start(start),
+        level,
+        seed,
+        instruction,
+        target.id,
+        container.id,
+        target.category,
+        container.category,
+        start,
+        tuple(disturbances),
+    )
