@@ -1,4 +1,4 @@
-"""OK-Robot's three geometric rules, as the adapted OK-Robot* baseline uses them (paper §IV-B).
+"""The adapted OK-Robot* baseline (paper §IV-B) and OK-Robot's three geometric rules.
 
 The facts (cell size, inflation, the score terms, the grasp rescoring, the place offset) are those
 of OK-Robot's public navigation and manipulation code; the code here is written from that
@@ -10,13 +10,19 @@ description, not copied.
   ``score - 0.1 * angle**4``.
 * :func:`okrobot_place_point` — the median of the receptacle's points at the top height of its
   near half plus 0.1 m.
+* :class:`OKRobotBaseline` — the open-loop pipeline built on them and on the agent's perception,
+  world model and exploration (one grasp attempt, no base refinement, no recovery).
 """
 
 from __future__ import annotations
 
 import enum
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,8 +30,25 @@ from scipy import ndimage
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, as_points
+from anchor.interfaces import Robot
+from anchor.predicates.state import ROBOT
+from anchor.primitives.context import (
+    Deadline,
+    Primitive,
+    PrimitiveConfig,
+    PrimitiveResult,
+    WorldModel,
+    motion_failure,
+)
+from anchor.primitives.find import ObjFind as ObjFindPrimitive
+from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import CameraSpec, GraspCandidates
 from anchor.world.occupancy import OccupancyGrid
+from anchor.world.scene_graph import SceneGraph
+
+if TYPE_CHECKING:
+    from anchor.agent import AgentConfig, EpisodeResult
+    from anchor.predicates.thresholds import Thresholds
 
 __all__ = [
     "FREE",
@@ -34,6 +57,11 @@ __all__ = [
     "EndpointResult",
     "EndpointStatus",
     "GraspRanking",
+    "OKRobotBaseline",
+    "OKRobotConfig",
+    "OKRobotGrasp",
+    "OKRobotNavigate",
+    "OKRobotPlace",
     "OccupancyArray",
     "occupancy_array_from_grid",
     "okrobot_endpoint",
@@ -479,3 +507,555 @@ def occupancy_array_from_grid(grid: OccupancyGrid, resolution_m: float = 0.1) ->
     cells[mostly_free] = FREE
     cells[any_occ] = OCCUPIED
     return OccupancyArray(cells, (float(grid.origin_xy[0]), float(grid.origin_xy[1])), resolution_m)
+
+
+# ---------------------------------------------------------------------------------------------
+# The OK-Robot* pipeline (paper §IV-B): open loop, same perception and navigation stack.
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class OKRobotConfig:
+    """Settings of the OK-Robot* baseline (OK-Robot's published values as defaults)."""
+
+    cell_m: float = 0.1
+    """Occupancy cell of the endpoint rule [m]."""
+    inflation_cells: int = 2
+    """Obstacle inflation of the endpoint rule [cells]."""
+    angle_weight: float = 0.1
+    """Weight of the angle**4 penalty in the grasp rescoring [-]."""
+    place_clearance_m: float = 0.1
+    """Release height above the top of the receptacle's near half [m]."""
+    find_timeout_s: float = 600.0
+    """Budget of each ``obj_find`` [s] (same as the agent's)."""
+    step_timeout_s: float = 120.0
+    """Budget of each navigate / grasp / place step [s]."""
+    seed: int = 0
+    """Episode seed (recorded in the episode id)."""
+
+
+class OKRobotNavigate(Primitive):
+    """Drive to OK-Robot's endpoint for the object (no refinement, no operability check)."""
+
+    name = "navigate"
+    arity = 1
+
+    def __init__(
+        self, config: PrimitiveConfig | None = None, okrobot: OKRobotConfig | None = None
+    ) -> None:
+        super().__init__(config)
+        self.okrobot = OKRobotConfig() if okrobot is None else okrobot
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Compute the endpoint on the current map, drive there, facing the object."""
+        (name,) = args
+        world.perceive()
+        target = world.target_xyz(name)
+        if target is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TARGET_NOT_DETECTED,
+                    action,
+                    {},
+                    f"no anchor of {name!r} to navigate to",
+                    world.t_last,
+                )
+            )
+        if world.grid is None:
+            return PrimitiveResult.failed(
+                Failure(FailureKind.NO_FEASIBLE_BASE_POSE, action, {}, "no map yet", world.t_last)
+            )
+        pose = world.robot.pose()
+        cells = occupancy_array_from_grid(world.grid, self.okrobot.cell_m)
+        end = okrobot_endpoint(
+            cells, pose.xy, target[:2], inflation_cells=self.okrobot.inflation_cells
+        )
+        info: dict[str, object] = {"target_xyz": target.tolist(), "endpoint": end.status.value}
+        if not end.ok or end.pose is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.NO_FEASIBLE_BASE_POSE,
+                    action,
+                    {"status": end.status.value, "reachable_cells": end.n_reachable},
+                    f"OK-Robot endpoint rule found no cell ({end.status.value})",
+                    world.t_last,
+                ),
+                **info,
+            )
+        goal = end.pose
+        info.update(goal_pose=goal.as_array().tolist(), endpoint_score=end.score)
+        via: tuple[Pose2, ...] = ()
+        path = world.grid.shortest_path(
+            pose.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
+        )
+        if path.ok:
+            from anchor.primitives.find import path_via
+
+            via = path_via(path.waypoints_xy)
+            info["path_xy"] = path.waypoints_xy.tolist()
+        deadline.check()
+        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
+        if not result.ok:
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=False, t=world.t_last), **info
+            )
+        info["base_pose_after"] = world.robot.pose().as_array().tolist()
+        return PrimitiveResult.success(f"at OK-Robot's endpoint for {name}", **info)
+
+
+def _offset(T: Pose3, along_approach_m: float) -> Pose3:
+    return Pose3(T.rotation, T.translation + along_approach_m * T.rotation[:, 0])
+
+
+def _loaded(world: WorldModel, current_a: float, width_m: float) -> bool:
+    th = world.evaluator.thresholds
+    return bool(current_a >= th.loaded_current_a and width_m >= th.min_closed_width_m)
+
+
+class OKRobotGrasp(Primitive):
+    """One grasp attempt chosen by OK-Robot's rule (mask filter, ``score - 0.1 angle**4``).
+
+    Proposals come from one frame of the shared proposer on the target's current segment; the
+    best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
+    (open, pre-grasp, grasp, close, lift, stow). Success needs ``holding`` re-anchored.
+
+    Args:
+        config: Primitive settings (shared with the agent: offsets, timeouts).
+        ik_check: ``f(T_armbase_ee) -> bool`` (the agent's IK check).
+        okrobot: Baseline settings.
+    """
+
+    name = "grasp"
+    arity = 1
+
+    def __init__(
+        self,
+        config: PrimitiveConfig | None = None,
+        ik_check: Callable[[Pose3], bool] | None = None,
+        okrobot: OKRobotConfig | None = None,
+    ) -> None:
+        super().__init__(config)
+        self.ik_check = ik_check if ik_check is not None else (lambda T: True)
+        self.okrobot = OKRobotConfig() if okrobot is None else okrobot
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Rank, check and execute one grasp of ``args[0]``."""
+        (name,) = args
+        cfg = self.config
+        world.perceive()
+        anchor = world.anchor_of(name)
+        obs = world.observation
+        if (
+            anchor is None
+            or obs is None
+            or world.anchors is None
+            or anchor.last_seen < world.anchors.t
+        ):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TARGET_NOT_DETECTED,
+                    action,
+                    {},
+                    f"{name!r} not detected in the grasp frame",
+                    world.t_last,
+                )
+            )
+        proposals = world.robot.propose(anchor.points_world)
+        ranking = okrobot_grasp_ranking(
+            proposals,
+            anchor.points_world,
+            obs.camera_pose,
+            world.model.camera,
+            angle_weight=self.okrobot.angle_weight,
+        )
+        info: dict[str, object] = {
+            "target_xyz": anchor.centroid.tolist(),
+            "candidates": len(proposals),
+            "in_mask": int(np.count_nonzero(ranking.in_mask)),
+        }
+        if ranking.best is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.NO_GRASP_CANDIDATE,
+                    action,
+                    info,
+                    f"no grasp proposal inside the mask of {name!r}",
+                    world.t_last,
+                ),
+                **info,
+            )
+        T_world_armbase = world.arm_base()
+        T_armbase_world = T_world_armbase.inverse()
+        chosen: tuple[int, Pose3, Pose3] | None = None
+        for k in ranking.order:
+            T_grasp = T_armbase_world @ proposals.pose(int(k))
+            T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
+            if self.ik_check(T_grasp) and self.ik_check(T_pre):
+                chosen = (int(k), T_grasp, T_pre)
+                break
+        if chosen is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.IK_INFEASIBLE,
+                    action,
+                    {"tried": len(ranking.order)},
+                    f"none of {len(ranking.order)} ranked grasps on {name!r} passes the IK check",
+                    world.t_last,
+                ),
+                **info,
+            )
+        k, T_grasp, T_pre = chosen
+        world_grasp = T_world_armbase @ T_grasp
+        info.update(
+            grasp_position=world_grasp.translation.tolist(),
+            grasp_rotation=world_grasp.rotation.tolist(),
+            grasp_score=float(ranking.scores[k]),
+            grasp_angle_rad=float(ranking.angles_rad[k]),
+        )
+        robot = world.robot
+        robot.open_gripper()
+        for T in (T_pre, T_grasp):
+            deadline.check()
+            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
+            if not result.ok:
+                return PrimitiveResult.failed(
+                    motion_failure(result, action, arm=True, t=world.t_last), **info
+                )
+        reading = robot.close_gripper()
+        if not _loaded(world, reading.current_a, reading.width_m):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.EMPTY_GRASP,
+                    action,
+                    {"width_m": reading.width_m, "current_a": reading.current_a},
+                    f"gripper closed on nothing (width {reading.width_m * 1000:.1f} mm)",
+                    world.t_last,
+                ),
+                **info,
+            )
+        lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
+        result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
+        if not result.ok:
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=True, t=world.t_last), **info
+            )
+        robot.home(timeout_s=cfg.arm_timeout_s)
+        reading = robot.gripper()
+        if not _loaded(world, reading.current_a, reading.width_m):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.SLIP,
+                    action,
+                    {"width_m": reading.width_m, "current_a": reading.current_a},
+                    "the object slipped while lifting",
+                    world.t_last,
+                ),
+                **info,
+            )
+        state = world.refresh(1)
+        if state.holds("holding", ROBOT, name):
+            return PrimitiveResult.success(f"holding {name}", **info)
+        evidence = state.why("holding", ROBOT, name)
+        note = evidence.note if evidence is not None else "no evidence"
+        return PrimitiveResult.failed(
+            Failure(
+                FailureKind.SLIP,
+                action,
+                {"note": note},
+                f"holding not confirmed: {note}",
+                world.t_last,
+            ),
+            **info,
+        )
+
+
+class OKRobotPlace(Primitive):
+    """Release above OK-Robot's place point (:func:`okrobot_place_point`), top-down.
+
+    Args:
+        config: Primitive settings (shared with the agent).
+        ik_check: ``f(T_armbase_ee) -> bool``.
+        okrobot: Baseline settings.
+    """
+
+    name = "place"
+    arity = 2
+
+    def __init__(
+        self,
+        config: PrimitiveConfig | None = None,
+        ik_check: Callable[[Pose3], bool] | None = None,
+        okrobot: OKRobotConfig | None = None,
+    ) -> None:
+        super().__init__(config)
+        self.ik_check = ik_check if ik_check is not None else (lambda T: True)
+        self.okrobot = OKRobotConfig() if okrobot is None else okrobot
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Place ``args[0]`` into ``args[1]``; success only when ``in`` is re-anchored."""
+        from anchor.primitives.place import top_down_rotation
+
+        item, container = args
+        cfg = self.config
+        world.perceive()
+        reading = world.robot.gripper()
+        if not _loaded(world, reading.current_a, reading.width_m):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.SLIP,
+                    action,
+                    {"width_m": reading.width_m, "current_a": reading.current_a},
+                    f"{item!r} is no longer in the gripper",
+                    world.t_last,
+                )
+            )
+        box = world.anchor_of(container)
+        if box is None:
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.TARGET_NOT_DETECTED,
+                    action,
+                    {},
+                    f"receptacle {container!r} not detected",
+                    world.t_last,
+                )
+            )
+        pose = world.robot.pose()
+        drop = okrobot_place_point(
+            box.points_world, pose.xy, clearance_m=self.okrobot.place_clearance_m
+        )
+        T_world_armbase = world.arm_base()
+        T_drop = T_world_armbase.inverse() @ Pose3(top_down_rotation(pose.theta), drop)
+        T_pre = Pose3(
+            T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
+        )
+        info: dict[str, object] = {
+            "drop_position": drop.tolist(),
+            "container_xyz": box.centroid.tolist(),
+        }
+        if not (self.ik_check(T_pre) and self.ik_check(T_drop)):
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.IK_INFEASIBLE,
+                    action,
+                    info,
+                    f"OK-Robot's place point above {container!r} fails the IK check",
+                    world.t_last,
+                ),
+                **info,
+            )
+        robot = world.robot
+        for T in (T_pre, T_drop):
+            deadline.check()
+            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
+            if not result.ok:
+                return PrimitiveResult.failed(
+                    motion_failure(result, action, arm=True, t=world.t_last), **info
+                )
+        robot.open_gripper()
+        world.held = None
+        robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
+        robot.home(timeout_s=cfg.arm_timeout_s)
+        state = world.refresh(cfg.confirm_frames)
+        if state.holds("in", item, container):
+            return PrimitiveResult.success(f"in {item} {container}", **info)
+        evidence = state.why("in", item, container)
+        note = evidence.note if evidence is not None else "no evidence"
+        return PrimitiveResult.failed(
+            Failure(
+                FailureKind.PLACEMENT_MISS,
+                action,
+                {"note": note},
+                f"in {item} {container} not re-anchored after release: {note}",
+                world.t_last,
+            ),
+            **info,
+        )
+
+
+class OKRobotBaseline:
+    """OK-Robot* (paper §IV-B): the agent's perception and navigation stack run open loop.
+
+    A fixed script, no planner, no recovery: ``obj_find(item)``, ``navigate(item)`` (OK-Robot's
+    endpoint rule, no base refinement), ``grasp(item)`` (OK-Robot's ranking, one attempt),
+    ``obj_find(container)``, ``navigate(container)``, ``place(item, container)`` (OK-Robot's place
+    point). The first failure terminates the episode (:class:`~anchor.recovery.NoRecoveryPolicy`).
+    The perception, world model, exploration, IK check and thresholds are the agent's own
+    (built by an :class:`~anchor.agent.AnchorAgent` with recovery off), so only the navigation
+    endpoint, the grasp choice, the place point and the missing recovery differ. The trace has the
+    agent's format, so :func:`anchor.trace.metrics` applies unchanged.
+
+    Args:
+        robot: The robot.
+        config: Baseline settings.
+        agent_config: The agent configuration whose stack is shared (recovery is forced off).
+        scene_graph_factory: As for :class:`~anchor.agent.AnchorAgent`.
+        ik_check: As for :class:`~anchor.agent.AnchorAgent` (default: the arm model's IK).
+        thresholds: Predicate thresholds (default: the agent's).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        config: OKRobotConfig | None = None,
+        *,
+        agent_config: AgentConfig | None = None,
+        scene_graph_factory: Callable[[], SceneGraph] | None = None,
+        ik_check: Callable[[Pose3], bool] | None = None,
+        thresholds: Thresholds | None = None,
+    ) -> None:
+        import dataclasses
+
+        from anchor.agent import AgentConfig as _AgentConfig
+        from anchor.agent import AnchorAgent
+
+        self.config = OKRobotConfig() if config is None else config
+        base = _AgentConfig() if agent_config is None else agent_config
+        self.agent = AnchorAgent(
+            robot,
+            config=dataclasses.replace(base, hierarchical_recovery=False),
+            scene_graph_factory=scene_graph_factory,
+            ik_check=ik_check,
+            thresholds=thresholds,
+        )
+        self.robot = robot
+
+    def script(self, item: str, container: str) -> list[tuple[str, tuple[str, ...]]]:
+        """The fixed action sequence (primitive name, arguments)."""
+        return [
+            ("obj_find", (item,)),
+            ("navigate", (item,)),
+            ("grasp", (item,)),
+            ("obj_find", (container,)),
+            ("navigate", (container,)),
+            ("place", (item, container)),
+        ]
+
+    def primitives(self) -> dict[str, Primitive]:
+        """The primitives of the script (``obj_find`` is the agent's)."""
+        prim_cfg = self.agent.config.primitives
+        ik = self.agent.ik_check()
+        return {
+            "obj_find": ObjFindPrimitive(prim_cfg),
+            "navigate": OKRobotNavigate(prim_cfg, self.config),
+            "grasp": OKRobotGrasp(prim_cfg, ik, self.config),
+            "place": OKRobotPlace(prim_cfg, ik, self.config),
+        }
+
+    def run(self, instruction: str) -> EpisodeResult:
+        """Run one episode of the script; failures end it (statuses, never exceptions)."""
+        from anchor.agent import EpisodeResult, EpisodeStatus
+        from anchor.predicates.evaluator import PredicateEvaluator
+        from anchor.primitives.guard import GuardedRobot
+        from anchor.recovery.policy import NoRecoveryPolicy, TerminationCause
+        from anchor.trace import STAGES, TraceRecord, stage_of
+
+        start = time.monotonic()
+        agent = self.agent
+        episode = f"okrobot-{self.config.seed}"
+        spec = agent.generator.generate(instruction)
+        goal = sorted(a for a in spec.goal if a.predicate == "in")
+        if not goal:
+            raise AnchorValueError(
+                f"OK-Robot* runs pick-and-place tasks; {instruction!r} has no (in item container)"
+            )
+        item, container = goal[0].args
+        guarded = GuardedRobot(self.robot, agent.config.adapter_timeouts)
+        world = WorldModel(
+            guarded,
+            spec,
+            PredicateEvaluator(agent.thresholds, agent.shell),
+            tracker_config=agent.thresholds.tracker_config(),
+            scene_graph=None if agent.scene_graph_factory is None else agent.scene_graph_factory(),
+            config=agent.config.primitives,
+        )
+        prims = self.primitives()
+        policy = NoRecoveryPolicy()
+        steps = self.script(item, container)
+        plan = tuple("(" + " ".join((n, *a)) + ")" for n, a in steps)
+        records: list[TraceRecord] = []
+        status, reason, success = EpisodeStatus.SUCCEEDED, "script completed", True
+        for index, (name, args) in enumerate(steps):
+            t0 = time.monotonic()
+            state = world.refresh(1)
+            t_obs = time.monotonic()
+            timeout = (
+                self.config.find_timeout_s if name == "obj_find" else self.config.step_timeout_s
+            )
+            result = prims[name].run(world, args, timeout)
+            t_end = time.monotonic()
+            decision = None
+            if result.failure is not None:
+                decision = policy.decide(result.failure)
+            records.append(
+                TraceRecord.cycle_record(
+                    episode,
+                    index,
+                    state.t,
+                    state,
+                    plan=plan[index:],
+                    mode="script",
+                    action=plan[index],
+                    outcome="succeeded" if result.ok else "failed",
+                    failure=result.failure,
+                    decision=decision,
+                    timings={
+                        "perceive_s": t_obs - t0,
+                        "plan_s": 0.0,
+                        "execute_s": t_end - t_obs,
+                        "cycle_s": t_end - t0,
+                    },
+                    geometry=dict(result.geometry),
+                    wall=t_end - start,
+                )
+            )
+            if result.failure is not None:
+                success = False
+                cause = None if decision is None else decision.cause
+                status = (
+                    EpisodeStatus.TARGET_MISSING
+                    if cause is TerminationCause.TARGET_MISSING
+                    else EpisodeStatus.TERMINATED_ON_FAILURE
+                )
+                reason = f"{plan[index]}: {result.failure.kind.value}: {result.failure.message}"
+                break
+        wall = time.monotonic() - start
+        t_first, t_last = world.t_first, world.t_last
+        robot_time = t_last - t_first if math.isfinite(t_first) and math.isfinite(t_last) else 0.0
+        t_end_robot = t_last if math.isfinite(t_last) else 0.0
+        final_atoms = records[-1].atoms if records else ()
+        end = TraceRecord(
+            "end",
+            episode,
+            len(records),
+            t_end_robot,
+            atoms=final_atoms,
+            status=status.value,
+            success=success,
+            wall=wall,
+            note=reason,
+        )
+        stages: dict[str, bool | None] = {}
+        for stage in STAGES:
+            done = [r.outcome == "succeeded" for r in records if stage_of(r.action) == stage]
+            stages[stage] = all(done) if done else None
+        return EpisodeResult(
+            success,
+            status,
+            reason,
+            len(records),
+            len(records),
+            robot_time,
+            wall,
+            (*records, end),
+            MappingProxyType(stages),
+            spec,
+            final_atoms,
+            episode,
+        )
