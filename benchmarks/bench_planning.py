@@ -13,7 +13,7 @@ starting from S_t = {(handempty robot)}:
 * lower     the pure-Python greedy best-first search over the same grounded problem
             (``ReferencePlanner("greedy")``), no process, no translation;
 * driver    the receding-horizon driver's own overhead per cycle (planner, state source and
-            executor time excluded).
+            executor time excluded), and the planner time per cycle of a whole episode.
 
 Run: ``python benchmarks/bench_planning.py [--repeats 7] [--budget 1.0]``. Prints medians [ms]
 and ratios against the peer; statuses that are not "solved" on these solvable problems are
@@ -29,6 +29,7 @@ from collections.abc import Callable
 from typing import Any
 
 from anchor.planning import (
+    ACTION_COSTS,
     ActionExecutor,
     ActionOutcome,
     FastDownwardPlanner,
@@ -148,6 +149,14 @@ def main() -> None:
             for c in run.cycles
         ]
 
+        loop_world = _World(spec)
+        loop_planner = FastDownwardPlanner(anytime=False)
+        loop = RecedingHorizonDriver(loop_planner, loop_world.observe, loop_world).run(spec)
+        loop_plan_ms = (
+            statistics.median(c.timings.plan_s for c in loop.cycles if c.plan_result is not None)
+            * 1e3
+        )
+
         def wrong(results: list[Any]) -> int:
             return sum(r.status is not PlanStatus.SOLVED for r in results)
 
@@ -157,7 +166,11 @@ def main() -> None:
                 "optimum": optimum(n),
                 "peer_ms": peer_ms,
                 "peer_wrong": sum(r.status not in good for r in peer_results),
-                "peer_cost": len(peer_results[0].plan.actions) if peer_results[0].plan else None,
+                "peer_cost": (
+                    sum(ACTION_COSTS[a.action.name] for a in peer_results[0].plan.actions)
+                    if peer_results[0].plan
+                    else None
+                ),
                 "peer_any_ms": peer_any_ms,
                 "peer_any_status": sorted({r.status.name for r in peer_any}),
                 "first_ms": first_ms,
@@ -179,6 +192,10 @@ def main() -> None:
                 "driver_us": statistics.median(overheads) * 1e6,
                 "driver_status": run.status.value,
                 "driver_cycles": len(run.cycles),
+                "loop_plan_ms": loop_plan_ms,
+                "loop_reused": loop_planner.validations_reused,
+                "loop_cycles": len(loop.cycles),
+                "loop_status": loop.status.value,
             }
         )
     # An unsolvable task (the robot cannot hold the orange and have it in the bowl at once).
@@ -224,19 +241,27 @@ def main() -> None:
     print("\nPlan costs (known optimum) and statuses")
     print(
         f"{'n':>3} {'optimum':>7} {'FD first':>8} {'FD anytime':>10}  {'anytime candidates':<28} "
-        f"{'greedy-py':>9} {'UP lama-first len':>17}  wrong statuses (UP, first, anytime, greedy)  "
+        f"{'greedy-py':>9} {'UP lama-first':>13}  wrong statuses (UP, first, anytime, greedy)  "
         "UP seq-sat-lama-2011 status"
     )
     for r in rows:
         print(
             f"{r['n']:>3} {r['optimum']:>7} {r['first_cost']:>8g} {r['any_cost']:>10g}  "
-            f"{r['any_costs']!s:<28} {r['lower_cost']:>9g} {r['peer_cost']!s:>17}  "
+            f"{r['any_costs']!s:<28} {r['lower_cost']:>9g} {r['peer_cost']!s:>13}  "
             f"{r['peer_wrong']}, {r['first_wrong']}, {r['any_wrong']}, {r['lower_wrong']}"
             f"{'':<33}{','.join(r['peer_any_status'])} ({r['peer_any_ms']:.0f} ms)"
         )
     print(
         "\nUnsolvable task (hold the orange and have it in the bowl): "
         + ", ".join(f"{k}: {v}" for k, v in unsolvable.items())
+    )
+    print(
+        "\nreceding loop with FastDownwardPlanner(anytime=False), median planner time per cycle: "
+        + ", ".join(
+            f"n={r['n']}: {r['loop_plan_ms']:.1f} ms ({r['loop_status']}, {r['loop_cycles']} cycles, "
+            f"{r['loop_reused']} validations reused)"
+            for r in rows
+        )
     )
     print(
         "\ndriver: median own overhead per cycle (excluding planner, state source, executor); "

@@ -3,10 +3,14 @@
 Per call, the PDDL task is translated to SAS+ **in this interpreter** with the installed
 ``fast_downward.translate`` package (the domain is parsed once), and only the C++ search binary
 that ``up-fast-downward`` ships is started as a child process: no Python interpreter start-up per
-call. The child runs in its own process group with an address-space limit, a CPU-time backstop
-and a CPU-time backstop; on timeout or error the whole group is killed and reaped. Every
-``plan*`` file the anytime search wrote (``plan.1``, ``plan.2``, ... or ``plan``) is read; plans
-cut short by the kill (no cost trailer) are discarded.
+call. The child runs in its own process group with an address-space limit and a CPU-time
+backstop (applied before it reads its input); on timeout or error the whole group is killed and
+reaped. Every ``plan*`` file the anytime search wrote (``plan.1``, ``plan.2``, ... or ``plan``)
+is read; plans cut short by the kill (no cost trailer) are discarded.
+
+Limitations: the in-process translation is serialised by a lock, temporarily redirects
+``sys.stdout`` (the translator prints its log), and is not covered by the time and memory
+limits, which bound only the search process (translating the anchor domain takes milliseconds).
 """
 
 from __future__ import annotations

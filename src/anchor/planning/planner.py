@@ -146,7 +146,8 @@ class PlanResult:
     problem_hash: str = ""
     """SHA-256 of the rendered ``problem.pddl`` (the cache key)."""
     from_cache: bool = False
-    """Whether this result was answered from the plan cache (S_t unchanged)."""
+    """Whether this result was answered from the plan cache (S_t unchanged); ``timings`` are
+    then those of the original computation."""
     message: str = ""
     """Human-readable detail on failure."""
     problem: ProblemText | None = field(default=None, repr=False)
