@@ -269,3 +269,49 @@ def test_ray_report_identical_to_local(tmp_path: Path) -> None:
     local.pop("run")
     ray_report.pop("run")
     assert json.dumps(local, sort_keys=True) == json.dumps(ray_report, sort_keys=True)
+
+
+def test_mean_interval_lower_bound() -> None:
+    m = mean_interval([0.0, 0.0, 9.0], lower_bound=0.0)
+    assert m.low == 0.0 and m.high > 9.0
+
+
+def test_bench_paper_command_writes_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+
+    import anchor.evaluation.methods as methods
+    from anchor.evaluation import command
+
+    monkeypatch.setattr(methods, "run_trial", synthetic_trial)
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(
+        [
+            "paper",
+            "--trials",
+            "3",
+            "--levels",
+            "1,2",
+            "--methods",
+            "okrobot",
+            "anchor",
+            "--seed",
+            "5",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--no-charts",
+        ]
+    )
+    assert command.run(args) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["protocol"]["methods"] == ["okrobot", "anchor"]
+    assert len(report["trials"]) == 12
+    assert report["run"]["executor"] == "local"
+    again = parser.parse_args(["report", str(tmp_path), "--no-charts"])
+    assert command.run(again) == 0
+    assert json.loads((tmp_path / "report.json").read_text())["results"] == report["results"]
+    with pytest.raises(AnchorValueError, match="valid levels"):
+        command.run(parser.parse_args(["paper", "--levels", "5", "--out", str(tmp_path)]))

@@ -1,0 +1,177 @@
+"""``anchor bench``: reproduce the paper's evaluation (§IV) in simulation.
+
+``anchor bench paper [--trials N] [--levels 1,2,3] [--methods ...] [--seed S] [--workers K]
+[--executor local|ray] [--out DIR]`` runs every (method, level, trial) episode, in parallel
+processes or on a Ray cluster, and writes ``report.json``, ``report.md`` (Tables II-V beside the
+paper's numbers), bar charts and one trace per trial to ``DIR``.
+``anchor bench report DIR`` recomputes the report of a finished run from its stored traces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from anchor.errors import AnchorValueError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register ``paper`` and ``report`` under ``anchor bench``."""
+    from anchor.evaluation.protocol import DEFAULT_TRIALS, Method
+
+    sub = parser.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
+    paper = sub.add_parser(
+        "paper",
+        help="run the paper's protocol (levels 1-3, OK-Robot*, ANCHOR, ablations)",
+        description="Run the paper's protocol and write report.json, report.md and charts.",
+    )
+    paper.add_argument(
+        "--trials", type=int, default=DEFAULT_TRIALS, help="trials per level (default 20)"
+    )
+    paper.add_argument("--levels", default="1,2,3", help="comma-separated levels (default 1,2,3)")
+    paper.add_argument(
+        "--methods",
+        nargs="+",
+        default=[m.value for m in Method],
+        metavar="METHOD",
+        help=f"methods to compare (default all): {', '.join(m.value for m in Method)}",
+    )
+    paper.add_argument("--seed", type=int, default=0, help="base seed of the trial grid")
+    paper.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel worker processes / Ray CPUs (default: the CPU count)",
+    )
+    paper.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local process pool, or Ray (address from RAY_ADDRESS; extra 'ray')",
+    )
+    paper.add_argument(
+        "--out",
+        type=Path,
+        default=Path("bench-paper"),
+        help="output directory (default ./bench-paper)",
+    )
+    paper.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
+    paper.add_argument("--quiet", action="store_true", help="no progress bar")
+    report = sub.add_parser(
+        "report",
+        help="recompute report.json/report.md of a finished run from its stored traces",
+        description="Recompute the report of a finished run from its stored traces.",
+    )
+    report.add_argument("dir", type=Path, help="directory written by 'anchor bench paper'")
+    report.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Dispatch ``anchor bench paper`` / ``anchor bench report``; returns the exit code."""
+    if args.bench_command == "paper":
+        return _paper(args)
+    if args.bench_command == "report":
+        return _report(args)
+    raise AnchorValueError(f"unknown bench command {args.bench_command!r}; use 'paper' or 'report'")
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from anchor.evaluation.calibration import settings_mapping
+    from anchor.evaluation.executors import make_executor
+    from anchor.evaluation.methods import run_trial
+    from anchor.evaluation.protocol import (
+        CATEGORIES,
+        SCENARIOS,
+        parse_levels,
+        parse_methods,
+        trial_specs,
+    )
+    from anchor.evaluation.report import build_report, write_report
+    from anchor.evaluation.trial import TrialJob
+
+    if args.trials < 1:
+        raise AnchorValueError(f"--trials must be >= 1, got {args.trials}")
+    if args.workers is not None and args.workers < 1:
+        raise AnchorValueError(f"--workers must be >= 1, got {args.workers}")
+    levels = parse_levels(args.levels)
+    methods = parse_methods(args.methods)
+    specs = trial_specs(methods, levels, args.trials, args.seed)
+    settings = settings_mapping()
+    jobs = [TrialJob(spec, settings) for spec in specs]
+    workers = args.workers or os.cpu_count() or 1
+    executor = make_executor(args.executor, workers)
+    print(
+        f"anchor bench paper: {len(jobs)} trials ({len(methods)} methods x {len(levels)} levels "
+        f"x {args.trials}), executor {executor.name}, {workers} worker(s)",
+        file=sys.stderr,
+    )
+    start = time.perf_counter()
+    with tqdm(total=len(jobs), unit="trial", disable=args.quiet, file=sys.stderr) as bar:
+        outcomes = executor.map(run_trial, jobs, progress=bar.update)
+    wall = time.perf_counter() - start
+    protocol = {
+        "trials": args.trials,
+        "levels": list(levels),
+        "methods": [m.value for m in methods],
+        "base_seed": args.seed,
+        "scenarios": list(SCENARIOS),
+        "categories": list(CATEGORIES),
+    }
+    run_info = {"executor": executor.name, "workers": workers, "wall_time_s": wall}
+    report = build_report(outcomes, protocol=protocol, settings=settings, run=run_info)
+    path = write_report(report, outcomes, args.out, charts=not args.no_charts)
+    _print_summary(report)
+    errors = sum(1 for o in outcomes if o.status == "error")
+    print(f"wall time {wall:.1f} s for {len(jobs)} trials; report: {path}")
+    if errors:
+        print(
+            f"warning: {errors} trial(s) raised; tracebacks in {args.out / 'traces'}/*.error.txt",
+            file=sys.stderr,
+        )
+    return 1 if errors == len(outcomes) else 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    import json
+
+    from anchor.evaluation.report import build_report, load_outcomes, write_report
+
+    outcomes = load_outcomes(args.dir)
+    old = json.loads((args.dir / "report.json").read_text(encoding="utf-8"))
+    report = build_report(
+        outcomes,
+        protocol=old.get("protocol", {}),
+        settings=old.get("settings", {}),
+        run=old.get("run", {}),
+        confidence=float(old.get("confidence", 0.95)),
+    )
+    write_report(report, outcomes, args.dir, charts=not args.no_charts)
+    _print_summary(report)
+    return 0
+
+
+def _print_summary(report: dict[str, Any]) -> None:
+    results = report["results"]
+    levels = sorted({lv for r in results.values() for lv in r["levels"]})
+    head = (
+        f"{'method':<22}" + "".join(f"{'L' + lv:>8}" for lv in levels) + f"{'overall':>9}{'RR':>8}"
+    )
+    print(head)
+    for r in results.values():
+
+        def pct(entry: dict[str, Any]) -> str:
+            return "–" if entry["rate"] is None else f"{100 * entry['rate']:.1f}%"
+
+        row = f"{r['label']:<22}" + "".join(
+            f"{pct(r['levels'][lv]['sr']) if lv in r['levels'] else '–':>8}" for lv in levels
+        )
+        row += f"{pct(r['overall']['sr']):>9}{pct(r['overall']['recovery']['rr']):>8}"
+        print(row)
