@@ -414,13 +414,18 @@ class ScriptedScene:
         return True
 
     def scan(self) -> FloatArray:
-        """Lidar hits ``(K, 3)`` at 0.3 m height, world frame."""
+        """Lidar points ``(K, 3)`` at 0.3 m height, world frame.
+
+        Rays without a return end 0.5 m beyond ``lidar_range_m``; consumers cut rays at the range,
+        so they count as free space without an obstacle.
+        """
         angles = np.linspace(-math.pi, math.pi, self.lidar_rays, endpoint=False)
         dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         boxes = self.walls + [f.aabb().xy() for f in self.furniture]
         t = _ray_boxes(self.base_pose.xy, dirs, boxes, self.lidar_range_m)
-        ok = np.isfinite(t)
-        hits = self.base_pose.xy + dirs[ok] * t[ok, None]
+        # rays without a return are reported just beyond the range (free space up to it)
+        t = np.where(np.isfinite(t), t, self.lidar_range_m + 0.5)
+        hits = self.base_pose.xy + dirs * t[:, None]
         return np.column_stack([hits, np.full(hits.shape[0], 0.3)])
 
     def observation(self, queries: Sequence[str], *, miss: bool = False) -> Observation:
