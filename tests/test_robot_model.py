@@ -115,3 +115,27 @@ def test_joint_limits_are_the_sdk_limits() -> None:
     model = pin.buildModelFromUrdf(str(go2.URDF_PATH))
     np.testing.assert_allclose(model.velocityLimit[:6], ARM.velocity_rad_s)
     np.testing.assert_allclose(model.effortLimit[:6], ARM.effort_nm)
+
+
+def test_shipped_shell() -> None:
+    from anchor.reachability.command import DEFAULT_MU_THRESHOLD
+
+    shell = go2.load_shell()
+    assert shell.robot == "go2_arx"
+    assert (shell.arm_base_frame, shell.ee_frame) == (go2.ARM_BASE_FRAME, go2.EE_FRAME)
+    assert shell.mu_threshold == DEFAULT_MU_THRESHOLD
+    assert shell.inner is not None
+    # Produced by the documented command with the fine preset.
+    assert shell.sampling["resolution_m"] == 0.05
+    assert shell.sampling["n_orientations"] >= 50
+    assert shell.sampling["command"].startswith("anchor fit-shell --robot go2_arx --preset fine")
+    for key in ("precision", "recall", "f1", "iou", "n_samples"):
+        assert key in shell.fit
+    # Everything the shell calls operable is within the arm's reach of the first joint.
+    arm = go2.arm_model()
+    assert shell.max_reach <= arm.max_reach_m + 0.1
+    # In front at shoulder height (sampled mu about 0.5) is operable; beyond reach, inside the
+    # trunk (just below the mount) and straight above the shoulder are not.
+    inside = shell.contains([[0.375, -0.025, 0.085], [0.475, -0.025, -0.015]])
+    outside = shell.contains([[1.0, 0.0, 0.0], [0.0, 0.0, -0.05], [-0.2, 0.0, -0.03]])
+    assert inside.all() and not outside.any()

@@ -124,9 +124,7 @@ def run(args: argparse.Namespace) -> int:
         "n_orientations": samples.n_trials,
         "seed": samples.seed,
         "wall_time_s": round(samples.wall_time_s, 3),
-        "command": "anchor fit-shell "
-        + (f"--robot {robot}" if args.robot else f"--urdf {args.urdf}")
-        + f" --preset {args.preset} --seed {args.seed}",
+        "command": _command_line(args, robot, samples.config, samples.seed),
     }
     from anchor.reachability.fit import DEFAULT_PRECISION_WEIGHT
 
@@ -161,6 +159,28 @@ def run(args: argparse.Namespace) -> int:
         plot_shell(samples.positions, samples.mu, result.shell, path=args.plot)
         print(f"plot -> {args.plot}")
     return 0
+
+
+def _command_line(args: argparse.Namespace, robot: str, config: object, seed: int) -> str:
+    """The ``anchor fit-shell`` command that reproduces these samples and this fit."""
+    from anchor.reachability.sampling import SamplingConfig
+
+    src = (
+        f"--robot {robot}"
+        if args.robot
+        else (f"--urdf {args.urdf} --base-frame {args.base_frame} --ee-frame {args.ee_frame}")
+    )
+    if config == SamplingConfig.fine():
+        preset = "--preset fine"
+    elif config == SamplingConfig.coarse():
+        preset = "--preset coarse"
+    else:
+        res = getattr(config, "resolution_m", None)
+        preset = f"--preset coarse --resolution {res} (custom orientation set)"
+    line = f"anchor fit-shell {src} {preset} --seed {seed} --mu-threshold {args.mu_threshold}"
+    if args.precision_weight is not None:
+        line += f" --precision-weight {args.precision_weight}"
+    return line
 
 
 def main(argv: Sequence[str] | None = None) -> int:

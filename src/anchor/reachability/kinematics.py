@@ -134,7 +134,8 @@ class ArmModel:
     """A URDF arm between ``base_frame`` and ``ee_frame``: FK, IK, collision checks.
 
     Build it with :meth:`from_urdf`. Instances pickle by rebuilding from the URDF (worker
-    processes of the sampler receive a copy this way).
+    processes of the sampler receive a copy this way). One instance holds one pinocchio ``Data``
+    and is not thread-safe: give each thread its own copy (``pickle.loads(pickle.dumps(arm))``).
     """
 
     _spec: tuple[str, str, str, dict[str, Any]]

@@ -13,7 +13,8 @@ Then
     mu(p) = (collision-free IK solutions) / (IK trials)                          (Eq. 3)
 
 Positions farther from the first joint than the chain's length (an exact bound) get mu = 0
-without running IK. The work is split into fixed blocks of positions, each with its own random
+without running IK, and so do positions where position-only IK (the easier problem) fails from
+``precheck_restarts`` seeds; elsewhere its solution seeds the second restart. The work is split into fixed blocks of positions, each with its own random
 stream ``default_rng([seed, block])``, so results are identical for any number of worker
 processes.
 """
@@ -69,6 +70,13 @@ class SamplingConfig:
     """IK iteration cap per restart."""
     block_size: int = 128
     """Positions per work block (fixed so results do not depend on the worker count)."""
+    position_precheck: bool = True
+    """First solve position-only IK per position (``precheck_restarts`` seeds); where it never
+    converges the orientation trials are skipped (mu = 0), elsewhere its solution seeds the
+    second restart. Position-only IK is the easier problem, so this only skips positions no
+    orientation reaches (checked in benchmarks/bench_shell.py)."""
+    precheck_restarts: int = 10
+    """Seeds of the position-only pre-check."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.resolution_m) and self.resolution_m > 0.0):
@@ -87,8 +95,10 @@ class SamplingConfig:
                 raise AnchorValueError(f"{name} must be a non-empty tuple of finite angles")
         if not all(0.0 <= e <= 90.0 for e in self.elevations_deg):
             raise AnchorValueError(f"elevations must lie in [0, 90] deg, got {self.elevations_deg}")
-        if self.restarts < 1 or self.max_iterations < 1 or self.block_size < 1:
-            raise AnchorValueError("restarts, max_iterations and block_size must be >= 1")
+        if min(self.restarts, self.max_iterations, self.block_size, self.precheck_restarts) < 1:
+            raise AnchorValueError(
+                "restarts, max_iterations, block_size and precheck_restarts must be >= 1"
+            )
 
     @classmethod
     def coarse(cls) -> SamplingConfig:
@@ -155,13 +165,15 @@ class ManipulabilitySamples:
     wall_time_s: float = 0.0
     """Wall-clock time of the sampling [s]."""
     ik_trials_run: int = 0
-    """IK trials actually solved (positions beyond the reach bound are skipped)."""
+    """IK trials within the exact reach bound (those beyond it are skipped with mu = 0)."""
     ik_solves: int = 0
     """Restarts run over all trials."""
     collision_checks: int = 0
     """Configurations collision-checked."""
     worker_time_s: float = 0.0
-    """Summed in-worker compute time [s] (CPU-side cost, independent of the worker count)."""
+    """Summed in-worker wall time [s] (includes waiting for a shared CPU)."""
+    worker_cpu_s: float = 0.0
+    """Summed in-worker CPU time [s] (independent of the worker count and of other load)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form metadata (robot, frames)."""
 
@@ -198,6 +210,7 @@ class ManipulabilitySamples:
             "ik_solves": self.ik_solves,
             "collision_checks": self.collision_checks,
             "worker_time_s": self.worker_time_s,
+            "worker_cpu_s": self.worker_cpu_s,
             "extra": self.extra,
         }
         np.savez_compressed(
@@ -234,6 +247,7 @@ class ManipulabilitySamples:
             int(meta["ik_solves"]),
             int(meta["collision_checks"]),
             float(meta["worker_time_s"]),
+            float(meta.get("worker_cpu_s", 0.0)),
             dict(meta["extra"]),
         )
 
@@ -343,21 +357,39 @@ def _init_worker(arm: ArmModel) -> None:
 
 def _solve_block(
     arm: ArmModel, positions: FloatArray, config: SamplingConfig, seed: int, block: int
-) -> tuple[FloatArray, int, int, int, float]:
-    """Compute mu for one block of positions; returns (mu, trials run, solves, checks, seconds)."""
-    t0 = time.perf_counter()
+) -> tuple[FloatArray, int, int, int, float, float]:
+    """Compute mu for one block; returns (mu, trials, solves, checks, wall s, CPU s)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     n, K = positions.shape[0], config.n_orientations
     rng = np.random.default_rng([seed, block])
     seeds = arm.random_configurations(config.restarts * n * K, rng).reshape(
         config.restarts, n * K, arm.nq
     )
     reachable = np.linalg.norm(positions - arm.first_joint_origin, axis=1) <= arm.max_reach_m
+    trials_run = int(reachable.sum()) * K
+    q_position = arm.random_configurations(n, rng)
+    solves = 0
+    if config.position_precheck:
+        n_pre = config.precheck_restarts
+        pre_seeds = arm.random_configurations(n_pre * n, rng).reshape(n_pre, n, arm.nq)
+        found = np.zeros(n, dtype=bool)
+        for r in range(n_pre):
+            idx = np.flatnonzero(reachable & ~found)
+            if idx.size == 0:
+                break
+            Qp, okp, _, _, _ = arm.ik_batch(
+                None, positions[idx], pre_seeds[r, idx], max_iterations=config.max_iterations
+            )
+            solves += int(idx.size)
+            found[idx[okp]] = True
+            q_position[idx[okp]] = Qp[okp]
+        reachable &= found
     R = orientation_set(positions, config).reshape(n * K, 3, 3)
     p = np.repeat(positions, K, axis=0)
     solved = np.zeros(n * K, dtype=bool)
     q_solved = np.zeros((n * K, arm.nq))
     todo = np.flatnonzero(np.repeat(reachable, K))
-    trials_run, solves, checks = int(todo.size), 0, 0
+    checks = 0
     for r in range(config.restarts):
         if todo.size == 0:
             break
@@ -370,6 +402,8 @@ def _solve_block(
             pos_of = todo // K
             warm = has[pos_of]
             Q0[warm] = q_solved[first[pos_of[warm]]]
+            if r == 1 and config.position_precheck:
+                Q0[~warm] = q_position[pos_of[~warm]]
         Q, ok, _, _, _ = arm.ik_batch(R[todo], p[todo], Q0, max_iterations=config.max_iterations)
         solves += int(todo.size)
         conv = np.flatnonzero(ok)
@@ -380,12 +414,12 @@ def _solve_block(
         q_solved[good] = Q[conv[free]]
         todo = todo[~solved[todo]]
     mu = solved.reshape(n, K).mean(axis=1)
-    return mu, trials_run, solves, checks, time.perf_counter() - t0
+    return mu, trials_run, solves, checks, time.perf_counter() - t0, time.process_time() - c0
 
 
 def _worker_block(
     positions: FloatArray, config: SamplingConfig, seed: int, block: int
-) -> tuple[int, tuple[FloatArray, int, int, int, float]]:
+) -> tuple[int, tuple[FloatArray, int, int, int, float, float]]:
     if _WORKER_ARM is None:
         raise AnchorValueError("internal: sampling worker was not initialised")
     return block, _solve_block(_WORKER_ARM, positions, config, seed, block)
@@ -432,7 +466,7 @@ def sample_manipulability(
     starts = list(range(0, pts.shape[0], cfg.block_size))
     blocks = [pts[s : s + cfg.block_size] for s in starts]
     n_workers = min(n_workers, len(blocks))
-    results: dict[int, tuple[FloatArray, int, int, int, float]] = {}
+    results: dict[int, tuple[FloatArray, int, int, int, float, float]] = {}
     t0 = time.perf_counter()
     bar = tqdm(total=pts.shape[0], desc="mu(p)", unit="pt", disable=not progress)
     try:
@@ -474,5 +508,6 @@ def sample_manipulability(
         ik_solves=sum(r[2] for r in results.values()),
         collision_checks=sum(r[3] for r in results.values()),
         worker_time_s=sum(r[4] for r in results.values()),
+        worker_cpu_s=sum(r[5] for r in results.values()),
         extra={"base_frame": arm.base_frame, "ee_frame": arm.ee_frame},
     )
