@@ -209,6 +209,11 @@ class Objective:
         return int(self._chassis_pts.shape[0])
 
     @property
+    def approach_xy(self) -> FloatArray | None:
+        """d_ee of Eq. (8) ``(2,)`` (``None`` for a vertical approach: face the target)."""
+        return None if self._d_ee is None else self._d_ee.copy()
+
+    @property
     def origin_world(self) -> FloatArray:
         """World position ``(3,)`` [m] of the local frame the kernel works in (the target)."""
         return self._origin.copy()

@@ -196,6 +196,10 @@ class ReachAnnulus:
     """Largest heading offset psi [rad]."""
     psi_periodic: bool
     """Whether every heading is possible (psi spans [-pi, pi))."""
+    center_r_m: float = 0.0
+    """Distance [m] from the chassis origin to the slice centre (the most central reach)."""
+    center_psi_rad: float = 0.0
+    """psi that puts the target on the slice centre's bearing [rad]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,9 +281,11 @@ def reach_annulus(
     radii = np.hypot(boundary[:, 0], boundary[:, 1])
     pad = 0.01
     r_max = float(radii.max()) * 1.001 + pad
+    r_center = float(np.hypot(q0[0], q0[1]))
+    psi_center = -math.atan2(float(q0[1]), float(q0[0])) if r_center > 1e-9 else 0.0
     origin_inside = float(q0 @ (A / k) @ q0) <= 1.0
     if origin_inside:
-        return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True)
+        return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True, r_center, psi_center)
     r_min = max(float(radii.min()) - pad, 0.0)
     ref = math.atan2(float(q0[1]), float(q0[0]))
     bearing = np.mod(np.arctan2(boundary[:, 1], boundary[:, 0]) - ref + math.pi, 2 * math.pi)
@@ -287,7 +293,7 @@ def reach_annulus(
     # psi = -(target bearing in the chassis frame); pad by 2 degrees.
     lo = -float(bearing.max()) - math.radians(2.0)
     hi = -float(bearing.min()) + math.radians(2.0)
-    return ReachAnnulus(r_min, r_max, lo, hi, False)
+    return ReachAnnulus(r_min, r_max, lo, hi, False, r_center, psi_center)
 
 
 def _polar_to_poses(R: FloatArray, target_xy: FloatArray) -> FloatArray:
@@ -450,9 +456,8 @@ class BasePoseRefiner:
         lo1 = np.array([annulus.r_min_m, -math.pi, annulus.psi_min_rad])
         hi1 = np.array([annulus.r_max_m, math.pi, annulus.psi_max_rad])
         periodic1: tuple[int, ...] = (1, 2) if annulus.psi_periodic else (1,)
-        polar0 = _poses_to_polar(current_pose.as_array()[None, :], txy)
-        init1 = polar0 if np.all(polar0 >= lo1) and np.all(polar0 <= hi1) else None
         s1 = cfg.stage1
+        init1 = self._stage1_init(annulus, lo1, hi1, coarse, current_pose, txy, s1.particles, rng)
         res1 = self._swarm(s1).minimize(
             lambda R: penalised(coarse, _polar_to_poses(R, txy)),
             lo1,
@@ -531,6 +536,46 @@ class BasePoseRefiner:
         )
 
     # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _stage1_init(
+        annulus: ReachAnnulus,
+        lo: FloatArray,
+        hi: FloatArray,
+        objective: Objective,
+        current_pose: Pose2,
+        target_xy: FloatArray,
+        particles: int,
+        rng: np.random.Generator,
+    ) -> FloatArray:
+        """Stratified stage-1 start: bearings phi evenly spread (jittered), r and psi uniform.
+
+        Every other particle faces the target (psi ~ N(0, 0.3)) from 0.5-1.0 r_max. The first
+        rows are aligned seeds (behind the target along the approach at 0.85, 0.7 and 0.55 r_max,
+        facing d_ee) and the current pose when it lies inside the annulus.
+        """
+        span = hi - lo
+        init = lo + rng.random((particles, 3)) * span
+        init[:, 1] = -math.pi + 2.0 * math.pi * (np.arange(particles) + rng.random(particles)) / (
+            particles
+        )
+        # Every other particle starts facing the target (psi ~ 0) at a comfortable range.
+        odd = np.arange(1, particles, 2)
+        init[odd, 0] = hi[0] * rng.uniform(0.5, 1.0, odd.size)
+        init[odd, 2] = rng.normal(0.0, 0.3, odd.size)
+        seeds = []
+        d_ee = objective.approach_xy
+        if d_ee is not None:
+            phi = math.atan2(-float(d_ee[1]), -float(d_ee[0]))
+            for frac in (0.85, 0.7, 0.55):
+                seeds.append([frac * float(hi[0]), phi, 0.0])
+        polar0 = _poses_to_polar(current_pose.as_array()[None, :], target_xy)[0]
+        if np.all(polar0 >= lo) and np.all(polar0 <= hi):
+            seeds.append(polar0.tolist())
+        if seeds:
+            init[: len(seeds)] = np.asarray(seeds)[:particles]
+        init = np.clip(init, lo, hi)
+        return init
+
     @staticmethod
     def _swarm(stage: StageConfig) -> ParticleSwarm:
         return ParticleSwarm(
