@@ -249,3 +249,17 @@ def test_floor_only_cloud_gives_a_free_space_answer():
     assert res.feasible and res.terms["shell"] == 0.0 and res.terms["chassis"] == 0.0
     assert abs(res.pose.theta - math.pi / 2) < 0.05
     assert target_in_shell(res.pose, np.array([1.0, 1.0, 0.7]))
+
+
+def test_with_the_library_occupancy_grid_only_known_free_footprints_are_used():
+    from anchor.world.occupancy import OccupancyGrid
+
+    cloud, target, own = table_edge_scene()
+    grid = OccupancyGrid(0.05, origin_xy=(-3.0, -3.0), shape=(120, 120), grow=False)
+    grid.mark_free_disc([-0.6, 0.0], 0.7)
+    res = refiner().refine(
+        target, [1, 0, 0], cloud, Pose2(-1, 0, 0), occupancy=grid, target_points_world=own, seed=0
+    )
+    assert res.feasible
+    assert bool(grid.footprint_free(res.pose.xy[None, :], R_B)[0])
+    assert math.hypot(res.pose.x + 0.6, res.pose.y) <= 0.7 - R_B + 0.05
