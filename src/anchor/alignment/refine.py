@@ -211,7 +211,7 @@ class StageResult:
     pose: Pose2
     """Stage best chassis pose, world frame."""
     cost: float
-    """Stage best cost on the stage's own objective."""
+    """Stage best cost on the stage's own objective (kernel dtype, plus any occupancy penalty)."""
     evaluations: int
     """Particle evaluations."""
     iterations: int
