@@ -257,3 +257,37 @@ def test_blocked_base_collision_is_attributed_to_execution():
     kinds = [r.failure.kind for r in result.trace if r.failure is not None]
     assert FailureKind.COLLISION in kinds
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+
+
+def test_slip_in_transport_is_detected_and_replanned():
+    s = room()
+    dropped = []
+
+    def on_event(e):
+        if (
+            e.kind is AgentEventKind.ACTION
+            and e.data["action"] == "(obj_find bowl)"
+            and not dropped
+        ):
+            s.drop_held()
+            s.move_object("orange", (1.3, 0.1, 0.435))  # knocked back onto the table
+            dropped.append(True)
+
+    agent = AnchorAgent(
+        s.robot(),
+        planner=BreadthFirstPlanner(),
+        config=AgentConfig(retry_budget=N),
+        ik_check=s.ik_check,
+        on_event=on_event,
+    )
+    result = agent.run("put the orange in the bowl")
+    slip = next(r for r in result.trace if r.failure is not None)
+    assert slip.action == "(obj_find bowl)" and slip.failure.kind is FailureKind.SLIP
+    assert slip.failure.evidence["object"] == "orange"
+    assert slip.decision.layer is RecoveryLayer.L2
+    index = result.trace.index(slip)
+    nxt = next(r for r in result.trace[index + 1 :] if r.action)
+    assert nxt.action == "(obj_find orange)"
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    m = metrics([result])
+    assert (m.l2_recovered, m.l2_total) == (1, 1)

@@ -384,14 +384,21 @@ class _Episode(ActionExecutor, RecoveryHook):
             self.pending_retry = True
             return DriverDecision.RETRY
         if decision.layer is RecoveryLayer.L2:
-            self._refresh_for_replan(action)
+            failure = outcome.failure if isinstance(outcome.failure, Failure) else None
+            self._refresh_for_replan(action, failure)
             return DriverDecision.REPLAN
         return DriverDecision.TERMINATE
 
-    def _refresh_for_replan(self, action: PlannedAction) -> None:
-        """L2: forget the stale anchors of the action's (not held) objects so S_t is re-derived."""
-        for name in action.args:
-            if name == ROBOT or self.world.holds("holding", ROBOT, name):
+    def _refresh_for_replan(self, action: PlannedAction, failure: Failure | None) -> None:
+        """L2: forget the stale anchors so S_t is re-derived.
+
+        The object a failure names (``evidence["object"]``, e.g. the item that slipped) is
+        forgotten, else every (not held) object argument of the action.
+        """
+        named = failure.evidence.get("object") if failure is not None else None
+        names = (str(named),) if isinstance(named, str) else action.args
+        for name in names:
+            if name == ROBOT or self.world.held == name:
                 continue
             self.world.forget(name)
         self.world.evaluator.reset()

@@ -57,6 +57,7 @@ class Align(Primitive):
 
     name = "align"
     arity = 1
+    monitors_holding = True
 
     def __init__(
         self,

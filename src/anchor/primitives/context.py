@@ -398,12 +398,17 @@ class WorldModel:
         return self.state is not None and self.state.holds(predicate, *args)
 
     def forget(self, name: str) -> None:
-        """Drop what is known about ``name`` (its track, grounding and x̂_o): it must be re-found."""
+        """Drop what is known about ``name``: every track of its phrase, its grounding and x̂_o.
+
+        Used by L2 recovery: the object must be re-found and re-anchored from fresh frames.
+        """
         if self.held == name:
             self.held = None
-        tid = self.grounded.pop(name, None)
-        if tid is not None and tid in self.tracker.anchors():
-            self.tracker.remove(tid)
+        self.grounded.pop(name, None)
+        label = self.phrase(name)
+        for tid, anchor in list(self.tracker.anchors().items()):
+            if anchor.label == label:
+                self.tracker.remove(tid)
         self.expected.pop(name, None)
 
     def target_xyz(self, name: str) -> FloatArray | None:
@@ -481,6 +486,9 @@ class Primitive(abc.ABC):
     """The PDDL action this primitive implements."""
     arity: ClassVar[int] = 1
     """Number of PDDL object arguments (the robot is implicit)."""
+    monitors_holding: ClassVar[bool] = False
+    """Whether the driver checks that an item held at the start is still held at the end (a
+    mid-motion slip while searching or aligning with the item in hand is then a ``SLIP``)."""
 
     def __init__(self, config: PrimitiveConfig | None = None) -> None:
         self.config = PrimitiveConfig() if config is None else config
@@ -501,8 +509,11 @@ class Primitive(abc.ABC):
         action = "(" + " ".join((self.name, *objs)) + ")"
         start = time.monotonic()
         deadline = Deadline(timeout_s, action)
+        held = world.held if self.monitors_holding else None
         try:
             result = self.execute(world, objs, deadline, action)
+            if held is not None:
+                result = self._check_still_held(world, held, action, result)
         except AnchorTimeoutError as exc:
             result = PrimitiveResult.failed(
                 Failure(
@@ -526,6 +537,26 @@ class Primitive(abc.ABC):
             result.geometry,
             time.monotonic() - start,
         )
+
+    @staticmethod
+    def _check_still_held(
+        world: WorldModel, item: str, action: str, result: PrimitiveResult
+    ) -> PrimitiveResult:
+        reading = world.robot.gripper()
+        th = world.evaluator.thresholds
+        if reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m:
+            return result
+        world.held = None
+        failure = Failure(
+            FailureKind.SLIP,
+            action,
+            {"object": item, "width_m": reading.width_m, "current_a": reading.current_a},
+            f"{item!r} slipped from the gripper during {action} (current "
+            f"{reading.current_a:.2f} A, width {reading.width_m * 1000:.1f} mm)",
+            world.t_last,
+            escalate=True,
+        )
+        return PrimitiveResult.failed(failure, **dict(result.geometry))
 
     @abc.abstractmethod
     def execute(

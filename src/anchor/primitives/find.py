@@ -65,6 +65,7 @@ class ObjFind(Primitive):
 
     name = "obj_find"
     arity = 1
+    monitors_holding = True
 
     def _stable_target(self, world: WorldModel, name: str) -> ObjectAnchor | None:
         return world.anchor_of(name, stable_only=True)
