@@ -116,9 +116,8 @@ def test_golden_problems_reach_the_known_optimum(
     assert result.cost == optimum
     assert plan_cost(result.plan) == optimum
     assert min(c.cost for c in result.candidates) == optimum
-    assert [c.cost for c in result.candidates] == sorted(
-        (c.cost for c in result.candidates), reverse=True
-    )
+    found = [c.cost for c in result.candidates if c.source == "planner"]
+    assert found == sorted(found, reverse=True)  # the anytime search only ever improves
     problem = render_problem(spec, SymbolicState.from_atoms(init))
     assert validate_plan(problem, result.plan).valid
     state = frozenset(problem.init)
@@ -157,7 +156,8 @@ def test_two_items_is_one_plan_finding_then_fetching_each_item(
 def test_first_plan_mode_is_valid_and_no_better_than_anytime() -> None:
     first = _planner(anytime=False)
     result = _run(first, _chain(5), [HANDEMPTY])
-    assert result.status is PlanStatus.SOLVED and len(result.candidates) == 1
+    assert result.status is PlanStatus.SOLVED
+    assert sum(c.source == "planner" for c in result.candidates) == 1
     assert result.cost is not None and result.cost >= 74
 
 
@@ -328,3 +328,68 @@ def test_validated_suffix_is_reused_only_for_the_same_state_and_actions() -> Non
     planner.outcome = SearchOutcome(PlanStatus.SOLVED, (CandidatePlan(plan[1:], 14),))
     other = planner.plan(spec, SymbolicState.from_atoms([*s1, "(near robot orange)"]))
     assert other.status is PlanStatus.SOLVED and planner.validations_reused == 1
+
+
+LAMA_FIRST_6 = (
+    "(obj_find bowl) (obj_find item0) (obj_find item1) (obj_find item2) (obj_find item3) "
+    "(obj_find item4) (align item4) (grasp item4) (align item3) (align bowl) (place item4 bowl) "
+    "(align item3) (grasp item3) (align item2) (align bowl) (place item3 bowl) (align item2) "
+    "(grasp item2) (align item1) (align bowl) (place item2 bowl) (align item1) (grasp item1) "
+    "(align item0) (align bowl) (place item1 bowl) (align item0) (grasp item0) (align bowl) "
+    "(place item0 bowl)"
+)  # LAMA's first plan for five items (cost 86): four pointless aligns
+
+
+def _parse_plan(text: str) -> tuple[PlannedAction, ...]:
+    return tuple(PlannedAction.parse("(" + a) for a in text.split("(")[1:])
+
+
+def test_action_elimination_removes_the_pointless_aligns() -> None:
+    from anchor.planning.search import eliminate_redundant_actions
+
+    problem = render_problem(_chain(5), SymbolicState.from_atoms([HANDEMPTY]))
+    plan = _parse_plan(LAMA_FIRST_6)
+    assert plan_cost(plan) == 86 and validate_plan(problem, plan).valid
+    reduced = eliminate_redundant_actions(problem, plan)
+    assert plan_cost(reduced) == 74 and len(reduced) == len(plan) - 4
+    assert validate_plan(problem, reduced).valid
+    assert eliminate_redundant_actions(problem, plan[1:]) == plan[1:]  # invalid: unchanged
+    assert eliminate_redundant_actions(problem, reduced) == reduced  # nothing left to drop
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_action_elimination_strips_inserted_detours(seed: int) -> None:
+    import random
+
+    from anchor.planning.search import eliminate_redundant_actions
+
+    rng = random.Random(seed)
+    spec = _spec((ORANGE, APPLE, BOWL, BOX), "(in orange bowl)", "(in apple box)")
+    problem = render_problem(spec, SymbolicState.from_atoms([HANDEMPTY]))
+    kinds = dict(problem.objects)
+    base = ReferencePlanner().plan(spec, SymbolicState.from_atoms([HANDEMPTY])).plan
+    states = [frozenset(problem.init)]
+    for action in base:
+        states.append(apply_action(states[-1], action, kinds))  # type: ignore[arg-type]
+    padded: list[PlannedAction] = []
+    for position, action in enumerate(base):
+        if rng.random() < 0.5:  # a detour that restores the state: look at X, come back
+            target = rng.choice(sorted(kinds))
+            padded += [PlannedAction("obj_find", (target,)), PlannedAction("align", (target,))]
+            back = [a.args[1] for a in states[position] if a.predicate == "aligned"]
+            padded += [PlannedAction("align", (back[0],))] if back else []
+        padded.append(action)
+    padded_plan = tuple(padded)
+    assert validate_plan(problem, padded_plan).valid
+    reduced = eliminate_redundant_actions(problem, padded_plan)
+    assert validate_plan(problem, reduced).valid
+    assert plan_cost(reduced) <= plan_cost(base) and len(reduced) <= len(base)
+
+
+def test_planner_without_elimination_returns_lamas_own_plan() -> None:
+    spec = _chain(5)
+    plain = _run(_planner(anytime=False, eliminate_redundant=False), spec, [HANDEMPTY])
+    improved = _run(_planner(anytime=False), spec, [HANDEMPTY])
+    assert all(c.source == "planner" for c in plain.candidates)
+    assert improved.cost is not None and plain.cost is not None and improved.cost <= plain.cost
+    assert improved.cost == 74

@@ -237,6 +237,7 @@ class FastDownwardPlanner(Planner):
         cache_size: Plan-cache capacity (problems, by hash); 0 disables it.
         validate: Validate the chosen plan with unified-planning's sequential plan validator.
         validator: A replacement plan validator.
+        eliminate_redundant: Also consider each plan with its redundant actions removed.
 
     Raises:
         AnchorValueError: A budget or limit is not a positive finite number.
@@ -255,8 +256,14 @@ class FastDownwardPlanner(Planner):
         cache_size: int = 256,
         validate: bool = True,
         validator: PlanValidator | None = None,
+        eliminate_redundant: bool = True,
     ) -> None:
-        super().__init__(cache_size=cache_size, validate=validate, validator=validator)
+        super().__init__(
+            cache_size=cache_size,
+            validate=validate,
+            validator=validator,
+            eliminate_redundant=eliminate_redundant,
+        )
         for name, value in (("time_budget_s", time_budget_s), ("grace_s", grace_s)):
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise AnchorValueError(

@@ -94,6 +94,9 @@ class CandidatePlan:
     """Plan cost under the domain's ``total-cost`` metric (effort units)."""
     found_after_s: float | None = None
     """Time from the start of the search until this plan was written [s], if known."""
+    source: str = "planner"
+    """``"planner"`` for a backend plan, ``"action-elimination"`` for one with its redundant
+    actions removed (:func:`~anchor.planning.search.eliminate_redundant_actions`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,6 +175,8 @@ class Planner(abc.ABC):
         validate: Check the chosen plan with unified-planning's sequential plan validator.
         validator: A replacement validator (tests); defaults to
             :func:`anchor.planning.validate.validate_plan`.
+        eliminate_redundant: Also consider each candidate with its redundant actions removed
+            (greedy action elimination); the chosen plan is validated either way.
     """
 
     def __init__(
@@ -180,6 +185,7 @@ class Planner(abc.ABC):
         cache_size: int = 256,
         validate: bool = True,
         validator: PlanValidator | None = None,
+        eliminate_redundant: bool = True,
     ) -> None:
         if not isinstance(cache_size, int) or cache_size < 0:
             raise AnchorTypeError(f"cache_size must be an int >= 0, got {cache_size!r}")
@@ -188,6 +194,7 @@ class Planner(abc.ABC):
         self._cache_lock = threading.Lock()
         self._validate = validate
         self._validator = validator
+        self._eliminate = bool(eliminate_redundant)
         self._validated: dict[
             tuple[tuple[tuple[str, str], ...], tuple[Atom, ...], frozenset[Atom]],
             tuple[tuple[PlannedAction, ...], float],
@@ -261,9 +268,14 @@ class Planner(abc.ABC):
         status, message = outcome.status, outcome.message
         chosen: CandidatePlan | None = None
         cost: float | None = None
-        if outcome.candidates:
+        candidates = outcome.candidates
+        if candidates and self._eliminate:
             t0 = time.perf_counter()
-            chosen, cost, reason = self._choose(problem, outcome.candidates)
+            candidates = self._with_eliminations(problem, candidates)
+            timings["eliminate_s"] = time.perf_counter() - t0
+        if candidates:
+            t0 = time.perf_counter()
+            chosen, cost, reason = self._choose(problem, candidates)
             timings["validate_s"] = time.perf_counter() - t0
             if chosen is None:
                 status, message = PlanStatus.ERROR, f"no candidate plan validated: {reason}"
@@ -276,13 +288,38 @@ class Planner(abc.ABC):
             status,
             chosen.actions if chosen is not None else (),
             cost,
-            outcome.candidates,
+            candidates,
             MappingProxyType(timings),
             problem.hash,
             False,
             message,
             problem,
         )
+
+    @staticmethod
+    def _with_eliminations(
+        problem: ProblemText, candidates: tuple[CandidatePlan, ...]
+    ) -> tuple[CandidatePlan, ...]:
+        """The candidates plus the three cheapest without their redundant actions (if shorter)."""
+        from anchor.planning.search import eliminate_redundant_actions
+
+        extra: list[CandidatePlan] = []
+        seen = {c.actions for c in candidates}
+        for candidate in sorted(candidates, key=lambda c: c.cost)[:3]:
+            if any(a.name not in ACTIONS for a in candidate.actions):
+                continue
+            reduced = eliminate_redundant_actions(problem, candidate.actions)
+            if reduced not in seen:
+                seen.add(reduced)
+                extra.append(
+                    CandidatePlan(
+                        reduced,
+                        float(plan_cost(reduced)),
+                        candidate.found_after_s,
+                        "action-elimination",
+                    )
+                )
+        return candidates + tuple(extra)
 
     def _choose(
         self, problem: ProblemText, candidates: tuple[CandidatePlan, ...]

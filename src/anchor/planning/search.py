@@ -30,7 +30,7 @@ from anchor.planning.planner import (
 from anchor.planning.render import ProblemText
 from anchor.predicates.state import Atom
 
-__all__ = ["ReferencePlanner", "apply_action", "successors"]
+__all__ = ["ReferencePlanner", "apply_action", "eliminate_redundant_actions", "successors"]
 
 State = frozenset[Atom]
 
@@ -84,6 +84,40 @@ def successors(state: State, kinds: dict[str, str]) -> Iterator[tuple[PlannedAct
             yield action, nxt
 
 
+def eliminate_redundant_actions(
+    problem: ProblemText, actions: tuple[PlannedAction, ...]
+) -> tuple[PlannedAction, ...]:
+    """Greedy action elimination: drop every action the plan still reaches the goal without.
+
+    For each position in turn, the action there is removed together with any later action that
+    becomes inapplicable; if the rest still reaches the goal the shorter plan is kept (Nakhost
+    and Mueller, "Action elimination and plan neighborhood graph search", ICAPS 2010). Removing
+    actions never raises the cost. A plan that does not execute is returned unchanged.
+    """
+    kinds = dict(problem.objects)
+    goal = frozenset(problem.goal)
+    plan = list(actions)
+    prefix_state: State = frozenset(problem.init)
+    index = 0
+    while index < len(plan):
+        state: State | None = prefix_state
+        kept: list[PlannedAction] = []
+        for action in plan[index + 1 :]:
+            nxt = apply_action(state, action, kinds) if state is not None else None
+            if nxt is not None:
+                kept.append(action)
+                state = nxt
+        if state is not None and goal <= state and len(kept) < len(plan) - index:
+            plan = plan[:index] + kept
+            continue
+        step = apply_action(prefix_state, plan[index], kinds)
+        if step is None:
+            return actions
+        prefix_state = step
+        index += 1
+    return tuple(plan) if goal <= prefix_state else actions
+
+
 class ReferencePlanner(Planner):
     """Uniform-cost (optimal) or greedy best-first search over the grounded fixed domain.
 
@@ -93,6 +127,7 @@ class ReferencePlanner(Planner):
         cache_size: Plan-cache capacity; 0 disables it.
         validate: Validate the chosen plan with unified-planning.
         validator: A replacement plan validator.
+        eliminate_redundant: Also consider each plan with its redundant actions removed.
     """
 
     def __init__(
@@ -103,8 +138,14 @@ class ReferencePlanner(Planner):
         cache_size: int = 256,
         validate: bool = False,
         validator: PlanValidator | None = None,
+        eliminate_redundant: bool = True,
     ) -> None:
-        super().__init__(cache_size=cache_size, validate=validate, validator=validator)
+        super().__init__(
+            cache_size=cache_size,
+            validate=validate,
+            validator=validator,
+            eliminate_redundant=eliminate_redundant,
+        )
         if strategy not in ("uniform-cost", "greedy"):
             raise AnchorValueError(f"strategy must be 'uniform-cost' or 'greedy', got {strategy!r}")
         if not isinstance(max_expansions, int) or max_expansions < 1:
