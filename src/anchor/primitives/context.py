@@ -330,6 +330,22 @@ class WorldModel:
                 detections_xy=np.array(seen) if seen else None,
             )
 
+    def seen_now(self, anchor: ObjectAnchor) -> bool:
+        """Whether ``anchor`` was detected in the latest observation (not only remembered).
+
+        Decided from the frame itself, not timestamps (which may not advance between frames):
+        a detection with the anchor's label whose centroid is within 2 cm of the anchor's.
+        """
+        obs = self.observation
+        if obs is None:
+            return False
+        for det in obs.detections:
+            if det.label != anchor.label or det.points_world.shape[0] == 0:
+                continue
+            if float(np.linalg.norm(det.points_world.mean(axis=0) - anchor.centroid)) <= 0.02:
+                return True
+        return False
+
     def anchor_of(self, name: str, *, stable_only: bool = False) -> ObjectAnchor | None:
         """The anchor grounding PDDL object ``name`` in the latest A_t, if any.
 
@@ -345,23 +361,22 @@ class WorldModel:
             candidates = [a for a in candidates if a.stable]
         if not candidates:
             return None
-        t = self.anchors.t
         roi = self.anchors.robot.wrist_roi_points
         if name == self.held and roi.shape[0] > 0:
             centre = roi.mean(axis=0)
-            fresh = [a for a in candidates if a.last_seen >= t] or candidates
+            fresh = [a for a in candidates if self.seen_now(a)] or candidates
             return min(fresh, key=lambda a: float(np.linalg.norm(a.centroid - centre)))
         tid = self.grounded.get(name)
         current = next((a for a in candidates if a.id == tid), None)
-        any_fresh = any(a.last_seen >= t for a in candidates)
-        if current is not None and (current.last_seen >= t or not any_fresh):
+        fresh_ids = {a.id for a in candidates if self.seen_now(a)}
+        if current is not None and (current.id in fresh_ids or not fresh_ids):
             return current
         expected = self.expected.get(name)
 
         def key(a: ObjectAnchor) -> tuple[bool, bool, float, str]:
             gap = 0.0 if expected is None else float(np.linalg.norm(a.centroid - expected))
             return (
-                a.last_seen < t,
+                a.id not in fresh_ids,
                 not a.stable,
                 gap if expected is not None else -a.confidence,
                 a.id,

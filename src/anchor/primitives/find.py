@@ -86,7 +86,7 @@ class ObjFind(Primitive):
         if anchor is not None:
             return anchor
         seen = world.anchor_of(name)
-        if seen is not None and world.anchors is not None and seen.last_seen >= world.anchors.t:
+        if seen is not None and world.seen_now(seen):
             return self._confirm(world, name, deadline)
         return None
 

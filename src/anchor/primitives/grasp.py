@@ -156,7 +156,7 @@ class Grasp(Primitive):
         world.perceive()
         anchor = world.anchor_of(name)
         t = world.t_last
-        if anchor is None or world.anchors is None or anchor.last_seen < world.anchors.t:
+        if anchor is None or not world.seen_now(anchor):
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.TARGET_NOT_DETECTED,
@@ -185,7 +185,7 @@ class Grasp(Primitive):
         deadline.check()
         world.perceive()
         anchor2 = world.anchor_of(name)
-        if anchor2 is None or world.anchors is None or anchor2.last_seen < world.anchors.t:
+        if anchor2 is None or not world.seen_now(anchor2):
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.UNSTABLE_SEGMENTATION,
