@@ -6,8 +6,8 @@ starting from S_t = {(handempty robot)}:
 * peer      unified-planning ``OneshotPlanner(name="fast-downward")`` (its default, lama-first),
             ``solve()`` on a pre-parsed problem; and the same with the ``seq-sat-lama-2011``
             alias (the anytime configuration through unified-planning) for its statuses;
-* first     ``FastDownwardPlanner(anytime=False)`` time to first plan, with and without the
-            unified-planning validation of the chosen plan;
+* first     ``FastDownwardPlanner(anytime=False)`` time to first plan (translate, search, action
+            elimination, unified-planning validation of the chosen plan), and without validation;
 * anytime   ``FastDownwardPlanner()`` with its default budget (1 s), plan costs reported;
 * cache     a cache hit (unchanged S_t);
 * lower     the pure-Python greedy best-first search over the same grounded problem
@@ -179,7 +179,7 @@ def main() -> None:
                 "first_cost": first_results[0].cost,
                 "first_split": {
                     k: statistics.median(r.timings.get(k, 0.0) for r in first_results) * 1e3
-                    for k in ("translate_s", "search_s", "validate_s")
+                    for k in ("translate_s", "search_s", "eliminate_s", "validate_s")
                 },
                 "any_ms": any_ms,
                 "any_wrong": wrong(any_results),
@@ -225,7 +225,7 @@ def main() -> None:
     )
     header = (
         f"{'n':>3} {'UP solve':>9} {'FD first':>9} {'ratio':>6} {'no-val':>7} {'ratio':>6} "
-        f"{'translate':>9} {'search':>7} {'validate':>8} {'anytime':>8} {'greedy-py':>9} "
+        f"{'translate':>9} {'search':>7} {'elim':>5} {'validate':>8} {'anytime':>8} {'greedy-py':>9} "
         f"{'ratio':>6} {'hit us':>7} {'drv us':>7}"
     )
     print(header)
@@ -234,7 +234,8 @@ def main() -> None:
         print(
             f"{r['n']:>3} {r['peer_ms']:>8.1f}m {r['first_ms']:>8.1f}m {r['first_ms'] / r['peer_ms']:>6.3f} "
             f"{r['first_nv_ms']:>6.1f}m {r['first_nv_ms'] / r['peer_ms']:>6.3f} "
-            f"{s['translate_s']:>8.1f}m {s['search_s']:>6.1f}m {s['validate_s']:>7.1f}m "
+            f"{s['translate_s']:>8.1f}m {s['search_s']:>6.1f}m {s['eliminate_s']:>4.1f}m "
+            f"{s['validate_s']:>7.1f}m "
             f"{r['any_ms']:>7.0f}m {r['lower_ms']:>8.2f}m {r['lower_ms'] / r['peer_ms']:>6.3f} "
             f"{r['hit_us']:>7.1f} {r['driver_us']:>7.1f}"
         )

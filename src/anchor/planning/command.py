@@ -131,8 +131,12 @@ def run(args: argparse.Namespace) -> int:
             f"; status: {result.status.value}" + (f" ({result.message})" if result.message else "")
         )
         if result.solved:
-            costs = ", ".join(f"{c.cost:g}" for c in result.candidates)
-            print(f"; plan cost {result.cost:g} (candidates: {costs})")
+            costs = ", ".join(
+                f"{c.cost:g}" + ("*" if c.source != "planner" else "") for c in result.candidates
+            )
+            print(
+                f"; plan cost {result.cost:g} (candidates: {costs}; * = redundant actions removed)"
+            )
             for index, action in enumerate(result.plan, 1):
                 print(f"{index:2d}. {action}")
     return 0 if result.solved else 1

@@ -2,8 +2,11 @@
 
 :class:`Planner.plan` is the driver users never override: it checks its inputs, renders
 ``problem.pddl`` from the task and S_t, answers from the cache when S_t is unchanged, calls the
-one hook :meth:`Planner._solve`, picks the minimum-cost candidate (line 6), validates it with
-unified-planning's sequential plan validator and caches the result.
+one hook :meth:`Planner._solve`, adds each of the cheapest candidates with its redundant actions
+removed (greedy action elimination), picks the minimum-cost candidate (line 6), validates it
+with unified-planning's sequential plan validator and caches the result. A plan whose suffix the
+validator already checked from exactly this S_t (the usual receding-horizon case: the first
+action went as predicted) reuses that verdict instead of being simulated again.
 """
 
 from __future__ import annotations
