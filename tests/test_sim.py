@@ -125,7 +125,7 @@ def test_determinism_per_seed(office):
 
 
 def test_occluded_object_is_not_detected(office):
-    start = Pose2(6.5, 2.5, math.atan2(1.25, 0.3))
+    start = Pose2(4.1, 1.9, -math.pi / 2)
     settings = SimSettings(
         detect_recall_max=1.0,
         confusion=(),

@@ -144,7 +144,8 @@ class AntipodalGraspProposer(GraspProposer):
     seen head-on are silhouette edges of hidden side faces; they count at reduced quality. When
     the cloud is a one-sided view (its mean outward normal is long), only approaches from the seen
     side are kept. Scores combine antipodal quality, width margin
-    and a mild preference for top-down approaches, normalised to [0, 1].
+    a mild preference for top-down approaches and for horizontal closing axes (upright objects are
+    held across their side walls), normalised to [0, 1].
     """
 
     def __init__(
@@ -282,7 +283,10 @@ class AntipodalGraspProposer(GraspProposer):
                 return GraspCandidates.empty()
         top_down = np.clip(-A[:, 2], 0.0, 1.0)
         margin = np.clip((self.max_width_m - opening) / 0.02, 0.0, 1.0)
-        score = antipodal * (0.6 + 0.4 * margin) * (0.85 + 0.15 * top_down)
+        # gravity: fingers closing horizontally hold upright objects across their side walls;
+        # a tilted closing axis spans the (partly hidden) height and needs a wider opening
+        level = 1.0 - 0.5 * np.abs(U[:, 2])
+        score = antipodal * (0.6 + 0.4 * margin) * (0.85 + 0.15 * top_down) * level
         score *= np.minimum(1.0, count / 30.0) ** 0.25
         idx = np.flatnonzero(feasible)
         idx = idx[np.argsort(-score[idx], kind="stable")][: self.max_candidates]

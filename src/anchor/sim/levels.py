@@ -91,17 +91,19 @@ class _Probe:
             for k in range(8)
         )
 
-    def pixels(self, pose: Pose2, target_id: str) -> tuple[int, int]:
+    def pixels(self, pose: Pose2, target_id: str) -> tuple[int, float]:
         self.sim.true_base_pose = pose
         render = self.sim.render()
         i = self.sim.world.owner_of(target_id)
-        return int(np.count_nonzero(render.owner == i)), int(render.unoccluded_pixels.get(i, 0))
+        seen = render.visible_samples.get(i, 0)
+        free = max(render.unoccluded_samples.get(i, 0), seen, 1)
+        return int(np.count_nonzero(render.owner == i)), seen / free
 
 
 def target_pixels_from(
     scenario: Scenario, start: Pose2, target_id: str, settings: SimSettings | None = None
-) -> tuple[int, int]:
-    """(visible, occlusion-free) pixels of ``target_id`` in the wrist frame seen from ``start``.
+) -> tuple[int, float]:
+    """(visible pixels, unoccluded fraction) of ``target_id`` in the wrist frame from ``start``.
 
     The camera is where the wrist camera is with the arm at its home configuration.
     """
@@ -128,8 +130,8 @@ def _level1_start(probe: _Probe, target: SceneObject, rng: np.random.Generator) 
         pose = Pose2(float(xy[0]), float(xy[1]), heading)
         if not probe.free(pose):
             continue
-        vis, free = probe.pixels(pose, target.id)
-        if vis >= 6 and vis >= 0.5 * max(free, 1):
+        vis, fraction = probe.pixels(pose, target.id)
+        if vis >= 40 and fraction >= 0.5:
             return pose
     return None
 
@@ -161,6 +163,7 @@ def episode(
     seed: int,
     category: str | None = None,
     *,
+    container_category: str | None = None,
     settings: SimSettings | None = None,
 ) -> EpisodeSetup:
     """A seeded trial at ``level`` (1, 2 or 3) in ``scenario``.
@@ -170,6 +173,7 @@ def episode(
         level: 1 (target in view, no navigation), 2 (out of sight) or 3 (2 + disturbances).
         seed: Selects the target, the container, the start pose and the disturbances.
         category: Restrict the target to this item category (e.g. ``"orange"``).
+        container_category: Restrict the receptacle to this category (e.g. ``"bowl"``).
         settings: Disturbance probabilities for Level 3 (defaults: :class:`SimSettings`).
 
     Raises:
@@ -198,7 +202,16 @@ def episode(
         raise AnchorValueError(
             f"no start pose satisfies level {level} for {[o.id for o in items]} in {scenario.name!r}"
         )
-    containers = list(scenario.containers)
+    containers = [
+        c
+        for c in scenario.containers
+        if container_category is None or c.category == container_category
+    ]
+    if not containers:
+        raise AnchorValueError(
+            f"scenario {scenario.name!r} has no container of category {container_category!r}; "
+            f"categories: {sorted({c.category for c in scenario.containers})}"
+        )
     container = containers[int(rng.integers(len(containers)))]
     disturbances: list[Disturbance] = []
     if level == 3:

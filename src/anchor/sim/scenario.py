@@ -19,7 +19,13 @@ File layout (YAML)::
 
 Furniture is modelled as solid blocks from the floor to its top (tables and desks have no legs),
 shelves as a solid cabinet up to their first level with open boards above, so the lidar, the depth
-camera and the collision model agree.
+camera and the collision model agree. Objects without ``support`` stand on the floor.
+
+Heights matter: the X5 on a standing Go2 has its arm base 0.35 m above the floor and its fitted
+high-manipulability shell ends about 0.74 m up, so the built-in scenarios mix reachable surfaces
+(coffee and side tables, low benches and islands at 0.45-0.62 m, shelf boards, the floor) with
+marginal or unreachable ones (0.72 m desks, 0.9 m counters): "arrived but inoperable" arises
+from geometry.
 """
 
 from __future__ import annotations

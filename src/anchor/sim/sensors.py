@@ -78,13 +78,43 @@ class DepthRender:
     frame_id: int
     """Frame number."""
     depth_m: FloatArray
-    """Noisy depth ``(H, W)`` [m], 0 = invalid."""
+    """Noisy depth ``(H, W)`` [m], 0 = invalid or not rendered."""
     owner: IntArray
-    """Owner index per pixel ``(H, W)`` (-1 = nothing in range)."""
-    unoccluded_pixels: dict[int, int]
-    """Per tracked object owner: pixels it would cover with nothing in front."""
+    """Owner index per pixel ``(H, W)`` (-1 = nothing in range or not rendered)."""
+    visible_samples: dict[int, int]
+    """Per object owner: rays of its region of interest that hit it first."""
+    unoccluded_samples: dict[int, int]
+    """Per object owner: rays of its region of interest that would hit it with nothing in front."""
     T_world_camera: Pose3
     """The true camera pose."""
+
+
+def _cast_pixels(
+    world: SimWorld,
+    T_world_camera: Pose3,
+    rays_cam: FloatArray,
+    pix: IntArray,
+    settings: SimSettings,
+    rng: np.random.Generator,
+    *,
+    track: tuple[int, ...] = (),
+    cone: tuple[FloatArray, float] | None = None,
+) -> tuple[FloatArray, IntArray, dict[int, IntArray]]:
+    rays = rays_cam[pix]
+    norms = np.linalg.norm(rays, axis=1)
+    dirs_cam = rays / norms[:, None]
+    dirs_world = dirs_cam @ T_world_camera.rotation.T
+    max_t = settings.depth_max_m * float(norms.max())
+    hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=track, cone=cone)
+    z = hits.distance_m * dirs_cam[:, 2]
+    valid = np.isfinite(z) & (z <= settings.depth_max_m)
+    z = np.where(valid, z, 0.0)
+    sigma = z * z * settings.depth_subpixel / (settings.depth_focal_px * settings.depth_baseline_m)
+    noisy = z + sigma * rng.standard_normal(z.shape[0])
+    if settings.depth_dropout_prob > 0.0:
+        valid &= rng.random(z.shape[0]) >= settings.depth_dropout_prob
+    noisy = np.where(valid, np.maximum(noisy, 1e-3), 0.0)
+    return noisy, np.where(valid, hits.owner, -1), hits.unoccluded
 
 
 def render_depth(
@@ -96,32 +126,78 @@ def render_depth(
     frame_id: int,
     rays_cam: FloatArray,
 ) -> DepthRender:
-    """Ray-cast one depth frame (``rays_cam`` ``(H*W, 3)`` with z = 1 from the intrinsics)."""
-    norms = np.linalg.norm(rays_cam, axis=1)
-    dirs_cam = rays_cam / norms[:, None]
-    dirs_world = dirs_cam @ T_world_camera.rotation.T
-    tracked = tuple(o.index for o in world.objects.values())
-    max_t = settings.depth_max_m * float(norms.max())
-    half = float(np.arccos(np.clip(dirs_cam[:, 2].min(), -1.0, 1.0)))
-    cone = (np.ascontiguousarray(T_world_camera.rotation[:, 2]), half + 1e-3)
-    hits = world.shapes.cast(
-        T_world_camera.translation, dirs_world, max_t, track=tracked, cone=cone
+    """Ray-cast one depth frame: a coarse grid over the image plus full-resolution object ROIs.
+
+    Every ``depth_coarse_stride``-th pixel is cast against the whole scene (the cloud used for
+    mapping and alignment); then, for every item and container inside the frustum, the pixels of
+    its projected bounding box are cast at full resolution (at most ``depth_roi_max_rays`` per
+    object, strided beyond that), so segmented objects get the point density of the real
+    640 x 480 stream. Pixels rendered neither way read 0 (invalid).
+
+    Args:
+        world: The scene.
+        T_world_camera: True camera pose (optical frame, +z forward).
+        intr: Full-resolution intrinsics.
+        settings: Noise and sampling settings.
+        rng: Noise generator.
+        frame_id: Frame number.
+        rays_cam: ``intr.ray_directions()`` (cached by the caller).
+    """
+    H, W = intr.height, intr.width
+    stride = max(1, settings.depth_coarse_stride)
+    rows = np.arange(stride // 2, H, stride)
+    cols = np.arange(stride // 2, W, stride)
+    coarse = (rows[:, None] * W + cols[None, :]).ravel()
+    depth = np.zeros(H * W)
+    owner = np.full(H * W, -1, dtype=np.int64)
+    z_axis = np.ascontiguousarray(T_world_camera.rotation[:, 2])
+    corner = rays_cam[0] / np.linalg.norm(rays_cam[0])
+    half_fov = float(np.arccos(np.clip(corner[2], -1.0, 1.0)))
+    d, o, _ = _cast_pixels(
+        world, T_world_camera, rays_cam, coarse, settings, rng, cone=(z_axis, half_fov + 1e-3)
     )
-    z = hits.distance_m * dirs_cam[:, 2]
-    valid = np.isfinite(z) & (z <= settings.depth_max_m)
-    z = np.where(valid, z, 0.0)
-    sigma = z * z * settings.depth_subpixel / (settings.depth_focal_px * settings.depth_baseline_m)
-    noisy = z + sigma * rng.standard_normal(z.shape[0])
-    if settings.depth_dropout_prob > 0.0:
-        valid &= rng.random(z.shape[0]) >= settings.depth_dropout_prob
-    noisy = np.where(valid, np.maximum(noisy, 1e-3), 0.0)
-    owner = np.where(valid, hits.owner, -1)
-    shape = (intr.height, intr.width)
+    depth[coarse], owner[coarse] = d, o
+    T_cw = T_world_camera.inverse()
+    visible: dict[int, int] = {}
+    unoccluded: dict[int, int] = {}
+    for obj in world.objects.values():
+        radius = 0.5 * float(np.linalg.norm(obj.spec.size))
+        c = T_cw.apply(obj.center)
+        if c[2] <= radius * 0.5 or c[2] - radius > settings.depth_max_m:
+            continue
+        zc = max(float(c[2]) - radius, 0.05)
+        u0 = intr.cx + intr.fx * (c[0] - radius) / zc
+        u1 = intr.cx + intr.fx * (c[0] + radius) / zc
+        v0 = intr.cy + intr.fy * (c[1] - radius) / zc
+        v1 = intr.cy + intr.fy * (c[1] + radius) / zc
+        iu0, iu1 = max(0, math.floor(u0)), min(W - 1, math.ceil(u1))
+        iv0, iv1 = max(0, math.floor(v0)), min(H - 1, math.ceil(v1))
+        if iu1 < iu0 or iv1 < iv0:
+            continue
+        area = (iu1 - iu0 + 1) * (iv1 - iv0 + 1)
+        step = max(1, math.ceil(math.sqrt(area / max(1, settings.depth_roi_max_rays))))
+        rr = np.arange(iv0, iv1 + 1, step)
+        cc = np.arange(iu0, iu1 + 1, step)
+        pix = (rr[:, None] * W + cc[None, :]).ravel()
+        dist = float(np.linalg.norm(c))
+        spread = math.asin(min(1.0, radius / max(dist, 1e-6))) if dist > radius else math.pi
+        cone = (
+            np.ascontiguousarray(T_world_camera.rotation @ (c / max(dist, 1e-9))),
+            spread + 0.02,
+        )
+        d, o, free = _cast_pixels(
+            world, T_world_camera, rays_cam, pix, settings, rng, track=(obj.index,), cone=cone
+        )
+        keep = d > 0.0
+        depth[pix[keep]], owner[pix[keep]] = d[keep], o[keep]
+        visible[obj.index] = int(np.count_nonzero(o == obj.index))
+        unoccluded[obj.index] = int(free.get(obj.index, np.zeros(0)).size)
     return DepthRender(
         frame_id,
-        noisy.reshape(shape),
-        owner.reshape(shape),
-        {o: int(v.size) for o, v in hits.unoccluded.items()},
+        depth.reshape(H, W),
+        owner.reshape(H, W),
+        visible,
+        unoccluded,
         T_world_camera,
     )
 
@@ -160,8 +236,9 @@ def simulate_detections(
             p_confuse = look_alikes.get(cat, 0.0) if not true_match else 0.0
             if not true_match and p_confuse <= 0.0:
                 continue
-            n_free = max(render.unoccluded_pixels.get(i, n_vis), n_vis)
-            occluded = 1.0 - n_vis / n_free
+            n_seen = render.visible_samples.get(i, 0)
+            n_free = max(render.unoccluded_samples.get(i, 0), n_seen, 1)
+            occluded = 1.0 - n_seen / n_free
             if occluded > settings.detect_max_occlusion:
                 continue
             mask = flat == i

@@ -51,10 +51,14 @@ class SimSettings:
     """Linear acceleration limit of the executed velocity [m/s^2] (tracking lag)."""
 
     # --- wrist D435i depth (FACTS.md §3) --------------------------------------------------
-    depth_width_px: int = 128
-    """Rendered depth width [px] (ray-cast resolution; the noise uses ``depth_focal_px``)."""
-    depth_height_px: int = 76
-    """Rendered depth height [px]."""
+    depth_width_px: int = 640
+    """Depth image width [px] (the D435i's 640-wide stream)."""
+    depth_height_px: int = 384
+    """Depth image height [px] (87 x 58 degrees at square pixels)."""
+    depth_coarse_stride: int = 5
+    """The whole image is ray-cast at every n-th pixel (rows and columns) [px] ..."""
+    depth_roi_max_rays: int = 2500
+    """... and each object's projected box at full resolution, at most this many rays [-]."""
     depth_hfov_deg: float = 87.0
     """Horizontal depth field of view [deg]."""
     depth_vfov_deg: float = 58.0
@@ -91,7 +95,7 @@ class SimSettings:
     """Probability of detecting a fully visible, close object per frame [-]."""
     detect_half_range_m: float = 3.5
     """Distance at which recall has dropped to half of ``detect_recall_max`` [m]."""
-    detect_min_pixels: int = 4
+    detect_min_pixels: int = 20
     """Fewer visible pixels than this are never detected [px]."""
     detect_max_occlusion: float = 0.85
     """Objects with a larger occluded fraction of their pixels are never detected [-]."""
@@ -174,6 +178,10 @@ class SimSettings:
             raise AnchorValueError(f"SimSettings.physics_dt_s must be > 0, got {self.physics_dt_s}")
         if self.depth_width_px < 2 or self.depth_height_px < 2:
             raise AnchorValueError("SimSettings.depth_width_px/height_px must be >= 2")
+        if self.depth_coarse_stride < 1 or self.depth_roi_max_rays < 1:
+            raise AnchorValueError(
+                "SimSettings.depth_coarse_stride/depth_roi_max_rays must be >= 1"
+            )
         if not 0.0 < self.depth_min_m < self.depth_max_m:
             raise AnchorValueError(
                 f"need 0 < depth_min_m < depth_max_m, got {self.depth_min_m}, {self.depth_max_m}"

@@ -526,18 +526,24 @@ class WristPerception(Perception):
         key = (intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy)
         if self._cache.key != key:
             self._cache = _FrameCache(intr.ray_directions(), key)
-        depth = frame.depth_m.reshape(-1)
-        if depth.shape[0] != intr.width * intr.height:
+        depth_all = frame.depth_m.reshape(-1)
+        if depth_all.shape[0] != intr.width * intr.height:
             raise AnchorAdapterError(
-                f"depth image has {depth.shape[0]} pixels, intrinsics say {intr.width}x{intr.height}"
+                f"depth image has {depth_all.shape[0]} pixels, intrinsics say "
+                f"{intr.width}x{intr.height}"
             )
-        pts_cam = self._cache.rays_cam * depth[:, None]
-        pts_world = T_wc.apply(pts_cam)
-        valid_any = depth > 0.0
-        valid = valid_any & (depth >= self.config.cloud_min_range_m) & (depth <= intr.max_range_m)
+        # back-project only the valid pixels
+        pix = np.flatnonzero(depth_all > 0.0)
+        depth = depth_all[pix]
+        pts_world = T_wc.apply(self._cache.rays_cam[pix] * depth[:, None])
+        valid = (depth >= self.config.cloud_min_range_m) & (depth <= intr.max_range_m)
         detections = []
         for m in masks:
-            sel = m.mask.reshape(-1) & valid
+            if m.mask.size != depth_all.shape[0]:
+                raise AnchorAdapterError(
+                    f"mask {m.label!r} has {m.mask.size} pixels, the depth image {depth_all.shape[0]}"
+                )
+            sel = m.mask.reshape(-1)[pix] & valid
             if int(np.count_nonzero(sel)) < self.config.min_mask_points:
                 continue
             detections.append(
@@ -547,7 +553,7 @@ class WristPerception(Perception):
             )
         idx = np.flatnonzero(valid)[:: self.config.cloud_stride]
         cloud = pts_world[idx]
-        near = pts_world[valid_any]
+        near = pts_world
         local = T_we.inverse().apply(near) if near.shape[0] else near
         lo, hi = np.array(self.config.roi_lo_ee), np.array(self.config.roi_hi_ee)
         roi = near[np.all((local >= lo) & (local <= hi), axis=1)] if near.shape[0] else near

@@ -19,15 +19,15 @@ walls:
   - {id: door_south, start: [5.0, 0.0], end: [5.0, 1.5]}
   - {id: door_north, start: [5.0, 2.6], end: [5.0, 4.5]}
 furniture:
-  - {id: desk, kind: desk, center: [2.0, 4.1], yaw: 0.0, size: [1.6, 0.7, 0.75], region: desk_area}
-  - {id: bookshelf, kind: shelf, center: [0.26, 1.6], yaw: 1.5707963, size: [1.0, 0.4, 1.2], levels: [0.5, 0.85], region: bookshelf_area}
-  - {id: side_table, kind: table, center: [4.3, 0.36], yaw: 3.1415927, size: [0.9, 0.6, 0.6], region: side_table_area}
+  - {id: desk, kind: desk, center: [2.0, 4.1], yaw: 0.0, size: [1.6, 0.7, 0.72], region: desk_area}
+  - {id: bookshelf, kind: shelf, center: [0.26, 1.6], yaw: 1.5707963, size: [1.0, 0.4, 1.1], levels: [0.38, 0.75], region: bookshelf_area}
+  - {id: side_table, kind: table, center: [4.3, 0.36], yaw: 3.1415927, size: [0.9, 0.6, 0.55], region: side_table_area}
   - {id: coffee_table, kind: table, center: [7.6, 2.2], yaw: 0.0, size: [1.2, 0.6, 0.45], region: lounge_area}
-  - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.75], region: dining_area}
+  - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.72], region: dining_area}
   - {id: kitchen_counter, kind: counter, center: [9.64, 2.5], yaw: -1.5707963, size: [2.4, 0.6, 0.9], region: kitchen_area}
 objects:
-  - {id: orange_1, category: orange, support: dining_table, xy: [6.8, 3.70]}
-  - {id: apple_1, category: apple, support: desk, xy: [2.4, 3.81]}
+  - {id: orange_1, category: orange, support: side_table, xy: [4.1, 0.597]}
+  - {id: apple_1, category: apple, support: dining_table, xy: [6.8, 3.70]}
   - {id: mug_1, category: mug, support: desk, xy: [1.6, 3.82]}
   - {id: bottle_1, category: bottle, support: coffee_table, xy: [8.05, 1.96]}
   - {id: block_1, category: block, support: bookshelf, level: 0, xy: [0.41, 1.4]}
@@ -35,5 +35,5 @@ objects:
   - {id: can_1, category: can, support: kitchen_counter, xy: [9.40, 3.1]}
 containers:
   - {id: bowl_1, category: bowl, support: coffee_table, xy: [7.7, 2.01]}
-  - {id: basket_1, category: basket, support: side_table, xy: [4.3, 0.52]}
+  - {id: basket_1, category: basket, xy: [9.5, 0.5]}
 robot_start: [2.0, 1.6, 0.0]

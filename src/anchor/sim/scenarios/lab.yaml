@@ -17,10 +17,10 @@ walls:
   - {id: partition_south, start: [4.0, 0.0], end: [4.0, 3.6]}
   - {id: partition_north, start: [4.0, 4.8], end: [4.0, 6.0]}
 furniture:
-  - {id: workbench, kind: table, center: [2.0, 5.55], yaw: 0.0, size: [2.0, 0.8, 0.75], region: workbench_area}
-  - {id: shelf, kind: shelf, center: [0.26, 2.5], yaw: 1.5707963, size: [1.2, 0.4, 1.2], levels: [0.5, 0.85], region: storage_area}
-  - {id: desk, kind: desk, center: [6.0, 0.41], yaw: 3.1415927, size: [1.6, 0.7, 0.75], region: desk_area}
-  - {id: island, kind: table, center: [5.9, 4.0], yaw: 0.0, size: [1.2, 0.8, 0.75], region: island_area}
+  - {id: workbench, kind: table, center: [2.0, 5.55], yaw: 0.0, size: [2.0, 0.8, 0.62], region: workbench_area}
+  - {id: shelf, kind: shelf, center: [0.26, 2.5], yaw: 1.5707963, size: [1.2, 0.4, 1.1], levels: [0.4, 0.75], region: storage_area}
+  - {id: desk, kind: desk, center: [6.0, 0.41], yaw: 3.1415927, size: [1.6, 0.7, 0.72], region: desk_area}
+  - {id: island, kind: table, center: [5.9, 4.0], yaw: 0.0, size: [1.2, 0.8, 0.62], region: island_area}
   - {id: counter, kind: counter, center: [7.64, 3.6], yaw: -1.5707963, size: [2.0, 0.6, 0.9], region: counter_area}
 objects:
   - {id: orange_1, category: orange, support: workbench, xy: [1.6, 5.21]}
@@ -32,5 +32,5 @@ objects:
   - {id: can_1, category: can, support: desk, xy: [6.5, 0.70]}
 containers:
   - {id: bowl_1, category: bowl, support: island, xy: [5.7, 3.71]}
-  - {id: box_1, category: box, support: counter, xy: [7.46, 4.1], yaw: 1.5707963}
+  - {id: box_1, category: box, xy: [6.9, 2.2]}
 robot_start: [2.0, 2.2, 0.0]
