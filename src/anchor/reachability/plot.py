@@ -133,6 +133,7 @@ def plot_shell(
         fig = axes[0].figure
     rng = np.random.default_rng(seed)
     c_out = shell.outer.center
+    marker_size = float(np.clip(3000.0 / max(1.0, math.sqrt(max(pts.shape[0], 1))), 4.0, 30.0))
     scatter = None
     for axis, (name, i, j, k) in zip(axes, PROJECTIONS, strict=True):
         sel = np.flatnonzero(np.abs(pts[:, k] - c_out[k]) <= half)
@@ -146,7 +147,7 @@ def plot_shell(
             cmap="RdYlBu",
             vmin=0.0,
             vmax=1.0,
-            s=6,
+            s=marker_size,
             linewidths=0,
         )
         for label, ell, colour in (("outer", shell.outer, "k"), ("inner", shell.inner, "m")):
@@ -171,7 +172,8 @@ def plot_shell(
         axis.set_ylabel(f"{name[1]} [m]")
         axis.set_title(f"{name} (|{'xyz'[k]} - c_out| <= {half:.2f} m)")
         axis.set_aspect("equal", adjustable="box")
-    axes[0].legend(loc="upper right", fontsize="small")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize="small")
     if scatter is not None:
         fig.colorbar(scatter, ax=axes, label="mu(p) (Eq. 3)", shrink=0.8)
     if title is None:
