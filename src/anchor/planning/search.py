@@ -10,6 +10,7 @@ checks them against unified-planning's validator).
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import time
@@ -35,26 +36,35 @@ __all__ = ["ReferencePlanner", "apply_action", "eliminate_redundant_actions", "s
 State = frozenset[Atom]
 
 
+@functools.lru_cache(maxsize=4096)
+def _atom(predicate: str, args: tuple[str, ...]) -> Atom:
+    """Interned atoms: building an Atom validates its names, which dominates the search."""
+    return Atom(predicate, args)
+
+
 def apply_action(state: State, action: PlannedAction, kinds: dict[str, str]) -> State | None:
     """The state after ``action`` per ``domain.pddl``, or ``None`` if it is inapplicable."""
     name, args = action.name, action.args
     if name == "obj_find" and len(args) == 1 and args[0] in kinds:
-        return state | {Atom("found", args)}
+        return state | {_atom("found", args)}
     if name == "align" and len(args) == 1 and args[0] in kinds:
         (target,) = args
-        if Atom("found", args) not in state:
+        if _atom("found", args) not in state:
             return None
         kept = {
             a for a in state if not (a.predicate in ("near", "aligned") and a.args[1] != target)
         }
-        return frozenset(kept | {Atom("near", (ROBOT, target)), Atom("aligned", (ROBOT, target))})
+        return frozenset(kept | {_atom("near", (ROBOT, target)), _atom("aligned", (ROBOT, target))})
     if name == "grasp" and len(args) == 1 and kinds.get(args[0]) == "item":
         (item,) = args
-        if Atom("aligned", (ROBOT, item)) not in state or Atom("handempty", (ROBOT,)) not in state:
+        if (
+            _atom("aligned", (ROBOT, item)) not in state
+            or _atom("handempty", (ROBOT,)) not in state
+        ):
             return None
         kept = {a for a in state if not (a.predicate == "in" and a.args[0] == item)}
-        kept.discard(Atom("handempty", (ROBOT,)))
-        return frozenset(kept | {Atom("holding", (ROBOT, item))})
+        kept.discard(_atom("handempty", (ROBOT,)))
+        return frozenset(kept | {_atom("holding", (ROBOT, item))})
     if (
         name == "place"
         and len(args) == 2
@@ -62,10 +72,10 @@ def apply_action(state: State, action: PlannedAction, kinds: dict[str, str]) -> 
         and kinds.get(args[1]) == "container"
     ):
         item, container = args
-        holding = Atom("holding", (ROBOT, item))
-        if holding not in state or Atom("aligned", (ROBOT, container)) not in state:
+        holding = _atom("holding", (ROBOT, item))
+        if holding not in state or _atom("aligned", (ROBOT, container)) not in state:
             return None
-        return (state - {holding}) | {Atom("in", args), Atom("handempty", (ROBOT,))}
+        return (state - {holding}) | {_atom("in", args), _atom("handempty", (ROBOT,))}
     return None
 
 
