@@ -258,3 +258,13 @@ def test_adapter_from_occupancy_grid() -> None:
     # The endpoint stands in known-free space, >= 3 cells (inflation + 1) from the obstacle cell.
     assert arr.cells[result.cell] == FREE
     assert math.hypot(result.cell[0] - 10, result.cell[1] - 15) >= 3.0
+
+
+def test_obstacle_points_mark_cells() -> None:
+    from anchor.baselines.okrobot import with_obstacle_points
+
+    grid = OccupancyArray(np.zeros((5, 5), np.int8), (0.0, 0.0))
+    pts = [(0.25, 0.15, 0.75), (0.45, 0.45, 0.01), (0.05, 0.05, 3.0), (9.0, 9.0, 0.5)]
+    out = with_obstacle_points(grid, pts, (0.05, 1.5))
+    assert np.argwhere(out.cells == OCCUPIED).tolist() == [[1, 2]]
+    assert with_obstacle_points(grid, np.zeros((0, 3)), (0.05, 1.5)) is grid

@@ -69,6 +69,7 @@ __all__ = [
     "okrobot_place_point",
     "okrobot_score_grid",
     "reachable_free_cells",
+    "with_obstacle_points",
 ]
 
 FREE = 0
@@ -509,6 +510,34 @@ def occupancy_array_from_grid(grid: OccupancyGrid, resolution_m: float = 0.1) ->
     return OccupancyArray(cells, (float(grid.origin_xy[0]), float(grid.origin_xy[1])), resolution_m)
 
 
+def with_obstacle_points(
+    grid: OccupancyArray, points_world: ArrayLike, z_band_m: tuple[float, float]
+) -> OccupancyArray:
+    """``grid`` with every cell holding a point of ``points_world`` in the height band occupied.
+
+    Args:
+        grid: The occupancy array.
+        points_world: ``(N, 3)`` points [m] (e.g. the depth cloud).
+        z_band_m: ``(z_min, z_max)`` [m]: only points in this band are obstacles.
+
+    Returns:
+        A new array (points outside the array are ignored).
+    """
+    pts = as_points(points_world, "points_world")
+    lo, hi = z_band_m
+    pts = pts[(pts[:, 2] >= lo) & (pts[:, 2] <= hi)]
+    if len(pts) == 0:
+        return grid
+    res = grid.resolution_m
+    cols = np.floor((pts[:, 0] - grid.origin_xy[0]) / res).astype(np.int64)
+    rows = np.floor((pts[:, 1] - grid.origin_xy[1]) / res).astype(np.int64)
+    h, w = grid.shape
+    ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    cells = np.array(grid.cells)
+    cells[rows[ok], cols[ok]] = OCCUPIED
+    return OccupancyArray(cells, grid.origin_xy, res)
+
+
 # ---------------------------------------------------------------------------------------------
 # The OK-Robot* pipeline (paper §IV-B): open loop, same perception and navigation stack.
 # ---------------------------------------------------------------------------------------------
@@ -522,6 +551,9 @@ class OKRobotConfig:
     """Occupancy cell of the endpoint rule [m]."""
     inflation_cells: int = 2
     """Obstacle inflation of the endpoint rule [cells]."""
+    obstacle_z_band_m: tuple[float, float] = (0.05, 1.5)
+    """Depth points in this height band mark their cells occupied in the endpoint rule's map [m]
+    (OK-Robot's obstacle map comes from the 3-D point cloud, so table tops are obstacles)."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -569,6 +601,10 @@ class OKRobotNavigate(Primitive):
             )
         pose = world.robot.pose()
         cells = occupancy_array_from_grid(world.grid, self.okrobot.cell_m)
+        if world.observation is not None:
+            cells = with_obstacle_points(
+                cells, world.observation.cloud_world, self.okrobot.obstacle_z_band_m
+            )
         end = okrobot_endpoint(
             cells, pose.xy, target[:2], inflation_cells=self.okrobot.inflation_cells
         )
@@ -617,8 +653,9 @@ def _loaded(world: WorldModel, current_a: float, width_m: float) -> bool:
 class OKRobotGrasp(Primitive):
     """One grasp attempt chosen by OK-Robot's rule (mask filter, ``score - 0.1 angle**4``).
 
-    Proposals come from one frame of the shared proposer on the target's current segment; the
-    best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
+    The grasp frame is the first of up to ``confirm_frames`` frames (the agent's perception
+    setting) in which the target is detected; proposals come from one call of the shared proposer
+    on the target's segment in that frame; the best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
     (open, pre-grasp, grasp, close, lift, stow). Success needs ``holding`` re-anchored.
 
     Args:
@@ -646,8 +683,14 @@ class OKRobotGrasp(Primitive):
         """Rank, check and execute one grasp of ``args[0]``."""
         (name,) = args
         cfg = self.config
-        world.perceive()
-        anchor = world.anchor_of(name)
+        anchor = None
+        for _ in range(cfg.confirm_frames):
+            deadline.check()
+            world.perceive()
+            anchor = world.anchor_of(name)
+            if anchor is not None and world.anchors is not None:
+                if anchor.last_seen >= world.anchors.t:
+                    break
         obs = world.observation
         if (
             anchor is None
