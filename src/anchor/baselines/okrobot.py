@@ -688,9 +688,9 @@ class OKRobotGrasp(Primitive):
             deadline.check()
             world.perceive()
             anchor = world.anchor_of(name)
-            if anchor is not None and world.anchors is not None:
-                if anchor.last_seen >= world.anchors.t:
-                    break
+            snapshot = world.anchors
+            if anchor is not None and snapshot is not None and anchor.last_seen >= snapshot.t:
+                break
         obs = world.observation
         if (
             anchor is None
