@@ -312,3 +312,49 @@ def test_llm_generator_wraps_model_failures() -> None:
         LLMProblemGenerator(ScriptedModel([]), max_attempts=0)
     with pytest.raises(AnchorValueError, match="LanguageModel"):
         LLMProblemGenerator(object())  # type: ignore[arg-type]
+
+
+_ADJ = ["red", "big", "small", "green", "wooden", "shiny", "old"]
+_NOUN = ["mug", "apple", "sponge", "block", "banana", "cup", "lemon", "toy", "can"]
+_HOLDERS = ["bowl", "basket", "box", "bin", "tray", "sink", "drawer"]
+
+
+def _phrase(draw: st.DrawFn, nouns: list[str]) -> list[str]:
+    return [
+        *draw(st.lists(st.sampled_from(_ADJ), max_size=2, unique=True)),
+        draw(st.sampled_from(nouns)),
+    ]
+
+
+@st.composite
+def _instructions(draw: st.DrawFn) -> tuple[str, list[str], str]:
+    items = draw(st.lists(st.builds(lambda: None), min_size=1, max_size=3))
+    phrases = [_phrase(draw, _NOUN) for _ in items]
+    if len({tuple(p) for p in phrases}) != len(phrases):
+        phrases = phrases[:1]
+    holder = _phrase(draw, _HOLDERS)
+    det = lambda: draw(st.sampled_from(["the ", "a ", "my ", ""]))  # noqa: E731
+    names = [" ".join(p) for p in phrases]
+    listed = (
+        names[0]
+        if len(names) == 1
+        else ", ".join(f"{det()}{n}" for n in names[:-1]) + f" and {det()}{names[-1]}"
+    )
+    if len(names) == 1:
+        listed = det() + listed
+    verb = draw(st.sampled_from(["put", "place", "move", "drop", "toss", "throw", "bring"]))
+    prep = draw(st.sampled_from(["in", "into", "inside", "on", "onto", "on top of"]))
+    polite = draw(st.sampled_from(["", "please ", "could you "]))
+    end = draw(st.sampled_from(["", ".", "!", " please"]))
+    text = f"{polite}{verb} {listed} {prep} {det()}{' '.join(holder)}{end}"
+    return text, ["_".join(p) for p in phrases], "_".join(holder)
+
+
+@settings(max_examples=150, deadline=None)
+@given(_instructions())
+def test_template_parses_generated_instructions(case: tuple[str, list[str], str]) -> None:
+    text, items, holder = case
+    spec = TemplateProblemGenerator().generate(text)
+    assert spec.goal == frozenset(Atom("in", (i, holder)) for i in items)
+    assert [o.name for o in spec.items] == items and [o.name for o in spec.containers] == [holder]
+    assert all(o.phrase == o.name.replace("_", " ") for o in spec.objects)

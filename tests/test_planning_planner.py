@@ -393,3 +393,12 @@ def test_planner_without_elimination_returns_lamas_own_plan() -> None:
     assert all(c.source == "planner" for c in plain.candidates)
     assert improved.cost is not None and plain.cost is not None and improved.cost <= plain.cost
     assert improved.cost == 74
+
+
+def test_translator_failure_is_an_error_status() -> None:
+    planner = _planner()
+    broken = ProblemText(
+        "(define (problem p) (:domain anchor) (:objects x - nothing)", "0" * 64, (), (), ()
+    )
+    outcome = planner._solve(broken)
+    assert outcome.status is PlanStatus.ERROR and "translator failed" in outcome.message
