@@ -70,6 +70,7 @@ UNPARSEABLE = [
     ("put the robot in the box", "robot itself"),
     ("put the cup in the bowl and the bowl in the sink", "both as an item and as a container"),
     ("put the apple in the " + "very " * 80 + "big bowl", "characters"),
+    ("put the " + "a" * 30 + " " + "b" * 30 + " in the bowl", "PDDL-safe"),
 ]
 
 
@@ -358,3 +359,20 @@ def test_template_parses_generated_instructions(case: tuple[str, list[str], str]
     assert spec.goal == frozenset(Atom("in", (i, holder)) for i in items)
     assert [o.name for o in spec.items] == items and [o.name for o in spec.containers] == [holder]
     assert all(o.phrase == o.name.replace("_", " ") for o in spec.objects)
+
+
+_WORDS = ["put", "pick", "up", "the", "a", "and", ",", "in", "into", "on", "bowl", "apple", "then",
+          "me", "to", "robot", "grab", "find", "please", "red", "all", "x1", "-", "'s", "item"]  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.one_of(st.text(max_size=60), st.lists(st.sampled_from(_WORDS), max_size=12).map(" ".join))
+)
+def test_template_never_crashes(text: str) -> None:
+    try:
+        spec = TemplateProblemGenerator().generate(text)
+    except AnchorParseError as exc:
+        assert "instruction" in str(exc)
+    else:
+        assert spec.goal and all(o.phrase for o in spec.objects)

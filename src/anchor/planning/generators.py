@@ -119,6 +119,14 @@ class TemplateProblemGenerator(ProblemGenerator):
                 says what was understood and points to :class:`LLMProblemGenerator`.
         """
         raw = _clean_instruction(instruction)
+        try:
+            return self._generate(raw)
+        except AnchorParseError:
+            raise
+        except AnchorValueError as exc:  # e.g. an identifier the domain cannot take
+            self._fail(raw, str(exc))
+
+    def _generate(self, raw: str) -> TaskSpec:
         text = raw.lower().strip().rstrip(".!?;").strip()
         text = _POLITE_PREFIX.sub("", text)
         text = _POLITE_SUFFIX.sub("", text).strip()
