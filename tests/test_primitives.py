@@ -213,3 +213,19 @@ def test_world_model_grounds_held_object_by_roi():
     s.base.navigate_to(Pose2(0.0, 0.0, math.pi / 2))  # turn: the held object jumps in the world
     state = w.refresh(1)
     assert state.holds("holding", "robot", "orange"), state.why("holding", "robot", "orange")
+
+
+def test_gripper_path_clearance():
+    from anchor.primitives.grasp import gripper_path_clear
+
+    T = Pose3(top_down(0.0), np.array([0.0, 0.0, 0.5]))  # approach straight down
+    behind = np.array([[0.0, 0.0, 0.6], [0.01, 0.0, 0.62], [0.0, 0.01, 0.58], [0.0, 0.0, 0.65]])
+    assert not gripper_path_clear(T, behind, 0.04, 0.18, 3)
+    assert gripper_path_clear(T, behind[:3], 0.04, 0.18, 3)  # within the noise allowance
+    table = np.array(
+        [[x, y, 0.45] for x in np.linspace(-0.2, 0.2, 9) for y in np.linspace(-0.2, 0.2, 9)]
+    )
+    assert gripper_path_clear(
+        T, table, 0.04, 0.18, 3
+    )  # the surface below the TCP is not in the way
+    assert gripper_path_clear(T, np.zeros((0, 3)), 0.04, 0.18, 0)

@@ -89,6 +89,12 @@ class PrimitiveConfig:
     min_score: float = 0.0
     """grasp: candidates scoring at or below this are discarded (0 keeps every consistent pair:
     F then only orders them, so a scene offering only side grasps still gets its best one)."""
+    gripper_clearance_m: float = 0.04
+    """grasp: radius of the capsule swept by the gripper body behind the TCP [m]."""
+    gripper_length_m: float = 0.18
+    """grasp: length of that capsule along -approach, from 2 cm behind the TCP [m]."""
+    max_obstacle_points: int = 3
+    """grasp: obstacle points (the cloud minus the target) tolerated inside the capsule."""
     pregrasp_offset_m: float = 0.08
     """grasp/place: back-off along the approach axis before the final motion [m]."""
     lift_m: float = 0.10

@@ -41,7 +41,7 @@ from anchor.primitives.context import (
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
 
-__all__ = ["Grasp", "GraspScores", "score_grasps", "tilt_penalty"]
+__all__ = ["Grasp", "GraspScores", "gripper_path_clear", "score_grasps", "tilt_penalty"]
 
 _FLIP = np.diag([1.0, -1.0, -1.0])
 """180 degrees about the approach axis: the same parallel-jaw grasp."""
@@ -117,6 +117,30 @@ def score_grasps(
         np.where(ok, t_m, np.inf),
         np.where(ok, r_m, np.inf),
     )
+
+
+def gripper_path_clear(
+    T_world_grasp: Pose3,
+    obstacles_world: FloatArray,
+    radius_m: float,
+    length_m: float,
+    max_points: int,
+) -> bool:
+    """Whether the gripper body behind the TCP (a capsule along -approach) is free of obstacles.
+
+    The capsule runs from 2 cm to ``2 cm + length_m`` behind the TCP along the approach axis
+    (column 0 of the rotation), with radius ``radius_m``; at most ``max_points`` obstacle points
+    may fall inside (sensor noise).
+    """
+    if obstacles_world.shape[0] == 0:
+        return True
+    a = T_world_grasp.rotation[:, 0]
+    start = T_world_grasp.translation - 0.02 * a
+    rel = obstacles_world - start
+    s = np.clip(rel @ (-a), 0.0, length_m)
+    nearest = start - np.outer(s, a)
+    d = np.linalg.norm(obstacles_world - nearest, axis=1)
+    return int(np.count_nonzero(d <= radius_m)) <= max_points
 
 
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:
@@ -216,20 +240,38 @@ class Grasp(Primitive):
             )
         T_world_armbase = world.arm_base()
         T_armbase_world = T_world_armbase.inverse()
+        obstacles = np.zeros((0, 3))
+        if world.observation is not None and world.observation.cloud_world.shape[0] > 0:
+            cloud = world.observation.cloud_world
+            lo = anchor2.aabb.lo - 0.01
+            hi = anchor2.aabb.hi + 0.01
+            obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
         chosen: tuple[int, Pose3, Pose3] | None = None
+        blocked = 0
         for k in order:
+            if not gripper_path_clear(
+                second.pose(k),
+                obstacles,
+                cfg.gripper_clearance_m,
+                cfg.gripper_length_m,
+                cfg.max_obstacle_points,
+            ):
+                blocked += 1
+                continue
             T_grasp = T_armbase_world @ second.pose(k)
             T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
             if self.ik_check(T_grasp) and self.ik_check(T_pre):
                 chosen = (k, T_grasp, T_pre)
                 break
+        info["blocked_by_obstacles"] = blocked
         if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
                     action,
-                    {"tried": len(order)},
-                    f"none of {len(order)} ranked grasps on {name!r} passes the IK check",
+                    {"tried": len(order), "blocked_by_obstacles": blocked},
+                    f"none of {len(order)} ranked grasps on {name!r} is collision-free and "
+                    "passes the IK check",
                     world.t_last,
                 ),
                 **info,
