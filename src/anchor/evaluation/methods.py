@@ -21,7 +21,11 @@ from anchor.evaluation.protocol import Method, TrialSpec
 from anchor.evaluation.trial import TrialJob, TrialOutcome, error_outcome
 from anchor.world.scene_graph import SceneGraph
 
-__all__ = ["run_method", "run_trial", "scene_graph_factory"]
+__all__ = ["BENCH_HOST_TIMEOUT_S", "run_method", "run_trial", "scene_graph_factory"]
+
+BENCH_HOST_TIMEOUT_S = 300.0
+"""Host-side adapter timeouts in the benchmark [s]: the simulator cannot hang, so the guards are
+loosened to keep machine load from changing any outcome (results depend on the seed only)."""
 
 
 def scene_graph_factory(scenario: Any) -> Callable[[], SceneGraph]:
@@ -51,6 +55,7 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> Any:
     """
     from anchor.agent import AgentConfig, AnchorAgent
     from anchor.baselines.okrobot import OKRobotBaseline, OKRobotConfig
+    from anchor.primitives.guard import AdapterTimeouts
     from anchor.sim import load_scenario
     from anchor.sim.levels import episode
 
@@ -58,17 +63,19 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> Any:
     setup = episode(scenario, spec.level, spec.seed, spec.category, settings=settings)
     robot = setup.make_sim(settings).robot()
     graphs = scene_graph_factory(setup.scenario)
+    timeouts = AdapterTimeouts(*(BENCH_HOST_TIMEOUT_S,) * 4)
     if method is Method.OKROBOT:
         return OKRobotBaseline(
             robot,
             OKRobotConfig(seed=spec.seed),
-            agent_config=AgentConfig(seed=spec.seed),
+            agent_config=AgentConfig(seed=spec.seed, adapter_timeouts=timeouts),
             scene_graph_factory=graphs,
         ).run(setup.instruction)
     config = AgentConfig(
         base_alignment=method is not Method.ANCHOR_NO_ALIGN,
         hierarchical_recovery=method is not Method.ANCHOR_NO_RECOVERY,
         seed=spec.seed,
+        adapter_timeouts=timeouts,
     )
     return AnchorAgent(robot, config=config, scene_graph_factory=graphs).run(setup.instruction)
 
