@@ -356,6 +356,9 @@ class FastDownwardPlanner(Planner):
                 pass  # the search died early; its exit code says why
             finally:
                 _kill_group(proc, self.grace_s)
+                if proc.stdin is not None:
+                    with contextlib.suppress(OSError):
+                        proc.stdin.close()
         code = proc.returncode
         if timed_out:
             return PlanStatus.TIMEOUT, f"time budget {self.time_budget_s} s reached", code, start_ns
