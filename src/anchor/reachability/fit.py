@@ -458,7 +458,13 @@ def _prepare(
     else:
         opt, opt_y = train_n, train_y
     core = _denoise_positives(opt, opt_y)
-    mvee_pos = mvee(core)
+    try:
+        mvee_pos = mvee(core)
+    except AnchorValueError as exc:
+        raise AnchorValueError(
+            f"the positive samples (mu >= mu_threshold={mu_threshold}) cannot seed an ellipsoid: "
+            f"{exc}; sample a 3-D box around the arm or lower mu_threshold"
+        ) from exc
     seeds = []
     for shrink in (1.0, 0.9):
         seeds.append(_pack(mvee_pos.center, mvee_pos.matrix / shrink**2))
