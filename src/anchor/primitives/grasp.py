@@ -286,7 +286,11 @@ class Grasp(Primitive):
         )
         robot = world.robot
         robot.open_gripper()
-        for T in (T_pre, T_grasp):
+        T_above = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, cfg.lift_m]))
+        approach = [T_pre, T_grasp]
+        if self.ik_check(T_above):
+            approach.insert(0, T_above)
+        for T in approach:
             deadline.check()
             result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
             if not result.ok:
