@@ -174,3 +174,202 @@ def test_scheduled_displacement_moves_object(office):
 def test_bad_start_pose_rejected(office):
     with pytest.raises(AnchorValueError, match="collision"):
         HouseholdSim(office, start=Pose2(2.0, 4.1, 0.0))
+
+
+# ------------------------------------------------------------------ interfaces and levels
+
+
+def test_conformance_suite_passes_on_sim_adapters(office):
+    from anchor.testing.checks import run_conformance
+
+    sim = HouseholdSim(office, seed=0, start=Pose2(4.1, 1.9, -math.pi / 2))
+    report = run_conformance(sim.robot(), queries=("orange", "bowl"))
+    assert report.passed, report.summary()
+    assert report.check("perception.observe_types").passed
+
+
+def test_levels_visibility_contract(office):
+    from anchor.sim.levels import episode, target_pixels_from
+
+    for seed in range(3):
+        e1 = episode(office, 1, seed)
+        vis, frac = target_pixels_from(e1.scenario, e1.start, e1.target_id)
+        assert vis >= 40 and frac >= 0.5
+        assert e1.start.distance_to(Pose2(*e1.scenario.item(e1.target_id).position[:2])) < 1.5
+        e2 = episode(office, 2, seed)
+        vis, _ = target_pixels_from(e2.scenario, e2.start, e2.target_id)
+        assert vis == 0 and not e2.disturbances
+        e3 = episode(office, 3, seed)
+        assert e3.disturbances and all(d.object_id == e3.target_id for d in e3.disturbances)
+    e = episode(office, 2, 0, "orange", container_category="bowl")
+    assert e.instruction == "put the orange in the bowl"
+    with pytest.raises(AnchorValueError, match="no item of category"):
+        episode(office, 1, 0, "teapot")
+    with pytest.raises(AnchorValueError, match="level"):
+        episode(office, 4, 0)
+
+
+def test_time_advances_per_observation(office):
+    sim = HouseholdSim(office, SimSettings(perception_latency_s=0.1), seed=0)
+    p = sim.robot().perception
+    t1 = p.observe(["orange"]).timestamp
+    t2 = p.observe(["orange"]).timestamp
+    assert t2 == pytest.approx(t1 + 0.1)
+
+
+# ------------------------------------------------------------------ grasping physics
+
+
+def _grasp_at(sim, obj_id, T_world_ee, opening=0.088):
+    from anchor.sim.grasping import assess_grasp
+
+    return assess_grasp(T_world_ee, sim.world.object(obj_id), opening, sim.settings)
+
+
+def test_grasp_probability_depends_on_alignment(office):
+    sim = HouseholdSim(office, seed=0)
+    c = sim.world.object("orange_1").center
+    good = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c)  # horizontal approach, closing horizontal
+    g = _grasp_at(sim, "orange_1", good)
+    assert g.candidate and g.probability > 0.8
+    off = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c + np.array([0.0, 0.0, 0.02]))
+    assert _grasp_at(sim, "orange_1", off).probability < 0.5 * g.probability
+    tilted = Pose3.from_rpy(0.0, math.radians(60), -math.pi / 2, c)
+    assert _grasp_at(sim, "orange_1", tilted).probability < g.probability
+    narrow = _grasp_at(sim, "orange_1", good, opening=0.07)
+    assert narrow.probability == 0.0 and "wider" in narrow.reason
+    far = Pose3.from_rpy(0.0, 0.0, 0.0, c + np.array([0.3, 0.0, 0.0]))
+    assert not _grasp_at(sim, "orange_1", far).candidate
+
+
+def test_close_on_object_holds_it_and_release_drops_into_container(office):
+    settings = SimSettings(grasp_success_max=1.0, slip_rate_per_s=0.0)
+    sim = HouseholdSim(office, settings, seed=0)
+    arm = sim.robot().arm
+    # put the TCP on the orange (teleport the joints through the IK, as a perfect grasp)
+    c = sim.world.object("orange_1").center
+    sim.true_base_pose = Pose2(4.1, 1.05, -math.pi / 2)
+    T_arm = sim.model.arm_base_in_world(sim.true_base_pose).inverse() @ Pose3.from_rpy(
+        0.0, 0.0, -math.pi / 2, c
+    )
+    ik = sim.arm_model.ik(T_arm)
+    assert ik.success
+    sim._q = ik.q.copy()
+    sim._q_cmd = ik.q.copy()
+    reading = arm.close_gripper()
+    assert sim.held_object == "orange_1"
+    assert reading.width_m > 0.05 and reading.current_a > 0.6
+    # carry it over the bowl and let go
+    bowl = sim.world.object("bowl_1").center
+    sim.world.set_object_pose("orange_1", np.array([bowl[0], bowl[1], 0.7]))
+    sim._T_ee_obj = sim.tcp_world().inverse() @ Pose3.from_translation((bowl[0], bowl[1], 0.75))
+    arm.open_gripper()
+    assert sim.held_object is None
+    assert sim.state().container_of["orange_1"] == "bowl_1"
+
+
+def test_empty_close_reads_low_current(office):
+    sim = HouseholdSim(office, seed=0)
+    reading = sim.robot().arm.close_gripper()
+    assert reading.closed and reading.width_m < 0.005 and reading.current_a < 0.4
+    assert sim.held_object is None
+
+
+def test_knock_from_gripper_drops_held_object(office):
+    from anchor.sim import KnockFromGripper
+
+    settings = SimSettings(grasp_success_max=1.0, slip_rate_per_s=0.0)
+    sim = HouseholdSim(
+        office,
+        settings,
+        seed=0,
+        disturbances=[KnockFromGripper("orange_1", Trigger(holding=True, delay_s=0.5))],
+    )
+    sim.held_object = "orange_1"
+    sim._T_ee_obj = sim.tcp_world().inverse() @ Pose3.from_translation(
+        sim.world.object("orange_1").center
+    )
+    sim.advance(1.0)
+    assert sim.held_object is None
+    assert any(r.event == "disturbance" and "knocked" in r.detail for r in sim.step_log)
+
+
+# ------------------------------------------------------------------ grasp proposer
+
+
+def _sphere_cap(center, radius, n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n * 3, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    v = v[v[:, 0] < 0.2][:n]  # the half seen from -x
+    return center + radius * v
+
+
+def test_antipodal_proposer_centres_a_sphere_and_uses_anygrasp_layout():
+    from anchor.sim import AntipodalGraspProposer
+
+    c = np.array([1.0, 2.0, 0.6])
+    g = AntipodalGraspProposer().propose(_sphere_cap(c, 0.038))
+    assert len(g) > 0
+    R = g.rotations
+    assert np.allclose(np.einsum("kij,kil->kjl", R, R), np.eye(3), atol=1e-9)
+    assert np.allclose(np.linalg.det(R), 1.0)
+    assert np.all((g.scores >= 0) & (g.scores <= 1)) and np.all(np.diff(g.scores) <= 1e-12)
+    # approach from the seen side (+x component of the approach is positive: towards -x... +x)
+    assert np.all(g.approach_axes[:, 0] > -0.1)
+    best = g.translations[0]
+    assert np.linalg.norm(best - c) < 0.015
+    assert 0.07 <= g.widths[0] <= 0.088
+
+
+def test_proposer_bad_input():
+    from anchor.sim import AntipodalGraspProposer
+
+    p = AntipodalGraspProposer()
+    assert len(p.propose(np.zeros((0, 3)))) == 0
+    pts = _sphere_cap(np.zeros(3), 0.03)
+    pts[0] = np.nan
+    assert len(p.propose(pts)) > 0  # non-finite points are dropped
+    assert len(p.propose(_sphere_cap(np.zeros(3), 0.2))) == 0  # wider than the stroke
+    with pytest.raises(AnchorValueError):
+        AntipodalGraspProposer(max_width_m=-1.0)
+
+
+# ------------------------------------------------------------------ demo pieces
+
+
+def test_parse_instruction():
+    from anchor.errors import AnchorParseError
+    from anchor.sim.command import parse_instruction
+
+    assert parse_instruction("put the orange in the bowl") == ("orange", "bowl")
+    assert parse_instruction("Please place a red apple into the basket.") == ("apple", "basket")
+    with pytest.raises(AnchorParseError):
+        parse_instruction("dance")
+    with pytest.raises(AnchorParseError):
+        parse_instruction("put the teapot in the bowl")
+
+
+def test_plot_episode_writes_png(office, tmp_path):
+    from anchor.reachability.shell import Ellipsoid
+    from anchor.sim.levels import episode
+    from anchor.sim.plot import ellipse_section, plot_episode
+
+    e = episode(office, 2, 0)
+    sim = e.make_sim()
+    sim.robot().base.navigate_to(Pose2(e.start.x + 0.3, e.start.y, e.start.theta))
+    out = plot_episode(sim, e, [], tmp_path / "ep.png")
+    assert out.stat().st_size > 10_000
+    sec = ellipse_section(Ellipsoid.sphere(np.zeros(3), 1.0), 0.6)
+    assert np.allclose(np.linalg.norm(sec, axis=1), 0.8)
+    assert ellipse_section(Ellipsoid.sphere(np.zeros(3), 1.0), 1.5) is None
+
+
+def test_scripted_episode_runs_through_the_interfaces(office):
+    from anchor.sim.levels import episode
+    from anchor.sim.oracle import run_scripted_episode
+
+    e = episode(office, 2, 4)
+    a = run_scripted_episode(e.make_sim(), e)
+    b = run_scripted_episode(e.make_sim(), e)
+    assert a.observations > 0 and a.steps == b.steps and a.success == b.success

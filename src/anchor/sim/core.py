@@ -632,7 +632,8 @@ class SimCameraTransport(CameraTransport):
         return self.sim.intrinsics
 
     def frame(self) -> RGBDFrame:
-        """Render a depth frame now."""
+        """Wait ``perception_latency_s`` (capture + segmentation), then render a depth frame."""
+        self.sim.advance(self.sim.settings.perception_latency_s)
         r = self.sim.render()
         return RGBDFrame(r.depth_m, self.sim.time_s, r.frame_id)
 

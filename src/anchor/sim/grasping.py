@@ -206,6 +206,20 @@ class AntipodalGraspProposer(GraspProposer):
             return GraspCandidates.empty()
         normals = _normals(pts, 10)
         centroid = pts.mean(axis=0)
+        # a one-sided view (long mean outward normal m, pointing at the sensor) sees the near
+        # half of the object: its surface centroid sits about half a radius in front of the
+        # centre (r / 2 for a sphere's hemisphere, 2 r / pi for a cylinder's half), with r half
+        # the silhouette width across m
+        mean_normal = normals.mean(axis=0)
+        m_len = float(np.linalg.norm(mean_normal))
+        m_hat = np.zeros(3)
+        width_across = 0.0
+        if m_len > 0.3:
+            m_hat = mean_normal / m_len
+            across = (pts - centroid) - np.outer((pts - centroid) @ m_hat, m_hat)
+            _, _, vt = np.linalg.svd(across, full_matrices=False)
+            width_across = float(np.ptp(across @ vt[0]))
+            centroid = centroid - m_hat * (0.25 * width_across)
         rel = pts - centroid
         approaches = self.approach_directions()
         # orthonormal helpers per approach
@@ -230,7 +244,11 @@ class AntipodalGraspProposer(GraspProposer):
         big = 1e9
         u_max = np.where(in_slab, proj_u, -big).max(axis=1)
         u_min = np.where(in_slab, proj_u, big).min(axis=1)
-        width = u_max - u_min
+        # a closing axis along the viewing direction sees only the near half of the object:
+        # blend towards the silhouette width and the corrected centre
+        w_view = np.abs(U @ m_hat)
+        width = (1.0 - w_view) * (u_max - u_min) + w_view * np.maximum(u_max - u_min, width_across)
+        u_mid = (1.0 - w_view) * 0.5 * (u_max + u_min)
         tol = max(2.0 * self.voxel_m, 0.004)
         near_max = in_slab & (proj_u >= (u_max - tol)[:, None])
         near_min = in_slab & (proj_u <= (u_min + tol)[:, None])
@@ -255,38 +273,30 @@ class AntipodalGraspProposer(GraspProposer):
         q_max = np.maximum(q_max, 0.55 * e_max)
         q_min = np.maximum(q_min, 0.55 * e_min)
         antipodal = np.clip(np.minimum(q_max, q_min), 0.0, 1.0)
-        opening = width + 0.02
-        feasible = (count >= self.min_points) & (opening <= self.max_width_m) & (width > 0.005)
+        # open 2 cm wider than the object where the stroke allows; 6 mm clearance at least
+        opening = np.minimum(width + 0.02, self.max_width_m)
+        feasible = (
+            (count >= self.min_points) & (width + 0.006 <= self.max_width_m) & (width > 0.005)
+        )
         feasible &= antipodal >= self.cos_friction * 0.5
         if not np.any(feasible):
             return GraspCandidates.empty()
         first_contact = np.where(in_slab, proj_a, big).min(axis=1)
         depth = np.clip(0.5 * width, 0.01, self.max_depth_m)
-        b_max = np.where(in_slab, proj_b, -big).max(axis=1)
-        b_min = np.where(in_slab, proj_b, big).min(axis=1)
-        all_b_max, all_b_min = proj_b.max(axis=1), proj_b.min(axis=1)
-        # along the binormal: the middle of the object's extent (the centroid is biased towards
-        # the surfaces the camera sees), limited to the slab the fingers span
-        b_mid = np.clip(0.5 * (all_b_max + all_b_min), b_min, b_max)
-        centre = (
-            centroid[None, :]
-            + U * (0.5 * (u_max + u_min))[:, None]
-            + B * b_mid[:, None]
-            + A * (first_contact + depth)[:, None]
-        )
+        centre = centroid[None, :] + U * u_mid[:, None] + A * (first_contact + depth)[:, None]
         # a partial view: the mean outward normal points at the sensor; the fingers come from
         # that side (a grasp approaching from the hidden side would pass through the support)
-        mean_normal = normals.mean(axis=0)
-        if float(np.linalg.norm(mean_normal)) > 0.3:
+        if m_len > 0.3:
             feasible &= (A @ mean_normal) < 0.1
             if not np.any(feasible):
                 return GraspCandidates.empty()
         top_down = np.clip(-A[:, 2], 0.0, 1.0)
-        margin = np.clip((self.max_width_m - opening) / 0.02, 0.0, 1.0)
+        margin = np.clip((self.max_width_m - width) / 0.02, 0.0, 1.0)
         # gravity: fingers closing horizontally hold upright objects across their side walls;
         # a tilted closing axis spans the (partly hidden) height and needs a wider opening
         level = 1.0 - 0.5 * np.abs(U[:, 2])
         score = antipodal * (0.6 + 0.4 * margin) * (0.85 + 0.15 * top_down) * level
+        score *= 1.0 - 0.3 * w_view
         score *= np.minimum(1.0, count / 30.0) ** 0.25
         idx = np.flatnonzero(feasible)
         idx = idx[np.argsort(-score[idx], kind="stable")][: self.max_candidates]

@@ -73,6 +73,8 @@ class SimSettings:
     """Stereo baseline B [m]."""
     depth_focal_px: float = 383.0
     """Focal length f of the modelled 640x480 depth stream, used by the noise model [px]."""
+    perception_latency_s: float = 0.1
+    """Simulated time one ``observe`` takes (capture, detection, segmentation) [s]."""
     depth_dropout_prob: float = 0.01
     """Probability that a valid pixel reads 0 (holes) [-]."""
 
