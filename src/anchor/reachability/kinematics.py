@@ -119,7 +119,10 @@ def rotation_log_batch(R: FloatArray) -> FloatArray:
     near_pi = (c < -0.99) & (s < 0.1)
     if np.any(near_pi):
         idx = np.flatnonzero(near_pi)
-        B = 0.5 * (R[idx] + np.eye(3))
+        # Symmetric part: S = c I + (1 - c) a a^T, exact for any angle, well-conditioned near pi.
+        Ri = R[idx]
+        S = 0.5 * (Ri + Ri.transpose(0, 2, 1)) - c[idx][:, None, None] * np.eye(3)
+        B = S / (1.0 - c[idx])[:, None, None]
         diag = np.clip(np.diagonal(B, axis1=1, axis2=2), 0.0, None)
         k = np.argmax(diag, axis=1)
         col = B[np.arange(idx.size), :, k]
@@ -663,15 +666,16 @@ class ArmModel:
         restarts: int = 8,
         position_only: bool = False,
         check_collision: bool = True,
-        max_iterations: int = 80,
+        max_iterations: int = 60,
         tol_position_m: float = 1e-5,
         tol_rotation_rad: float = 1e-4,
     ) -> IKResult:
         """Inverse kinematics for one TCP pose in the base frame, from ``restarts`` seeds.
 
         Seeds are ``q0`` (or ``home_q``) and ``restarts - 1`` uniform random configurations,
-        all solved together; of the converged (and, with ``check_collision``, collision-free)
-        solutions the one nearest to ``q0`` in joint space is returned.
+        solved in two vectorised stages (``q0`` and 3 random seeds, then the rest, only if the
+        first stage found nothing); of a stage's converged (and, with ``check_collision``,
+        collision-free) solutions the one nearest to ``q0`` in joint space is returned.
 
         Args:
             T_base_ee: Target TCP pose in ``base_frame``.
@@ -694,33 +698,44 @@ class ArmModel:
             raise AnchorValueError(f"restarts must be >= 1, got {restarts}")
         start = self.home_q if q0 is None else self._check_q(q0, "q0")
         gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
-        Q0 = np.vstack([start[None, :], self.random_configurations(restarts - 1, gen)])
-        R_t = None if position_only else np.broadcast_to(T_base_ee.rotation, (restarts, 3, 3))
-        p_t = np.broadcast_to(T_base_ee.translation, (restarts, 3))
-        Q, ok, ep, er, it = self.ik_batch(
-            None if R_t is None else np.ascontiguousarray(R_t),
-            np.ascontiguousarray(p_t),
-            Q0,
-            max_iterations=max_iterations,
-            tol_position_m=tol_position_m,
-            tol_rotation_rad=tol_rotation_rad,
-        )
-        total = int(it.sum())
-        order = np.argsort(np.linalg.norm(Q - start, axis=1), kind="stable")
+        Q0_all = np.vstack([start[None, :], self.random_configurations(restarts - 1, gen)])
+        total = 0
         any_converged = False
-        for k in order:
-            if not ok[k]:
+        best: tuple[float, FloatArray, float, float] | None = None
+        # Two stages: q0 and a few random seeds first (most reachable poses end here), then the
+        # remaining seeds. Within a stage the solution nearest to q0 wins.
+        first = min(restarts, 4)
+        for lo, hi in ((0, first), (first, restarts)):
+            if hi <= lo:
                 continue
-            any_converged = True
-            if check_collision and self.in_collision(Q[k]):
-                continue
-            return IKResult(
-                IKStatus.SUCCEEDED, Q[k].copy(), float(ep[k]), float(er[k]), total, restarts
+            n = hi - lo
+            R_t = None if position_only else np.broadcast_to(T_base_ee.rotation, (n, 3, 3))
+            Q, ok, ep, er, it = self.ik_batch(
+                None if R_t is None else np.ascontiguousarray(R_t),
+                np.ascontiguousarray(np.broadcast_to(T_base_ee.translation, (n, 3))),
+                Q0_all[lo:hi],
+                max_iterations=max_iterations,
+                tol_position_m=tol_position_m,
+                tol_rotation_rad=tol_rotation_rad,
             )
-        cost = ep + 0.25 * er
-        k = int(np.argmin(cost))
+            total += int(it.sum())
+            order = np.argsort(np.linalg.norm(Q - start, axis=1), kind="stable")
+            for k in order:
+                if not ok[k]:
+                    continue
+                any_converged = True
+                if check_collision and self.in_collision(Q[k]):
+                    continue
+                return IKResult(
+                    IKStatus.SUCCEEDED, Q[k].copy(), float(ep[k]), float(er[k]), total, hi
+                )
+            cost = ep + 0.25 * er
+            k = int(np.argmin(cost))
+            if best is None or cost[k] < best[0]:
+                best = (float(cost[k]), Q[k].copy(), float(ep[k]), float(er[k]))
+        assert best is not None
         status = IKStatus.IN_COLLISION if any_converged else IKStatus.NOT_CONVERGED
-        return IKResult(status, Q[k].copy(), float(ep[k]), float(er[k]), total, restarts)
+        return IKResult(status, best[1], best[2], best[3], total, restarts)
 
     # ------------------------------------------------------------------------ collisions
 
