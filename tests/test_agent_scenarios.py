@@ -291,3 +291,33 @@ def test_slip_in_transport_is_detected_and_replanned():
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
     m = metrics([result])
     assert (m.l2_recovered, m.l2_total) == (1, 1)
+
+
+def test_episode_trace_roundtrips_through_jsonl(tmp_path):
+    from anchor.trace import read_jsonl, write_jsonl
+
+    s = room()
+    s.arm.close.extend([EMPTY])
+    result = agent_for(s).run("put the orange in the bowl")
+    path = tmp_path / "episode.jsonl"
+    write_jsonl(result.trace, path)
+    back = read_jsonl(path)
+    assert [r.to_dict() for r in back] == [r.to_dict() for r in result.trace]
+    assert metrics([back]) == metrics([result])
+    grasp = next(r for r in back if r.action == "(grasp orange)" and r.outcome == "succeeded")
+    assert len(grasp.geometry["grasp_position"]) == 3 and "base_pose" in grasp.geometry
+    align = next(r for r in back if r.action == "(align orange)")
+    assert len(align.geometry["refined_pose"]) == 3
+    assert any(e["atom"] == "(handempty robot)" for e in back[0].evidence)
+
+
+def test_agent_config_loads_from_a_mapping_and_rejects_bad_values(tmp_path):
+    from anchor.config import load_config, save_config
+    from anchor.errors import AnchorConfigError
+
+    cfg = load_config(AgentConfig, {"retry_budget": 3, "primitives": {"look_headings": 6}})
+    assert cfg.retry_budget == 3 and cfg.primitives.look_headings == 6
+    save_config(cfg, tmp_path / "agent.yaml")
+    assert load_config(AgentConfig, tmp_path / "agent.yaml") == cfg
+    with pytest.raises(AnchorConfigError, match="retry_budget"):
+        load_config(AgentConfig, {"retry_budget": -1})
