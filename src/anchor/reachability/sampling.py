@@ -66,8 +66,10 @@ class SamplingConfig:
     """Rolls about the approach axis [deg]."""
     restarts: int = 2
     """Random initial configurations per IK trial."""
-    max_iterations: int = 60
-    """IK iteration cap per restart."""
+    max_iterations: int = 30
+    """IK iteration cap per restart (converged solves need a median of 7, 99 % <= 19)."""
+    stall_iterations: int = 5
+    """Abandon a restart whose error has not dropped 1 % in this many iterations."""
     block_size: int = 128
     """Positions per work block (fixed so results do not depend on the worker count)."""
     position_precheck: bool = True
@@ -95,9 +97,11 @@ class SamplingConfig:
                 raise AnchorValueError(f"{name} must be a non-empty tuple of finite angles")
         if not all(0.0 <= e <= 90.0 for e in self.elevations_deg):
             raise AnchorValueError(f"elevations must lie in [0, 90] deg, got {self.elevations_deg}")
-        if min(self.restarts, self.max_iterations, self.block_size, self.precheck_restarts) < 1:
+        counts = (self.restarts, self.max_iterations, self.block_size, self.precheck_restarts)
+        if min(*counts, self.stall_iterations) < 1:
             raise AnchorValueError(
-                "restarts, max_iterations, block_size and precheck_restarts must be >= 1"
+                "restarts, max_iterations, stall_iterations, block_size and precheck_restarts "
+                "must be >= 1"
             )
 
     @classmethod
@@ -378,7 +382,11 @@ def _solve_block(
             if idx.size == 0:
                 break
             Qp, okp, _, _, _ = arm.ik_batch(
-                None, positions[idx], pre_seeds[r, idx], max_iterations=config.max_iterations
+                None,
+                positions[idx],
+                pre_seeds[r, idx],
+                max_iterations=config.max_iterations,
+                stall_iterations=config.stall_iterations,
             )
             solves += int(idx.size)
             found[idx[okp]] = True
@@ -404,7 +412,13 @@ def _solve_block(
             Q0[warm] = q_solved[first[pos_of[warm]]]
             if r == 1 and config.position_precheck:
                 Q0[~warm] = q_position[pos_of[~warm]]
-        Q, ok, _, _, _ = arm.ik_batch(R[todo], p[todo], Q0, max_iterations=config.max_iterations)
+        Q, ok, _, _, _ = arm.ik_batch(
+            R[todo],
+            p[todo],
+            Q0,
+            max_iterations=config.max_iterations,
+            stall_iterations=config.stall_iterations,
+        )
         solves += int(todo.size)
         conv = np.flatnonzero(ok)
         checks += int(conv.size)
