@@ -123,3 +123,10 @@ def test_pytest_pyargs_runs_against_a_user_factory(tmp_path):
     out = proc.stdout + proc.stderr
     assert proc.returncode == 1, out
     assert "1 failed" in out and "arm.unreachable_is_a_status" in out
+
+
+def test_simulator_adapters_conform():
+    sim = pytest.importorskip("anchor.sim")
+    world = sim.HouseholdSim(sim.load_scenario("lab"), seed=0)
+    report = run_conformance(world.robot(), queries=("apple", "bowl"))
+    assert report.passed, report.summary()
