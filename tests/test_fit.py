@@ -169,6 +169,18 @@ def test_dual_beats_single_on_hollow_graded_workspace():
     assert fit.train_metrics.n_samples == fit.shell.fit["n_train"]
 
 
+def test_solid_workspace_dual_never_worse_than_single_on_training():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-1.0, 1.0, size=(8000, 3))
+    mu = (np.linalg.norm(pts / [0.8, 0.6, 0.5], axis=1) < 1.0).astype(float)
+    fit = fit_shell(pts, mu, 0.5)
+    assert fit.details["dual"]["train_score"] >= fit.details["single"]["train_score"]
+    fresh = rng.uniform(-1.0, 1.0, size=(50000, 3))
+    truth = np.linalg.norm(fresh / [0.8, 0.6, 0.5], axis=1) < 1.0
+    assert evaluate_shell(fit.shell, fresh, truth).f1 > 0.97
+    np.testing.assert_allclose(fit.single.outer.semi_axes, [0.5, 0.6, 0.8], rtol=0.03)
+
+
 def test_deterministic_per_seed():
     pts, mu, _ = armlike_samples(6000, 2)
     a = fit_shell(pts, mu, 0.5, seed=3)

@@ -66,6 +66,7 @@ MIN_POSITIVES = 20
 MIN_NEGATIVES = 1
 """Fewest negative samples a fit accepts (with none the region is the whole sampled box)."""
 
+_NO_INNER = -1  # _Candidate.start of a dual fit whose inner ellipsoid was dropped
 _N_PARAMS = 9  # centre (3) + log-diagonal (3) + strictly lower entries (3) per ellipsoid
 _TRIL = (np.array([1, 2, 2]), np.array([0, 0, 1]))
 _LOG_DIAG_BOUNDS = (-2.0, 6.0)
@@ -128,7 +129,9 @@ class ShellFit:
     """Result of :func:`fit_shell`."""
 
     shell: DualEllipsoidShell
-    """The fitted dual shell (arm-base frame), its ``fit`` block holding the hold-out metrics."""
+    """The fitted dual shell (arm-base frame), its ``fit`` block holding the hold-out metrics.
+
+    Its ``inner`` is ``None`` when no inner ellipsoid improved the training score."""
     single: DualEllipsoidShell
     """The outer-only baseline fitted the same way (arm-base frame)."""
     metrics: FitMetrics
@@ -555,15 +558,23 @@ def _fit_prepared(
         for inner in _inner_seeds(outer, prep.opt, prep.opt_y > 0.5):
             starts.append(np.concatenate([outer, inner]))
     dual, it_dual = _refine(prep, starts, weight, alphas, True, max_iter)
-    if dual.score < single.score:  # cannot happen in exact arithmetic; guard the selection
+    if dual.score < single.score:
+        # no core helped (every dual start ended in a worse local optimum): the dual shell is
+        # the single ellipsoid; start=-1 marks "no inner" (a far, tiny inner for _predict)
         far = np.concatenate([single.theta[:3] + 1e3, np.full(3, 6.0), np.zeros(3)])
-        dual = _Candidate(np.concatenate([single.theta, far]), single.score, -1, 0, 0)
+        dual = _Candidate(np.concatenate([single.theta, far]), single.score, _NO_INNER, 0, 0)
     details = {
         "single": {"train_score": single.score, "start": single.start, "stage": single.stage},
         "dual": {"train_score": dual.score, "start": dual.start, "stage": dual.stage},
         "optimiser_iterations": it_single + it_dual,
     }
     return single, dual, details
+
+
+def _inner_or_none(cand: _Candidate, prep: _Prepared) -> Ellipsoid | None:
+    if cand.start == _NO_INNER:
+        return None
+    return _ellipsoid(cand.theta[_N_PARAMS:], prep.mean, prep.scale)
 
 
 def _validate_alphas(alphas: Sequence[float]) -> tuple[float, ...]:
@@ -680,7 +691,7 @@ def _assemble(
     t0: float,
 ) -> ShellFit:
     outer = _ellipsoid(dual_c.theta[:_N_PARAMS], prep.mean, prep.scale)
-    inner = _ellipsoid(dual_c.theta[_N_PARAMS:], prep.mean, prep.scale)
+    inner = _inner_or_none(dual_c, prep)
     single_outer = _ellipsoid(single_c.theta, prep.mean, prep.scale)
     bare = DualEllipsoidShell(outer, inner, mu_threshold, robot, arm_base_frame, ee_frame)
     bare_single = DualEllipsoidShell(
@@ -771,7 +782,7 @@ def precision_recall_curve(
         fits = [_fit_prepared(prep, w, alphas_t, max_iter)[1] for w in ws]
     for w, dual_c in zip(ws, fits, strict=True):
         outer = _ellipsoid(dual_c.theta[:_N_PARAMS], prep.mean, prep.scale)
-        inner = _ellipsoid(dual_c.theta[_N_PARAMS:], prep.mean, prep.scale)
+        inner = _inner_or_none(dual_c, prep)
         shell = DualEllipsoidShell(outer, inner, float(mu_threshold))
         out.append((w, evaluate_shell(shell, prep.hold, prep.hold_y)))
     return out
