@@ -321,3 +321,42 @@ def test_agent_config_loads_from_a_mapping_and_rejects_bad_values(tmp_path):
     assert load_config(AgentConfig, tmp_path / "agent.yaml") == cfg
     with pytest.raises(AnchorConfigError, match="retry_budget"):
         load_config(AgentConfig, {"retry_budget": -1})
+
+
+def test_coordination_failure_is_re_aligned_locally_then_retried():
+    s = room()
+    blocked = [True]
+    navs: list[int] = []
+
+    def ik(T):
+        return not blocked[0] and s.ik_check(T)
+
+    def on_event(e):
+        if e.kind is AgentEventKind.FAILURE:
+            blocked[0] = False
+            navs.append(len(s.base.navigation_commands))
+        if (
+            e.kind is AgentEventKind.OUTCOME
+            and e.data["action"] == "(grasp orange)"
+            and e.data["success"]
+        ):
+            navs.append(len(s.base.navigation_commands))
+
+    agent = AnchorAgent(
+        s.robot(),
+        planner=BreadthFirstPlanner(),
+        config=AgentConfig(retry_budget=N),
+        ik_check=ik,
+        on_event=on_event,
+    )
+    result = agent.run("put the orange in the bowl")
+    grasps = [r for r in result.trace if r.action == "(grasp orange)"]
+    assert grasps[0].failure.kind is FailureKind.IK_INFEASIBLE
+    assert grasps[0].decision.layer is RecoveryLayer.L1
+    assert grasps[0].decision.steps == ("reperceive", "realign", "retry")
+    assert grasps[1].mode == "l1_retry" and grasps[1].outcome == "succeeded"
+    assert navs[1] > navs[0]  # the local re-alignment moved the base (no exploration)
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    assert not [r for r in result.trace if r.action == "(obj_find orange)"][1:]
+    m = metrics([result])
+    assert (m.l1_recovered, m.l1_total) == (1, 1)

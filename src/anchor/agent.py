@@ -18,6 +18,7 @@ and grasps from there (``align`` drives to a naive stand-off pose; ``aligned`` i
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import itertools
 import math
@@ -270,6 +271,7 @@ class _Episode(ActionExecutor, RecoveryHook):
         self.episode = episode
         self.infos: list[_CycleInfo] = []
         self.pending_retry = False
+        self.realign_pending = False
         self.last_decision: RecoveryDecision | None = None
         self.previous_atoms: frozenset[Atom] = frozenset()
         self.observe_error: AnchorError | None = None
@@ -327,7 +329,15 @@ class _Episode(ActionExecutor, RecoveryHook):
         self.agent._emit(
             AgentEventKind.ACTION, cycle, state.t, f"{mode}: {text}", {"action": text, "mode": mode}
         )
-        result = primitive.run(self.world, action.args, self.agent.config.timeout_for(action.name))
+        realign = self.realign_pending and retry
+        self.realign_pending = False
+        result = None
+        if realign:
+            result = self._realign(action, text)
+        if result is None:
+            result = primitive.run(
+                self.world, action.args, self.agent.config.timeout_for(action.name)
+            )
         info.result = result
         info.base_pose_after = self.world.robot.pose().as_array().tolist()
         self.agent._emit(
@@ -351,6 +361,27 @@ class _Episode(ActionExecutor, RecoveryHook):
             failure.to_dict(),
         )
         return ActionOutcome(False, failure.message, failure, result.duration_s)
+
+    def _realign(self, action: PlannedAction, text: str) -> PrimitiveResult | None:
+        """L1 re-alignment before retrying a manipulation whose coordination layer failed.
+
+        ``align`` on the manipulated object (the container for ``place``): a local refinement
+        and a short SE(2) motion, with no exploration. Returns its failure (attributed to the
+        retried action), or ``None`` to go on with the retry.
+        """
+        target = {"grasp": 0, "place": 1}.get(action.name)
+        aligner = self.primitives.get("align")
+        if target is None or aligner is None or not self.agent.config.base_alignment:
+            return None
+        result = aligner.run(
+            self.world, (action.args[target],), self.agent.config.timeout_for("align")
+        )
+        if result.ok or result.failure is None:
+            return None
+        failure = dataclasses.replace(
+            result.failure, action=text, message=f"re-alignment failed: {result.failure.message}"
+        )
+        return PrimitiveResult.failed(failure, realign=True, **dict(result.geometry))
 
     # -- recovery hook -------------------------------------------------------------------
     def reset(self) -> None:
@@ -382,6 +413,7 @@ class _Episode(ActionExecutor, RecoveryHook):
         )
         if decision.layer is RecoveryLayer.L1:
             self.pending_retry = True
+            self.realign_pending = "realign" in decision.steps
             return DriverDecision.RETRY
         if decision.layer is RecoveryLayer.L2:
             failure = outcome.failure if isinstance(outcome.failure, Failure) else None
