@@ -5,8 +5,9 @@ cycle it re-anchors (one observation through the guarded adapters: tracker, occu
 scene-graph belief, A_t) and evaluates S_t = G(A_t); the driver stops when the goal holds, else
 plans from S_t and dispatches only the first action to the matching primitive. A failed primitive
 returns a typed :class:`~anchor.recovery.Failure`; the :class:`~anchor.recovery.RecoveryPolicy`
-decides L1 (re-dispatch the same action next cycle without replanning, after re-perception, if
-its preconditions still hold in the refreshed S_t; otherwise escalate), L2 (forget the stale
+decides L1 (re-dispatch the same action next cycle without replanning, after re-perception and,
+for a coordination-layer failure of ``grasp``/``place``, a local re-alignment; only if its
+preconditions still hold in the refreshed S_t, otherwise escalate), L2 (forget the stale
 anchors of the action's objects, refresh, replan: e.g. ``grasp`` reverts to ``obj_find``) or
 terminate. Every cycle becomes a :class:`~anchor.trace.TraceRecord`; ``on_event`` reports progress
 live.
