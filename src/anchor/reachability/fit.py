@@ -18,9 +18,14 @@ Algorithm (all in a normalised frame, centred and scaled on the positive samples
    log-diagonal (``E = L L^T``, positive definite by construction) and L-BFGS maximises a smooth
    precision-weighted F-score, the weighted harmonic mean ``1 / (w / P + (1 - w) / R)`` (F-beta
    with ``beta^2 = (1 - w) / w``) computed from the sigmoid relaxation of membership (Eq. 9) with an
-   increasing sharpness schedule. Among all starts and stages the candidate with the best *hard*
-   training score is kept.
+   increasing sharpness schedule (:data:`DEFAULT_ALPHAS`). The single ellipsoid is refined first
+   from the MVEE (and a shrunk copy); the dual starts pair the refined single, the MVEE and its
+   shrunk copy with the core seeds; after two stages only the two best starts go on. Among all
+   starts and stages the candidate with the best *hard* training score is kept; if no dual
+   candidate beats the single one, the dual shell is returned without an inner ellipsoid.
 
+The smooth objective runs on a seeded subsample (``max_optimiser_samples``) of the training set;
+the hard selection and the metrics use every sample. BLAS runs single-threaded during a fit.
 Precision, recall, F1 and IoU are measured on the held-out samples.
 """
 
