@@ -48,13 +48,15 @@ from anchor.reachability.shell import DualEllipsoidShell
 from anchor.robots.go2_arx.model import arm_model
 
 
-def median_time(fn: Any, repeats: int = 5) -> float:
-    times = []
+def median_time(fn: Any, repeats: int = 5) -> tuple[float, float]:
+    """Median (wall, CPU) seconds of ``fn()``."""
+    walls, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 # ------------------------------------------------------------------------------ 1. trial cost
@@ -113,7 +115,9 @@ def trial_cost(name: str, arm: ArmModel, n_positions: int, config: SamplingConfi
     P = grid[rng.choice(len(grid), n_positions, replace=False)]
     K = config.n_orientations
     # ours: the sampler's block routine, one process
+    c0 = time.process_time()
     s = sample_manipulability(arm, config, seed=123, progress=False, positions=P)
+    ours_cpu = (time.process_time() - c0) / s.ik_trials_run
     mu, trials = s.mu, s.ik_trials_run
     ours = s.wall_time_s / trials
     # peer: same trials, same restarts, iteration cap and tolerances, random seeds
@@ -122,21 +126,26 @@ def trial_cost(name: str, arm: ArmModel, n_positions: int, config: SamplingConfi
     seeds = arm.random_configurations(config.restarts * len(p), 123).reshape(
         config.restarts, len(p), arm.nq
     )
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     solved = scalar_dls_trials(arm, R, p, seeds, config.max_iterations)
     peer = (time.perf_counter() - t0) / len(p)
+    peer_cpu = (time.process_time() - c0) / len(p)
     out = {
         "robot": name,
         "trials": int(trials),
         "anchor_ms_per_trial": ours * 1e3,
         "peer_ms_per_trial": peer * 1e3,
         "ratio": ours / peer,
+        "anchor_cpu_ms_per_trial": ours_cpu * 1e3,
+        "peer_cpu_ms_per_trial": peer_cpu * 1e3,
+        "cpu_ratio": ours_cpu / peer_cpu,
         "anchor_mean_mu": float(mu.mean()),
         "peer_mean_mu": float(solved.mean()),
     }
     print(
         f"[trial cost] {name:8s} {trials} trials: anchor {ours * 1e3:.3f} ms/trial, scalar "
         f"pinocchio DLS + coal {peer * 1e3:.3f} ms/trial, ratio {ours / peer:.3f} (target <= 0.25); "
+        f"CPU {ours_cpu * 1e3:.3f} vs {peer_cpu * 1e3:.3f} ms/trial, ratio {ours_cpu / peer_cpu:.3f}; "
         f"success rate anchor {mu.mean():.3f} vs peer {solved.mean():.3f}"
     )
     return out
@@ -311,11 +320,13 @@ def main() -> None:
 
     # 4. memory and queries per second
     pts = rng.uniform(lo, hi, size=(1_000_000, 3))
-    t_shell = median_time(lambda: fit.shell.contains(pts))
-    t_vox = median_time(lambda: vox5.contains(pts, mu_th))
+    t_shell, c_shell = median_time(lambda: fit.shell.contains(pts))
+    t_vox, c_vox = median_time(lambda: vox5.contains(pts, mu_th))
     results["queries"] = {
         "shell_ns_per_point": t_shell * 1e9 / len(pts),
         "voxel_ns_per_point": t_vox * 1e9 / len(pts),
+        "shell_cpu_ns_per_point": c_shell * 1e9 / len(pts),
+        "voxel_cpu_ns_per_point": c_vox * 1e9 / len(pts),
         "shell_bytes": budget,
         "voxel5_bitmap_bytes": vox5.bitmap_nbytes(),
         "voxel5_float32_bytes": int(vox5.mu_grid.nbytes),
@@ -325,7 +336,8 @@ def main() -> None:
     print(
         f"[queries] 1M points: shell {q['shell_ns_per_point']:.1f} ns/pt "
         f"({1e9 / q['shell_ns_per_point'] / 1e6:.1f} M/s, target <= 50 ns), voxel lookup "
-        f"{q['voxel_ns_per_point']:.1f} ns/pt; ratio {t_shell / t_vox:.2f}"
+        f"{q['voxel_ns_per_point']:.1f} ns/pt; ratio {t_shell / t_vox:.2f}; CPU time: shell "
+        f"{q['shell_cpu_ns_per_point']:.1f} ns/pt, voxel {q['voxel_cpu_ns_per_point']:.1f} ns/pt"
     )
     print(
         f"[memory] shell {budget} B; 5 cm voxel map {q['voxel5_bitmap_bytes']} B as a bitmap, "

@@ -29,7 +29,7 @@ def test_parser_options() -> None:
 def test_fit_shell_go2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "shell.json"
     samples = tmp_path / "s.npz"
-    argv = ["--robot", "go2_arx", "--out", str(out), "--resolution", "0.12", "--no-progress"]
+    argv = ["--robot", "go2_arx", "--out", str(out), "--resolution", "0.15", "--no-progress"]
     assert (
         command.main([*argv, "--samples-out", str(samples), "--plot", str(tmp_path / "f.png")]) == 0
     )
@@ -38,13 +38,13 @@ def test_fit_shell_go2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert shell.mu_threshold == command.DEFAULT_MU_THRESHOLD
     for key in ("precision", "recall", "f1", "iou", "n_samples"):
         assert key in shell.fit
-    assert shell.sampling["resolution_m"] == 0.12
+    assert shell.sampling["resolution_m"] == 0.15
     assert "P=" in capsys.readouterr().out
     assert (tmp_path / "f.png").stat().st_size > 0
     # Refitting the saved samples gives the identical shell (deterministic per seed).
     again = tmp_path / "again.json"
     argv2 = ["--robot", "go2_arx", "--out", str(again), "--samples-in", str(samples)]
-    assert command.main([*argv2, "--resolution", "0.12"]) == 0
+    assert command.main([*argv2, "--resolution", "0.15"]) == 0
     a = json.loads(out.read_text())
     b = json.loads(again.read_text())
     assert a["outer"] == b["outer"] and a["inner"] == b["inner"]
