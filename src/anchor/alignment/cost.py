@@ -163,6 +163,19 @@ class Objective:
         geoms = [outer] if inner is None else [outer, inner]
         self._geom_centers = np.array([q.center for q in geoms])
         self._geom_full = np.array([q.matrix for q in geoms])
+        E = self._geom_full
+        self._geom_k = np.stack(
+            [
+                0.5 * (E[:, 0, 0] + E[:, 1, 1]),
+                0.5 * (E[:, 0, 0] - E[:, 1, 1]),
+                E[:, 0, 1],
+                2.0 * E[:, 0, 2],
+                2.0 * E[:, 1, 2],
+                self._geom_centers[:, 0],
+                self._geom_centers[:, 1],
+                self._geom_centers[:, 2] - origin_world[2],
+            ]
+        )[:, :, None]
         self.footprint_radius_m = footprint_radius_m
         """Footprint radius r_b [m]."""
         self.weights = weights
@@ -272,36 +285,31 @@ class Objective:
         u = R^T b + c: M m = R (E u) and m^T M m = u^T E u. Both ellipsoids are processed in one
         broadcast over ``(G, P)``.
         """
-        E, cen = self._geom_full, self._geom_centers  # (G, 3, 3), (G, 3)
+        E = self._geom_full  # (G, 3, 3)
+        k = self._geom_k  # per-geometry constants, (8, G, 1)
         c = np.cos(X[:, 2])
         s = np.sin(X[:, 2])
         bx = X[:, 0] - self._origin[0]
         by = X[:, 1] - self._origin[1]
         G, P = E.shape[0], X.shape[0]
         u = np.empty((G, P, 3))
-        u[:, :, 0] = (c * bx + s * by)[None, :] + cen[:, 0, None]
-        u[:, :, 1] = (c * by - s * bx)[None, :] + cen[:, 1, None]
-        u[:, :, 2] = (cen[:, 2] - self._origin[2])[:, None]
+        u[:, :, 0] = c * bx + s * by + k[5]
+        u[:, :, 1] = c * by - s * bx + k[6]
+        u[:, :, 2] = k[7]
         Eu = np.matmul(u, E)  # E symmetric: rows of u @ E are E u
-        c2 = (c * c - s * s)[None, :]
-        s2 = (2.0 * c * s)[None, :]
-        a, b, d, e, f = (
-            E[:, 0, 0, None],
-            E[:, 0, 1, None],
-            E[:, 0, 2, None],
-            E[:, 1, 1, None],
-            E[:, 1, 2, None],
-        )
-        half_sum, half_diff = 0.5 * (a + e), 0.5 * (a - e)
+        c2 = c * c - s * s
+        s2 = 2.0 * c * s
         coef = np.empty((G, P, 10))
-        coef[:, :, 0] = half_sum + half_diff * c2 - b * s2
-        coef[:, :, 1] = half_sum - half_diff * c2 + b * s2
+        hd_c2 = k[1] * c2
+        b_s2 = k[2] * s2
+        coef[:, :, 0] = k[0] + hd_c2 - b_s2
+        coef[:, :, 1] = k[0] - hd_c2 + b_s2
         coef[:, :, 2] = E[:, 2, 2, None]
-        coef[:, :, 3] = 2.0 * (half_diff * s2 + b * c2)
-        coef[:, :, 4] = 2.0 * (c[None, :] * d - s[None, :] * f)
-        coef[:, :, 5] = 2.0 * (s[None, :] * d + c[None, :] * f)
-        coef[:, :, 6] = -2.0 * (c[None, :] * Eu[:, :, 0] - s[None, :] * Eu[:, :, 1])
-        coef[:, :, 7] = -2.0 * (s[None, :] * Eu[:, :, 0] + c[None, :] * Eu[:, :, 1])
+        coef[:, :, 3] = 2.0 * (k[1] * s2 + k[2] * c2)
+        coef[:, :, 4] = c * k[3] - s * k[4]
+        coef[:, :, 5] = s * k[3] + c * k[4]
+        coef[:, :, 6] = -2.0 * (c * Eu[:, :, 0] - s * Eu[:, :, 1])
+        coef[:, :, 7] = -2.0 * (s * Eu[:, :, 0] + c * Eu[:, :, 1])
         coef[:, :, 8] = -2.0 * Eu[:, :, 2]
         coef[:, :, 9] = np.einsum("gpi,gpi->gp", u, Eu)
         return coef[0], (coef[1] if G > 1 else None)

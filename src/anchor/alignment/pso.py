@@ -168,6 +168,7 @@ class ParticleSwarm:
             if not np.all(np.isfinite(x0)):
                 raise AnchorValueError("init positions must be finite")
             x[: x0.shape[0]] = x0
+        has_periodic = bool(np.any(periodic))
         x = self._project(x, lo, hi, periodic)
         v = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
         vmax = self.velocity_clamp * span
@@ -184,20 +185,26 @@ class ParticleSwarm:
         stop = StopReason.MAX_ITERATIONS
         stale = 0
         it = 0
+        wrap = np.where(periodic, span, 0.0)  # per-dimension period (0 = bounded)
+        safe_span = np.where(periodic, span, 1.0)
         for it in range(1, self.iterations + 1):
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
             r1 = rng.random((p, d))
             r2 = rng.random((p, d))
-            to_p = self._difference(pbest_x, x, span, periodic)
-            to_g = self._difference(gbest_x[None, :], x, span, periodic)
-            v = w * v + self.cognitive * r1 * to_p + self.social * r2 * to_g
+            to_p = pbest_x - x
+            to_g = gbest_x - x
+            if has_periodic:  # shortest way around periodic dimensions
+                to_p -= wrap * np.round(to_p / safe_span)
+                to_g -= wrap * np.round(to_g / safe_span)
+            v *= w
+            v += self.cognitive * r1 * to_p
+            v += self.social * r2 * to_g
             np.clip(v, -vmax, vmax, out=v)
             x = x + v
             # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
-            below = (x < lo) & ~periodic
-            above = (x > hi) & ~periodic
-            v[below | above] = 0.0
+            out_of_box = ((x < lo) | (x > hi)) & ~periodic
+            v[out_of_box] = 0.0
             x = self._project(x, lo, hi, periodic)
             cost = self._evaluate(f, x)
             evaluations += p
@@ -233,19 +240,9 @@ class ParticleSwarm:
     def _project(x: FloatArray, lo: FloatArray, hi: FloatArray, periodic: np.ndarray) -> FloatArray:
         out = np.clip(x, lo, hi)
         if np.any(periodic):
-            span = hi[periodic] - lo[periodic]
-            out[:, periodic] = lo[periodic] + np.mod(x[:, periodic] - lo[periodic], span)
-        return out
-
-    @staticmethod
-    def _difference(
-        a: FloatArray, b: FloatArray, span: FloatArray, periodic: np.ndarray
-    ) -> FloatArray:
-        diff = a - b
-        if np.any(periodic):
-            s = span[periodic]
-            diff[:, periodic] = np.mod(diff[:, periodic] + 0.5 * s, s) - 0.5 * s
-        return np.asarray(diff, dtype=np.float64)
+            wrapped = lo + np.mod(x - lo, hi - lo)
+            out = np.where(periodic, wrapped, out)
+        return np.asarray(out, dtype=np.float64)
 
     @staticmethod
     def _evaluate(f: BatchedCost, x: FloatArray) -> FloatArray:
