@@ -494,14 +494,24 @@ class BasePoseRefiner:
         exact = fine.with_dtype(np.float64)
         cands = np.vstack([res2.x[None, :], res2.personal_best_x, best1[None, :]])
         cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
-        costs = exact(cands)
-        d_out, d_in = exact.target_quadrics(cands)
-        hits = exact.footprint_hits(cands)
-        ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0)
-        free = np.ones(cands.shape[0], dtype=bool)
-        if occupancy is not None:
-            free = self._free(occupancy, cands, r_b)
-            ok &= free
+        costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
+        n_scored = int(cands.shape[0])
+        if not np.any(ok):
+            # Nothing feasible near the stage-1 best: try the other basins stage 1 visited.
+            exact = self.build_objective(
+                target,
+                approach_world,
+                cloud_world,
+                region=CropRegion((float(target[0]), float(target[1])), radius),
+                dtype="float64",
+                prepared=prepared,
+            )
+            more = _polar_to_poses(res1.personal_best_x, txy)
+            scored = self._score(exact, more, occupancy)
+            n_scored += int(more.shape[0])
+            if np.any(scored[5]):
+                cands = more
+                costs, d_out, d_in, hits, free, ok = scored
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
         terms = {k: float(v[0]) for k, v in exact.terms(x[None, :]).items()}
@@ -526,7 +536,7 @@ class BasePoseRefiner:
             terms=MappingProxyType(terms),
             feasible=feasible,
             reasons=tuple(reasons),
-            evaluations=res1.evaluations + res2.evaluations + int(cands.shape[0]),
+            evaluations=res1.evaluations + res2.evaluations + n_scored,
             time_s=time.perf_counter() - t0,
             stages=(stage1, stage2),
             target_d_out=float(d_out[pick]),
@@ -536,6 +546,21 @@ class BasePoseRefiner:
         )
 
     # ------------------------------------------------------------------ helpers
+    def _score(
+        self, exact: Objective, cands: FloatArray, occupancy: FootprintOccupancy | None
+    ) -> tuple[
+        FloatArray, FloatArray, FloatArray, NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]
+    ]:
+        """Cost and hard checks of candidate poses: (cost, d_out, d_in, hits, free, feasible)."""
+        costs = exact(cands)
+        d_out, d_in = exact.target_quadrics(cands)
+        hits = exact.footprint_hits(cands)
+        free = np.ones(cands.shape[0], dtype=bool)
+        if occupancy is not None:
+            free = self._free(occupancy, cands, self.footprint_radius_m)
+        ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0) & free
+        return costs, d_out, d_in, hits, free, ok
+
     @staticmethod
     def _stage1_init(
         annulus: ReachAnnulus,
