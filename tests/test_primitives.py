@@ -17,7 +17,7 @@ from anchor.primitives.find import ObjFind, path_via
 from anchor.primitives.grasp import _rotation_angles
 from anchor.primitives.place import drop_position, top_down_rotation
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
-from anchor.testing import ScriptedScene, scripted_shell
+from anchor.testing import BreadthFirstPlanner, ScriptedScene, scripted_shell
 from anchor.types import GraspCandidates
 from anchor.world.scene_graph import SceneGraph
 
@@ -229,3 +229,21 @@ def test_gripper_path_clearance():
         T, table, 0.04, 0.18, 3
     )  # the surface below the TCP is not in the way
     assert gripper_path_clear(T, np.zeros((0, 3)), 0.04, 0.18, 0)
+
+
+def test_arm_clearance_from_the_reference_arm_model():
+    sim = pytest.importorskip("anchor.sim")
+    from anchor.agent import AnchorAgent
+
+    world = sim.HouseholdSim(sim.load_scenario("lab"), seed=0)
+    agent = AnchorAgent(world.robot(), planner=BreadthFirstPlanner())
+    clear = agent.arm_clearance()
+    assert clear is not None
+    T = Pose3(top_down(0.0), np.array([0.45, 0.0, 0.05]))
+    assert agent.ik_check()(T)
+    assert clear(T, np.zeros((0, 3)))
+    assert clear(T, np.array([[2.0, 2.0, 2.0]]))
+    arm = agent._arm()
+    ik = arm.ik(T, restarts=4)
+    elbow = arm.frame_placements(ik.q, ["joint4"])["joint4"].translation
+    assert not clear(T, elbow[None] + np.array([0.0, 0.0, 0.01]))

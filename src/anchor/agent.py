@@ -588,6 +588,7 @@ class AnchorAgent:
         self.callback_errors: list[str] = []
         self.shell = _load_shell(robot, self.thresholds)
         self._ik: Callable[[Pose3], bool] | None = ik_check
+        self._arm_model: Any = False
         self._episodes = itertools.count()
         self._cycle = 0
 
@@ -608,31 +609,81 @@ class AnchorAgent:
         except Exception as exc:  # a user's callback must not break the loop
             self.callback_errors.append(f"{kind.value}: {type(exc).__name__}: {exc}")
 
+    def _arm(self) -> Any:
+        """The URDF's :class:`~anchor.reachability.kinematics.ArmModel`, or ``None``."""
+        if self._arm_model is False:
+            model = self.robot.model
+            self._arm_model = None
+            if self.config.use_arm_model and Path(model.urdf_path).exists():
+                try:
+                    from anchor.reachability.kinematics import ArmModel
+
+                    self._arm_model = ArmModel.from_urdf(
+                        model.urdf_path, model.arm_base_frame, model.ee_frame
+                    )
+                except AnchorError:
+                    self._arm_model = None
+        return self._arm_model
+
     def ik_check(self) -> Callable[[Pose3], bool]:
         """``f(T_armbase_ee) -> bool``: the arm model's IK when the URDF loads, else the shell."""
         if self._ik is not None:
             return self._ik
-        model = self.robot.model
         shell = self.shell
 
         def in_shell(T: Pose3) -> bool:
             return bool(shell.d_out(T.translation[None])[0] <= 1.0)
 
         check: Callable[[Pose3], bool] = in_shell
-        if self.config.use_arm_model and Path(model.urdf_path).exists():
-            try:
-                from anchor.reachability.kinematics import ArmModel
+        arm = self._arm()
+        if arm is not None:
 
-                arm = ArmModel.from_urdf(model.urdf_path, model.arm_base_frame, model.ee_frame)
+            def solvable(T: Pose3) -> bool:
+                return bool(arm.ik(T, restarts=4).success)
 
-                def solvable(T: Pose3) -> bool:
-                    return bool(arm.ik(T, restarts=4).success)
-
-                check = solvable
-            except AnchorError:
-                pass
+            check = solvable
         self._ik = check
         return check
+
+    def arm_clearance(self) -> Callable[[Pose3, Any], bool] | None:
+        """``f(T_armbase_ee, obstacles_armbase (N, 3)) -> bool`` from the arm model, or ``None``.
+
+        Solves IK for the pose and checks that the arm's links (the polyline through the chain's
+        joints, up to 5 cm before the TCP, sampled every 2 cm) keep ``link_radius`` = 4 cm from
+        every obstacle point (the latest depth cloud without the target).
+        """
+        arm = self._arm()
+        if arm is None:
+            return None
+        frames = [*arm.joint_names, arm.ee_frame]
+
+        def clear(T: Pose3, obstacles: Any) -> bool:
+            pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+            if pts.shape[0] == 0:
+                return True
+            ik = arm.ik(T, restarts=4)
+            if not ik.success:
+                return False
+            placed = arm.frame_placements(ik.q, frames)
+            chain = np.array([placed[f].translation for f in frames])
+            tip = chain[-1] - chain[-2]
+            length = float(np.linalg.norm(tip))
+            if length > 0.05:
+                chain[-1] = chain[-2] + tip * (length - 0.05) / length
+            else:
+                chain = chain[:-1]
+            samples = [chain[:1]]
+            for a, b in itertools.pairwise(chain):
+                n = max(1, math.ceil(float(np.linalg.norm(b - a)) / 0.02))
+                samples.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+            links = np.concatenate(samples)
+            near = pts[np.all(np.abs(pts - links.mean(axis=0)) <= 1.0, axis=1)]
+            if near.shape[0] == 0:
+                return True
+            d = np.linalg.norm(links[:, None, :] - near[None, :, :], axis=2)
+            return bool(d.min() > 0.04)
+
+        return clear
 
     def _spec(self, instruction: str | TaskSpec) -> TaskSpec:
         if isinstance(instruction, TaskSpec):
@@ -672,7 +723,7 @@ class AnchorAgent:
                 use_refiner=cfg.base_alignment,
                 rng=np.random.default_rng(cfg.seed),
             ),
-            "grasp": Grasp(cfg.primitives, ik),
+            "grasp": Grasp(cfg.primitives, ik, arm_clear=self.arm_clearance()),
             "place": Place(cfg.primitives, ik),
         }
 

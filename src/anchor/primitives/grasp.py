@@ -154,16 +154,23 @@ class Grasp(Primitive):
     Args:
         config: Primitive settings.
         ik_check: ``f(T_armbase_ee) -> bool``, whether a TCP pose is kinematically feasible.
+        arm_clear: ``f(T_armbase_ee, obstacles_armbase (N, 3)) -> bool``, whether the arm reaching
+            the pose keeps clear of the obstacle points (``None``: not checked).
     """
 
     name = "grasp"
     arity = 1
 
     def __init__(
-        self, config: PrimitiveConfig | None = None, ik_check: Callable[[Pose3], bool] | None = None
+        self,
+        config: PrimitiveConfig | None = None,
+        ik_check: Callable[[Pose3], bool] | None = None,
+        *,
+        arm_clear: Callable[[Pose3, FloatArray], bool] | None = None,
     ) -> None:
         super().__init__(config)
         self.ik_check = ik_check if ik_check is not None else (lambda T: True)
+        self.arm_clear = arm_clear
 
     def _loaded(self, world: WorldModel, reading: GripperReading) -> bool:
         th = world.evaluator.thresholds
@@ -246,6 +253,7 @@ class Grasp(Primitive):
             lo = anchor2.aabb.lo - 0.01
             hi = anchor2.aabb.hi + 0.01
             obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+        obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
         chosen: tuple[int, Pose3, Pose3] | None = None
         blocked = 0
         for k in order:
@@ -260,9 +268,16 @@ class Grasp(Primitive):
                 continue
             T_grasp = T_armbase_world @ second.pose(k)
             T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
-            if self.ik_check(T_grasp) and self.ik_check(T_pre):
-                chosen = (k, T_grasp, T_pre)
-                break
+            if not (self.ik_check(T_grasp) and self.ik_check(T_pre)):
+                continue
+            if self.arm_clear is not None and not (
+                self.arm_clear(T_grasp, obstacles_armbase)
+                and self.arm_clear(T_pre, obstacles_armbase)
+            ):
+                blocked += 1
+                continue
+            chosen = (k, T_grasp, T_pre)
+            break
         info["blocked_by_obstacles"] = blocked
         if chosen is None:
             return PrimitiveResult.failed(
