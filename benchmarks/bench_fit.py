@@ -32,13 +32,16 @@ from anchor.reachability.fit import evaluate_shell, fit_shell, mvee, precision_r
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 
 
-def median_time(fn: Callable[[], Any], repeats: int = 3) -> tuple[float, Any]:
-    times, out = [], None
+def median_time(fn: Callable[[], Any], repeats: int = 3) -> tuple[float, float, Any]:
+    """Median wall and CPU time [s] (CPU time is what an idle machine's wall time would be for
+    single-threaded code; the two differ on a shared, loaded machine)."""
+    walls, cpus, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), out
 
 
 def naive(positions: np.ndarray, labels: np.ndarray) -> DualEllipsoidShell:
@@ -121,11 +124,11 @@ def quality_and_time(name: str, pts: np.ndarray, mu: np.ndarray, mu_th: float) -
         "    PR curve over precision_weight: "
         + ", ".join(f"w={w:.2f}: P={m.precision:.3f} R={m.recall:.3f}" for w, m in curve)
     )
-    t_fit, _ = median_time(lambda: fit_shell(pts, mu, mu_th))
-    t_naive, _ = median_time(lambda: naive(pts, lab))
+    t_fit, c_fit, _ = median_time(lambda: fit_shell(pts, mu, mu_th))
+    t_naive, c_naive, _ = median_time(lambda: naive(pts, lab))
     print(
-        f"    fit time median {t_fit:.2f} s vs naive MVEE {t_naive:.3f} s "
-        f"(ratio {t_fit / max(t_naive, 1e-9):.0f}x)"
+        f"    fit time median wall {t_fit:.2f} s (CPU {c_fit:.2f} s) vs naive MVEE wall "
+        f"{t_naive:.3f} s (CPU {c_naive:.3f} s); wall ratio {t_fit / max(t_naive, 1e-9):.0f}x"
     )
 
 
@@ -140,8 +143,11 @@ def main() -> None:
     quality_and_time("synthetic hollow graded arm workspace", pts, mu, 0.5)
     for n in (10000, 200000):
         p, m = armlike(n, 1)
-        t, fit = median_time(lambda p=p, m=m: fit_shell(p, m, 0.5))
-        print(f"fit time N={n}: median {t:.2f} s (optimiser subsample {fit.n_optimiser_samples})")
+        t, c, fit = median_time(lambda p=p, m=m: fit_shell(p, m, 0.5))
+        print(
+            f"fit time N={n}: median wall {t:.2f} s, CPU {c:.2f} s "
+            f"(optimiser subsample {fit.n_optimiser_samples})"
+        )
     if args.samples:
         from anchor.reachability.sampling import ManipulabilitySamples
 
