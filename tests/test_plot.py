@@ -49,6 +49,10 @@ def test_plot_on_given_axes_and_errors():
         plot_shell(pts, np.ones(9), shell)
     with pytest.raises(AnchorValueError, match="mu"):
         plot_shell(pts, np.full(10, 2.0), shell)
+    with pytest.raises(AnchorValueError, match="cannot write"):
+        plot_shell(pts, np.ones(10), shell, path="/nonexistent-dir/shell.png")
+    with pytest.raises(AnchorValueError, match="cannot write"):
+        plot_shell(pts, np.ones(10), shell, path="/tmp/shell.unknown_format")
 
 
 def test_section_and_projection_of_known_ellipsoid():

@@ -106,7 +106,8 @@ def plot_shell(
         The ``matplotlib.figure.Figure``.
 
     Raises:
-        AnchorValueError: Mismatched shapes, NaN, mu outside [0, 1], or ``ax`` not three Axes.
+        AnchorValueError: Mismatched shapes, NaN, mu outside [0, 1], ``ax`` not three Axes, or a
+            ``path`` that cannot be written.
         AnchorDependencyError: matplotlib is missing (``pip install 'anchor-robotics[plot]'``).
     """
     pts = as_points(positions, "positions")
@@ -180,5 +181,11 @@ def plot_shell(
         title = f"{shell.robot or 'shell'}: mu_th = {shell.mu_threshold:g}"
     fig.suptitle(title)
     if path is not None:
-        fig.savefig(Path(path), dpi=110)
+        try:
+            fig.savefig(Path(path), dpi=110)
+        except (OSError, ValueError) as exc:
+            raise AnchorValueError(
+                f"cannot write the shell plot to {path}: {exc}; use a writable path ending in "
+                ".png, .pdf or .svg"
+            ) from exc
     return fig
