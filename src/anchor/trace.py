@@ -128,9 +128,11 @@ class TraceRecord:
     timings: Mapping[str, float] = field(default_factory=dict)
     """Wall-clock durations [s]: ``perceive_s``, ``plan_s``, ``execute_s``, ``cycle_s``."""
     geometry: Mapping[str, Any] = field(default_factory=dict)
-    """World-frame geometry for plots: ``base_pose`` / ``base_pose_after`` (x, y, theta),
-    ``goal_pose``, ``refined_pose``, ``grasp_position`` (3,), ``grasp_rotation`` (3, 3),
-    ``target_xyz``, ``drop_position``, ``path_xy`` (K, 2)."""
+    """World-frame geometry for plots [m, rad]: ``base_pose`` (at the cycle's S_t) and
+    ``base_pose_after`` (x, y, theta); ``target_xyz``; ``obj_find``: ``paths`` (list of (K, 2)
+    polylines driven), ``viewpoints``; ``align``: ``goal_pose``, ``refined_pose``, ``path_xy``;
+    ``grasp``: ``grasp_position`` (3,), ``grasp_rotation`` (3, 3), ``grasp_score``; ``place``:
+    ``drop_position``, ``container_xyz``. Keys appear only when the primitive produced them."""
     status: str = ""
     """End record: the episode status (:class:`anchor.agent.EpisodeStatus` value)."""
     success: bool | None = None
