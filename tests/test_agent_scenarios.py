@@ -360,3 +360,11 @@ def test_coordination_failure_is_re_aligned_locally_then_retried():
     assert not [r for r in result.trace if r.action == "(obj_find orange)"][1:]
     m = metrics([result])
     assert (m.l1_recovered, m.l1_total) == (1, 1)
+
+
+def test_flaky_perception_is_retried_and_noted_in_the_trace():
+    s = room()
+    s.perception.frames.extend([RuntimeError("USB hiccup")])
+    result = agent_for(s).run("put the orange in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    assert "USB hiccup" in result.trace[0].note

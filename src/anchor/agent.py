@@ -252,6 +252,7 @@ class _CycleInfo:
     decision: RecoveryDecision | None = None
     skipped: bool = False
     base_pose_after: list[float] | None = None
+    notes: list[str] = field(default_factory=list)
 
 
 class _Episode(ActionExecutor, RecoveryHook):
@@ -290,12 +291,14 @@ class _Episode(ActionExecutor, RecoveryHook):
                 break
             except AnchorError as exc:
                 self.observe_error = exc
+                info.notes.append(f"observation attempt {attempt + 1} failed: {exc}")
                 if attempt == attempts - 1:
                     raise
         if not self.agent.config.base_alignment:
             state = _aligned_is_near(state)
         info.state = state
-        info.base_pose = self.world.robot.pose().as_array().tolist()
+        if self.world.anchors is not None:
+            info.base_pose = self.world.anchors.robot.base_pose.as_array().tolist()
         added = sorted(str(a) for a in state.atoms - self.previous_atoms)
         removed = sorted(str(a) for a in self.previous_atoms - state.atoms)
         if added or removed:
@@ -340,7 +343,10 @@ class _Episode(ActionExecutor, RecoveryHook):
                 self.world, action.args, self.agent.config.timeout_for(action.name)
             )
         info.result = result
-        info.base_pose_after = self.world.robot.pose().as_array().tolist()
+        try:
+            info.base_pose_after = self.world.robot.pose().as_array().tolist()
+        except AnchorError as exc:
+            info.notes.append(f"pose after the action unavailable: {exc}")
         self.agent._emit(
             AgentEventKind.OUTCOME,
             cycle,
@@ -474,7 +480,9 @@ class _Episode(ActionExecutor, RecoveryHook):
             },
             geometry=geometry,
             wall=wall,
-            note="" if rec.plan_result is None else rec.plan_result.message,
+            note="; ".join(
+                [*info.notes, *([rec.plan_result.message] if rec.plan_result is not None else [])]
+            ).strip("; "),
         )
 
 
