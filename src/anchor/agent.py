@@ -719,7 +719,10 @@ class AnchorAgent:
                 refiner_cfg,
             )
             fallback = BasePoseRefiner(
-                self.shell, model.T_base_armbase, model.footprint_radius_m, refiner_cfg
+                shrunk_shell(self.shell, self.thresholds.shell_margin_m),
+                model.T_base_armbase,
+                model.footprint_radius_m,
+                refiner_cfg,
             )
         ik = self.ik_check()
         return {

@@ -49,8 +49,8 @@ class Align(Primitive):
     Args:
         config: Primitive settings.
         refiner: The base-pose refiner (``None`` with ``use_refiner=False``).
-        fallback_refiner: Tried when ``refiner`` finds no feasible pose (e.g. the same robot with
-            the unshrunk shell: less margin, but feasible in tight spots).
+        fallback_refiner: Tried when ``refiner`` finds no feasible pose (e.g. the same robot with a
+            less shrunk shell: less margin, but feasible in tighter spots).
         use_refiner: ``False`` runs the base-alignment ablation (naive endpoint).
         rng: Generator for the refiner's swarms (deterministic per seed).
     """
