@@ -33,26 +33,39 @@ def _rel(origins: FloatArray, centers: FloatArray) -> tuple[FloatArray, FloatArr
 def ray_boxes(
     origins: FloatArray, dirs: FloatArray, centers: FloatArray, yaws: FloatArray, halves: FloatArray
 ) -> FloatArray:
-    """Slab test against yawed boxes: centres ``(P, 3)``, yaws ``(P,)``, half extents ``(P, 3)``."""
-    c, s = np.cos(yaws)[None, :], np.sin(yaws)[None, :]
-    ox, oy, oz = _rel(origins, centers)
+    """Slab test against yawed boxes: centres ``(P, 3)``, yaws ``(P,)``, half extents ``(P, 3)``.
+
+    Computed in float32 (the cost is memory traffic over ``(R, P)`` arrays; distances of a few
+    metres keep sub-millimetre precision). Per axis the near/far slab distances are
+    ``(-+h sign(d) - o) / d``, which avoids a min/max pair.
+    """
+    f32 = np.float32
+    c = np.cos(yaws).astype(f32)[None, :]
+    s = np.sin(yaws).astype(f32)[None, :]
+    ox, oy, oz = _rel(origins.astype(f32), centers.astype(f32))
     lx = c * ox + s * oy
     ly = -s * ox + c * oy
-    dx = c * dirs[:, 0:1] + s * dirs[:, 1:2]
-    dy = -s * dirs[:, 0:1] + c * dirs[:, 1:2]
-    dz = np.broadcast_to(dirs[:, 2:3], dx.shape)
-    tnear = np.full(dx.shape, -np.inf)
-    tfar = np.full(dx.shape, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for lo, d, h in ((lx, dx, halves[:, 0]), (ly, dy, halves[:, 1]), (oz, dz, halves[:, 2])):
-            safe = np.where(np.abs(d) < _EPS, _EPS, d)
-            inv = 1.0 / safe
-            t1 = (-h[None, :] - lo) * inv
-            t2 = (h[None, :] - lo) * inv
-            np.maximum(tnear, np.minimum(t1, t2), out=tnear)
-            np.minimum(tfar, np.maximum(t1, t2), out=tfar)
+    d = dirs.astype(f32, copy=False)
+    dx0, dy0 = d[:, 0:1], d[:, 1:2]
+    axes = (
+        (lx, c * dx0 + s * dy0, halves[:, 0]),
+        (ly, -s * dx0 + c * dy0, halves[:, 1]),
+        (oz, d[:, 2:3], halves[:, 2]),
+    )
+    tnear: FloatArray | None = None
+    tfar: FloatArray | None = None
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for lo, dd, h in axes:
+            safe = np.where(np.abs(dd) < _EPS, f32(_EPS), dd)
+            inv = f32(1.0) / safe
+            hs = np.copysign(h.astype(f32)[None, :], safe)
+            near = (-hs - lo) * inv
+            far = (hs - lo) * inv
+            tnear = near if tnear is None else np.maximum(tnear, near)
+            tfar = far if tfar is None else np.minimum(tfar, far)
+    assert tnear is not None and tfar is not None
     hit = (tfar >= tnear) & (tnear > _EPS)
-    return np.where(hit, tnear, np.inf)
+    return np.where(hit, tnear, f32(np.inf))
 
 
 def ray_cylinders(

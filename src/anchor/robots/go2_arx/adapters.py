@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from anchor.errors import AnchorAdapterError, AnchorTypeError, AnchorValueError
-from anchor.geometry import FloatArray, Pose2, Pose3, wrap_angle
+from anchor.geometry import FloatArray, Pose2, Pose3, voxel_downsample, wrap_angle
 from anchor.interfaces import ArmController, BaseController, Perception
 from anchor.robots.go2_arx.transports import (
     ArmTransport,
@@ -444,8 +444,10 @@ class PerceptionConfig:
     """URDF frame of the depth optical frame (+z optical axis)."""
     cloud_min_range_m: float = 0.28
     """Depth below this is not used for the cloud or detections (D435i min-Z) [m]."""
-    cloud_stride: int = 2
+    cloud_stride: int = 1
     """Keep every n-th valid pixel in ``cloud_world`` (detections use every pixel)."""
+    cloud_voxel_m: float = 0.03
+    """Voxel size of the ``cloud_world`` downsampling [m] (0: keep every point)."""
     min_mask_points: int = 3
     """Detections with fewer valid depth points are dropped."""
     roi_lo_ee: tuple[float, float, float] = (-0.05, -0.055, -0.045)
@@ -456,6 +458,10 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         if self.cloud_stride < 1 or self.min_mask_points < 1:
             raise AnchorValueError("PerceptionConfig.cloud_stride and min_mask_points must be >= 1")
+        if not (math.isfinite(self.cloud_voxel_m) and self.cloud_voxel_m >= 0.0):
+            raise AnchorValueError(
+                f"PerceptionConfig.cloud_voxel_m must be >= 0, got {self.cloud_voxel_m}"
+            )
 
 
 @dataclass
@@ -553,6 +559,8 @@ class WristPerception(Perception):
             )
         idx = np.flatnonzero(valid)[:: self.config.cloud_stride]
         cloud = pts_world[idx]
+        if self.config.cloud_voxel_m > 0.0 and cloud.shape[0]:
+            cloud = voxel_downsample(cloud, self.config.cloud_voxel_m)
         near = pts_world
         local = T_we.inverse().apply(near) if near.shape[0] else near
         lo, hi = np.array(self.config.roi_lo_ee), np.array(self.config.roi_hi_ee)
