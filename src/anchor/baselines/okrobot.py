@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,6 +43,7 @@ from anchor.primitives.context import (
 from anchor.primitives.find import ObjFind as ObjFindPrimitive
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import CameraSpec, GraspCandidates
+from anchor.world.anchors import Anchors
 from anchor.world.occupancy import OccupancyGrid
 from anchor.world.scene_graph import SceneGraph
 
@@ -62,6 +63,7 @@ __all__ = [
     "OKRobotGrasp",
     "OKRobotNavigate",
     "OKRobotPlace",
+    "OKRobotWorld",
     "OccupancyArray",
     "occupancy_array_from_grid",
     "okrobot_endpoint",
@@ -552,8 +554,9 @@ class OKRobotConfig:
     inflation_cells: int = 2
     """Obstacle inflation of the endpoint rule [cells]."""
     obstacle_z_band_m: tuple[float, float] = (0.05, 1.5)
-    """Depth points in this height band mark their cells occupied in the endpoint rule's map [m]
-    (OK-Robot's obstacle map comes from the 3-D point cloud, so table tops are obstacles)."""
+    """Depth and lidar points in this height band mark their cells occupied in the endpoint
+    rule's map [m] (OK-Robot's obstacle map comes from the 3-D point cloud, so table tops are
+    obstacles); see :class:`OKRobotWorld`."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -564,6 +567,50 @@ class OKRobotConfig:
     """Budget of each navigate / grasp / place step [s]."""
     seed: int = 0
     """Episode seed (recorded in the episode id)."""
+
+
+class OKRobotWorld(WorldModel):
+    """The agent's world model plus OK-Robot's own obstacle map from the same sensor stream.
+
+    OK-Robot builds its navigation map from the 3-D point cloud: a cell is an obstacle when any
+    observed point in the obstacle height band falls in it (so table tops, seen from below by the
+    lidar or from the side by the depth camera, are obstacles even where rays passed over or
+    under them). Every observation's depth cloud and range scan are accumulated here, in
+    ``cell_m`` cells, and :class:`OKRobotNavigate` overlays them on the shared grid.
+
+    Args:
+        *args: As for :class:`~anchor.primitives.context.WorldModel`.
+        okrobot: Baseline settings (cell size, height band).
+        **kwargs: As for :class:`~anchor.primitives.context.WorldModel`.
+    """
+
+    def __init__(self, *args: Any, okrobot: OKRobotConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.okrobot = OKRobotConfig() if okrobot is None else okrobot
+        self.obstacle_cells: set[tuple[int, int]] = set()
+        """(row, col) at ``okrobot.cell_m`` about the world origin, holding obstacle points."""
+
+    def perceive(self) -> Anchors:
+        """Observe as the agent does, then add the observation's obstacle points to the map."""
+        anchors = super().perceive()
+        obs = self.observation
+        if obs is not None:
+            lo, hi = self.okrobot.obstacle_z_band_m
+            pts = np.concatenate([obs.cloud_world, obs.scan_world], axis=0)
+            pts = pts[(pts[:, 2] >= lo) & (pts[:, 2] <= hi)]
+            if len(pts):
+                ij = np.floor(pts[:, [1, 0]] / self.okrobot.cell_m).astype(np.int64)
+                self.obstacle_cells.update(map(tuple, np.unique(ij, axis=0).tolist()))
+        return anchors
+
+    def obstacle_points(self) -> FloatArray:
+        """Centres ``(M, 3)`` of the accumulated obstacle cells (z = mid band) [m]."""
+        if not self.obstacle_cells:
+            return np.zeros((0, 3))
+        ij = np.array(sorted(self.obstacle_cells), dtype=np.float64)
+        c = self.okrobot.cell_m
+        z = 0.5 * sum(self.okrobot.obstacle_z_band_m)
+        return np.stack([(ij[:, 1] + 0.5) * c, (ij[:, 0] + 0.5) * c, np.full(len(ij), z)], axis=1)
 
 
 class OKRobotNavigate(Primitive):
@@ -601,7 +648,11 @@ class OKRobotNavigate(Primitive):
             )
         pose = world.robot.pose()
         cells = occupancy_array_from_grid(world.grid, self.okrobot.cell_m)
-        if world.observation is not None:
+        if isinstance(world, OKRobotWorld):
+            cells = with_obstacle_points(
+                cells, world.obstacle_points(), self.okrobot.obstacle_z_band_m
+            )
+        elif world.observation is not None:
             cells = with_obstacle_points(
                 cells, world.observation.cloud_world, self.okrobot.obstacle_z_band_m
             )
@@ -1010,13 +1061,14 @@ class OKRobotBaseline:
             )
         item, container = goal[0].args
         guarded = GuardedRobot(self.robot, agent.config.adapter_timeouts)
-        world = WorldModel(
+        world = OKRobotWorld(
             guarded,
             spec,
             PredicateEvaluator(agent.thresholds, agent.shell),
             tracker_config=agent.thresholds.tracker_config(),
             scene_graph=None if agent.scene_graph_factory is None else agent.scene_graph_factory(),
             config=agent.config.primitives,
+            okrobot=self.config,
         )
         prims = self.primitives()
         policy = NoRecoveryPolicy()
