@@ -214,6 +214,9 @@ class WorldModel:
         """Timestamp of the first observation [s] (nan before it)."""
         self._t_last = -math.inf
         self.observations = 0
+        self.map_voxel_m = 0.03
+        """Voxel edge of the accumulated 3-D obstacle map [m]."""
+        self._voxels: dict[tuple[int, int, int], FloatArray] = {}
         self.coverage_cell_m = 0.5
         """Edge of the camera-coverage cells [m]."""
         self.covered: set[tuple[int, int]] = set()
@@ -252,6 +255,7 @@ class WorldModel:
             obs.detections, t, in_view=frustum_visibility(obs.camera_pose, self.model.camera)
         )
         self._update_grid(obs, pose)
+        self._update_voxels(obs)
         self._update_beliefs(obs, pose)
         self._update_coverage(obs, pose)
         robot = RobotAnchor(
@@ -291,6 +295,33 @@ class WorldModel:
                     obstacle_z_range_m=cfg.obstacle_z_band_m,
                 )
         self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
+
+    def _update_voxels(self, obs: Observation) -> None:
+        """Accumulate the depth cloud into the voxel map (tracked objects are left out)."""
+        if obs.cloud_world.shape[0] == 0:
+            return
+        pts = obs.cloud_world
+        for det in obs.detections:
+            if det.points_world.shape[0]:
+                lo = det.points_world.min(axis=0) - 0.01
+                hi = det.points_world.max(axis=0) + 0.01
+                pts = pts[~np.all((pts >= lo) & (pts <= hi), axis=1)]
+        keys = np.floor(pts / self.map_voxel_m).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        for i in first:
+            self._voxels[(int(keys[i, 0]), int(keys[i, 1]), int(keys[i, 2]))] = pts[i]
+
+    def obstacles_near(self, center_world: FloatArray, radius_m: float) -> FloatArray:
+        """Accumulated obstacle points ``(N, 3)`` within ``radius_m`` of ``center_world`` [m].
+
+        The voxel map of every depth cloud seen so far (one point per 3 cm voxel), without the
+        points of detected objects, so it also holds surfaces no longer in view.
+        """
+        if not self._voxels:
+            return np.zeros((0, 3))
+        pts = np.array(list(self._voxels.values()))
+        keep = np.linalg.norm(pts - np.asarray(center_world, float), axis=1) <= radius_m
+        return np.asarray(pts[keep], dtype=np.float64)
 
     def _camera_yaw(self, obs: Observation) -> float:
         axis = obs.camera_pose.rotation[:, 2]

@@ -247,12 +247,12 @@ class Grasp(Primitive):
             )
         T_world_armbase = world.arm_base()
         T_armbase_world = T_world_armbase.inverse()
-        obstacles = np.zeros((0, 3))
+        cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
         if world.observation is not None and world.observation.cloud_world.shape[0] > 0:
-            cloud = world.observation.cloud_world
-            lo = anchor2.aabb.lo - 0.01
-            hi = anchor2.aabb.hi + 0.01
-            obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+            cloud = np.concatenate([cloud, world.observation.cloud_world])
+        lo = anchor2.aabb.lo - 0.01
+        hi = anchor2.aabb.hi + 0.01
+        obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
         obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
         chosen: tuple[int, Pose3, Pose3] | None = None
         blocked = 0
