@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from anchor.errors import AnchorTypeError, AnchorValueError
 from anchor.geometry import Pose3
@@ -277,3 +279,35 @@ def test_input_is_not_modified():
 def test_empty_prediction_metrics_are_zero():
     m = FitMetrics.from_predictions(np.zeros(4, bool), np.array([True, False, True, False]))
     assert (m.precision, m.recall, m.f1, m.iou) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_smooth_objective_gradient_matches_finite_differences():
+    from anchor.reachability.fit import _smooth_objective
+
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(400, 3))
+    y = (rng.random(400) < 0.5).astype(float)
+    theta = rng.normal(size=18) * 0.3
+    theta[3:6], theta[12:15] = 0.1, 0.8
+    for dual, th in ((True, theta), (False, theta[:9])):
+        _, grad = _smooth_objective(th, pts, y, 0.7, 5.0, dual)
+        num = np.zeros_like(th)
+        for k in range(th.size):
+            e = np.zeros_like(th)
+            e[k] = 1e-6
+            num[k] = (
+                _smooth_objective(th + e, pts, y, 0.7, 5.0, dual)[0]
+                - _smooth_objective(th - e, pts, y, 0.7, 5.0, dual)[0]
+            ) / 2e-6
+        np.testing.assert_allclose(grad, num, atol=1e-7)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(5, 300))
+def test_mvee_encloses_every_point(seed, n):
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 3)) @ rng.normal(size=(3, 3)) + rng.normal(size=3)
+    e = mvee(pts)
+    assert np.all(e.distance(pts) <= 1.0 + 1e-9)
+    radius = np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()
+    assert e.volume <= 4.0 / 3.0 * math.pi * radius**3 * (1 + 1e-3)
