@@ -373,3 +373,23 @@ def test_scripted_episode_runs_through_the_interfaces(office):
     a = run_scripted_episode(e.make_sim(), e)
     b = run_scripted_episode(e.make_sim(), e)
     assert a.observations > 0 and a.steps == b.steps and a.success == b.success
+
+
+@pytest.mark.slow
+def test_demo_command_end_to_end(tmp_path, capsys):
+    from anchor.cli import main
+
+    code = main(["demo", "--level", "1", "--seed", "0", "--out", str(tmp_path), "--quiet"])
+    assert code in (0, 1)
+    out = capsys.readouterr().out
+    assert "summary" in out and "truth" in out
+    assert (tmp_path / "trace.jsonl").stat().st_size > 0
+    assert (tmp_path / "episode.png").stat().st_size > 10_000
+    assert (tmp_path / "sim_log.jsonl").exists()
+
+
+def test_demo_rejects_unknown_instruction(capsys):
+    from anchor.cli import main
+
+    assert main(["demo", "make me a sandwich", "--out", "/nonexistent/never"]) == 2
+    assert "put the <object> in the <container>" in capsys.readouterr().err

@@ -1,6 +1,6 @@
 """The paper's difficulty levels (§IV-A) as seeded episode setups.
 
-* **Level 1 (Direct)**: the robot starts facing the target's furniture, 0.9-1.4 m from the
+* **Level 1 (Direct)**: the robot starts facing the target's furniture, 0.7-1.2 m from the
   target, with the target visible in the initial wrist-camera frame (checked by rendering it from
   the start pose with the arm at home) - no exploration, only the short alignment motion.
 * **Level 2 (Navigation)**: the robot starts at least 2.5 m from the target (in another room when
@@ -122,7 +122,7 @@ def _level1_start(probe: _Probe, target: SceneObject, rng: np.random.Generator) 
     normal = _front_normal(probe.scenario, target)
     lateral = np.array([-normal[1], normal[0]])
     for _ in range(60):
-        d = float(rng.uniform(0.9, 1.4))
+        d = float(rng.uniform(0.7, 1.2))
         off = float(rng.uniform(-0.3, 0.3))
         xy = target.position[:2] + d * normal + off * lateral
         to_target = target.position[:2] - xy
