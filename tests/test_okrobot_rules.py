@@ -268,3 +268,15 @@ def test_obstacle_points_mark_cells() -> None:
     out = with_obstacle_points(grid, pts, (0.05, 1.5))
     assert np.argwhere(out.cells == OCCUPIED).tolist() == [[1, 2]]
     assert with_obstacle_points(grid, np.zeros((0, 3)), (0.05, 1.5)) is grid
+
+
+def test_look_pose_aims_the_approach_at_the_target() -> None:
+    from anchor.baselines.okrobot import OKRobotConfig, look_pose
+
+    cfg = OKRobotConfig()
+    T = look_pose((0.5, 0.04, 0.27), cfg)
+    assert T.translation == pytest.approx([0.15, 0.0, 0.37])
+    to_target = np.array([0.5, 0.04, 0.27]) - T.translation
+    assert T.rotation[:, 0] == pytest.approx(to_target / np.linalg.norm(to_target))
+    assert abs(T.rotation[2, 1]) < 1e-12  # closing axis horizontal
+    assert look_pose((0.5, 0.0, 2.0), cfg).translation[2] == pytest.approx(0.5)

@@ -43,7 +43,7 @@ from anchor.primitives.context import (
 from anchor.primitives.find import ObjFind as ObjFindPrimitive
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import CameraSpec, GraspCandidates
-from anchor.world.anchors import Anchors
+from anchor.world.anchors import Anchors, ObjectAnchor
 from anchor.world.occupancy import OccupancyGrid
 from anchor.world.scene_graph import SceneGraph
 
@@ -65,6 +65,7 @@ __all__ = [
     "OKRobotPlace",
     "OKRobotWorld",
     "OccupancyArray",
+    "look_pose",
     "occupancy_array_from_grid",
     "okrobot_endpoint",
     "okrobot_grasp_ranking",
@@ -557,6 +558,12 @@ class OKRobotConfig:
     """Depth and lidar points in this height band mark their cells occupied in the endpoint
     rule's map [m] (OK-Robot's obstacle map comes from the 3-D point cloud, so table tops are
     obstacles); see :class:`OKRobotWorld`."""
+    look_x_m: float = 0.15
+    """Look pose: TCP forward offset in the arm-base frame [m] (:func:`look_pose`)."""
+    look_raise_m: float = 0.1
+    """Look pose: TCP height above the target [m]."""
+    look_z_range_m: tuple[float, float] = (0.25, 0.5)
+    """Look pose: allowed TCP heights in the arm-base frame [m]."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -696,6 +703,62 @@ def _offset(T: Pose3, along_approach_m: float) -> Pose3:
     return Pose3(T.rotation, T.translation + along_approach_m * T.rotation[:, 0])
 
 
+def look_pose(target_armbase: ArrayLike, config: OKRobotConfig) -> Pose3:
+    """The TCP pose (arm-base frame) that points the wrist camera at a target.
+
+    OK-Robot points its camera at the object before it captures the grasp (or place) image; with
+    a wrist camera that is an arm pose: the TCP at ``(look_x_m, 0, z)`` with z = target height +
+    ``look_raise_m`` (clipped to ``look_z_range_m``), its approach axis aimed at the target, the
+    closing axis horizontal. A wrist camera looks roughly along the approach axis.
+
+    Args:
+        target_armbase: Target position ``(3,)`` in the arm-base frame [m].
+        config: Baseline settings.
+
+    Returns:
+        T_armbase_ee of the look pose.
+    """
+    t = np.asarray(target_armbase, dtype=np.float64).reshape(3)
+    lo, hi = config.look_z_range_m
+    p = np.array([config.look_x_m, 0.0, float(np.clip(t[2] + config.look_raise_m, lo, hi))])
+    a = t - p
+    norm = float(np.linalg.norm(a))
+    a = a / norm if norm > 1e-6 else np.array([1.0, 0.0, 0.0])
+    closing = np.cross(np.array([0.0, 0.0, 1.0]), a)
+    if float(np.linalg.norm(closing)) < 1e-6:
+        closing = np.array([0.0, 1.0, 0.0])
+    closing /= np.linalg.norm(closing)
+    return Pose3(np.column_stack([a, closing, np.cross(a, closing)]), p)
+
+
+def _look_and_segment(
+    world: WorldModel,
+    name: str,
+    ik_check: Callable[[Pose3], bool],
+    config: OKRobotConfig,
+    deadline: Deadline,
+) -> tuple[ObjectAnchor | None, dict[str, object]]:
+    """Point the camera at ``name``'s anchor (when IK allows) and segment it in a fresh frame."""
+    info: dict[str, object] = {}
+    target = world.target_xyz(name)
+    if target is not None and world.anchors is not None:
+        T_look = look_pose(world.arm_base().inverse().apply(target), config)
+        if ik_check(T_look):
+            result = world.robot.move_to(T_look, timeout_s=world.config.arm_timeout_s)
+            info["look"] = result.status.value
+        else:
+            info["look"] = "ik_infeasible"
+    anchor = None
+    for _ in range(world.config.confirm_frames):
+        deadline.check()
+        world.perceive()
+        anchor = world.anchor_of(name)
+        snapshot = world.anchors
+        if anchor is not None and snapshot is not None and anchor.last_seen >= snapshot.t:
+            return anchor, info
+    return None, info
+
+
 def _loaded(world: WorldModel, current_a: float, width_m: float) -> bool:
     th = world.evaluator.thresholds
     return bool(current_a >= th.loaded_current_a and width_m >= th.min_closed_width_m)
@@ -704,8 +767,9 @@ def _loaded(world: WorldModel, current_a: float, width_m: float) -> bool:
 class OKRobotGrasp(Primitive):
     """One grasp attempt chosen by OK-Robot's rule (mask filter, ``score - 0.1 angle**4``).
 
-    The grasp frame is the first of up to ``confirm_frames`` frames (the agent's perception
-    setting) in which the target is detected; proposals come from one call of the shared proposer
+    The camera is first pointed at the target (:func:`look_pose`, as OK-Robot points its camera
+    before the grasp image); the grasp frame is the first of up to ``confirm_frames`` frames (the
+    agent's perception setting) in which the target is detected; proposals come from one call of the shared proposer
     on the target's segment in that frame; the best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
     (open, pre-grasp, grasp, close, lift, stow). Success needs ``holding`` re-anchored.
 
@@ -734,29 +798,19 @@ class OKRobotGrasp(Primitive):
         """Rank, check and execute one grasp of ``args[0]``."""
         (name,) = args
         cfg = self.config
-        anchor = None
-        for _ in range(cfg.confirm_frames):
-            deadline.check()
-            world.perceive()
-            anchor = world.anchor_of(name)
-            snapshot = world.anchors
-            if anchor is not None and snapshot is not None and anchor.last_seen >= snapshot.t:
-                break
+        world.perceive()
+        anchor, look = _look_and_segment(world, name, self.ik_check, self.okrobot, deadline)
         obs = world.observation
-        if (
-            anchor is None
-            or obs is None
-            or world.anchors is None
-            or anchor.last_seen < world.anchors.t
-        ):
+        if anchor is None or obs is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.TARGET_NOT_DETECTED,
                     action,
-                    {},
+                    look,
                     f"{name!r} not detected in the grasp frame",
                     world.t_last,
-                )
+                ),
+                **look,
             )
         proposals = world.robot.propose(anchor.points_world)
         ranking = okrobot_grasp_ranking(
@@ -767,6 +821,7 @@ class OKRobotGrasp(Primitive):
             angle_weight=self.okrobot.angle_weight,
         )
         info: dict[str, object] = {
+            **look,
             "target_xyz": anchor.centroid.tolist(),
             "candidates": len(proposals),
             "in_mask": int(np.count_nonzero(ranking.in_mask)),
@@ -909,16 +964,17 @@ class OKRobotPlace(Primitive):
                     world.t_last,
                 )
             )
-        box = world.anchor_of(container)
+        box, look = _look_and_segment(world, container, self.ik_check, self.okrobot, deadline)
         if box is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.TARGET_NOT_DETECTED,
                     action,
-                    {},
-                    f"receptacle {container!r} not detected",
+                    look,
+                    f"receptacle {container!r} not detected in the place frame",
                     world.t_last,
-                )
+                ),
+                **look,
             )
         pose = world.robot.pose()
         drop = okrobot_place_point(
@@ -930,6 +986,7 @@ class OKRobotPlace(Primitive):
             T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
         )
         info: dict[str, object] = {
+            **look,
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
