@@ -71,3 +71,13 @@ def test_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     missing = str(tmp_path / "missing.npz")
     assert command.main(["--robot", "go2_arx", "--out", out, "--samples-in", missing]) == 2
     assert not (tmp_path / "s.json").exists()
+
+
+def test_dispatch_through_the_anchor_cli(tmp_path: Path) -> None:
+    cli = pytest.importorskip("anchor.cli")
+    try:
+        cli.build_parser()
+    except ImportError as exc:  # another subcommand's module is not there yet
+        pytest.skip(f"anchor CLI incomplete: {exc}")
+    out = str(tmp_path / "s.json")
+    assert cli.main(["fit-shell", "--robot", "go2_arx", "--out", out, "--mu-threshold", "2"]) == 2
