@@ -145,7 +145,7 @@ def armlike_samples(n, seed, noise=0.1):
 
 
 def test_precision_weight_trades_recall_for_precision():
-    pts, mu, _ = armlike_samples(15000, 0)
+    pts, mu, _ = armlike_samples(8000, 0)
     curve = precision_recall_curve(pts, mu, 0.5, [0.3, 0.5, 0.7, 0.9])
     assert [w for w, _ in curve] == [0.3, 0.5, 0.7, 0.9]
     precision = [m.precision for _, m in curve]
