@@ -195,6 +195,7 @@ class HouseholdSim:
             s.depth_max_m,
         )
         self._rays_cam = self.intrinsics.ray_directions()
+        self._units_cam = self._rays_cam / np.linalg.norm(self._rays_cam, axis=1, keepdims=True)
         self._lidar_dirs = lidar_directions(s)
         self._next_log = 0.0
         self._robot: Robot | None = None
@@ -506,7 +507,7 @@ class HouseholdSim:
             self.settings,
             self._rng_depth,
             self._frame_id,
-            self._rays_cam,
+            self._units_cam,
         )
         self._renders = {k: v for k, v in self._renders.items() if k > self._frame_id - 4}
         self._renders[self._frame_id] = r

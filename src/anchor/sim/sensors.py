@@ -92,7 +92,7 @@ class DepthRender:
 def _cast_pixels(
     world: SimWorld,
     T_world_camera: Pose3,
-    rays_cam: FloatArray,
+    units_cam: FloatArray,
     pix: IntArray,
     settings: SimSettings,
     rng: np.random.Generator,
@@ -100,11 +100,9 @@ def _cast_pixels(
     track: tuple[int, ...] = (),
     cone: tuple[FloatArray, float] | None = None,
 ) -> tuple[FloatArray, IntArray, dict[int, IntArray]]:
-    rays = rays_cam[pix]
-    norms = np.linalg.norm(rays, axis=1)
-    dirs_cam = rays / norms[:, None]
+    dirs_cam = units_cam[pix]
     dirs_world = dirs_cam @ T_world_camera.rotation.T
-    max_t = settings.depth_max_m * float(norms.max())
+    max_t = settings.depth_max_m / float(dirs_cam[:, 2].min())
     hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=track, cone=cone)
     z = hits.distance_m * dirs_cam[:, 2]
     valid = np.isfinite(z) & (z <= settings.depth_max_m)
@@ -124,7 +122,7 @@ def render_depth(
     settings: SimSettings,
     rng: np.random.Generator,
     frame_id: int,
-    rays_cam: FloatArray,
+    units_cam: FloatArray,
 ) -> DepthRender:
     """Ray-cast one depth frame: a coarse grid over the image plus full-resolution object ROIs.
 
@@ -141,7 +139,7 @@ def render_depth(
         settings: Noise and sampling settings.
         rng: Noise generator.
         frame_id: Frame number.
-        rays_cam: ``intr.ray_directions()`` (cached by the caller).
+        units_cam: ``intr.ray_directions()`` normalised to unit length (cached by the caller).
     """
     H, W = intr.height, intr.width
     stride = max(1, settings.depth_coarse_stride)
@@ -151,10 +149,10 @@ def render_depth(
     depth = np.zeros(H * W)
     owner = np.full(H * W, -1, dtype=np.int64)
     z_axis = np.ascontiguousarray(T_world_camera.rotation[:, 2])
-    corner = rays_cam[0] / np.linalg.norm(rays_cam[0])
+    corner = units_cam[0]
     half_fov = float(np.arccos(np.clip(corner[2], -1.0, 1.0)))
     d, o, _ = _cast_pixels(
-        world, T_world_camera, rays_cam, coarse, settings, rng, cone=(z_axis, half_fov + 1e-3)
+        world, T_world_camera, units_cam, coarse, settings, rng, cone=(z_axis, half_fov + 1e-3)
     )
     depth[coarse], owner[coarse] = d, o
     T_cw = T_world_camera.inverse()
@@ -186,7 +184,7 @@ def render_depth(
             spread + 0.02,
         )
         d, o, free = _cast_pixels(
-            world, T_world_camera, rays_cam, pix, settings, rng, track=(obj.index,), cone=cone
+            world, T_world_camera, units_cam, pix, settings, rng, track=(obj.index,), cone=cone
         )
         keep = d > 0.0
         depth[pix[keep]], owner[pix[keep]] = d[keep], o[keep]
