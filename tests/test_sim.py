@@ -393,3 +393,40 @@ def test_demo_rejects_unknown_instruction(capsys):
 
     assert main(["demo", "make me a sandwich", "--out", "/nonexistent/never"]) == 2
     assert "put the <object> in the <container>" in capsys.readouterr().err
+
+
+def test_sim_settings_load_from_yaml_and_reject_bad_values(tmp_path):
+    from anchor.config import load_config, save_config
+
+    path = tmp_path / "settings.yaml"
+    save_config(SimSettings(slip_rate_per_s=0.05, confusion=(("orange", "apple", 0.5),)), path)
+    loaded = load_config(SimSettings, path)
+    assert loaded.slip_rate_per_s == 0.05
+    assert loaded.confusions_for("orange") == {"apple": 0.5}
+    with pytest.raises(AnchorValueError, match="probability"):
+        SimSettings(grasp_success_max=1.5)
+    with pytest.raises(AnchorValueError, match="confusion"):
+        SimSettings(confusion=(("orange", "apple", 2.0),))
+
+
+def test_confusion_model_reports_look_alikes(office):
+    start = Pose2(6.8, 2.6, math.pi / 2)  # facing the apple on the dining table
+    always = SimSettings(
+        confusion=(("orange", "apple", 1.0),), detect_recall_max=1.0, detect_half_range_m=100.0
+    )
+    never = SimSettings(confusion=(), detect_recall_max=1.0, detect_half_range_m=100.0)
+    obs = HouseholdSim(office, always, seed=0, start=start).robot().perception.observe(["orange"])
+    assert any(d.label == "orange" for d in obs.detections)  # the apple, mistaken
+    obs = HouseholdSim(office, never, seed=0, start=start).robot().perception.observe(["orange"])
+    assert not any(d.label == "orange" for d in obs.detections)
+
+
+def test_slip_rate_drops_object_in_transport(office):
+    sim = HouseholdSim(office, SimSettings(slip_rate_per_s=5.0), seed=0)
+    sim.held_object = "orange_1"
+    sim._T_ee_obj = sim.tcp_world().inverse() @ Pose3.from_translation(
+        sim.world.object("orange_1").center
+    )
+    sim.robot().base.navigate_to(Pose2(sim.true_base_pose.x + 0.5, sim.true_base_pose.y, 0.0))
+    assert sim.held_object is None
+    assert any(r.event == "slipped" for r in sim.step_log)
