@@ -125,10 +125,10 @@ def main(fast: bool = False, output: str | Path = "04_base_alignment.png") -> Re
     run = swarm.minimize(recorder, lower, upper, periodic_dims=(2,), seed=1)
     print(f"hand-run swarm: cost {run.cost:.4f} after {run.iterations} iterations")
 
-    n = 30 if fast else 60
+    n = 24 if fast else 60
     xs = np.linspace(lower[0], upper[0], n)
     ys = np.linspace(lower[1], upper[1], n)
-    J = landscape(objective, xs, ys, 8 if fast else 16)
+    J = landscape(objective, xs, ys, 6 if fast else 16)
 
     fig, ax = plt.subplots(figsize=(7, 6))
     mesh = ax.pcolormesh(xs, ys, np.log10(J + 1e-3), shading="auto", cmap="viridis")
