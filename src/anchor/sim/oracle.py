@@ -56,8 +56,10 @@ def _standoff(sim: HouseholdSim, object_id: str, distance_m: float | None) -> Po
         f = sim.scenario.furniture_by_id(support)
         normal = np.array([math.sin(f.yaw), -math.cos(f.yaw)])
         edge = 0.5 * float(f.size[1]) - float((obj.center[:2] - f.center) @ normal)
-    else:
-        normal = np.array([1.0, 0.0])
+    else:  # on the floor: approach from where the robot is
+        away = sim.true_base_pose.xy - obj.center[:2]
+        norm = float(np.linalg.norm(away))
+        normal = away / norm if norm > 1e-6 else np.array([1.0, 0.0])
         edge = obj.radius_xy
     if distance_m is None:
         distance_m = edge + 0.40
