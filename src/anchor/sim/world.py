@@ -312,8 +312,24 @@ class SimWorld:
         if self._body_key != key:
             self._body_mesh = trimesh.creation.box(extents=np.asarray(body_size, dtype=np.float64))
             self._body_key = key
-        T = pose.to_pose3().as_matrix()
-        T[:3, 3] += T[:3, :3] @ np.asarray(body_offset, dtype=np.float64)
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        off = np.asarray(body_offset, dtype=np.float64)
+        center = np.array([pose.x + c * off[0] - s * off[1], pose.y + s * off[0] + c * off[1]])
+        # broad phase: the body's bounding circle against every (yawed) static rectangle
+        d = center - self._static_centers[:, :2]
+        cy, sy = self._static_cs[:, 0], self._static_cs[:, 1]
+        local = np.stack([cy * d[:, 0] + sy * d[:, 1], -sy * d[:, 0] + cy * d[:, 1]], axis=1)
+        gap = np.linalg.norm(np.maximum(np.abs(local) - self._static_halves[:, :2], 0.0), axis=1)
+        if gap.size == 0 or float(gap.min()) > 0.5 * float(np.hypot(key[0], key[1])):
+            return False
+        T = np.array(
+            [
+                [c, -s, 0.0, center[0]],
+                [s, c, 0.0, center[1]],
+                [0.0, 0.0, 1.0, off[2]],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
         return bool(self._collision.in_collision_single(self._body_mesh, T))
 
     def arm_scene_collision(
