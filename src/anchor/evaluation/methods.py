@@ -8,6 +8,11 @@ seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
 * ``anchor`` — :class:`anchor.agent.AnchorAgent` with base alignment and hierarchical recovery;
 * ``anchor_no_align`` — the agent with ``AgentConfig(base_alignment=False)``;
 * ``anchor_no_recovery`` — the agent with ``AgentConfig(hierarchical_recovery=False)``.
+
+Success is judged by the simulator's ground truth when the episode ends (the target lies in the
+instructed container and is not held), not by the method's own verdict; the trace's end record
+keeps both (``success`` = ground truth, ``geometry.claimed_success`` = the method's verdict,
+``geometry.ground_truth`` = the ids and the container the target is in).
 """
 
 from __future__ import annotations
@@ -46,12 +51,13 @@ def scene_graph_factory(scenario: Any) -> Callable[[], SceneGraph]:
     return build
 
 
-def run_method(method: Method, spec: TrialSpec, settings: Any) -> Any:
+def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dict[str, Any]]:
     """Build the episode of ``spec`` with ``settings`` and run ``method`` on it.
 
     Returns:
-        The episode result (``success``, ``status``, ``trace``): an
-        :class:`anchor.agent.EpisodeResult`.
+        The episode result (an :class:`anchor.agent.EpisodeResult`: ``success``, ``status``,
+        ``trace``) and the simulator's ground truth at the end (``in_container``: the target
+        lies in the instructed container and is not held; ids and the held object).
     """
     from anchor.agent import AgentConfig, AnchorAgent
     from anchor.baselines.okrobot import OKRobotBaseline, OKRobotConfig
@@ -61,23 +67,37 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> Any:
 
     scenario = load_scenario(spec.scenario)
     setup = episode(scenario, spec.level, spec.seed, spec.category, settings=settings)
-    robot = setup.make_sim(settings).robot()
+    sim = setup.make_sim(settings)
+    robot = sim.robot()
     graphs = scene_graph_factory(setup.scenario)
     timeouts = AdapterTimeouts(*(BENCH_HOST_TIMEOUT_S,) * 4)
     if method is Method.OKROBOT:
-        return OKRobotBaseline(
+        result = OKRobotBaseline(
             robot,
             OKRobotConfig(seed=spec.seed),
             agent_config=AgentConfig(seed=spec.seed, adapter_timeouts=timeouts),
             scene_graph_factory=graphs,
         ).run(setup.instruction)
-    config = AgentConfig(
-        base_alignment=method is not Method.ANCHOR_NO_ALIGN,
-        hierarchical_recovery=method is not Method.ANCHOR_NO_RECOVERY,
-        seed=spec.seed,
-        adapter_timeouts=timeouts,
+    else:
+        config = AgentConfig(
+            base_alignment=method is not Method.ANCHOR_NO_ALIGN,
+            hierarchical_recovery=method is not Method.ANCHOR_NO_RECOVERY,
+            seed=spec.seed,
+            adapter_timeouts=timeouts,
+        )
+        agent = AnchorAgent(robot, config=config, scene_graph_factory=graphs)
+        result = agent.run(setup.instruction)
+    state = sim.state()
+    truth: dict[str, Any] = {
+        "target_id": setup.target_id,
+        "container_id": setup.container_id,
+        "container_of_target": state.container_of.get(setup.target_id),
+        "held": state.held,
+    }
+    truth["in_container"] = (
+        truth["container_of_target"] == setup.container_id and state.held != setup.target_id
     )
-    return AnchorAgent(robot, config=config, scene_graph_factory=graphs).run(setup.instruction)
+    return result, truth
 
 
 def run_trial(job: TrialJob) -> TrialOutcome:
@@ -102,8 +122,16 @@ def _run(
     from anchor.sim.settings import SimSettings
 
     settings = load_config(SimSettings, dict(settings_map))
-    result = run_method(Method(spec.method), spec, settings)
+    result, truth = run_method(Method(spec.method), spec, settings)
     records = tuple(rec.to_dict() for rec in result.trace)
     for rec in records:
         rec["episode"] = spec.key
-    return records, bool(result.success), str(getattr(result.status, "value", result.status))
+    success = bool(truth["in_container"])
+    end = records[-1]
+    end["geometry"] = {
+        **end.get("geometry", {}),
+        "ground_truth": truth,
+        "claimed_success": bool(result.success),
+    }
+    end["success"] = success
+    return records, success, str(getattr(result.status, "value", result.status))
