@@ -31,7 +31,6 @@ from scipy import ndimage
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, as_points
 from anchor.interfaces import Robot
-from anchor.predicates.state import ROBOT
 from anchor.primitives.context import (
     Deadline,
     Primitive,
@@ -771,7 +770,9 @@ class OKRobotGrasp(Primitive):
     before the grasp image); the grasp frame is the first of up to ``confirm_frames`` frames (the
     agent's perception setting) in which the target is detected; proposals come from one call of the shared proposer
     on the target's segment in that frame; the best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
-    (open, pre-grasp, grasp, close, lift, stow). Success needs ``holding`` re-anchored.
+    (open, pre-grasp, grasp, close, lift, stow). Open loop like OK-Robot: the only checks are the
+    gripper's own signals (closed on nothing: ``EMPTY_GRASP``; load lost while lifting: ``SLIP``);
+    ``holding`` is not re-anchored (that is ANCHOR's physically anchored check).
 
     Args:
         config: Primitive settings (shared with the agent: offsets, timeouts).
@@ -905,21 +906,7 @@ class OKRobotGrasp(Primitive):
                 ),
                 **info,
             )
-        state = world.refresh(1)
-        if state.holds("holding", ROBOT, name):
-            return PrimitiveResult.success(f"holding {name}", **info)
-        evidence = state.why("holding", ROBOT, name)
-        note = evidence.note if evidence is not None else "no evidence"
-        return PrimitiveResult.failed(
-            Failure(
-                FailureKind.SLIP,
-                action,
-                {"note": note},
-                f"holding not confirmed: {note}",
-                world.t_last,
-            ),
-            **info,
-        )
+        return PrimitiveResult.success(f"gripper loaded after lifting {name}", **info)
 
 
 class OKRobotPlace(Primitive):
