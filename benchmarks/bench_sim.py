@@ -30,7 +30,8 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from anchor.sim import load_scenario  # noqa: E402
+from anchor.interfaces import Robot  # noqa: E402
+from anchor.sim import HouseholdSim, load_scenario  # noqa: E402
 from anchor.sim.levels import EpisodeSetup, episode  # noqa: E402
 
 PARTS: dict[str, tuple[str, str]] = {
@@ -54,10 +55,44 @@ def _cumulative(stats: pstats.Stats, file_suffix: str, func: str) -> float:
     return total
 
 
+ADAPTER_TIME: dict[str, float] = {}
+"""Wall time spent inside each robot adapter method (all threads) [s]."""
+
+
+def _timed_robot(sim: HouseholdSim) -> Robot:
+    """The simulator's robot with every adapter method timed into ADAPTER_TIME."""
+    robot = sim.robot()
+    methods = {
+        robot.base: ("navigate_to", "pose", "stop"),
+        robot.arm: ("move_to", "home", "open_gripper", "close_gripper", "gripper"),
+        robot.perception: ("observe",),
+        robot.grasps: ("propose",),
+    }
+    for obj, names in methods.items():
+        for name in names:
+            fn = getattr(obj, name)
+
+            def wrapped(
+                *a: object,
+                _fn: Callable[..., object] = fn,
+                _key: str = f"{type(obj).__name__}.{name}",
+                **k: object,
+            ) -> object:
+                t0 = time.perf_counter()
+                try:
+                    return _fn(*a, **k)
+                finally:
+                    ADAPTER_TIME[_key] = ADAPTER_TIME.get(_key, 0.0) + time.perf_counter() - t0
+
+            setattr(obj, name, wrapped)
+    return robot
+
+
 def run_scripted(setup: EpisodeSetup) -> tuple[bool, float]:
     from anchor.sim.oracle import run_scripted_episode
 
     sim = setup.make_sim()
+    _timed_robot(sim)
     out = run_scripted_episode(sim, setup)
     return out.success, sim.time_s
 
@@ -68,7 +103,7 @@ def run_agent(setup: EpisodeSetup) -> tuple[bool, float]:
 
     sim = setup.make_sim()
     agent = AnchorAgent(
-        sim.robot(),
+        _timed_robot(sim),
         config=AgentConfig(seed=setup.seed),
         scene_graph_factory=scene_graph_factory(setup.scenario),
     )
@@ -83,6 +118,7 @@ def bench_driver(
     profile: bool,
 ) -> None:
     fn(setups[0])  # warm-up: imports, URDF, caches
+    ADAPTER_TIME.clear()
     walls, sims, ok = [], [], 0
     for s in setups:
         t0 = time.perf_counter()
@@ -108,11 +144,19 @@ def bench_driver(
         f"   simulated time  : median {statistics.median(sims):.1f} s; task success {ok}/{len(setups)}"
     )
     print(f"   real-time factor: {statistics.median(sims) / statistics.median(walls):.0f}x")
+    inside = sum(ADAPTER_TIME.values())
+    print(
+        f"   inside the robot adapters (the simulator's cost): {inside:.2f} s of {sum(walls):.2f} s"
+        f" ({100.0 * inside / sum(walls):.0f} %), per episode {inside / len(setups):.2f} s:"
+    )
+    for key, value in sorted(ADAPTER_TIME.items(), key=lambda kv: -kv[1])[:6]:
+        print(f"     {key:<40} {value / len(setups):6.3f} s per episode")
     if prof is not None:
         stats = pstats.Stats(prof)
         total = t_prof
-        print(f"   profile ({total:.1f} s profiled; cumulative time and share; parts overlap:")
-        print("   observe() includes the depth render, detection and lidar lines):")
+        print(f"   profile ({total:.1f} s profiled, main thread only; cumulative time and share;")
+        print("   parts overlap: observe() includes the depth render, detection and lidar lines;")
+        print("   the agent calls adapters from guard threads, which cProfile does not see):")
         for label, (suffix, func) in PARTS.items():
             t = _cumulative(stats, suffix, func)
             print(f"     {label:<40} {t:7.2f} s  {100.0 * t / total:5.1f} %")
