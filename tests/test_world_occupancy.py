@@ -236,3 +236,11 @@ def test_traversal_covers_every_cell_a_dense_sampling_visits(x0, y0, x1, y1):
     t = np.clip(((centres - [x0, y0]) @ d) / L2, 0, 1) if L2 > 0 else np.zeros(len(centres))
     dist = np.linalg.norm(centres - ([x0, y0] + t[:, None] * d), axis=1)
     assert np.all(dist <= 0.5 * math.sqrt(2) / 2 + 1e-9)
+
+
+def test_traversal_through_a_grid_vertex_enters_the_diagonal_cell():
+    # regression: a diagonal ray starting on a vertex crossed both boundaries at once and the
+    # diagonal cell (1, 1) was never reported
+    g = OccupancyGrid(0.5, (0.0, 0.0), (21, 21), grow=False)
+    got = {tuple(c) for c in g._traverse(np.array([1.0, 1.0]), np.array([[0.0, 0.0]])).tolist()}
+    assert (1, 1) in got

@@ -370,7 +370,10 @@ class OccupancyGrid:
             along = np.where(positive, line, line - 1)
             lo = np.minimum(s[other], c[ray, other])
             hi = np.maximum(s[other], c[ray, other])
-            across = np.clip(np.floor(u[other] + t * d[ray, other]).astype(np.int64), lo, hi)
+            # the cell entered just after the crossing: nudging t past it resolves exact corner
+            # crossings (a diagonal ray through a grid vertex enters the diagonal cell)
+            t_in = np.minimum(t + 1e-9, 1.0)
+            across = np.clip(np.floor(u[other] + t_in * d[ray, other]).astype(np.int64), lo, hi)
             col, row = (along, across) if axis == 0 else (across, along)
             keep = (col != c[ray, 0]) | (row != c[ray, 1])
             parts.append(np.stack([row[keep], col[keep]], axis=1))
