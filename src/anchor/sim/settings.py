@@ -55,7 +55,7 @@ class SimSettings:
     """Depth image width [px] (the D435i's 640-wide stream)."""
     depth_height_px: int = 384
     """Depth image height [px] (87 x 58 degrees at square pixels)."""
-    depth_coarse_stride: int = 5
+    depth_coarse_stride: int = 6
     """The whole image is ray-cast at every n-th pixel (rows and columns) [px] ..."""
     depth_roi_max_rays: int = 2500
     """... and each object's projected box at full resolution, at most this many rays [-]."""
