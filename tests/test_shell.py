@@ -239,3 +239,27 @@ def test_soft_membership_is_half_on_boundary(shell, seed):
     far_inner = shell.d_in(pts) > 10.0
     sel = on_outer & far_inner
     np.testing.assert_allclose(shell.soft_membership(pts[sel], 1e3), 0.5, atol=1e-6)
+
+
+def test_batched_membership_matches_per_pose_transform():
+    from anchor.geometry import Pose2, Pose3
+    from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
+
+    shell = DualEllipsoidShell(
+        Ellipsoid.from_axes((0.2, 0.0, 0.1), (0.7, 0.6, 0.5)),
+        Ellipsoid.from_axes((0.0, 0.05, 0.0), (0.2, 0.25, 0.3)),
+    )
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-1.5, 1.5, (200, 3))
+    mount = Pose3.from_translation((0.0, 0.0, 0.35))
+    poses = [Pose2(*rng.uniform(-1, 1, 2), rng.uniform(-3, 3)).to_pose3() @ mount for _ in range(7)]
+    T = np.stack([p.as_matrix() for p in poses])
+    soft = shell.soft_membership_batch(pts, T, 8.0)
+    hard = shell.contains_batch(pts, T)
+    assert soft.shape == hard.shape == (7, 200)
+    for k, pose in enumerate(poses):
+        local = pose.inverse().apply(pts)
+        np.testing.assert_allclose(soft[k], shell.soft_membership(local, 8.0), atol=1e-12)
+        np.testing.assert_array_equal(hard[k], shell.contains(local))
+    with pytest.raises(AnchorValueError):
+        shell.contains_batch(pts, np.full((2, 4, 4), np.nan))

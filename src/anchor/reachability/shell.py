@@ -180,6 +180,53 @@ class DualEllipsoidShell:
             value = value * expit(alpha * (self.inner.distance(pts) - 1.0))
         return np.asarray(value, dtype=np.float64)
 
+    def soft_membership_batch(
+        self, points_world: ArrayLike, T_world_armbase: ArrayLike, alpha: float
+    ) -> FloatArray:
+        """Eq. (9)'s soft membership of world points for a batch of arm-base poses.
+
+        Args:
+            points_world: ``(N, 3)`` points in the world frame [m].
+            T_world_armbase: ``(P, 4, 4)`` homogeneous arm-base poses in the world frame.
+            alpha: Sigmoid sharpness (> 0).
+
+        Returns:
+            ``(P, N)`` memberships in (0, 1); row ``k`` equals
+            ``soft_membership(T_k^-1 points_world, alpha)``.
+        """
+        if not (math.isfinite(alpha) and alpha > 0.0):
+            raise AnchorValueError(f"alpha must be a positive finite number, got {alpha}")
+        local = self._points_in_armbase(points_world, T_world_armbase)
+        value = expit(alpha * (1.0 - self.outer.distance(local)))
+        if self.inner is not None:
+            value = value * expit(alpha * (self.inner.distance(local) - 1.0))
+        return np.asarray(value, dtype=np.float64)
+
+    def contains_batch(
+        self, points_world: ArrayLike, T_world_armbase: ArrayLike
+    ) -> NDArray[np.bool_]:
+        """Hard membership ``(P, N)`` of world points for a batch of ``(P, 4, 4)`` arm-base poses."""
+        local = self._points_in_armbase(points_world, T_world_armbase)
+        inside = self.outer.distance(local) <= 1.0
+        if self.inner is not None:
+            inside &= self.inner.distance(local) >= 1.0
+        return np.asarray(inside, dtype=np.bool_)
+
+    @staticmethod
+    def _points_in_armbase(points_world: ArrayLike, T_world_armbase: ArrayLike) -> FloatArray:
+        pts = as_points(points_world, "points_world")
+        T = np.asarray(T_world_armbase, dtype=np.float64)
+        if T.ndim == 2:
+            T = T[None]
+        if T.ndim != 3 or T.shape[1:] != (4, 4) or not np.all(np.isfinite(T)):
+            raise AnchorValueError(
+                f"T_world_armbase must be finite (P, 4, 4) poses, got shape {T.shape}"
+            )
+        rot = T[:, :3, :3]
+        trans = T[:, :3, 3]
+        # p_armbase = R^T (p_world - t), for every pose: (P, N, 3)
+        return np.asarray(np.einsum("pji,pnj->pni", rot, pts[None, :, :] - trans[:, None, :]))
+
     def transformed(self, T_new_armbase: Pose3) -> DualEllipsoidShell:
         """The shell expressed in another frame, e.g. the world for a given arm-base pose."""
         return DualEllipsoidShell(
