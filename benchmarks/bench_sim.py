@@ -126,6 +126,7 @@ def bench_driver(
         walls.append(time.perf_counter() - t0)
         sims.append(sim_t)
         ok += int(success)
+    adapter_time = dict(ADAPTER_TIME)
     prof = None
     if profile:  # a second, profiled pass (cProfile slows the run down)
         prof = cProfile.Profile()
@@ -144,12 +145,12 @@ def bench_driver(
         f"   simulated time  : median {statistics.median(sims):.1f} s; task success {ok}/{len(setups)}"
     )
     print(f"   real-time factor: {statistics.median(sims) / statistics.median(walls):.0f}x")
-    inside = sum(ADAPTER_TIME.values())
+    inside = sum(adapter_time.values())
     print(
         f"   inside the robot adapters (the simulator's cost): {inside:.2f} s of {sum(walls):.2f} s"
         f" ({100.0 * inside / sum(walls):.0f} %), per episode {inside / len(setups):.2f} s:"
     )
-    for key, value in sorted(ADAPTER_TIME.items(), key=lambda kv: -kv[1])[:6]:
+    for key, value in sorted(adapter_time.items(), key=lambda kv: -kv[1])[:6]:
         print(f"     {key:<40} {value / len(setups):6.3f} s per episode")
     if prof is not None:
         stats = pstats.Stats(prof)
