@@ -13,6 +13,7 @@ adapter waits on :attr:`HouseholdSim.clock`. Everything random draws from genera
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ from anchor.sim.scenario import Scenario
 from anchor.sim.sensors import DepthRender, lidar_directions, render_depth, simulate_detections
 from anchor.sim.settings import SimSettings
 from anchor.sim.world import SimWorld
+from anchor.types import CameraSpec
 
 __all__ = ["HouseholdSim", "SimClock", "SimState", "StepRecord"]
 
@@ -155,7 +157,18 @@ class HouseholdSim:
             self._rng_arm,
         ) = (np.random.default_rng(s) for s in streams)
         self.world = SimWorld(scenario)
-        self.model = robot_model()
+        s = self.settings
+        # the robot model describes the camera the simulator renders (the D435i's 87 x 58 degree
+        # depth field of view), so frustum tests in the agent agree with what is seen
+        self.model = dataclasses.replace(
+            robot_model(),
+            camera=CameraSpec(
+                math.radians(s.depth_hfov_deg),
+                math.radians(s.depth_vfov_deg),
+                s.depth_min_m,
+                s.depth_max_m,
+            ),
+        )
         self.arm_model = arm_model()
         self.time_s = 0.0
         self.true_base_pose: Pose2 = start if start is not None else scenario.robot_start
