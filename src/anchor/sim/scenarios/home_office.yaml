@@ -1,5 +1,11 @@
 # The home office of the paper's experiments (§IV-A), re-created: an office and a living/kitchen
 # room joined by a door.
+# Furniture is sized for the reference robot, a Go2 quadruped whose X5 arm's shoulder sits 0.45 m
+# above the floor and whose arm base is over the chassis centre, 0.40 m (footprint radius) behind
+# its bumper: it works on low surfaces (coffee and side tables, a low desk and cabinet, 0.40-0.45 m;
+# bookshelf boards at 0.38 and 0.75 m). The operable region of the shipped shell (mu >= 0.3) ends
+# about 0.74 m above the floor and, 0.45-0.5 m out from the arm base, about 0.55 m above it, so
+# 0.72-0.9 m desks and counters would leave every target out of reach of any base pose.
 name: home_office
 rooms:
   - {id: office, box: [0.0, 0.0, 5.0, 4.5]}
@@ -19,12 +25,12 @@ walls:
   - {id: door_south, start: [5.0, 0.0], end: [5.0, 1.5]}
   - {id: door_north, start: [5.0, 2.6], end: [5.0, 4.5]}
 furniture:
-  - {id: desk, kind: desk, center: [2.0, 4.1], yaw: 0.0, size: [1.6, 0.7, 0.72], region: desk_area}
+  - {id: desk, kind: desk, center: [2.0, 4.1], yaw: 0.0, size: [1.6, 0.7, 0.45], region: desk_area}
   - {id: bookshelf, kind: shelf, center: [0.26, 1.6], yaw: 1.5707963, size: [1.0, 0.4, 1.1], levels: [0.38, 0.75], region: bookshelf_area}
-  - {id: side_table, kind: table, center: [4.3, 0.36], yaw: 3.1415927, size: [0.9, 0.6, 0.55], region: side_table_area}
-  - {id: coffee_table, kind: table, center: [7.6, 2.2], yaw: 0.0, size: [1.2, 0.6, 0.45], region: lounge_area}
-  - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.72], region: dining_area}
-  - {id: kitchen_counter, kind: counter, center: [9.64, 2.5], yaw: -1.5707963, size: [2.4, 0.6, 0.9], region: kitchen_area}
+  - {id: side_table, kind: table, center: [4.3, 0.36], yaw: 3.1415927, size: [0.9, 0.6, 0.45], region: side_table_area}
+  - {id: coffee_table, kind: table, center: [7.6, 2.2], yaw: 0.0, size: [1.2, 0.6, 0.40], region: lounge_area}
+  - {id: dining_table, kind: table, center: [7.0, 4.04], yaw: 0.0, size: [1.4, 0.8, 0.45], region: dining_area}
+  - {id: kitchen_counter, kind: counter, center: [9.64, 2.5], yaw: -1.5707963, size: [2.4, 0.6, 0.45], region: kitchen_area}
 objects:
   - {id: orange_1, category: orange, support: side_table, xy: [4.1, 0.597]}
   - {id: apple_1, category: apple, support: dining_table, xy: [6.8, 3.70]}

@@ -1,4 +1,6 @@
 # The laboratory of the paper's experiments (§IV-A), re-created: two bays joined by an opening.
+# Work surfaces are sized for the reference robot (Go2 + X5, shoulder 0.45 m above the floor):
+# benches, desk and counter 0.42-0.45 m, shelf boards at 0.4 and 0.75 m (see home_office.yaml).
 name: lab
 rooms:
   - {id: lab_west, box: [0.0, 0.0, 4.0, 6.0]}
@@ -17,11 +19,11 @@ walls:
   - {id: partition_south, start: [4.0, 0.0], end: [4.0, 3.6]}
   - {id: partition_north, start: [4.0, 4.8], end: [4.0, 6.0]}
 furniture:
-  - {id: workbench, kind: table, center: [2.0, 5.55], yaw: 0.0, size: [2.0, 0.8, 0.62], region: workbench_area}
+  - {id: workbench, kind: table, center: [2.0, 5.55], yaw: 0.0, size: [2.0, 0.8, 0.45], region: workbench_area}
   - {id: shelf, kind: shelf, center: [0.26, 2.5], yaw: 1.5707963, size: [1.2, 0.4, 1.1], levels: [0.4, 0.75], region: storage_area}
-  - {id: desk, kind: desk, center: [6.0, 0.41], yaw: 3.1415927, size: [1.6, 0.7, 0.72], region: desk_area}
-  - {id: island, kind: table, center: [5.9, 4.0], yaw: 0.0, size: [1.2, 0.8, 0.62], region: island_area}
-  - {id: counter, kind: counter, center: [7.64, 3.6], yaw: -1.5707963, size: [2.0, 0.6, 0.9], region: counter_area}
+  - {id: desk, kind: desk, center: [6.0, 0.41], yaw: 3.1415927, size: [1.6, 0.7, 0.45], region: desk_area}
+  - {id: island, kind: table, center: [5.9, 4.0], yaw: 0.0, size: [1.2, 0.8, 0.42], region: island_area}
+  - {id: counter, kind: counter, center: [7.64, 3.6], yaw: -1.5707963, size: [2.0, 0.6, 0.45], region: counter_area}
 objects:
   - {id: orange_1, category: orange, support: workbench, xy: [1.6, 5.21]}
   - {id: apple_1, category: apple, support: workbench, xy: [2.5, 5.21]}
