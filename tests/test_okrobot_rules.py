@@ -100,11 +100,24 @@ def test_diagonal_clearance_term() -> None:
 def test_start_outside_and_boxed_in() -> None:
     grid = OccupancyArray(np.zeros((5, 5), np.int8), (0.0, 0.0))
     assert okrobot_endpoint(grid, (-3.0, 0.0), (0.2, 0.2)).status is EndpointStatus.START_OUTSIDE
-    cells = np.full((5, 5), OCCUPIED, np.int8)
-    cells[2, 2] = FREE
-    boxed = okrobot_endpoint(OccupancyArray(cells, (0.0, 0.0)), centre(2, 2), (0.0, 0.0))
+    cells = np.full((9, 9), OCCUPIED, np.int8)
+    cells[4, 4] = FREE  # inflation blocks the robot's own cell too
+    boxed = okrobot_endpoint(OccupancyArray(cells, (0.0, 0.0)), centre(4, 4), (0.0, 0.0))
     assert boxed.status is EndpointStatus.NO_CANDIDATE
     assert boxed.pose is None and not boxed.ok
+    cells = np.full((9, 9), UNKNOWN, np.int8)
+    cells[4, 4] = FREE  # unknown is not inflated: the robot's cell is the only candidate
+    alone = okrobot_endpoint(OccupancyArray(cells, (0.0, 0.0)), centre(4, 4), (0.0, 0.0))
+    assert alone.cell == (4, 4) and alone.n_reachable == 1
+
+
+def test_robot_inside_an_inflation_band_can_drive_out() -> None:
+    cells = np.zeros((15, 15), np.int8)
+    cells[7, 0:6] = OCCUPIED  # a wall stub; the robot stands 1 cell from it, inside the band
+    grid = OccupancyArray(cells, (0.0, 0.0))
+    result = okrobot_endpoint(grid, centre(8, 2), centre(12, 10))
+    assert result.ok and result.cell is not None
+    assert result.cell != (8, 2)
 
 
 def test_bad_grids_are_rejected() -> None:
@@ -131,6 +144,9 @@ def brute_force_endpoint(cells: np.ndarray, start: tuple[int, int], target: tupl
                 for cc in range(w):
                     if cells[rr, cc] == OCCUPIED and (rr - r) ** 2 + (cc - c) ** 2 <= 4:
                         blocked[r, c] = True
+    escape = {
+        (r, c) for r in range(h) for c in range(w) if (r - start[0]) ** 2 + (c - start[1]) ** 2 <= 4
+    }
     seen = {start}
     queue = deque([start])
     while queue:
@@ -138,7 +154,8 @@ def brute_force_endpoint(cells: np.ndarray, start: tuple[int, int], target: tupl
         for dr in (-1, 0, 1):
             for dc in (-1, 0, 1):
                 n = (r + dr, c + dc)
-                if 0 <= n[0] < h and 0 <= n[1] < w and n not in seen and not blocked[n]:
+                inside = 0 <= n[0] < h and 0 <= n[1] < w
+                if inside and n not in seen and (not blocked[n] or n in escape):
                     seen.add(n)
                     queue.append(n)
     best, best_cell = math.inf, None

@@ -172,13 +172,18 @@ def blocked_cells(grid: OccupancyArray, inflation_cells: int = 2) -> NDArray[np.
 
 
 def reachable_free_cells(
-    blocked: NDArray[np.bool_], start_cell: tuple[int, int]
+    blocked: NDArray[np.bool_], start_cell: tuple[int, int], escape_cells: int = 0
 ) -> NDArray[np.bool_]:
-    """Free cells 8-connected to ``start_cell`` (the start is treated as free: the robot is there).
+    """Cells 8-connected to ``start_cell`` through free cells.
+
+    The robot's own cell, and every cell within ``escape_cells`` of it, count as passable: the
+    robot is there, and a robot standing inside an obstacle's inflation band can still drive out
+    of it.
 
     Args:
         blocked: ``(H, W)`` mask of cells that cannot be entered.
         start_cell: (row, col) of the robot; outside the array gives no reachable cell.
+        escape_cells: Radius [cells] of the passable disk about the start.
 
     Returns:
         ``(H, W)`` mask of the reachable cells, the start cell included.
@@ -188,7 +193,8 @@ def reachable_free_cells(
     if not (0 <= r < h and 0 <= c < w):
         return np.zeros_like(blocked, dtype=bool)
     free = ~blocked
-    free[r, c] = True
+    rows, cols = np.ogrid[0:h, 0:w]
+    free |= (rows - r) ** 2 + (cols - c) ** 2 <= escape_cells**2
     labels, _ = ndimage.label(free, structure=_NEIGHBOURS_8)
     return np.asarray(labels == labels[r, c])
 
@@ -275,7 +281,8 @@ def okrobot_endpoint(
     """OK-Robot's navigation endpoint for reaching ``target_xy`` (its ``get_end_xy`` rule).
 
     Candidates are the free cells 8-connected to the robot after inflating obstacles by
-    ``inflation_cells`` and treating unknown cells as occupied; each is scored s1 + s2 + s3 (see
+    ``inflation_cells`` and treating unknown cells as occupied (the robot may leave an inflation
+    band it stands in: cells within ``inflation_cells`` of it are passable, not candidates); each is scored s1 + s2 + s3 (see
     :func:`okrobot_score_grid`) and the argmin wins (ties: the first in row-major order). The
     heading faces the target; the arm is front-mounted, so no extra quarter turn.
 
@@ -297,7 +304,7 @@ def okrobot_endpoint(
     h, w = grid.shape
     if not (0 <= start[0] < h and 0 <= start[1] < w):
         return _no_endpoint(EndpointStatus.START_OUTSIDE, 0)
-    reachable = reachable_free_cells(blocked, start)
+    reachable = reachable_free_cells(blocked, start, inflation_cells)
     candidates = reachable & ~blocked
     n = int(candidates.sum())
     if n == 0:
