@@ -315,3 +315,22 @@ def test_bench_paper_command_writes_report(tmp_path: Path, monkeypatch: pytest.M
     assert json.loads((tmp_path / "report.json").read_text())["results"] == report["results"]
     with pytest.raises(AnchorValueError, match="valid levels"):
         command.run(parser.parse_args(["paper", "--levels", "5", "--out", str(tmp_path)]))
+
+
+@pytest.mark.slow
+def test_real_trial_is_deterministic_and_judged_by_ground_truth() -> None:
+    from anchor.evaluation.calibration import settings_mapping
+    from anchor.evaluation.methods import run_trial
+
+    spec = trial_specs([Method.OKROBOT], (1,), 1, base_seed=0)[0]
+    job = TrialJob(spec, settings_mapping())
+    first, second = run_trial(job), run_trial(job)
+    assert first.status != "error", first.error
+    end = first.trace[-1]
+    assert end["kind"] == "end" and "ground_truth" in end["geometry"]
+    assert end["success"] == end["geometry"]["ground_truth"]["in_container"] == first.success
+
+    def strip(trace):
+        return [{k: v for k, v in r.items() if k not in ("wall", "timings")} for r in trace]
+
+    assert strip(first.trace) == strip(second.trace)
