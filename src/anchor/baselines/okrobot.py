@@ -16,6 +16,7 @@ description, not copied.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import time
@@ -570,6 +571,13 @@ class OKRobotConfig:
     """Look pose: TCP height above the target [m]."""
     look_z_range_m: tuple[float, float] = (0.25, 0.5)
     """Look pose: allowed TCP heights in the arm-base frame [m]."""
+    look_candidates: tuple[tuple[float, float], ...] = (
+        (0.15, 0.1),
+        (0.15, 0.25),
+        (0.25, 0.2),
+        (0.05, 0.3),
+    )
+    """(look_x_m, look_raise_m) pairs tried in order; the first IK-feasible look pose is used."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -748,12 +756,17 @@ def _look_and_segment(
     info: dict[str, object] = {}
     target = world.target_xyz(name)
     if target is not None and world.anchors is not None:
-        T_look = look_pose(world.arm_base().inverse().apply(target), config)
-        if ik_check(T_look):
-            result = world.robot.move_to(T_look, timeout_s=world.config.arm_timeout_s)
-            info["look"] = result.status.value
-        else:
-            info["look"] = "ik_infeasible"
+        target_armbase = world.arm_base().inverse().apply(target)
+        info["look"] = "ik_infeasible"
+        for x_m, raise_m in config.look_candidates:
+            T_look = look_pose(
+                target_armbase, dataclasses.replace(config, look_x_m=x_m, look_raise_m=raise_m)
+            )
+            if ik_check(T_look):
+                result = world.robot.move_to(T_look, timeout_s=world.config.arm_timeout_s)
+                info["look"] = result.status.value
+                if result.ok:
+                    break
     anchor = None
     for _ in range(world.config.confirm_frames):
         deadline.check()
@@ -1055,8 +1068,6 @@ class OKRobotBaseline:
         ik_check: Callable[[Pose3], bool] | None = None,
         thresholds: Thresholds | None = None,
     ) -> None:
-        import dataclasses
-
         from anchor.agent import AgentConfig as _AgentConfig
         from anchor.agent import AnchorAgent
 
