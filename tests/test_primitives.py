@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -60,6 +61,23 @@ def test_tilt_penalty_is_free_then_sharp():
     assert f[3] < 1e-6
 
 
+def test_tilt_penalty_keeps_level_approaches_and_penalises_oblique_and_rolled_ones():
+    approach = np.array([tilted(0)[:, 0], tilted(90)[:, 0], tilted(70)[:, 0], tilted(45)[:, 0]])
+    free, scale = math.radians(25), math.radians(8)
+    f = tilt_penalty(approach, free, scale, side_weight=0.5)
+    # top-down 1, level and 20 degrees down both within the free band of the horizontal: 0.5
+    assert f[:3] == pytest.approx([1.0, 0.5, 0.5])
+    # 45 degrees is 20 degrees past the free band of both: exp(-(20/8)^2)
+    assert f[3] == pytest.approx(math.exp(-((20 / 8) ** 2)))
+    # roll: a level approach whose closing axis tilts 30 degrees out of the horizontal plane
+    t = math.radians(30)
+    closing = np.array([[0.0, 1.0, 0.0], [0.0, math.cos(t), math.sin(t)]])
+    level = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    g = tilt_penalty(level, free, scale, 0.5, closing, math.radians(10))
+    assert g[0] == pytest.approx(0.5)
+    assert g[1] == pytest.approx(0.5 * math.exp(-((20 / 8) ** 2)))
+
+
 def test_eq11_prefers_consistent_upright_grasp_over_higher_raw_score():
     prev = cands(
         [top_down(0.0), tilted(60), top_down(1.0)],
@@ -72,7 +90,8 @@ def test_eq11_prefers_consistent_upright_grasp_over_higher_raw_score():
         [[0.005, 0, 0.5], [0, 0.005, 0.5], [0.2, 0.0, 0.5], [0.5, 0.5, 0.5]],
         [0.7, 0.99, 0.9, 1.0],
     )
-    s = score_grasps(curr, prev, CFG)
+    # the paper's top-down-only penalty (no level approaches): 60 degrees is steep
+    s = score_grasps(curr, prev, dataclasses.replace(CFG, side_grasp_weight=0.0))
     assert s.match.tolist() == [0.0, 1.0, 2.0, -1.0]
     assert s.score[3] == 0.0  # unmatched: dropped
     assert s.score[1] < 1e-6  # steep tilt sharply penalised despite the best raw score

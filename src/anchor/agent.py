@@ -657,13 +657,16 @@ class AnchorAgent:
         """``f(T_armbase_ee, obstacles_armbase (N, 3)) -> bool`` from the arm model, or ``None``.
 
         Solves IK for the pose and checks that the arm's links (the polyline through the chain's
-        joints, up to 5 cm before the TCP, sampled every 2 cm) keep ``link_radius`` = 4 cm from
-        every obstacle point (the latest depth cloud without the target).
+        joints up to the wrist, sampled every 2 cm) keep ``link_radius`` = 4 cm from every
+        obstacle point (the latest depth cloud without the target). The hand beyond the wrist
+        (housing and fingers) is checked by the grasp primitive's box model
+        (:func:`~anchor.primitives.grasp.hand_clear`), which knows its real width: a 4 cm tube
+        down to the TCP would reject every level grasp of a small object on a table.
         """
         arm = self._arm()
         if arm is None:
             return None
-        frames = [*arm.joint_names, arm.ee_frame]
+        frames = list(arm.joint_names)
 
         def clear(T: Pose3, obstacles: Any) -> bool:
             pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
@@ -674,12 +677,6 @@ class AnchorAgent:
                 return False
             placed = arm.frame_placements(ik.q, frames)
             chain = np.array([placed[f].translation for f in frames])
-            tip = chain[-1] - chain[-2]
-            length = float(np.linalg.norm(tip))
-            if length > 0.05:
-                chain[-1] = chain[-2] + tip * (length - 0.05) / length
-            else:
-                chain = chain[:-1]
             samples = [chain[:1]]
             for a, b in itertools.pairwise(chain):
                 n = max(1, math.ceil(float(np.linalg.norm(b - a)) / 0.02))

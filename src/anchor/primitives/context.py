@@ -61,7 +61,11 @@ class PrimitiveConfig:
     """Settings of the four primitives (units in each field)."""
 
     look_headings: int = 4
-    """obj_find: headings of a look-around at each viewpoint (evenly spaced over 360 deg)."""
+    """obj_find: minimum headings of a look-around at each viewpoint (evenly spaced over 360 deg;
+    more are used when the camera's FOV needs them, see ``look_overlap``)."""
+    look_overlap: float = 0.1
+    """obj_find: fraction of the horizontal FOV by which neighbouring look-around views overlap,
+    in [0, 1)."""
     confirm_frames: int = 3
     """Frames observed in place to stabilise a detected target (segmentation stability)."""
     frontier_min_size: int = 3
@@ -89,6 +93,34 @@ class PrimitiveConfig:
     min_score: float = 0.0
     """grasp: candidates scoring at or below this are discarded (0 keeps every consistent pair:
     F then only orders them, so a scene offering only side grasps still gets its best one)."""
+    roll_free_rad: float = math.radians(10.0)
+    """grasp, Eq. (11) F: elevation of the closing axis out of the horizontal plane tolerated
+    without penalty [rad] (beyond it F falls with ``tilt_scale_rad``)."""
+    side_grasp_weight: float = 0.5
+    """grasp, Eq. (11) F: weight of a level approach (horizontal within ``tilt_free_rad``, closing
+    across the object's side walls) relative to a top-down one, in [0, 1]; F = max(F_down,
+    weight * F_level). The two gravity-aligned approaches are both kept (a chassis-mounted arm
+    often cannot reach over a low table's object top-down); 0 gives the top-down-only penalty."""
+    finger_length_m: float = 0.0714
+    """grasp: finger pad length along the approach [m] (ARX X5 finger box)."""
+    finger_tip_m: float = 0.013
+    """grasp: how far the finger tips reach past the TCP along the approach [m] (X5: tips 0.158 m,
+    TCP 0.145 m from link6)."""
+    finger_thickness_m: float = 0.012
+    """grasp: finger thickness along the closing axis [m]."""
+    finger_height_m: float = 0.03
+    """grasp: finger height along the binormal [m]."""
+    palm_size_m: tuple[float, float, float] = (0.084, 0.174, 0.06)
+    """grasp: gripper housing box behind the fingers (approach, closing, binormal) [m] (X5 link6
+    2025 dual-rail gripper)."""
+    palm_offset_m: float = 0.061
+    """grasp: distance from the TCP back to the housing's front face [m]."""
+    fit_margin_m: float = 0.008
+    """grasp: the target's extent along the closing axis plus this must fit the open stroke [m]."""
+    hand_clearance_m: float = 0.01
+    """grasp: the hand boxes are grown by this much when counting obstacle points in them [m]."""
+    support_clearance_m: float = 0.003
+    """grasp: every hand-box corner must stay this far above the target's support surface [m]."""
     gripper_clearance_m: float = 0.04
     """grasp: radius of the capsule swept by the gripper body behind the TCP [m]."""
     gripper_length_m: float = 0.18
@@ -99,6 +131,11 @@ class PrimitiveConfig:
     """grasp/place: back-off along the approach axis before the final motion [m]."""
     lift_m: float = 0.10
     """grasp: lift after closing [m]."""
+    drop_pitches_rad: tuple[float, ...] = tuple(
+        math.radians(d) for d in (90.0, 70.0, 45.0, 20.0, 0.0)
+    )
+    """place: hand pitches tried for the drop pose, first IK-feasible wins [rad] (pi/2 = top-down,
+    0 = level)."""
     drop_clearance_m: float = 0.05
     """place: safety clearance of the held object above the container's surface [m]."""
     lidar_max_range_m: float = 8.0
@@ -113,6 +150,40 @@ class PrimitiveConfig:
     """obj_find: back-off distance after the base was stopped by contact [m]."""
 
     def __post_init__(self) -> None:
+        if not (
+            isinstance(self.side_grasp_weight, int | float) and 0.0 <= self.side_grasp_weight <= 1.0
+        ):
+            raise AnchorValueError(
+                f"PrimitiveConfig.side_grasp_weight must be in [0, 1], got {self.side_grasp_weight!r}"
+            )
+        if len(self.palm_size_m) != 3 or not all(
+            isinstance(v, int | float) and math.isfinite(v) and v > 0 for v in self.palm_size_m
+        ):
+            raise AnchorValueError(
+                f"PrimitiveConfig.palm_size_m must be three sizes > 0 [m], got {self.palm_size_m!r}"
+            )
+        if not self.drop_pitches_rad or not all(
+            isinstance(v, int | float) and 0.0 <= v <= math.pi / 2 + 1e-9
+            for v in self.drop_pitches_rad
+        ):
+            raise AnchorValueError(
+                "PrimitiveConfig.drop_pitches_rad must be pitches in [0, pi/2] rad, got "
+                f"{self.drop_pitches_rad!r}"
+            )
+        for name in (
+            "finger_tip_m",
+            "palm_offset_m",
+            "hand_clearance_m",
+            "support_clearance_m",
+            "fit_margin_m",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise AnchorValueError(f"PrimitiveConfig.{name} must be >= 0, got {value!r}")
+        if not (isinstance(self.look_overlap, int | float) and 0.0 <= self.look_overlap < 1.0):
+            raise AnchorValueError(
+                f"PrimitiveConfig.look_overlap must be in [0, 1), got {self.look_overlap!r}"
+            )
         for name in ("look_headings", "confirm_frames", "frontier_min_size", "max_viewpoints"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
@@ -129,6 +200,10 @@ class PrimitiveConfig:
             "lidar_max_range_m",
             "approach_view_m",
             "backoff_m",
+            "finger_length_m",
+            "finger_thickness_m",
+            "roll_free_rad",
+            "finger_height_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -205,8 +280,8 @@ class WorldModel:
         """x̂_o: expected arrival anchor (world xyz [m]) per PDDL object name."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
-        self.held: str | None = None
-        """PDDL name of the item the last successful grasp picked (cleared by place/forget)."""
+        self._held: str | None = None
+        self._carry: tuple[str, Pose3] | None = None
         self.observation: Observation | None = None
         self.anchors: Anchors | None = None
         self.state: SymbolicState | None = None
@@ -234,6 +309,50 @@ class WorldModel:
         """The robot model."""
         return self.robot.model
 
+    @property
+    def held(self) -> str | None:
+        """PDDL name of the item the last successful grasp picked (cleared by place/forget).
+
+        Clearing it also stops carrying the item's anchor with the hand (:meth:`attach`).
+        """
+        return self._held
+
+    @held.setter
+    def held(self, name: str | None) -> None:
+        if name is None:
+            self._carry = None
+        self._held = name
+
+    def attach(self, name: str) -> bool:
+        """Carry ``name``'s anchor with the hand from now on (the gripper has closed on it).
+
+        The anchor's points then follow the wrist camera's motion between frames (the camera is
+        rigid with the gripper), so a held object the detector cannot segment in the hand still
+        sits where the wrist ROI should see it; the ``holding`` rule checks that it does. Call
+        right after closing, with the latest observation taken with the gripper closed.
+        Returns whether there was an anchor to attach.
+        """
+        anchor = self.anchor_of(name)
+        if anchor is None or self.observation is None:
+            self._carry = None
+            return False
+        self._carry = (anchor.id, self.observation.camera_pose)
+        return True
+
+    def detach(self) -> None:
+        """Stop carrying a held anchor with the hand (the grasp failed or the item was released)."""
+        self._carry = None
+
+    def _carry_held(self, camera_pose: Pose3, t: float) -> None:
+        if self._carry is None:
+            return
+        tid, previous = self._carry
+        if tid not in self.tracker.anchors():
+            self._carry = None
+            return
+        self.tracker.carry(tid, camera_pose @ previous.inverse(), t)
+        self._carry = (tid, camera_pose)
+
     def phrase(self, name: str) -> str:
         """The detector phrase of PDDL object ``name``."""
         return self.spec.phrase_of(name)
@@ -251,6 +370,7 @@ class WorldModel:
             self.t_first = t
         self._t_last = t
         self.observations += 1
+        self._carry_held(obs.camera_pose, t)
         self.tracker.update(
             obs.detections, t, in_view=frustum_visibility(obs.camera_pose, self.model.camera)
         )

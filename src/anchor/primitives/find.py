@@ -2,7 +2,9 @@
 
 The primitive repeats perceive -> update -> navigate until the target's anchor is stable:
 
-1. **Look around** at the current viewpoint (``look_headings`` headings over 360 degrees); when a
+1. **Look around** at the current viewpoint (evenly spaced headings over 360 degrees: at least
+   ``look_headings``, and enough that neighbouring views overlap by ``look_overlap`` of the
+   camera's horizontal FOV, so no wedge around the viewpoint goes unseen); when a
    detection of the phrase appears, observe ``confirm_frames`` more frames in place so the track
    can meet the stability rule (seen in k of the last m frames). A stable anchor ends the search:
    its centroid is x̂_o, the expected arrival anchor handed to ``align`` and the predicates.
@@ -97,7 +99,7 @@ class ObjFind(Primitive):
         anchor = self._look(world, name, deadline)
         if anchor is not None:
             return anchor
-        n = self.config.look_headings
+        n = self.headings(world.model.camera.hfov_rad)
         start = world.robot.pose()
         for k in range(1, n):
             deadline.check()
@@ -110,6 +112,17 @@ class ObjFind(Primitive):
             if anchor is not None:
                 return anchor
         return None
+
+    def headings(self, hfov_rad: float) -> int:
+        """Headings of one look-around for a camera of horizontal FOV ``hfov_rad`` [rad].
+
+        At least ``look_headings``, and at least ``ceil(2 pi / ((1 - look_overlap) hfov))`` so
+        neighbouring views overlap (an 80-degree camera at 4 headings leaves 10-degree blind
+        wedges in which a target 1-2 m away is never seen).
+        """
+        step = (1.0 - self.config.look_overlap) * float(hfov_rad)
+        needed = math.ceil(2.0 * math.pi / step - 1e-9) if step > 0.0 else 1
+        return max(self.config.look_headings, needed)
 
     def _back_off(self, world: WorldModel) -> None:
         """After contact: reverse ``backoff_m`` along the heading (result ignored)."""

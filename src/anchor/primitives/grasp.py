@@ -8,21 +8,32 @@ The survivors are ranked by (Eq. 11)
 
     Score(g^(t), g^(t-1)) = F(g^(t)) * R(g^(t), g^(t-1)),
 
-* F, a thresholded tilt penalty: with tilt the angle between the approach axis and gravity (the
-  gravity-aligned top-down approach), F = 1 for tilt <= tilt_free and
-  F = exp(-((tilt - tilt_free) / tilt_scale)^2) beyond (small deviations free, large ones sharply
-  penalised);
+* F, a thresholded tilt penalty relative to the gravity-aligned approaches: with tilt the angle
+  between the approach axis and gravity (top-down), F_down = 1 for tilt <= tilt_free and
+  F_down = exp(-((tilt - tilt_free) / tilt_scale)^2) beyond (small deviations free, large ones
+  sharply penalised); F_level is the same penalty on the angle to the horizontal plane (a level
+  approach closing across the object's side walls), and F = max(F_down, side_grasp_weight *
+  F_level), so top-down is preferred and oblique (e.g. 45-degree) approaches rank last; the roll
+  is penalised alike, a closing axis more than ``roll_free_rad`` out of the horizontal plane
+  (F, "roll-pitch-yaw relative to the gravity-aligned approach");
 * R = C * s^(t), temporal consistency C = exp(-(dt/tol_t)^2 - (dtheta/tol_r)^2) times the
   proposer's raw confidence.
 
-The best candidate whose grasp and pre-grasp poses pass the IK check is executed (open, pre-grasp,
-grasp, close, lift, stow). Closing on nothing (width / current below the loaded-grasp thresholds)
+The best candidate whose grasp and pre-grasp poses pass the IK check, across whose closing axis
+the target's points span less than the open stroke (minus ``fit_margin_m``; a tilted pinch of an
+upright bottle spans part of its height), and whose hand keeps clear is executed (open, pre-grasp, grasp, close, lift, stow). The hand is modelled by boxes in the TCP
+frame - the two fingers at the open stroke and the gripper housing behind them
+(:func:`hand_boxes`) - swept along the final pre-grasp -> grasp motion: no more than
+``max_obstacle_points`` obstacle points may fall in them and no corner may dip below the target's
+support surface (:func:`hand_clear`). A grasp whose closing axis tilts towards the table, for
+example, would drive the lower finger into it. Closing on nothing (width / current below the loaded-grasp thresholds)
 is an ``EMPTY_GRASP``; losing the load while lifting a ``SLIP``; success requires ``holding`` to be
 re-anchored (loaded gripper and the object in the wrist ROI).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -41,20 +52,54 @@ from anchor.primitives.context import (
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
 
-__all__ = ["Grasp", "GraspScores", "gripper_path_clear", "score_grasps", "tilt_penalty"]
+__all__ = [
+    "Grasp",
+    "GraspScores",
+    "gripper_path_clear",
+    "hand_boxes",
+    "hand_clear",
+    "score_grasps",
+    "support_height",
+    "tilt_penalty",
+]
 
 _FLIP = np.diag([1.0, -1.0, -1.0])
 """180 degrees about the approach axis: the same parallel-jaw grasp."""
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def tilt_penalty(approach_world: FloatArray, free_rad: float, scale_rad: float) -> FloatArray:
-    """F of Eq. (11) for approach axes ``(K, 3)``: 1 within ``free_rad`` of straight down."""
+def tilt_penalty(
+    approach_world: FloatArray,
+    free_rad: float,
+    scale_rad: float,
+    side_weight: float = 0.0,
+    closing_world: FloatArray | None = None,
+    roll_free_rad: float = math.pi / 2,
+) -> FloatArray:
+    """F of Eq. (11) for approach axes ``(K, 3)``.
+
+    1 within ``free_rad`` of straight down; with ``side_weight`` > 0, also ``side_weight`` within
+    ``free_rad`` of the horizontal plane (F = max of the two penalties, module doc). With
+    ``closing_world`` ``(K, 3)``, the roll is penalised too: a closing axis more than
+    ``roll_free_rad`` out of the horizontal plane multiplies F by
+    ``exp(-((elevation - roll_free) / scale)^2)`` (a tilted pinch of an upright object spans part
+    of its height, and its lower finger heads for the support).
+    """
     a = np.asarray(approach_world, dtype=np.float64).reshape(-1, 3)
     a = a / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
     tilt = np.arccos(np.clip(a @ _DOWN, -1.0, 1.0))
     excess = np.maximum(tilt - free_rad, 0.0)
-    return np.asarray(np.exp(-((excess / scale_rad) ** 2)), dtype=np.float64)
+    f = np.exp(-((excess / scale_rad) ** 2))
+    if side_weight > 0.0:
+        level = np.abs(np.arcsin(np.clip(a[:, 2], -1.0, 1.0)))
+        f_level = np.exp(-((np.maximum(level - free_rad, 0.0) / scale_rad) ** 2))
+        f = np.maximum(f, side_weight * f_level)
+    if closing_world is not None:
+        u = np.asarray(closing_world, dtype=np.float64).reshape(-1, 3)
+        u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        roll = np.abs(np.arcsin(np.clip(u[:, 2], -1.0, 1.0)))
+        f = f * np.exp(-((np.maximum(roll - roll_free_rad, 0.0) / scale_rad) ** 2))
+    return np.asarray(f, dtype=np.float64)
 
 
 def _rotation_angles(R_a: FloatArray, R_b: FloatArray) -> FloatArray:
@@ -96,7 +141,14 @@ def score_grasps(
     if k == 0:
         z = np.zeros(0)
         return GraspScores(z, z, z, z, z, z)
-    f = tilt_penalty(current.approach_axes, config.tilt_free_rad, config.tilt_scale_rad)
+    f = tilt_penalty(
+        current.approach_axes,
+        config.tilt_free_rad,
+        config.tilt_scale_rad,
+        config.side_grasp_weight,
+        current.rotations[:, :, 1],
+        config.roll_free_rad,
+    )
     if len(previous) == 0:
         inf = np.full(k, np.inf)
         return GraspScores(np.zeros(k), f, np.zeros(k), np.full(k, -1.0), inf, inf)
@@ -141,6 +193,89 @@ def gripper_path_clear(
     nearest = start - np.outer(s, a)
     d = np.linalg.norm(obstacles_world - nearest, axis=1)
     return int(np.count_nonzero(d <= radius_m)) <= max_points
+
+
+def hand_boxes(opening_m: float, config: PrimitiveConfig, sweep_m: float = 0.0) -> FloatArray:
+    """The hand's boxes ``(3, 2, 3)`` (lo, hi corners) in the TCP frame [m].
+
+    TCP frame: +x the approach, +y the closing axis, +z the binormal. Two fingers at
+    ``opening_m`` (inner faces at +-opening/2) reaching ``finger_tip_m`` past the TCP, and the
+    gripper housing ``palm_offset_m`` behind it. ``sweep_m`` stretches every box back along -x:
+    the volume swept by a straight approach from ``sweep_m`` behind the pose (the pre-grasp).
+    """
+    c = config
+    tip = c.finger_tip_m
+    half_w = 0.5 * opening_m
+    half_h = 0.5 * c.finger_height_m
+    px, py, pz = c.palm_size_m
+    boxes = np.array(
+        [
+            [
+                [tip - c.finger_length_m, half_w, -half_h],
+                [tip, half_w + c.finger_thickness_m, half_h],
+            ],
+            [
+                [tip - c.finger_length_m, -half_w - c.finger_thickness_m, -half_h],
+                [tip, -half_w, half_h],
+            ],
+            [[-c.palm_offset_m - px, -0.5 * py, -0.5 * pz], [-c.palm_offset_m, 0.5 * py, 0.5 * pz]],
+        ]
+    )
+    boxes[:, 0, 0] -= sweep_m
+    return boxes
+
+
+def support_height(target_points_world: FloatArray, obstacles_world: FloatArray) -> float:
+    """Height [m] of the surface a target rests on, world frame.
+
+    The median height of the obstacle points around the target's footprint (within its
+    horizontal radius + 8 cm) that lie between 5 cm below and 2 cm above its lowest point - the
+    table top seen around the object; the target's lowest point when there are fewer than 3.
+    """
+    pts = np.asarray(target_points_world, dtype=np.float64).reshape(-1, 3)
+    low = float(pts[:, 2].min())
+    obs = np.asarray(obstacles_world, dtype=np.float64).reshape(-1, 3)
+    if obs.shape[0] == 0:
+        return low
+    centre = pts[:, :2].mean(axis=0)
+    radius = float(np.max(np.linalg.norm(pts[:, :2] - centre, axis=1))) + 0.08
+    near = np.linalg.norm(obs[:, :2] - centre, axis=1) <= radius
+    band = near & (obs[:, 2] >= low - 0.05) & (obs[:, 2] <= low + 0.02)
+    if int(np.count_nonzero(band)) < 3:
+        return low
+    return float(np.median(obs[band, 2]))
+
+
+def hand_clear(
+    T_world_grasp: Pose3,
+    opening_m: float,
+    obstacles_world: FloatArray,
+    support_z: float,
+    config: PrimitiveConfig,
+) -> bool:
+    """Whether the hand's final approach to ``T_world_grasp`` keeps clear of the scene.
+
+    The hand boxes (:func:`hand_boxes`, swept over ``pregrasp_offset_m``) grown by
+    ``hand_clearance_m`` may hold at most ``max_obstacle_points`` obstacle points, and all their
+    corners must stay ``support_clearance_m`` above ``support_z`` [m] (world frame).
+    """
+    boxes = hand_boxes(opening_m, config, config.pregrasp_offset_m)
+    lo, hi = boxes[:, 0], boxes[:, 1]
+    bits = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
+    corners = (lo[:, None, :] + bits[None] * (hi - lo)[:, None, :]).reshape(-1, 3)
+    corners_world = T_world_grasp.apply(corners)
+    if float(corners_world[:, 2].min()) < support_z + config.support_clearance_m:
+        return False
+    obs = np.asarray(obstacles_world, dtype=np.float64).reshape(-1, 3)
+    if obs.shape[0] == 0:
+        return True
+    local = (obs - T_world_grasp.translation) @ T_world_grasp.rotation
+    g = config.hand_clearance_m
+    inside = np.any(
+        np.all((local[:, None, :] >= lo[None] - g) & (local[:, None, :] <= hi[None] + g), axis=2),
+        axis=1,
+    )
+    return int(np.count_nonzero(inside)) <= config.max_obstacle_points
 
 
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:
@@ -254,8 +389,12 @@ class Grasp(Primitive):
         hi = anchor2.aabb.hi + 0.01
         obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
         obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
+        support_z = support_height(anchor2.points_world, obstacles)
+        opening = float(world.model.gripper_max_width_m)
         chosen: tuple[int, Pose3, Pose3] | None = None
         blocked = 0
+        hand_blocked = 0
+        too_wide = 0
         for k in order:
             if not gripper_path_clear(
                 second.pose(k),
@@ -265,6 +404,14 @@ class Grasp(Primitive):
                 cfg.max_obstacle_points,
             ):
                 blocked += 1
+                continue
+            closing = second.rotations[k][:, 1]
+            if float(np.ptp(anchor2.points_world @ closing)) + cfg.fit_margin_m > opening:
+                too_wide += 1
+                continue
+            if not hand_clear(second.pose(k), opening, obstacles, support_z, cfg):
+                blocked += 1
+                hand_blocked += 1
                 continue
             T_grasp = T_armbase_world @ second.pose(k)
             T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
@@ -279,12 +426,15 @@ class Grasp(Primitive):
             chosen = (k, T_grasp, T_pre)
             break
         info["blocked_by_obstacles"] = blocked
+        info["blocked_by_hand"] = hand_blocked
+        info["too_wide"] = too_wide
+        info["support_z"] = support_z
         if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
                     action,
-                    {"tried": len(order), "blocked_by_obstacles": blocked},
+                    {"tried": len(order), "blocked_by_obstacles": blocked, "too_wide": too_wide},
                     f"none of {len(order)} ranked grasps on {name!r} is collision-free and "
                     "passes the IK check",
                     world.t_last,
@@ -329,9 +479,13 @@ class Grasp(Primitive):
                 ),
                 **info,
             )
+        # the closed hand now carries the object: its anchor follows the wrist from this frame on
+        world.perceive()
+        world.attach(name)
         lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
         result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
         if not result.ok:
+            world.detach()
             robot.home(timeout_s=cfg.arm_timeout_s)
             return PrimitiveResult.failed(
                 motion_failure(result, action, arm=True, t=world.t_last), **info
@@ -339,6 +493,7 @@ class Grasp(Primitive):
         robot.home(timeout_s=cfg.arm_timeout_s)
         reading = robot.gripper()
         if not self._loaded(world, reading):
+            world.detach()
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.SLIP,

@@ -2,7 +2,10 @@
 
 The container's anchor gives the drop pose: its point-cloud centroid in x-y and its surface
 height (the top of its points) plus the held item's half height and a safety clearance in z, with
-a top-down approach. The drop and a pre-drop pose above it are IK-checked before any motion; the
+the hand pitched as steeply down as the arm allows: top-down first, then the approach axis
+lowered towards the container in ``drop_pitches_rad`` steps (the item sits between the fingers at
+the TCP, so any of them releases it over the same point; a chassis-mounted arm often cannot reach
+0.5 m out top-down). The drop and a pre-drop pose above it are IK-checked before any motion; the
 arm moves there, opens, retreats and stows; the primitive re-anchors and succeeds **only** when
 ``in(item, container)`` holds (Eq. 2). A missing load before the motion is a ``SLIP``; a release
 that does not end in the container a ``PLACEMENT_MISS``.
@@ -26,13 +29,30 @@ from anchor.primitives.context import (
 )
 from anchor.recovery.failures import Failure, FailureKind
 
-__all__ = ["Place", "drop_position", "top_down_rotation"]
+__all__ = ["Place", "drop_position", "pitched_rotation", "top_down_rotation"]
 
 
 def top_down_rotation(yaw: float) -> FloatArray:
     """TCP rotation ``(3, 3)`` (columns approach, closing, binormal) approaching straight down."""
     a = np.array([0.0, 0.0, -1.0])
     c = np.array([math.cos(yaw + math.pi / 2), math.sin(yaw + math.pi / 2), 0.0])
+    return np.column_stack([a, c, np.cross(a, c)])
+
+
+def pitched_rotation(yaw: float, pitch_rad: float) -> FloatArray:
+    """TCP rotation ``(3, 3)`` approaching along heading ``yaw``, pitched ``pitch_rad`` down.
+
+    ``pitch_rad`` = pi/2 is :func:`top_down_rotation` (closing axis across the heading), 0 a
+    level approach; the closing axis stays horizontal.
+    """
+    a = np.array(
+        [
+            math.cos(pitch_rad) * math.cos(yaw),
+            math.cos(pitch_rad) * math.sin(yaw),
+            -math.sin(pitch_rad),
+        ]
+    )
+    c = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
     return np.column_stack([a, c, np.cross(a, c)])
 
 
@@ -97,17 +117,30 @@ class Place(Primitive):
         height = float(held.aabb.extent[2]) if held is not None else 0.05
         drop = drop_position(box.points_world, height, cfg.drop_clearance_m)
         T_world_armbase = world.arm_base()
+        T_armbase_world = T_world_armbase.inverse()
         base_yaw = world.robot.pose().theta
-        T_world_drop = Pose3(top_down_rotation(base_yaw), drop)
-        T_drop = T_world_armbase.inverse() @ T_world_drop
-        T_pre = Pose3(
-            T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
-        )
+        out = drop[:2] - T_world_armbase.translation[:2]
+        heading = math.atan2(float(out[1]), float(out[0])) if np.linalg.norm(out) > 1e-6 else 0.0
         info: dict[str, object] = {
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
-        if not (self.ik_check(T_pre) and self.ik_check(T_drop)):
+        chosen: tuple[Pose3, Pose3] | None = None
+        for pitch in cfg.drop_pitches_rad:
+            R = (
+                top_down_rotation(base_yaw)
+                if pitch >= math.pi / 2 - 1e-9
+                else pitched_rotation(heading, pitch)
+            )
+            T_drop = T_armbase_world @ Pose3(R, drop)
+            T_pre = Pose3(
+                T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
+            )
+            if self.ik_check(T_pre) and self.ik_check(T_drop):
+                chosen = (T_pre, T_drop)
+                info["drop_pitch_rad"] = float(pitch)
+                break
+        if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
@@ -118,6 +151,7 @@ class Place(Primitive):
                 ),
                 **info,
             )
+        T_pre, T_drop = chosen
         robot = world.robot
         for T in (T_pre, T_drop):
             deadline.check()

@@ -192,6 +192,28 @@ class ObjectTracker:
             raise AnchorValueError(f"no track {track_id!r}; known: {sorted(self._tracks)}")
         del self._tracks[track_id]
 
+    def carry(self, track_id: str, T_new_old: Pose3, t: float) -> None:
+        """Move one track rigidly by ``T_new_old`` (world frame), e.g. an object held in the hand.
+
+        A grasped object moves with the gripper, where the detector often cannot segment it
+        (the fingers occlude it): its points follow the hand's motion so the ``holding`` rule
+        can look for it in the wrist ROI. The track counts as seen at ``t`` [s] (it does not
+        expire or collect misses) but its stability window is unchanged.
+
+        Raises:
+            AnchorValueError: Unknown ``track_id`` or non-finite ``t``.
+        """
+        tr = self._tracks.get(track_id)
+        if tr is None:
+            raise AnchorValueError(f"no track {track_id!r}; known: {sorted(self._tracks)}")
+        if not math.isfinite(float(t)):
+            raise AnchorValueError(f"carry time must be finite, got {t}")
+        tr.points = T_new_old.apply(tr.points)
+        tr.centroid = tr.points.mean(axis=0)
+        tr.lo, tr.hi = tr.points.min(axis=0), tr.points.max(axis=0)
+        tr.last_seen = max(tr.last_seen, float(t))
+        tr.missed_in_view = 0
+
     def _new_id(self, label: str) -> str:
         n = self._counters.get(label, 0)
         self._counters[label] = n + 1
