@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
 def _paper(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from anchor.evaluation.calibration import settings_mapping
+    from anchor.evaluation.calibration import CALIBRATION, CALIBRATION_LOG, settings_mapping
     from anchor.evaluation.executors import make_executor
     from anchor.evaluation.methods import run_trial
     from anchor.evaluation.protocol import (
@@ -124,6 +124,11 @@ def _paper(args: argparse.Namespace) -> int:
         "base_seed": args.seed,
         "scenarios": list(SCENARIOS),
         "categories": list(CATEGORIES),
+        "calibration": {
+            "overrides": dict(CALIBRATION),
+            "within_band": CALIBRATION_LOG.get("within_band"),
+            "verdict": CALIBRATION_LOG.get("verdict", ""),
+        },
     }
     run_info = {"executor": executor.name, "workers": workers, "wall_time_s": wall}
     report = build_report(outcomes, protocol=protocol, settings=settings, run=run_info)

@@ -224,9 +224,17 @@ def render_markdown(report: Mapping[str, Any]) -> str:
         f"{', '.join(proto.get('categories', []))}.",
         f"Cells: ours with a {conf} % interval (Wilson for rates, Student t for means), then the "
         "paper's number in parentheses (real robot, 20 trials per level). Same seeds for every "
-        "method.",
+        "method. Success is the simulator's ground truth at the end of each episode.",
         "",
     ]
+    calib = proto.get("calibration")
+    if calib:
+        lines += [
+            f"Simulator calibration (OK-Robot* only, `anchor.evaluation.calibration`): overrides "
+            f"{calib.get('overrides')}; within the ±10 pp band: {calib.get('within_band')}; "
+            f"{calib.get('verdict', '')}.",
+            "",
+        ]
     levels = sorted({lv for r in results.values() for lv in r["levels"]})
 
     lines += ["## Table II: success rate by level", ""]
