@@ -54,7 +54,7 @@ def main(fast: bool = False, trace_path: str | Path = "05_trace.jsonl") -> Episo
         planner=planner,
         # the simulator's small depth image gives tens of points per object, not hundreds
         thresholds=Thresholds(stability_min_points=8),
-        config=AgentConfig(max_cycles=6 if fast else 40, seed=0),
+        config=AgentConfig(max_cycles=10 if fast else 40, seed=0),
         on_event=print_event,
         # rooms and regions for belief-guided exploration (obj_find)
         scene_graph_factory=scene_graph_factory(setup.scenario),

@@ -63,7 +63,7 @@ def test_05_closed_loop_sim(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     result = load("05_closed_loop_sim").main(fast=True, trace_path=tmp_path / "trace.jsonl")
     assert result.status.value != "error", result.reason
-    assert 1 <= result.cycles <= 6 and result.trace[-1].kind == "end"
+    assert 1 <= result.cycles <= 10 and result.trace[-1].kind == "end"
     assert result.stages["find"] is True  # Level 1: the target is in the first camera frame
     lines = (tmp_path / "trace.jsonl").read_text().splitlines()
     assert len(lines) == len(result.trace)
