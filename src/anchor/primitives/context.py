@@ -115,7 +115,7 @@ class PrimitiveConfig:
     2025 dual-rail gripper)."""
     palm_offset_m: float = 0.061
     """grasp: distance from the TCP back to the housing's front face [m]."""
-    fit_margin_m: float = 0.008
+    fit_margin_m: float = 0.002
     """grasp: the target's extent along the closing axis plus this must fit the open stroke [m]."""
     hand_clearance_m: float = 0.01
     """grasp: the hand boxes are grown by this much when counting obstacle points in them [m]."""
@@ -136,6 +136,9 @@ class PrimitiveConfig:
     )
     """place: hand pitches tried for the drop pose, first IK-feasible wins [rad] (pi/2 = top-down,
     0 = level)."""
+    view_lift_m: float = 0.2
+    """place: height above the drop pose from which the release is re-anchored [m] (when the arm
+    reaches it; else from the pre-drop pose)."""
     drop_clearance_m: float = 0.05
     """place: safety clearance of the held object above the container's surface [m]."""
     lidar_max_range_m: float = 8.0
@@ -176,6 +179,7 @@ class PrimitiveConfig:
             "hand_clearance_m",
             "support_clearance_m",
             "fit_margin_m",
+            "view_lift_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):

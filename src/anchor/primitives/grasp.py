@@ -20,7 +20,7 @@ The survivors are ranked by (Eq. 11)
   proposer's raw confidence.
 
 The best candidate whose grasp and pre-grasp poses pass the IK check, across whose closing axis
-the target's points span less than the open stroke (minus ``fit_margin_m``; a tilted pinch of an
+the target's points span (1st-99th percentile) less than the open stroke (minus ``fit_margin_m``; a tilted pinch of an
 upright bottle spans part of its height), and whose hand keeps clear is executed (open, pre-grasp, grasp, close, lift, stow). The hand is modelled by boxes in the TCP
 frame - the two fingers at the open stroke and the gripper housing behind them
 (:func:`hand_boxes`) - swept along the final pre-grasp -> grasp motion: no more than
@@ -405,8 +405,8 @@ class Grasp(Primitive):
             ):
                 blocked += 1
                 continue
-            closing = second.rotations[k][:, 1]
-            if float(np.ptp(anchor2.points_world @ closing)) + cfg.fit_margin_m > opening:
+            span = np.percentile(anchor2.points_world @ second.rotations[k][:, 1], [1.0, 99.0])
+            if float(span[1] - span[0]) + cfg.fit_margin_m > opening:
                 too_wide += 1
                 continue
             if not hand_clear(second.pose(k), opening, obstacles, support_z, cfg):

@@ -161,11 +161,26 @@ class Place(Primitive):
                 return PrimitiveResult.failed(
                     motion_failure(result, action, arm=True, t=world.t_last), **info
                 )
+        # one frame at the drop pose: the carried item's anchor follows the hand there, so the
+        # release is judged from where the item was let go, not from where the arm was stowed
+        world.perceive()
         robot.open_gripper()
         world.held = None
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
-        robot.home(timeout_s=cfg.arm_timeout_s)
+        # re-anchor from above the container: from the stowed pose a low container's content is
+        # often out of view, and from the pre-drop pose it can be nearer than the depth camera's
+        # minimum range; rise to ``view_lift_m`` above the drop, or back off along the approach
+        # axis by as much, when the arm can
+        views = (
+            Pose3(T_drop.rotation, T_drop.translation + frac * cfg.view_lift_m * step)
+            for step in (np.array([0.0, 0.0, 1.0]), -T_drop.rotation[:, 0])
+            for frac in (1.0, 0.7)
+        )
+        T_view = next((T for T in views if self.ik_check(T)), None)
+        if T_view is not None:
+            robot.move_to(T_view, timeout_s=cfg.arm_timeout_s)
         state = world.refresh(cfg.confirm_frames)
+        robot.home(timeout_s=cfg.arm_timeout_s)
         if state.holds("in", item, container):
             return PrimitiveResult.success(f"in {item} {container} confirmed", **info)
         evidence = state.why("in", item, container)
