@@ -115,9 +115,9 @@ class PrimitiveConfig:
     2025 dual-rail gripper)."""
     palm_offset_m: float = 0.061
     """grasp: distance from the TCP back to the housing's front face [m]."""
-    fit_margin_m: float = 0.002
+    fit_margin_m: float = 0.004
     """grasp: the target's extent along the closing axis plus this must fit the open stroke [m]."""
-    hand_clearance_m: float = 0.01
+    hand_clearance_m: float = 0.005
     """grasp: the hand boxes are grown by this much when counting obstacle points in them [m]."""
     support_clearance_m: float = 0.003
     """grasp: every hand-box corner must stay this far above the target's support surface [m]."""

@@ -150,6 +150,38 @@ class ObjFind(Primitive):
                     return np.asarray(xy, dtype=np.float64)
         return None
 
+    @staticmethod
+    def start_xy(world: WorldModel, robot_xy: FloatArray, search_m: float = 1.0) -> FloatArray:
+        """Where paths start: the robot's position, or the nearest traversable cell.
+
+        A robot that stopped close to furniture discovered on arrival stands inside the
+        obstacles' inflation by its footprint radius, so no neighbour of its cell is traversable
+        and every goal looks unreachable; paths then start from the nearest traversable cell
+        within ``search_m`` [m] (the first, short leg backs out of the inflation).
+        """
+        grid = world.grid
+        if grid is None:
+            return robot_xy
+        trav = grid.traversable(world.model.footprint_radius_m)
+        cell = grid.world_to_cell(robot_xy[None])[0]
+        r, c = int(cell[0]), int(cell[1])
+        rows, cols = trav.shape
+        window = [
+            (i, j)
+            for i in range(max(0, r - 1), min(rows, r + 2))
+            for j in range(max(0, c - 1), min(cols, c + 2))
+            if (i, j) != (r, c)
+        ]
+        if any(trav[i, j] for i, j in window) or not (0 <= r < rows and 0 <= c < cols):
+            return robot_xy
+        free = np.argwhere(trav)
+        if free.shape[0] == 0:
+            return robot_xy
+        centres = grid.cell_to_world(free)
+        d = np.linalg.norm(centres - robot_xy, axis=1)
+        k = int(np.argmin(d))
+        return np.asarray(centres[k], dtype=np.float64) if d[k] <= search_m else robot_xy
+
     def candidates(
         self, world: WorldModel, phrase: str, visited: list[FloatArray]
     ) -> list[tuple[float, FloatArray, float, str]]:
@@ -159,7 +191,8 @@ class ObjFind(Primitive):
             return []
         pose = world.robot.pose()
         radius = world.model.footprint_radius_m
-        dist = grid.distance_field(pose.xy, radius)
+        start = self.start_xy(world, pose.xy)
+        dist = grid.distance_field(start, radius) + float(np.linalg.norm(start - pose.xy))
         goals: list[tuple[FloatArray, str]] = []
         for frontier in grid.frontiers(self.config.frontier_min_size):
             cells = frontier.cells
@@ -212,11 +245,15 @@ class ObjFind(Primitive):
         path_xy = [[pose.x, pose.y], [float(goal_xy[0]), float(goal_xy[1])]]
         heading = math.atan2(float(goal_xy[1] - pose.y), float(goal_xy[0] - pose.x))
         if grid is not None:
-            path = grid.shortest_path(pose.xy, goal_xy, world.model.footprint_radius_m)
+            start = self.start_xy(world, pose.xy)
+            path = grid.shortest_path(start, goal_xy, world.model.footprint_radius_m)
             if path.ok and path.waypoints_xy.shape[0] >= 2:
-                via = path_via(path.waypoints_xy)
-                path_xy = path.waypoints_xy.tolist()
-                d = path.waypoints_xy[-1] - path.waypoints_xy[-2]
+                waypoints = path.waypoints_xy
+                if float(np.linalg.norm(start - pose.xy)) > 1e-9:
+                    waypoints = np.vstack([pose.xy[None], waypoints])
+                via = path_via(waypoints)
+                path_xy = waypoints.tolist()
+                d = waypoints[-1] - waypoints[-2]
                 if float(np.linalg.norm(d)) > 1e-9:
                     heading = math.atan2(float(d[1]), float(d[0]))
         if face is not None:
