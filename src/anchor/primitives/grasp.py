@@ -485,11 +485,10 @@ class Grasp(Primitive):
         lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
         result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
         if not result.ok:
-            world.detach()
-            robot.home(timeout_s=cfg.arm_timeout_s)
-            return PrimitiveResult.failed(
-                motion_failure(result, action, arm=True, t=world.t_last), **info
-            )
+            # the straight lift is only a clearance move: stowing lifts the item too, and the
+            # load and ROI checks below decide whether it is still held (failing here would
+            # leave an item in the hand that the plan believes is on the table)
+            info["lift"] = f"{result.status.value}: {result.message}"
         robot.home(timeout_s=cfg.arm_timeout_s)
         reading = robot.gripper()
         if not self._loaded(world, reading):
