@@ -42,3 +42,23 @@ def test_level3_disturbed_episode_never_raises():
     setup, result = run("home_office", 3, 1)
     assert setup.disturbances
     assert result.trace[-1].kind == "end" and result.status is not EpisodeStatus.ERROR
+
+
+def test_level1_episode_succeeds_end_to_end():
+    """A seeded Level-1 episode succeeds in the simulator's ground truth (a few seconds)."""
+    from anchor.sim.command import scene_graph_factory
+
+    scenario = sim.load_scenario("home_office")
+    setup = levels.episode(scenario, 1, 0)
+    world = setup.make_sim()
+    agent = AnchorAgent(
+        world.robot(),
+        config=AgentConfig(seed=setup.seed),
+        scene_graph_factory=scene_graph_factory(setup.scenario),
+    )
+    result = agent.run(setup.instruction)
+    assert result.success and result.status is EpisodeStatus.SUCCEEDED
+    done = {r.action.split()[0].strip("(") for r in result.trace if r.outcome == "succeeded"}
+    assert {"obj_find", "align", "grasp", "place"} <= done
+    truth = world.state()
+    assert truth.container_of[setup.target_id] == setup.container_id and truth.held is None
