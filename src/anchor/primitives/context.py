@@ -117,7 +117,7 @@ class PrimitiveConfig:
     """grasp: distance from the TCP back to the housing's front face [m]."""
     fit_margin_m: float = 0.004
     """grasp: the target's extent along the closing axis plus this must fit the open stroke [m]."""
-    hand_clearance_m: float = 0.005
+    hand_clearance_m: float = 0.002
     """grasp: the hand boxes are grown by this much when counting obstacle points in them [m]."""
     support_clearance_m: float = 0.003
     """grasp: every hand-box corner must stay this far above the target's support surface [m]."""

@@ -59,6 +59,7 @@ __all__ = [
     "hand_boxes",
     "hand_clear",
     "score_grasps",
+    "span_across",
     "support_height",
     "tilt_penalty",
 ]
@@ -278,6 +279,28 @@ def hand_clear(
     return int(np.count_nonzero(inside)) <= config.max_obstacle_points
 
 
+def span_across(points_world: FloatArray, closing_world: FloatArray) -> float:
+    """Extent [m] of an object's points across a closing axis, for the fingers to clear.
+
+    The larger of the points' own span along the axis and the span of an upright prism around
+    them: ``|u_xy| * w + |u_z| * h``, with ``w`` the horizontal span along the axis's horizontal
+    part and ``h`` the vertical span (spans are 1st-99th percentiles). A partial view of an upright
+    can or bottle hides part of what a tilted pinch must span; the prism bound does not.
+    """
+    pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+    u = np.asarray(closing_world, dtype=np.float64)
+    u = u / max(float(np.linalg.norm(u)), 1e-12)
+
+    def span(values: FloatArray) -> float:
+        lo, hi = np.percentile(values, [1.0, 99.0])
+        return float(hi - lo)
+
+    along = span(pts @ u)
+    horizontal = float(np.hypot(u[0], u[1]))
+    w = span(pts[:, :2] @ (u[:2] / horizontal)) if horizontal > 1e-9 else 0.0
+    return max(along, horizontal * w + abs(float(u[2])) * span(pts[:, 2]))
+
+
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:
     """``T`` moved by ``along_approach_m`` along its own approach (+x) axis."""
     return Pose3(T.rotation, T.translation + along_approach_m * T.rotation[:, 0])
@@ -405,8 +428,9 @@ class Grasp(Primitive):
             ):
                 blocked += 1
                 continue
-            span = np.percentile(anchor2.points_world @ second.rotations[k][:, 1], [1.0, 99.0])
-            if float(span[1] - span[0]) + cfg.fit_margin_m > opening:
+            if span_across(anchor2.points_world, second.rotations[k][:, 1]) + cfg.fit_margin_m > (
+                opening
+            ):
                 too_wide += 1
                 continue
             if not hand_clear(second.pose(k), opening, obstacles, support_z, cfg):
