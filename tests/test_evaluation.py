@@ -334,3 +334,30 @@ def test_real_trial_is_deterministic_and_judged_by_ground_truth() -> None:
         return [{k: v for k, v in r.items() if k not in ("wall", "timings")} for r in trace]
 
     assert strip(first.trace) == strip(second.trace)
+
+
+def test_sr_is_ground_truth_and_recovery_needs_the_methods_own_success() -> None:
+    spec = TrialSpec("anchor_no_recovery", 1, 0, 3, "lab", "orange")
+    action = "(place orange bowl)"
+    fail = Failure(FailureKind.PLACEMENT_MISS, action=action, time=5.0)
+    stop = RecoveryDecision(
+        RecoveryLayer.TERMINATE, 0, "stop", action, fail.kind, (), TerminationCause.NO_RECOVERY
+    )
+    recs = [
+        TraceRecord(
+            "cycle", spec.key, 0, 0.0, action=action, outcome="failed", failure=fail, decision=stop
+        ).to_dict(),
+        TraceRecord(
+            "end",
+            spec.key,
+            1,
+            6.0,
+            status="terminated_on_failure",
+            success=False,
+            geometry={"ground_truth": {"in_container": True}, "claimed_success": False},
+        ).to_dict(),
+    ]
+    outcome = TrialOutcome(spec, True, "terminated_on_failure", tuple(recs), 0.0)
+    cell = build_report([outcome], protocol=PROTO, settings={})["results"][spec.method]["overall"]
+    assert cell["sr"]["k"] == 1 and cell["claimed_successes"] == 0
+    assert (cell["recovery"]["l1"]["k"], cell["recovery"]["l1"]["n"]) == (0, 1)

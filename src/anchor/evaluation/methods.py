@@ -11,8 +11,8 @@ seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
 
 Success is judged by the simulator's ground truth when the episode ends (the target lies in the
 instructed container and is not held), not by the method's own verdict; the trace's end record
-keeps both (``success`` = ground truth, ``geometry.claimed_success`` = the method's verdict,
-``geometry.ground_truth`` = the ids and the container the target is in).
+keeps both (``success`` and ``geometry.claimed_success`` = the method's verdict,
+``geometry.ground_truth`` = the ids, the container the target is in, ``in_container``).
 """
 
 from __future__ import annotations
@@ -133,5 +133,4 @@ def _run(
         "ground_truth": truth,
         "claimed_success": bool(result.success),
     }
-    end["success"] = success
     return records, success, str(getattr(result.status, "value", result.status))

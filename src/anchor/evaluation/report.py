@@ -1,7 +1,10 @@
 """The benchmark report: numbers from traces, 95 % intervals, ``report.json``, ``report.md``, charts.
 
 Every number is recomputed from the stored traces through :func:`anchor.trace.metrics` (its
-counting rules define SR, SSR, RR, steps and time); this module adds the intervals
+counting rules define SSR, RR, steps and time); SR is the simulator's ground truth stored in each
+end record (:func:`ground_truth_success`), and the method's own verdict is what
+:func:`~anchor.trace.metrics` sees (so an anomaly counts as recovered only if the method itself
+completed the task); this module adds the intervals
 (:mod:`anchor.evaluation.stats`), the per-stage failure reasons, and the paper's Tables II-V
 layout with the paper's numbers beside ours.
 
@@ -29,6 +32,7 @@ __all__ = [
     "REPORT_FORMAT",
     "build_report",
     "failure_reasons",
+    "ground_truth_success",
     "load_outcomes",
     "render_markdown",
     "summarise",
@@ -44,10 +48,43 @@ def _records(outcome: TrialOutcome) -> list[TraceRecord]:
     return [TraceRecord.from_dict(r) for r in outcome.trace]
 
 
+def ground_truth_success(trace: Sequence[Mapping[str, Any]]) -> bool:
+    """Whether the episode's end record says the task was done in the simulator's ground truth.
+
+    Falls back to the end record's ``success`` (the method's verdict) when the trace carries no
+    ground truth (e.g. a trace from a real robot).
+    """
+    ends = [r for r in trace if r.get("kind") == "end"]
+    if not ends:
+        return False
+    end = ends[-1]
+    truth = (end.get("geometry") or {}).get("ground_truth")
+    if isinstance(truth, Mapping) and "in_container" in truth:
+        return bool(truth["in_container"])
+    return bool(end.get("success"))
+
+
+def _claimed(outcome: TrialOutcome) -> list[TraceRecord]:
+    """The trace with the end record's ``success`` = the method's own verdict.
+
+    :func:`anchor.trace.metrics` counts an anomaly as recovered when the episode succeeds; that
+    must be the method's success (it resolved the anomaly itself), not an outcome it never
+    noticed.
+    """
+    out = []
+    for r in outcome.trace:
+        claimed = (r.get("geometry") or {}).get("claimed_success")
+        if r.get("kind") == "end" and isinstance(claimed, bool):
+            r = {**r, "success": claimed}
+        out.append(TraceRecord.from_dict(r))
+    return out
+
+
 def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dict[str, Any]:
     """SR, SSR, RR (L1/L2 x/y), steps and time, each with an interval, over ``outcomes``."""
-    episodes = [_records(o) for o in outcomes]
+    episodes = [_claimed(o) for o in outcomes]
     m = metrics(episodes)
+    successes = sum(ground_truth_success(o.trace) for o in outcomes)
     per_steps = []
     per_time = []
     for records in episodes:
@@ -63,7 +100,8 @@ def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dic
     total = m.l1_total + m.l2_total
     return {
         "episodes": m.episodes,
-        "sr": wilson_interval(m.successes, m.episodes, confidence).to_dict(),
+        "sr": wilson_interval(successes, m.episodes, confidence).to_dict(),
+        "claimed_successes": m.successes,
         "ssr": ssr,
         "recovery": {
             "l1": wilson_interval(m.l1_recovered, m.l1_total, confidence).to_dict(),
@@ -83,7 +121,7 @@ def failure_reasons(outcome: TrialOutcome) -> str | None:
     ``None`` if it succeeded; an episode that ended without a recorded failure gives
     ``"end: <status>"``.
     """
-    if outcome.success:
+    if ground_truth_success(outcome.trace):
         return None
     last = None
     for rec in _records(outcome):
@@ -153,7 +191,7 @@ def build_report(
             "seed": o.spec.seed,
             "scenario": o.spec.scenario,
             "category": o.spec.category,
-            "success": o.success,
+            "success": ground_truth_success(o.trace),
             "status": o.status,
             "reason": failure_reasons(o),
             "trace": f"traces/{o.spec.key}.jsonl",
