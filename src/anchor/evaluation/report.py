@@ -389,10 +389,10 @@ def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
         ax.set_xticks(x, groups)
         ax.set_ylim(0, 105)
         ax.set_ylabel("%")
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
     levels = sorted({lv for r in results.values() for lv in r["levels"]})
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     t2 = report["paper"]["table2_sr_by_level"]
     bars(
         ax,
@@ -407,7 +407,7 @@ def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
     plt.close(fig)
     paths.append(path)
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     t4 = report["paper"]["table4_ssr"]
     bars(
         ax,
@@ -422,7 +422,7 @@ def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
     plt.close(fig)
     paths.append(path)
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     t5 = report["paper"]["table5_recovery"]
     bars(
         ax,
