@@ -1049,6 +1049,11 @@ class OKRobotBaseline:
     endpoint, the grasp choice, the place point and the missing recovery differ. The trace has the
     agent's format, so :func:`anchor.trace.metrics` applies unchanged.
 
+    Adaptations to this platform, each documented where it lives: the endpoint rule sees the
+    shared grid plus OK-Robot's point-cloud obstacle map (:class:`OKRobotWorld`); before the grasp
+    and place images the wrist camera is pointed at the object (:func:`look_pose`, OK-Robot points
+    its head camera); the grasp is checked only by the gripper's own signals (open loop).
+
     Args:
         robot: The robot.
         config: Baseline settings.
