@@ -437,10 +437,18 @@ class Grasp(Primitive):
                 blocked += 1
                 hand_blocked += 1
                 continue
-            T_grasp = T_armbase_world @ second.pose(k)
-            T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
-            if not (self.ik_check(T_grasp) and self.ik_check(T_pre)):
+            # a parallel jaw is symmetric about its approach axis: when the arm cannot roll its
+            # wrist to the proposed frame (the X5's joint6 spans +-1.57 rad), try it turned by pi
+            feasible = None
+            for R in (second.rotations[k], second.rotations[k] @ _FLIP):
+                T_grasp = T_armbase_world @ Pose3(R, second.translations[k])
+                T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
+                if self.ik_check(T_grasp) and self.ik_check(T_pre):
+                    feasible = (T_grasp, T_pre)
+                    break
+            if feasible is None:
                 continue
+            T_grasp, T_pre = feasible
             if self.arm_clear is not None and not (
                 self.arm_clear(T_grasp, obstacles_armbase)
                 and self.arm_clear(T_pre, obstacles_armbase)

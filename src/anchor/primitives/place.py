@@ -132,13 +132,18 @@ class Place(Primitive):
                 if pitch >= math.pi / 2 - 1e-9
                 else pitched_rotation(heading, pitch)
             )
-            T_drop = T_armbase_world @ Pose3(R, drop)
-            T_pre = Pose3(
-                T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
-            )
-            if self.ik_check(T_pre) and self.ik_check(T_drop):
-                chosen = (T_pre, T_drop)
-                info["drop_pitch_rad"] = float(pitch)
+            # either wrist roll of the symmetric gripper (pi about the approach axis)
+            for R_roll in (R, R @ np.diag([1.0, -1.0, -1.0])):
+                T_drop = T_armbase_world @ Pose3(R_roll, drop)
+                T_pre = Pose3(
+                    T_drop.rotation,
+                    T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m]),
+                )
+                if self.ik_check(T_pre) and self.ik_check(T_drop):
+                    chosen = (T_pre, T_drop)
+                    info["drop_pitch_rad"] = float(pitch)
+                    break
+            if chosen is not None:
                 break
         if chosen is None:
             return PrimitiveResult.failed(
