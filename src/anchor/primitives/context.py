@@ -20,12 +20,13 @@ import abc
 import enum
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from anchor.errors import AnchorError, AnchorTimeoutError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, voxel_downsample
@@ -347,6 +348,38 @@ class WorldModel:
         """Stop carrying a held anchor with the hand (the grasp failed or the item was released)."""
         self._carry = None
 
+    def _visibility(self, camera_pose: Pose3) -> Callable[[FloatArray], NDArray[np.bool_]]:
+        """Which world points the wrist camera could see: its frustum minus the held item's shadow.
+
+        A carried item sits right in front of the wrist camera; tracks behind it (within its
+        angular radius, farther than it) are occluded, not missed, so they do not expire while
+        the robot carries something to them.
+        """
+        frustum = frustum_visibility(camera_pose, self.model.camera)
+        held = None
+        if self._carry is not None:
+            held = self.tracker.anchors().get(self._carry[0])
+        if held is None:
+            return frustum
+        cam = camera_pose.translation
+        to_held = held.centroid - cam
+        dist = float(np.linalg.norm(to_held))
+        radius = 0.5 * float(np.max(held.aabb.extent))
+        if dist <= 1e-6:
+            return frustum
+        cos_shadow = math.cos(math.atan2(radius, dist))
+        axis = to_held / dist
+
+        def visible(points_world: FloatArray) -> NDArray[np.bool_]:
+            pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+            rel = pts - cam
+            rng = np.linalg.norm(rel, axis=1)
+            cosang = (rel @ axis) / np.maximum(rng, 1e-12)
+            shadow = (cosang >= cos_shadow) & (rng > dist + radius)
+            return np.asarray(frustum(pts) & ~shadow, dtype=bool)
+
+        return visible
+
     def _carry_held(self, camera_pose: Pose3, t: float) -> None:
         if self._carry is None:
             return
@@ -375,9 +408,7 @@ class WorldModel:
         self._t_last = t
         self.observations += 1
         self._carry_held(obs.camera_pose, t)
-        self.tracker.update(
-            obs.detections, t, in_view=frustum_visibility(obs.camera_pose, self.model.camera)
-        )
+        self.tracker.update(obs.detections, t, in_view=self._visibility(obs.camera_pose))
         self._update_grid(obs, pose)
         self._update_voxels(obs)
         self._update_beliefs(obs, pose)
