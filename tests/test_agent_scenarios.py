@@ -368,3 +368,22 @@ def test_flaky_perception_is_retried_and_noted_in_the_trace():
     result = agent_for(s).run("put the orange in the bowl")
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
     assert "USB hiccup" in result.trace[0].note
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_grasp_uses_the_other_wrist_roll_when_the_proposed_one_is_out_of_reach(sign):
+    # an arm that can only roll its wrist one way: the closing axis must point to +y (or -y) of
+    # the arm base; the symmetric jaw reaches every proposal in one of its two rolls
+    s = room()
+    closings = []
+
+    def ik(T):
+        closings.append(float(T.rotation[1, 1]))
+        return sign * T.rotation[1, 1] > 0.0 and s.ik_check(T)
+
+    agent = AnchorAgent(s.robot(), planner=BreadthFirstPlanner(), ik_check=ik)
+    result = agent.run("put the orange in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    # the scripted proposer's frames all close along one arm-base y sign: the other sign is
+    # only reachable through the pi-roll
+    assert any(sign * c > 0 for c in closings)
