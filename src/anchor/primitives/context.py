@@ -541,7 +541,8 @@ class WorldModel:
     def anchor_of(self, name: str, *, stable_only: bool = False) -> ObjectAnchor | None:
         """The anchor grounding PDDL object ``name`` in the latest A_t, if any.
 
-        The held object is the anchor of its label nearest the wrist-ROI points. Otherwise the
+        The held object is the anchor carried with the hand (:meth:`attach`), else the anchor of
+        its label nearest the wrist-ROI points. Otherwise the
         current grounding is kept while it is seen in the latest frame or no other anchor of the
         label is; else the freshest, stablest anchor of the label closest to x̂_o takes over.
         """
@@ -553,6 +554,10 @@ class WorldModel:
             candidates = [a for a in candidates if a.stable]
         if not candidates:
             return None
+        if name == self.held and self._carry is not None:
+            carried = next((a for a in candidates if a.id == self._carry[0]), None)
+            if carried is not None:
+                return carried
         roi = self.anchors.robot.wrist_roi_points
         if name == self.held and roi.shape[0] > 0:
             centre = roi.mean(axis=0)
