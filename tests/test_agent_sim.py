@@ -27,9 +27,12 @@ def run(scenario, level, seed, **config):
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario,seed", [("lab", 0), ("home_office", 2)])
 def test_level1_episode_runs_closed_loop(scenario, seed):
-    _, result = run(scenario, 1, seed)
+    setup, result = run(scenario, 1, seed)
     assert isinstance(result.status, EpisodeStatus) and result.status is not EpisodeStatus.ERROR
-    assert result.stages["find"] is True  # Level 1: the target is in the first frame
+    # Level 1: the target is in the first frame (the container may still need a search)
+    setup_target = f"(obj_find {setup.target_query})"
+    finds = [r for r in result.trace if r.action == setup_target]
+    assert finds and finds[0].outcome == "succeeded"
     assert result.robot_time_s >= 0 and result.cycles <= 25
     for rec in result.trace[:-1]:
         if rec.failure is not None:
