@@ -125,26 +125,11 @@ class ObjFind(Primitive):
         return max(self.config.look_headings, needed)
 
     def _back_off(self, world: WorldModel) -> None:
-        """After contact: move ``backoff_m`` away from the nearest mapped obstacle (result ignored).
-
-        The direction is from the nearest occupied grid cell within 1 m to the robot; without
-        one, straight back along the heading. (Reversing blindly drives into what is behind: a
-        robot that touched a table while turning in place kept hitting it.)
-        """
+        """After contact: reverse ``backoff_m`` along the heading (result ignored)."""
         pose = world.robot.pose()
-        away = np.array([-math.cos(pose.theta), -math.sin(pose.theta)])
-        grid = world.grid
-        if grid is not None:
-            cells = np.argwhere(grid.occupied_mask())
-            if cells.shape[0]:
-                xy = grid.cell_to_world(cells)
-                d = np.linalg.norm(xy - pose.xy, axis=1)
-                k = int(np.argmin(d))
-                if 1e-6 < d[k] <= 1.0:
-                    away = (pose.xy - xy[k]) / d[k]
         goal = Pose2(
-            pose.x + self.config.backoff_m * float(away[0]),
-            pose.y + self.config.backoff_m * float(away[1]),
+            pose.x - self.config.backoff_m * math.cos(pose.theta),
+            pose.y - self.config.backoff_m * math.sin(pose.theta),
             pose.theta,
         )
         world.robot.navigate_to(goal, timeout_s=min(10.0, self.config.nav_timeout_s))
