@@ -92,11 +92,34 @@ class Ellipsoid:
 
     def distance(self, points: FloatArray) -> FloatArray:
         """The quadratic form d(p) for ``(..., 3)`` points (no validation: hot path)."""
+        if points.ndim == 2:
+            return self._distance_columns(points[:, 0], points[:, 1], points[:, 2])
         diff = points - self.center
         # Two 2-operand einsums: no BLAS threads (slow on a loaded machine), ~1.4x faster than
         # the 3-operand einsum.
         Ed = np.einsum("...i,ij->...j", diff, self.matrix)
         return np.asarray(np.einsum("...i,...i->...", Ed, diff), dtype=np.float64)
+
+    def _distance_columns(self, x: FloatArray, y: FloatArray, z: FloatArray) -> FloatArray:
+        # d = dx (E00 dx + 2 E01 dy + 2 E02 dz) + dy (E11 dy + 2 E12 dz) + E22 dz^2, computed in
+        # place on three temporaries: ~2.5x faster than the einsum path for (N, 3) clouds (no
+        # (N, 3) intermediates, no BLAS), same values to rounding.
+        e = self.matrix
+        dx = x - self.center[0]
+        dy = y - self.center[1]
+        dz = z - self.center[2]
+        a = e[0, 0] * dx
+        a += (2.0 * e[0, 1]) * dy
+        a += (2.0 * e[0, 2]) * dz
+        a *= dx
+        b = e[1, 1] * dy
+        b += (2.0 * e[1, 2]) * dz
+        b *= dy
+        a += b
+        dz *= dz
+        dz *= e[2, 2]
+        a += dz
+        return np.asarray(a, dtype=np.float64)
 
     def transformed(self, T_new_old: Pose3) -> Ellipsoid:
         """The same ellipsoid expressed in another frame (rigid transform)."""
