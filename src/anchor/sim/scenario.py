@@ -21,11 +21,12 @@ Furniture is modelled as solid blocks from the floor to its top (tables and desk
 shelves as a solid cabinet up to their first level with open boards above, so the lidar, the depth
 camera and the collision model agree. Objects without ``support`` stand on the floor.
 
-Heights matter: the X5 on a standing Go2 has its arm base 0.35 m above the floor and its fitted
-high-manipulability shell ends about 0.74 m up, so the built-in scenarios mix reachable surfaces
-(coffee and side tables, low benches and islands at 0.45-0.62 m, shelf boards, the floor) with
-marginal or unreachable ones (0.72 m desks, 0.9 m counters): "arrived but inoperable" arises
-from geometry.
+Heights matter: the X5 on a standing Go2 has its arm base 0.35 m above the floor, over the chassis
+centre, and the 0.40 m footprint (plus margin) keeps every target at least ~0.53 m out, where the
+fitted high-manipulability shell (mu >= 0.3) ends near 0.55-0.6 m above the floor. Work surfaces
+are therefore 0.38-0.45 m (upper shelf boards at 0.75 m stay out of reach); "arrived but
+inoperable" still arises from geometry: a target deep on a table top, or a naive endpoint too far
+away or at the wrong heading, leaves it outside the operable region.
 """
 
 from __future__ import annotations
@@ -620,8 +621,11 @@ def generate_scenario(
             kind = str(rng.choice(["table", "desk", "counter", "shelf"]))
             length = float(rng.uniform(1.0, min(1.8, width - 1.5)))
             fdepth = 0.4 if kind == "shelf" else float(rng.uniform(0.55, 0.8))
-            height = 1.2 if kind == "shelf" else (0.9 if kind == "counter" else 0.74)
-            levels = [0.5, 0.85] if kind == "shelf" else None
+            # work surfaces as in the built-in scenes (see the module docstring); counters may
+            # stand a little higher, at the edge of the operable region
+            top = float(rng.uniform(0.38, 0.45 if kind != "counter" else 0.55))
+            height = 1.1 if kind == "shelf" else top
+            levels = [0.4, 0.75] if kind == "shelf" else None
             cx = float(rng.uniform(x + 0.6 + length / 2, x + width - 0.6 - length / 2))
             cy = wall_y + sign * (0.06 + fdepth / 2)
             gid = f"{rid}_area_{k}"
