@@ -59,6 +59,7 @@ CALIBRATION_LOG: dict[str, Any] = {
     "script": "benchmarks/calibrate_okrobot.py --trials 10 --workers 2 --candidate ...",
     "trials_per_level": 10,
     "base_seed": 1000,
+    "measured_at_commits": ["c9b8530", "4bd1290"],
     "target_sr_percent": {"1": 80.0, "2": 55.0, "3": 25.0},
     "tolerance_pp": 10.0,
     "candidates": [
