@@ -74,10 +74,8 @@ def test_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
 
 
 def test_dispatch_through_the_anchor_cli(tmp_path: Path) -> None:
-    cli = pytest.importorskip("anchor.cli")
-    try:
-        cli.build_parser()
-    except ImportError as exc:  # another subcommand's module is not there yet
-        pytest.skip(f"anchor CLI incomplete: {exc}")
+    from anchor import cli
+
+    cli.build_parser()  # every subcommand's module imports
     out = str(tmp_path / "s.json")
     assert cli.main(["fit-shell", "--robot", "go2_arx", "--out", out, "--mu-threshold", "2"]) == 2
