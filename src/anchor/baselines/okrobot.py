@@ -39,6 +39,7 @@ from anchor.primitives.context import (
     PrimitiveResult,
     WorldModel,
     motion_failure,
+    move_arm_through,
 )
 from anchor.primitives.find import ObjFind as ObjFindPrimitive
 from anchor.recovery.failures import Failure, FailureKind
@@ -888,13 +889,17 @@ class OKRobotGrasp(Primitive):
         )
         robot = world.robot
         robot.open_gripper()
-        for T in (T_pre, T_grasp):
-            deadline.check()
-            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
-            if not result.ok:
-                return PrimitiveResult.failed(
-                    motion_failure(result, action, arm=True, t=world.t_last), **info
-                )
+        arm_failure = move_arm_through(
+            world,
+            (T_pre, T_grasp),
+            deadline,
+            action,
+            timeout_s=cfg.arm_timeout_s,
+            info=info,
+            home_on_failure=False,
+        )
+        if arm_failure is not None:
+            return arm_failure
         reading = robot.close_gripper()
         if not _loaded(world, reading.current_a, reading.width_m):
             return PrimitiveResult.failed(
@@ -1009,13 +1014,17 @@ class OKRobotPlace(Primitive):
                 **info,
             )
         robot = world.robot
-        for T in (T_pre, T_drop):
-            deadline.check()
-            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
-            if not result.ok:
-                return PrimitiveResult.failed(
-                    motion_failure(result, action, arm=True, t=world.t_last), **info
-                )
+        arm_failure = move_arm_through(
+            world,
+            (T_pre, T_drop),
+            deadline,
+            action,
+            timeout_s=cfg.arm_timeout_s,
+            info=info,
+            home_on_failure=False,
+        )
+        if arm_failure is not None:
+            return arm_failure
         robot.open_gripper()
         world.held = None
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)

@@ -51,6 +51,7 @@ __all__ = [
     "PrimitiveStatus",
     "WorldModel",
     "motion_failure",
+    "move_arm_through",
 ]
 
 IKCheck = Any
@@ -685,6 +686,35 @@ class PrimitiveResult:
     def failed(cls, failure: Failure, **geometry: Any) -> PrimitiveResult:
         """A failure."""
         return cls(PrimitiveStatus.FAILED, failure, failure.message, geometry)
+
+
+def move_arm_through(
+    world: WorldModel,
+    poses: Sequence[Pose3],
+    deadline: Deadline,
+    action: str,
+    *,
+    timeout_s: float,
+    info: Mapping[str, Any],
+    home_on_failure: bool,
+) -> PrimitiveResult | None:
+    """Move the TCP through ``poses`` (T_armbase_ee) in order, checking ``deadline`` before each.
+
+    Returns:
+        ``None`` when every motion succeeded, else the failed result (carrying ``info``) of the
+        first motion that did not; with ``home_on_failure`` the arm is stowed first.
+    """
+    robot = world.robot
+    for T in poses:
+        deadline.check()
+        result = robot.move_to(T, timeout_s=timeout_s)
+        if not result.ok:
+            if home_on_failure:
+                robot.home(timeout_s=timeout_s)
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=True, t=world.t_last), **info
+            )
+    return None
 
 
 class Primitive(abc.ABC):

@@ -47,7 +47,7 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
-    motion_failure,
+    move_arm_through,
 )
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
@@ -487,14 +487,17 @@ class Grasp(Primitive):
         approach = [T_pre, T_grasp]
         if self.ik_check(T_above):
             approach.insert(0, T_above)
-        for T in approach:
-            deadline.check()
-            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
-            if not result.ok:
-                robot.home(timeout_s=cfg.arm_timeout_s)
-                return PrimitiveResult.failed(
-                    motion_failure(result, action, arm=True, t=world.t_last), **info
-                )
+        arm_failure = move_arm_through(
+            world,
+            approach,
+            deadline,
+            action,
+            timeout_s=cfg.arm_timeout_s,
+            info=info,
+            home_on_failure=True,
+        )
+        if arm_failure is not None:
+            return arm_failure
         reading = robot.close_gripper()
         if not self._loaded(world, reading):
             robot.open_gripper()

@@ -25,7 +25,7 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
-    motion_failure,
+    move_arm_through,
 )
 from anchor.recovery.failures import Failure, FailureKind
 
@@ -158,14 +158,17 @@ class Place(Primitive):
             )
         T_pre, T_drop = chosen
         robot = world.robot
-        for T in (T_pre, T_drop):
-            deadline.check()
-            result = robot.move_to(T, timeout_s=cfg.arm_timeout_s)
-            if not result.ok:
-                robot.home(timeout_s=cfg.arm_timeout_s)
-                return PrimitiveResult.failed(
-                    motion_failure(result, action, arm=True, t=world.t_last), **info
-                )
+        arm_failure = move_arm_through(
+            world,
+            (T_pre, T_drop),
+            deadline,
+            action,
+            timeout_s=cfg.arm_timeout_s,
+            info=info,
+            home_on_failure=True,
+        )
+        if arm_failure is not None:
+            return arm_failure
         # one frame at the drop pose: the carried item's anchor follows the hand there, so the
         # release is judged from where the item was let go, not from where the arm was stowed
         world.perceive()
