@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -392,50 +392,41 @@ def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
     levels = sorted({lv for r in results.values() for lv in r["levels"]})
-    fig, ax = plt.subplots(figsize=(8.5, 4))
     t2 = report["paper"]["table2_sr_by_level"]
-    bars(
-        ax,
-        [*levels, "overall"],
-        lambda r, g: r["overall"]["sr"] if g == "overall" else r["levels"].get(g, {}).get("sr"),
-        lambda m, g: t2.get(m, {}).get(g),
-    )
-    ax.set_title("Success rate by level (bars: ours, 95% CI; black ticks: paper)")
-    path = out_dir / "sr_by_level.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    paths.append(path)
-
-    fig, ax = plt.subplots(figsize=(8.5, 4))
     t4 = report["paper"]["table4_ssr"]
-    bars(
-        ax,
-        list(STAGES),
-        lambda r, g: r["overall"]["ssr"].get(g),
-        lambda m, g: t4.get(m, {}).get(g),
-    )
-    ax.set_title("Step-wise success rate (bars: ours, 95% CI; black ticks: paper)")
-    path = out_dir / "ssr.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    paths.append(path)
-
-    fig, ax = plt.subplots(figsize=(8.5, 4))
     t5 = report["paper"]["table5_recovery"]
-    bars(
-        ax,
-        ["l1", "l2", "rr"],
-        lambda r, g: r["overall"]["recovery"][g],
-        lambda m, g: t5.get(m, {}).get("rr") if g == "rr" else None,
-    )
-    ax.set_title("Recovery rate: L1, L2, total (bars: ours, 95% CI; black tick: paper RR)")
-    path = out_dir / "recovery.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    paths.append(path)
+    charts: list[tuple[str, list[str], Callable[..., Any], Callable[..., Any], str]] = [
+        (
+            "sr_by_level.png",
+            [*levels, "overall"],
+            lambda r, g: r["overall"]["sr"] if g == "overall" else r["levels"].get(g, {}).get("sr"),
+            lambda m, g: t2.get(m, {}).get(g),
+            "Success rate by level (bars: ours, 95% CI; black ticks: paper)",
+        ),
+        (
+            "ssr.png",
+            list(STAGES),
+            lambda r, g: r["overall"]["ssr"].get(g),
+            lambda m, g: t4.get(m, {}).get(g),
+            "Step-wise success rate (bars: ours, 95% CI; black ticks: paper)",
+        ),
+        (
+            "recovery.png",
+            ["l1", "l2", "rr"],
+            lambda r, g: r["overall"]["recovery"][g],
+            lambda m, g: t5.get(m, {}).get("rr") if g == "rr" else None,
+            "Recovery rate: L1, L2, total (bars: ours, 95% CI; black tick: paper RR)",
+        ),
+    ]
+    for filename, groups, ours, paper, title in charts:
+        fig, ax = plt.subplots(figsize=(8.5, 4))
+        bars(ax, groups, ours, paper)
+        ax.set_title(title)
+        path = out_dir / filename
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
     return paths
 
 
