@@ -42,6 +42,7 @@ from anchor.primitives.context import (
     move_arm_through,
 )
 from anchor.primitives.find import ObjFind as ObjFindPrimitive
+from anchor.primitives.find import drive_along_grid_path
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import CameraSpec, GraspCandidates
 from anchor.world.anchors import Anchors, ObjectAnchor
@@ -695,21 +696,11 @@ class OKRobotNavigate(Primitive):
             )
         goal = end.pose
         info.update(goal_pose=goal.as_array().tolist(), endpoint_score=end.score)
-        via: tuple[Pose2, ...] = ()
-        path = world.grid.shortest_path(
-            pose.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
+        drive_failure = drive_along_grid_path(
+            world, pose, goal, deadline, action, timeout_s=self.config.nav_timeout_s, info=info
         )
-        if path.ok:
-            from anchor.primitives.find import path_via
-
-            via = path_via(path.waypoints_xy)
-            info["path_xy"] = path.waypoints_xy.tolist()
-        deadline.check()
-        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
-        if not result.ok:
-            return PrimitiveResult.failed(
-                motion_failure(result, action, arm=False, t=world.t_last), **info
-            )
+        if drive_failure is not None:
+            return drive_failure
         info["base_pose_after"] = world.robot.pose().as_array().tolist()
         return PrimitiveResult.success(f"at OK-Robot's endpoint for {name}", **info)
 

@@ -26,9 +26,8 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
-    motion_failure,
 )
-from anchor.primitives.find import path_via
+from anchor.primitives.find import drive_along_grid_path
 from anchor.recovery.failures import Failure, FailureKind
 
 __all__ = ["Align", "naive_endpoint"]
@@ -152,20 +151,18 @@ class Align(Primitive):
             return PrimitiveResult.failed(failure, **info)
         info["goal_pose"] = goal.as_array().tolist()
         pose = world.robot.pose()
-        via: tuple[Pose2, ...] = ()
-        if world.grid is not None and pose.distance_to(goal) > 0.5:
-            path = world.grid.shortest_path(
-                pose.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
-            )
-            if path.ok:
-                via = path_via(path.waypoints_xy)
-                info["path_xy"] = path.waypoints_xy.tolist()
-        deadline.check()
-        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
-        if not result.ok:
-            return PrimitiveResult.failed(
-                motion_failure(result, action, arm=False, t=world.t_last), **info
-            )
+        drive_failure = drive_along_grid_path(
+            world,
+            pose,
+            goal,
+            deadline,
+            action,
+            timeout_s=self.config.nav_timeout_s,
+            info=info,
+            plan_beyond_m=0.5,
+        )
+        if drive_failure is not None:
+            return drive_failure
         state = world.refresh(self.config.confirm_frames)
         info["base_pose_after"] = world.robot.pose().as_array().tolist()
         predicate = "aligned" if self.use_refiner else "near"

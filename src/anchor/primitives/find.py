@@ -38,7 +38,7 @@ from anchor.primitives.context import (
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.world.anchors import ObjectAnchor
 
-__all__ = ["ObjFind", "path_via"]
+__all__ = ["ObjFind", "drive_along_grid_path", "path_via"]
 
 _REGULARISER_M = 0.5
 
@@ -60,6 +60,45 @@ def path_via(waypoints_xy: FloatArray, spacing_m: float = 0.5) -> tuple[Pose2, .
         p = pts[k] + frac * d
         out.append(Pose2(float(p[0]), float(p[1]), math.atan2(float(d[1]), float(d[0]))))
     return tuple(out)
+
+
+def drive_along_grid_path(
+    world: WorldModel,
+    start: Pose2,
+    goal: Pose2,
+    deadline: Deadline,
+    action: str,
+    *,
+    timeout_s: float,
+    info: dict[str, object],
+    plan_beyond_m: float | None = None,
+) -> PrimitiveResult | None:
+    """Drive the base from ``start`` to ``goal`` along the occupancy grid's shortest path.
+
+    The path (footprint-inflated, unknown cells allowed) becomes the ``via`` waypoints and is
+    recorded as ``info["path_xy"]``. The base drives straight to ``goal`` when there is no grid,
+    no path, or ``goal`` is no farther than ``plan_beyond_m`` [m] from ``start`` (``None``:
+    always plan).
+
+    Returns:
+        ``None`` on arrival, else the failed result of the base motion (carrying ``info``).
+    """
+    via: tuple[Pose2, ...] = ()
+    far = plan_beyond_m is None or start.distance_to(goal) > plan_beyond_m
+    if world.grid is not None and far:
+        path = world.grid.shortest_path(
+            start.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
+        )
+        if path.ok:
+            via = path_via(path.waypoints_xy)
+            info["path_xy"] = path.waypoints_xy.tolist()
+    deadline.check()
+    result = world.robot.navigate_to(goal, via=via, timeout_s=timeout_s)
+    if not result.ok:
+        return PrimitiveResult.failed(
+            motion_failure(result, action, arm=False, t=world.t_last), **info
+        )
+    return None
 
 
 class ObjFind(Primitive):
