@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from anchor.errors import AnchorValueError
@@ -102,3 +102,23 @@ def test_voxel_downsample_centroids():
         np.testing.assert_allclose(c, members.mean(axis=0), atol=1e-12)
     with pytest.raises(AnchorValueError):
         voxel_downsample(pts, 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(1e-8, 1e-4), st.booleans())
+def test_pose3_accepts_exactly_the_rotations_allclose_accepts(seed, scale, flip):
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    rot = q * np.sign(np.linalg.det(q)) * (-1.0 if flip else 1.0) + scale * rng.normal(size=(3, 3))
+    ok = np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) and np.linalg.det(rot) >= 0.0
+    if ok:
+        assert np.array_equal(Pose3(rot, np.zeros(3)).rotation, rot)
+    else:
+        with pytest.raises(AnchorValueError):
+            Pose3(rot, np.zeros(3))
+    # products and inverses of valid poses skip the check but stay rigid transforms
+    if ok:
+        T = Pose3(rot, rng.normal(size=3))
+        both = T @ T.inverse()
+        assert np.allclose(both.rotation, np.eye(3), atol=1e-5)
+        assert not both.rotation.flags.writeable and not both.translation.flags.writeable

@@ -266,3 +266,24 @@ def test_arm_clearance_from_the_reference_arm_model():
     ik = arm.ik(T, restarts=4)
     elbow = arm.frame_placements(ik.q, ["joint4"])["joint4"].translation
     assert not clear(T, elbow[None] + np.array([0.0, 0.0, 0.01]))
+
+
+def test_voxel_map_keeps_the_latest_frames_point_per_voxel_in_first_seen_order():
+    from anchor.primitives.context import _VoxelMap
+
+    rng = np.random.default_rng(3)
+    vm = _VoxelMap(0.03)
+    ref: dict[tuple[int, ...], np.ndarray] = {}
+    for _ in range(20):
+        pts = rng.uniform(-1.0, 1.0, (int(rng.integers(0, 400)), 3))
+        vm.insert(pts)
+        keys = np.floor(pts / 0.03).astype(np.int64)
+        if pts.shape[0]:
+            _, first = np.unique(keys, axis=0, return_index=True)
+            for i in first:
+                ref[tuple(keys[i].tolist())] = pts[i]
+        want = np.array(list(ref.values())).reshape(-1, 3)
+        assert len(vm) == len(ref)
+        assert np.array_equal(vm.points(), want)
+    vm.insert(np.array([[1e6, 0.0, 0.0]]))  # beyond the packed key range: ignored
+    assert len(vm) == len(ref)

@@ -244,3 +244,26 @@ def test_traversal_through_a_grid_vertex_enters_the_diagonal_cell():
     g = OccupancyGrid(0.5, (0.0, 0.0), (21, 21), grow=False)
     got = {tuple(c) for c in g._traverse(np.array([1.0, 1.0]), np.array([[0.0, 0.0]])).tolist()}
     assert (1, 1) in got
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+    st.booleans(),
+)
+def test_flat_traversal_matches_the_cell_traversal(seed, on_grid_lines, inside):
+    # update() uses _traverse_flat; it must give the same in-grid cell set as _traverse
+    rng = np.random.default_rng(seed)
+    g = OccupancyGrid(0.1, (0.0, 0.0), (40, 50), grow=False)
+    o = rng.uniform(0.0, 5.0, 2) if inside else rng.uniform(-1.0, 6.0, 2)
+    ends = o + rng.normal(0.0, 2.0, (int(rng.integers(1, 60)), 2))
+    if on_grid_lines:
+        o, ends = np.round(o / 0.1) * 0.1, np.round(ends / 0.1) * 0.1
+    if inside:
+        ends = np.clip(ends, 0.0, 3.99)
+    ref = g._traverse(o, ends)
+    ref = ref[g._inside(ref)]
+    all_inside = bool(g._inside(g.world_to_cell(ends)).all())
+    got = g._traverse_flat(o, ends, all_inside=all_inside)
+    assert set((ref[:, 0] * 50 + ref[:, 1]).tolist()) == set(got.tolist())

@@ -153,6 +153,11 @@ class Pose2:
         return Pose3(rotation_about_z(self.theta), np.array([self.x, self.y, z]))
 
 
+_EYE3 = np.eye(3)
+_ORTHO_TOL = 1e-6 + 1e-5 * np.eye(3)
+"""Elementwise bound of ``np.allclose(R @ R.T, I, atol=1e-6)``."""
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Pose3:
     """A rigid transform in SE(3): rotation matrix and translation of a frame in its parent."""
@@ -170,11 +175,19 @@ class Pose3:
                 f"Pose3 needs a (3, 3) rotation and a (3,) translation, got {rot.shape} and "
                 f"{trans.shape}"
             )
-        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(trans))):
+        if not (np.isfinite(rot).all() and np.isfinite(trans).all()):
             raise AnchorValueError(
                 f"Pose3 has non-finite entries: R={rot.tolist()}, t={trans.tolist()}"
             )
-        if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0.0:
+        # the test of np.allclose(R R^T, I, atol=1e-6) (rtol 1e-5) and det(R) >= 0, written out:
+        # this constructor runs tens of thousands of times per simulated episode
+        r = rot.ravel().tolist()
+        det = (
+            r[0] * (r[4] * r[8] - r[5] * r[7])
+            - r[1] * (r[3] * r[8] - r[5] * r[6])
+            + r[2] * (r[3] * r[7] - r[4] * r[6])
+        )
+        if not (np.abs(rot @ rot.T - _EYE3) <= _ORTHO_TOL).all() or det < 0.0:
             raise AnchorValueError(
                 f"Pose3.rotation is not a rotation matrix (R R^T != I or det < 0): {rot.tolist()}"
             )
@@ -182,6 +195,16 @@ class Pose3:
         trans.flags.writeable = False
         object.__setattr__(self, "rotation", rot)
         object.__setattr__(self, "translation", trans)
+
+    @classmethod
+    def _unchecked(cls, rotation: FloatArray, translation: FloatArray) -> Pose3:
+        """Wrap fresh float64 arrays known to form a rigid transform (products of Pose3s)."""
+        self = object.__new__(cls)
+        rotation.flags.writeable = False
+        translation.flags.writeable = False
+        object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "translation", translation)
+        return self
 
     @classmethod
     def identity(cls) -> Pose3:
@@ -242,7 +265,7 @@ class Pose3:
 
     def compose(self, other: Pose3) -> Pose3:
         """``self * other``."""
-        return Pose3(
+        return Pose3._unchecked(
             self.rotation @ other.rotation, self.rotation @ other.translation + self.translation
         )
 
@@ -252,7 +275,7 @@ class Pose3:
     def inverse(self) -> Pose3:
         """The inverse transform."""
         rot_t = self.rotation.T
-        return Pose3(rot_t, -rot_t @ self.translation)
+        return Pose3._unchecked(np.ascontiguousarray(rot_t), -rot_t @ self.translation)
 
     def apply(self, points: ArrayLike) -> FloatArray:
         """Map ``(N, 3)`` points (or one ``(3,)`` point) from this frame to the parent frame."""

@@ -70,6 +70,9 @@ class PrimitiveConfig:
     in [0, 1)."""
     confirm_frames: int = 3
     """Frames observed in place to stabilise a detected target (segmentation stability)."""
+    recall_look_m: float = 1.2
+    """obj_find: a target remembered within this distance of the arm base is looked at with the
+    wrist camera before any exploration [m]."""
     frontier_min_size: int = 3
     """obj_find: smallest frontier considered [cells]."""
     visited_radius_m: float = 0.6
@@ -182,6 +185,7 @@ class PrimitiveConfig:
             "support_clearance_m",
             "fit_margin_m",
             "view_lift_m",
+            "recall_look_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -250,6 +254,64 @@ def motion_failure(result: MotionResult, action: str, *, arm: bool, t: float) ->
     )
 
 
+class _VoxelMap:
+    """One point per occupied voxel: the first point of the latest frame that fell in it.
+
+    Points are kept in the order their voxels were first seen (within a frame: lexicographic
+    voxel order). Voxel keys ``floor(p / edge)`` are packed into one int64 (21 bits per axis),
+    so coordinates must lie within ``edge * 2**20`` of the origin (31 km for 3 cm voxels);
+    points beyond that are ignored.
+    """
+
+    _BITS = 21
+    _OFFSET = 1 << 20
+
+    def __init__(self, edge_m: float) -> None:
+        self.edge_m = float(edge_m)
+        self._codes_sorted = np.zeros(0, dtype=np.int64)
+        self._slot_of_sorted = np.zeros(0, dtype=np.int64)
+        self._points = np.zeros((256, 3))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def points(self) -> FloatArray:
+        """The stored points ``(M, 3)`` in first-seen order [m] (a copy)."""
+        return self._points[: self._n].copy()
+
+    def insert(self, pts: FloatArray) -> None:
+        """Store one point per voxel of ``pts`` ``(N, 3)``, replacing earlier frames' points."""
+        keys: NDArray[np.int64] = np.floor(pts / self.edge_m).astype(np.int64) + self._OFFSET
+        ok = np.all((keys >= 0) & (keys < (1 << self._BITS)), axis=1)
+        if not np.all(ok):
+            keys, pts = keys[ok], pts[ok]
+        codes = (keys[:, 0] << (2 * self._BITS)) | (keys[:, 1] << self._BITS) | keys[:, 2]
+        unique: tuple[NDArray[np.int64], NDArray[np.int64]] = np.unique(codes, return_index=True)
+        codes, first = unique
+        if codes.shape[0] == 0:
+            return
+        new_pts = pts[first]
+        m = self._codes_sorted.shape[0]
+        pos: NDArray[np.int64] = np.searchsorted(self._codes_sorted, codes)
+        known: NDArray[np.bool_] = pos < m
+        known[known] = self._codes_sorted[pos[known]] == codes[known]
+        self._points[self._slot_of_sorted[pos[known]]] = new_pts[known]
+        fresh = ~known
+        k = int(fresh.sum())
+        if k == 0:
+            return
+        if self._n + k > self._points.shape[0]:
+            grown = np.zeros((max(2 * self._points.shape[0], self._n + k), 3))
+            grown[: self._n] = self._points[: self._n]
+            self._points = grown
+        slots = np.arange(self._n, self._n + k, dtype=np.int64)
+        self._points[slots] = new_pts[fresh]
+        self._codes_sorted = np.insert(self._codes_sorted, pos[fresh], codes[fresh])
+        self._slot_of_sorted = np.insert(self._slot_of_sorted, pos[fresh], slots)
+        self._n += k
+
+
 class WorldModel:
     """The agent's physically anchored world model (A_t and S_t), fed only by guarded adapters.
 
@@ -297,7 +359,7 @@ class WorldModel:
         self.observations = 0
         self.map_voxel_m = 0.03
         """Voxel edge of the accumulated 3-D obstacle map [m]."""
-        self._voxels: dict[tuple[int, int, int], FloatArray] = {}
+        self._voxels = _VoxelMap(self.map_voxel_m)
         self.coverage_cell_m = 0.5
         """Edge of the camera-coverage cells [m]."""
         self.covered: set[tuple[int, int]] = set()
@@ -462,10 +524,7 @@ class WorldModel:
                 lo = det.points_world.min(axis=0) - 0.01
                 hi = det.points_world.max(axis=0) + 0.01
                 pts = pts[~np.all((pts >= lo) & (pts <= hi), axis=1)]
-        keys = np.floor(pts / self.map_voxel_m).astype(np.int64)
-        _, first = np.unique(keys, axis=0, return_index=True)
-        for i in first:
-            self._voxels[(int(keys[i, 0]), int(keys[i, 1]), int(keys[i, 2]))] = pts[i]
+        self._voxels.insert(pts)
 
     def obstacles_near(self, center_world: FloatArray, radius_m: float) -> FloatArray:
         """Accumulated obstacle points ``(N, 3)`` within ``radius_m`` of ``center_world`` [m].
@@ -473,9 +532,9 @@ class WorldModel:
         The voxel map of every depth cloud seen so far (one point per 3 cm voxel), without the
         points of detected objects, so it also holds surfaces no longer in view.
         """
-        if not self._voxels:
+        if not len(self._voxels):
             return np.zeros((0, 3))
-        pts = np.array(list(self._voxels.values()))
+        pts = self._voxels.points()
         keep = np.linalg.norm(pts - np.asarray(center_world, float), axis=1) <= radius_m
         return np.asarray(pts[keep], dtype=np.float64)
 
@@ -789,6 +848,7 @@ class Primitive(abc.ABC):
         if reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m:
             return result
         world.held = None
+        world.detach()
         failure = Failure(
             FailureKind.SLIP,
             action,

@@ -180,6 +180,7 @@ class HouseholdSim:
         self._v_exec = np.zeros(3)
         self._base_fault = ""
         self._q = np.array(self.arm_model.home_q, dtype=np.float64)
+        self._fk_cache: tuple[bytes, Pose3] | None = None
         self._q_cmd = self._q.copy()
         self._q_offset = self.settings.arm_joint_noise_rad * self._rng_arm.standard_normal(6)
         self._arm_fault = ""
@@ -250,8 +251,14 @@ class HouseholdSim:
 
     def tcp_world(self, q: FloatArray | None = None) -> Pose3:
         """True T_world_ee (at ``q``, default the current joints)."""
-        qq = self._q if q is None else q
-        return self.model.arm_base_in_world(self.true_base_pose) @ self.arm_model.fk(qq)
+        if q is None:
+            key = self._q.tobytes()
+            if self._fk_cache is None or self._fk_cache[0] != key:
+                self._fk_cache = (key, self.arm_model.fk(self._q))
+            T_armbase_ee = self._fk_cache[1]
+        else:
+            T_armbase_ee = self.arm_model.fk(q)
+        return self.model.arm_base_in_world(self.true_base_pose) @ T_armbase_ee
 
     def camera_world(self) -> Pose3:
         """True T_world_camera."""

@@ -324,16 +324,18 @@ class OccupancyGrid:
             self._ensure_covers(np.vstack([o_xy[None, :], end_xy]))
         rows, cols = self.shape
         ends = self.world_to_cell(end_xy)
-        cells = self._traverse(o_xy, end_xy)
-        # end points that are not obstacles (floor, range-cut) are free too
-        cells = np.vstack([cells, ends[~is_obstacle]])
-        cells = cells[self._inside(cells)]
-        hit_cells = ends[is_obstacle]
-        hit_cells = hit_cells[self._inside(hit_cells)]
+        end_in = self._inside(ends)
+        end_flat = ends[:, 0] * cols + ends[:, 1]
+        # free: the crossed cells, plus end points that are not obstacles (floor, range-cut)
+        free_idx = [
+            self._traverse_flat(o_xy, end_xy, all_inside=bool(end_in.all())),
+            end_flat[~is_obstacle & end_in],
+        ]
         free = np.zeros(rows * cols, dtype=bool)
-        free[cells[:, 0] * cols + cells[:, 1]] = True
+        for idx in free_idx:
+            free[idx] = True
         hit = np.zeros(rows * cols, dtype=bool)
-        hit[hit_cells[:, 0] * cols + hit_cells[:, 1]] = True
+        hit[end_flat[is_obstacle & end_in]] = True
         free &= ~hit
         flat = self._logodds.reshape(-1)
         flat[free] = np.maximum(flat[free] + self.l_miss, self.l_min)
@@ -378,6 +380,56 @@ class OccupancyGrid:
             keep = (col != c[ray, 0]) | (row != c[ray, 1])
             parts.append(np.stack([row[keep], col[keep]], axis=1))
         return np.vstack(parts)
+
+    def _traverse_flat(self, o_xy: FloatArray, end_xy: FloatArray, *, all_inside: bool) -> IntArray:
+        """Flat indices ``row * cols + col`` of the in-grid cells :meth:`_traverse` returns.
+
+        The same crossings computed on per-ray columns expanded with :func:`numpy.repeat` (the
+        cells may repeat). ``all_inside``: every end cell lies in the grid, so (the origin's cell
+        being checked here) every crossed cell does too and no per-cell bounds test is needed.
+        """
+        rows, cols = self.shape
+        u = (o_xy - self.origin_xy) / self.resolution_m
+        e = (end_xy - self.origin_xy) / self.resolution_m
+        s = np.floor(u).astype(np.int64)
+        c = np.floor(e).astype(np.int64)
+        d = e - u
+        d_cell = c - s  # (K, 2) in (x, y) = (col, row)
+        start_inside = 0 <= s[1] < rows and 0 <= s[0] < cols
+        check = not (all_inside and start_inside)
+        end_flat = c[:, 1] * cols + c[:, 0]
+        parts: list[IntArray] = []
+        if start_inside:
+            parts.append(np.array([s[1] * cols + s[0]], dtype=np.int64))
+        for axis in (0, 1):
+            other = 1 - axis
+            step = d_cell[:, axis]
+            n = np.abs(step)
+            total = int(n.sum())
+            if total == 0:
+                continue
+            j = np.arange(1, total + 1) - np.repeat(np.cumsum(n) - n, n)
+            sign = np.repeat(np.sign(step), n)
+            along = s[axis] + sign * j  # the column (row) entered
+            line = along + (sign < 0)  # the boundary crossed
+            t = (line - u[axis]) / np.repeat(d[:, axis], n)
+            c_other = c[:, other]
+            lo = np.repeat(np.minimum(s[other], c_other), n)
+            hi = np.repeat(np.maximum(s[other], c_other), n)
+            t_in = np.minimum(t + 1e-9, 1.0)
+            across = np.floor(u[other] + t_in * np.repeat(d[:, other], n)).astype(np.int64)
+            np.clip(across, lo, hi, out=across)
+            col, row = (along, across) if axis == 0 else (across, along)
+            idx = row * cols + col
+            if check:  # compare cells, not flat indices (out-of-grid cells alias in-grid ones)
+                keep = (col != np.repeat(c[:, 0], n)) | (row != np.repeat(c[:, 1], n))
+                keep &= (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+            else:
+                keep = idx != np.repeat(end_flat, n)
+            parts.append(idx[keep])
+        if not parts:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate(parts)
 
     def mark_free_disc(self, center_xy: ArrayLike, radius_m: float) -> None:
         """Set the cells within ``radius_m`` of ``center_xy`` to confidently free.
