@@ -597,6 +597,7 @@ class AnchorAgent:
         self.shell = _load_shell(robot, self.thresholds)
         self._ik: Callable[[Pose3], bool] | None = ik_check
         self._arm_model: Any = False
+        self._ik_memo: dict[bytes, Any] = {}
         self._episodes = itertools.count()
         self._cycle = 0
 
@@ -633,6 +634,21 @@ class AnchorAgent:
                     self._arm_model = None
         return self._arm_model
 
+    def _ik_solution(self, arm: Any, T_armbase_ee: Pose3) -> Any:
+        """``arm.ik(T, restarts=4)``, memoised on the pose's exact bytes.
+
+        The solve is deterministic (fixed seeds), and the grasp and place primitives ask about
+        the same candidate poses many times (feasibility, then clearance, then again on retry).
+        """
+        key = T_armbase_ee.rotation.tobytes() + T_armbase_ee.translation.tobytes()
+        hit = self._ik_memo.get(key)
+        if hit is None:
+            if len(self._ik_memo) >= 4096:
+                self._ik_memo.clear()
+            hit = arm.ik(T_armbase_ee, restarts=4)
+            self._ik_memo[key] = hit
+        return hit
+
     def ik_check(self) -> Callable[[Pose3], bool]:
         """``f(T_armbase_ee) -> bool``: the arm model's IK when the URDF loads, else the shell."""
         if self._ik is not None:
@@ -647,7 +663,7 @@ class AnchorAgent:
         if arm is not None:
 
             def solvable(T: Pose3) -> bool:
-                return bool(arm.ik(T, restarts=4).success)
+                return bool(self._ik_solution(arm, T).success)
 
             check = solvable
         self._ik = check
@@ -672,7 +688,7 @@ class AnchorAgent:
             pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
             if pts.shape[0] == 0:
                 return True
-            ik = arm.ik(T, restarts=4)
+            ik = self._ik_solution(arm, T)
             if not ik.success:
                 return False
             placed = arm.frame_placements(ik.q, frames)
@@ -723,7 +739,7 @@ class AnchorAgent:
             )
         ik = self.ik_check()
         return {
-            "obj_find": ObjFind(cfg.primitives),
+            "obj_find": ObjFind(cfg.primitives, ik),
             "align": Align(
                 cfg.primitives,
                 refiner,

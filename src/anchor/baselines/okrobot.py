@@ -1018,6 +1018,7 @@ class OKRobotPlace(Primitive):
             return arm_failure
         robot.open_gripper()
         world.held = None
+        world.detach()
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
         robot.home(timeout_s=cfg.arm_timeout_s)
         state = world.refresh(cfg.confirm_frames)

@@ -2,6 +2,9 @@
 
 The primitive repeats perceive -> update -> navigate until the target's anchor is stable:
 
+0. **Recall** (with an IK check): a target remembered within ``recall_look_m`` of the arm base
+   is first looked at with the wrist camera, so an item just released into a low container is
+   re-anchored where it was left.
 1. **Look around** at the current viewpoint (evenly spaced headings over 360 degrees: at least
    ``look_headings``, and enough that neighbouring views overlap by ``look_overlap`` of the
    camera's horizontal FOV, so no wedge around the viewpoint goes unseen); when a
@@ -24,17 +27,20 @@ is approached first (a viewpoint facing it).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
-from anchor.geometry import FloatArray, Pose2
+from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.primitives.context import (
     Deadline,
     Primitive,
+    PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
     motion_failure,
 )
+from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.world.anchors import ObjectAnchor
 
@@ -102,11 +108,41 @@ def drive_along_grid_path(
 
 
 class ObjFind(Primitive):
-    """Frontier + belief exploration until the target's anchor is stable."""
+    """Frontier + belief exploration until the target's anchor is stable.
+
+    Args:
+        config: Primitive settings.
+        ik_check: ``f(T_armbase_ee) -> bool``. With it, a target remembered within
+            ``recall_look_m`` of the arm base is first looked at with the wrist camera
+            (:func:`~anchor.primitives.look.point_camera_at`): an item just released into a low
+            container, or lying below the stowed camera's view, is re-anchored where it was
+            left instead of searched for by exploration. ``None``: no such look.
+    """
 
     name = "obj_find"
     arity = 1
     monitors_holding = True
+
+    def __init__(
+        self, config: PrimitiveConfig | None = None, ik_check: Callable[[Pose3], bool] | None = None
+    ) -> None:
+        super().__init__(config)
+        self.ik_check = ik_check
+
+    def _recall(self, world: WorldModel, name: str, deadline: Deadline) -> ObjectAnchor | None:
+        """Point the camera at a remembered anchor nearby and confirm it (then stow the arm)."""
+        remembered = world.anchor_of(name)
+        if self.ik_check is None or remembered is None:
+            return None
+        reach = float(np.linalg.norm(remembered.centroid - world.arm_base().translation))
+        if reach > self.config.recall_look_m:
+            return None
+        if point_camera_at(world, remembered.centroid, self.ik_check) != "succeeded":
+            world.robot.home(timeout_s=self.config.arm_timeout_s)
+            return None
+        anchor = self._look(world, name, deadline)
+        world.robot.home(timeout_s=self.config.arm_timeout_s)
+        return anchor
 
     def _stable_target(self, world: WorldModel, name: str) -> ObjectAnchor | None:
         return world.anchor_of(name, stable_only=True)
@@ -316,9 +352,11 @@ class ObjFind(Primitive):
         viewpoints = 0
         motion_failures = 0
         paths: list[list[list[float]]] = []
+        recalled = self._recall(world, name, deadline)
         while True:
             deadline.check()
-            found = self._look_around(world, name, deadline, action)
+            found = recalled or self._look_around(world, name, deadline, action)
+            recalled = None
             if isinstance(found, Failure):
                 motion_failures += 1
                 if motion_failures >= 3:

@@ -49,6 +49,7 @@ from anchor.primitives.context import (
     WorldModel,
     move_arm_through,
 )
+from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
 
@@ -342,15 +343,23 @@ class Grasp(Primitive):
         cfg = self.config
         if world.held == name:
             world.held = None
+            world.detach()
         world.perceive()
         anchor = world.anchor_of(name)
+        look = ""
+        if anchor is not None and not world.seen_now(anchor):
+            # the aligned chassis may leave the target outside the stowed wrist camera's view:
+            # aim the camera at its anchor before concluding that it is not there
+            look = point_camera_at(world, anchor.centroid, self.ik_check)
+            world.perceive()
+            anchor = world.anchor_of(name)
         t = world.t_last
         if anchor is None or not world.seen_now(anchor):
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.TARGET_NOT_DETECTED,
                     action,
-                    {"anchor": None if anchor is None else anchor.id},
+                    {"anchor": None if anchor is None else anchor.id, "look": look},
                     f"{name!r} not detected at its expected anchor",
                     t,
                 )

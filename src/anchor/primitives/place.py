@@ -1,6 +1,9 @@
 """``place``: release the held item into the container (§III-D.4).
 
-The container's anchor gives the drop pose: its point-cloud centroid in x-y and its surface
+The camera is first pointed at the container's anchor from where the robot stands
+(:func:`~anchor.primitives.look.point_camera_at`) and the anchor re-observed; it then gives the
+drop pose: the middle of its points' x-y extent (the opening's
+centre, which a one-sided view does not bias the way the centroid is biased) and its surface
 height (the top of its points) plus the held item's half height and a safety clearance in z, with
 the hand pitched as steeply down as the arm allows: top-down first, then the approach axis
 lowered towards the container in ``drop_pitches_rad`` steps (the item sits between the fingers at
@@ -27,9 +30,10 @@ from anchor.primitives.context import (
     WorldModel,
     move_arm_through,
 )
+from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 
-__all__ = ["Place", "drop_position", "pitched_rotation", "top_down_rotation"]
+__all__ = ["Place", "container_centre_xy", "drop_position", "pitched_rotation", "top_down_rotation"]
 
 
 def top_down_rotation(yaw: float) -> FloatArray:
@@ -59,15 +63,31 @@ def pitched_rotation(yaw: float, pitch_rad: float) -> FloatArray:
 def drop_position(
     container_points_world: FloatArray, item_height_m: float, clearance_m: float
 ) -> FloatArray:
-    """TCP drop position ``(3,)``: container centroid x-y, surface + item half height + clearance."""
-    pts = np.asarray(container_points_world, dtype=np.float64)
-    centroid = pts.mean(axis=0)
+    """TCP drop position ``(3,)`` [m], world frame.
+
+    x-y: the opening's centre (:func:`container_centre_xy`); z: the container's top + the item's
+    half height + ``clearance_m``.
+    """
+    pts = np.asarray(container_points_world, dtype=np.float64).reshape(-1, 3)
+    centre = container_centre_xy(pts)
     top = float(pts[:, 2].max())
-    return np.array([centroid[0], centroid[1], top + 0.5 * item_height_m + clearance_m])
+    return np.array([centre[0], centre[1], top + 0.5 * item_height_m + clearance_m])
+
+
+def container_centre_xy(container_points_world: FloatArray) -> FloatArray:
+    """The opening's centre ``(2,)`` [m]: the middle of the points' 1st-99th percentile x-y box.
+
+    A container seen from one side shows its near wall's outside and its far wall's inside, so the
+    points' centroid sits several centimetres towards the viewer; the extent of those points
+    spans the opening from wall to wall, and its middle does not move with the viewpoint.
+    """
+    pts = np.asarray(container_points_world, dtype=np.float64).reshape(-1, 3)
+    lo, hi = np.percentile(pts[:, :2], [1.0, 99.0], axis=0)
+    return np.asarray(0.5 * (lo + hi), dtype=np.float64)
 
 
 class Place(Primitive):
-    """Drop the held item above the container's centroid; success only with ``in``.
+    """Drop the held item above the centre of the container's opening; success only with ``in``.
 
     Args:
         config: Primitive settings.
@@ -113,6 +133,16 @@ class Place(Primitive):
                     world.t_last,
                 )
             )
+        # look at the container from close by first: the anchor from the approach is often a
+        # far, one-sided view (a low box's near wall), and a drop point from it misses
+        look = point_camera_at(world, box.centroid, self.ik_check)
+        for _ in range(cfg.confirm_frames):
+            deadline.check()
+            world.perceive()
+            fresh = world.anchor_of(container)
+            if fresh is not None and world.seen_now(fresh):
+                box = fresh
+                break
         held = world.anchor_of(item)
         height = float(held.aabb.extent[2]) if held is not None else 0.05
         drop = drop_position(box.points_world, height, cfg.drop_clearance_m)
@@ -122,6 +152,7 @@ class Place(Primitive):
         out = drop[:2] - T_world_armbase.translation[:2]
         heading = math.atan2(float(out[1]), float(out[0])) if np.linalg.norm(out) > 1e-6 else 0.0
         info: dict[str, object] = {
+            "look": look,
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
@@ -173,7 +204,9 @@ class Place(Primitive):
         # release is judged from where the item was let go, not from where the arm was stowed
         world.perceive()
         robot.open_gripper()
+        # released: the item's anchor stays where it was let go instead of following the hand
         world.held = None
+        world.detach()
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
         # re-anchor from above the container: from the stowed pose a low container's content is
         # often out of view, and from the pre-drop pose it can be nearer than the depth camera's
