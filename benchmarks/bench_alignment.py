@@ -183,7 +183,7 @@ def run_pyswarms(ref, sc, budget, seed):
         options={"c1": 1.49618, "c2": 1.49618, "w": 0.7298},
         bounds=(lo, hi),
     )
-    _, x = opt.optimize(obj, iters=iters, verbose=False)
+    _, x = opt.optimize(obj.evaluator(), iters=iters, verbose=False)
     return np.asarray(x), time.perf_counter() - t0, 40 * iters
 
 
@@ -193,10 +193,11 @@ def run_de(ref, sc, budget, seed):
     lo, hi = box_bounds(sc, r_max)
     pop = 15 * 3
     count = [0]
+    cost = obj.evaluator()
 
     def f(X):
         count[0] += X.shape[1]
-        return obj(np.ascontiguousarray(X.T))
+        return cost(np.ascontiguousarray(X.T))
 
     res = differential_evolution(
         f,

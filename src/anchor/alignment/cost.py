@@ -42,6 +42,7 @@ dropped beforehand, and the kernel runs in float32 or float64.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -123,6 +124,176 @@ class _ShellGeometry:
 
     matrix: FloatArray
     center: FloatArray
+
+
+# ----------------------------------------------------------------------------- pose polynomials
+_TRIG_BASIS = 5
+"""Heading features ``[1, cos t, sin t, cos 2t, sin 2t]``."""
+_POS_BASIS = 6
+"""Position features ``[1, bx, by, bx^2, by^2, bx by]`` of the local chassis origin."""
+_POLY_BASIS = _TRIG_BASIS * _POS_BASIS
+"""Pose features: every product of a heading and a position feature (index 6 t + q)."""
+
+_Mono = tuple[int, int, int, int]
+
+
+class _Poly:
+    """An exact polynomial in (c, s, bx, by) = (cos t, sin t, local chassis x, y) (kernel algebra).
+
+    Used once per objective to turn the per-pose formulas of :meth:`Objective._coefficients` into a
+    fixed ``(30, K)`` map from the pose features :data:`_POLY_BASIS` (exact: every coefficient has
+    degree <= 2 in (c, s) and in (bx, by)).
+    """
+
+    __slots__ = ("terms",)
+
+    def __init__(self, terms: dict[_Mono, float] | None = None) -> None:
+        self.terms: dict[_Mono, float] = {} if terms is None else terms
+
+    @staticmethod
+    def const(value: float) -> _Poly:
+        return _Poly({(0, 0, 0, 0): float(value)})
+
+    def __add__(self, other: _Poly | float) -> _Poly:
+        o = other if isinstance(other, _Poly) else _Poly.const(other)
+        out = dict(self.terms)
+        for k, v in o.terms.items():
+            out[k] = out.get(k, 0.0) + v
+        return _Poly(out)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> _Poly:
+        return _Poly({k: -v for k, v in self.terms.items()})
+
+    def __sub__(self, other: _Poly | float) -> _Poly:
+        return self + (-(other if isinstance(other, _Poly) else _Poly.const(other)))
+
+    def __mul__(self, other: _Poly | float) -> _Poly:
+        if not isinstance(other, _Poly):
+            return _Poly({k: float(other) * v for k, v in self.terms.items()})
+        out: dict[_Mono, float] = {}
+        for (a, b, c, d), v in self.terms.items():
+            for (e, f, g, h), w in other.terms.items():
+                key = (a + e, b + f, c + g, d + h)
+                out[key] = out.get(key, 0.0) + v * w
+        return _Poly(out)
+
+    __rmul__ = __mul__
+
+    def __rsub__(self, other: float) -> _Poly:
+        return _Poly.const(other) - self
+
+    def features(self) -> FloatArray:
+        """Coefficients ``(30,)`` on the pose features (uses c^2 + s^2 = 1 via the double angle)."""
+        trig = {
+            (0, 0): {0: 1.0},
+            (1, 0): {1: 1.0},
+            (0, 1): {2: 1.0},
+            (2, 0): {0: 0.5, 3: 0.5},
+            (0, 2): {0: 0.5, 3: -0.5},
+            (1, 1): {4: 0.5},
+        }
+        pos = {(0, 0): 0, (1, 0): 1, (0, 1): 2, (2, 0): 3, (0, 2): 4, (1, 1): 5}
+        vec = np.zeros(_POLY_BASIS)
+        for (i, j, k, m), v in self.terms.items():
+            if (i, j) not in trig or (k, m) not in pos:
+                raise AssertionError(
+                    f"pose polynomial term c^{i} s^{j} bx^{k} by^{m} off the basis"
+                )
+            for t, wt in trig[(i, j)].items():
+                vec[t * _POS_BASIS + pos[(k, m)]] += wt * v
+        return vec
+
+
+def _pose_features(c: FloatArray, s: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
+    """The ``(P, 30)`` pose features :data:`_POLY_BASIS` (float64)."""
+    n = c.shape[0]
+    trig = np.empty((n, _TRIG_BASIS))
+    trig[:, 0] = 1.0
+    trig[:, 1] = c
+    trig[:, 2] = s
+    np.multiply(c, c, out=trig[:, 3])
+    trig[:, 3] -= s * s
+    np.multiply(c, s, out=trig[:, 4])
+    trig[:, 4] *= 2.0
+    pos = np.empty((n, _POS_BASIS))
+    pos[:, 0] = 1.0
+    pos[:, 1] = bx
+    pos[:, 2] = by
+    np.multiply(bx, bx, out=pos[:, 3])
+    np.multiply(by, by, out=pos[:, 4])
+    np.multiply(bx, by, out=pos[:, 5])
+    return np.multiply(trig[:, :, None], pos[:, None, :]).reshape(n, _POLY_BASIS)
+
+
+def _quadric_polys(matrix: ArrayLike, center_xyz: ArrayLike, origin_z: float) -> list[_Poly]:
+    """The 10 monomial coefficients of d(p) (as in :meth:`Objective._coefficients`) as polynomials."""
+    E = [[float(v) for v in row] for row in np.asarray(matrix, dtype=np.float64)]
+    center = [float(v) for v in np.asarray(center_xyz, dtype=np.float64)]
+    c = _Poly({(1, 0, 0, 0): 1.0})
+    s = _Poly({(0, 1, 0, 0): 1.0})
+    bx = _Poly({(0, 0, 1, 0): 1.0})
+    by = _Poly({(0, 0, 0, 1): 1.0})
+    k0, k1, k2 = 0.5 * (E[0][0] + E[1][1]), 0.5 * (E[0][0] - E[1][1]), E[0][1]
+    k3, k4 = 2.0 * E[0][2], 2.0 * E[1][2]
+    c2 = c * c - s * s
+    s2 = 2.0 * c * s
+    u = [
+        c * bx + s * by + center[0],
+        c * by - s * bx + center[1],
+        _Poly.const(center[2] - origin_z),
+    ]
+    Eu = [u[0] * E[i][0] + u[1] * E[i][1] + u[2] * E[i][2] for i in range(3)]
+    return [
+        k0 + k1 * c2 - k2 * s2,
+        k0 - k1 * c2 + k2 * s2,
+        _Poly.const(E[2][2]),
+        2.0 * (k1 * s2 + k2 * c2),
+        c * k3 - s * k4,
+        s * k3 + c * k4,
+        -2.0 * (c * Eu[0] - s * Eu[1]),
+        -2.0 * (s * Eu[0] + c * Eu[1]),
+        -2.0 * Eu[2],
+        u[0] * Eu[0] + u[1] * Eu[1] + u[2] * Eu[2],
+    ]
+
+
+_CHASSIS_FEATURES = np.zeros((4, _POLY_BASIS))
+"""rho^2 = |p - b|^2 on the chassis point features ``[|p|^2, px, py, 1]`` (rows) as pose features."""
+_CHASSIS_FEATURES[0, 0] = 1.0
+_CHASSIS_FEATURES[1, 1] = -2.0  # -2 bx
+_CHASSIS_FEATURES[2, 2] = -2.0  # -2 by
+_CHASSIS_FEATURES[3, 3] = 1.0  # bx^2
+_CHASSIS_FEATURES[3, 4] = 1.0  # by^2
+
+_QUADRIC_CACHE: dict[tuple[bytes, float, float], tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+
+def _quadric_features(geom: _ShellGeometry, origin_z: float) -> FloatArray:
+    """The ``(10, 30)`` map from pose features to the monomial coefficients of d(p).
+
+    The map is quadratic in ``w = c_z - origin_z`` (the ellipsoid centre's height above the local
+    origin), so it is built once per ellipsoid at w = 0, +1, -1 with :class:`_Poly` and cached;
+    any other height is the exact quadratic interpolation of the three.
+    """
+    key = (
+        np.asarray(geom.matrix, dtype=np.float64).tobytes(),
+        float(geom.center[0]),
+        float(geom.center[1]),
+    )
+    parts = _QUADRIC_CACHE.get(key)
+    if parts is None:
+        at = [
+            np.stack([p.features() for p in _quadric_polys(geom.matrix, [key[1], key[2], w], 0.0)])
+            for w in (0.0, 1.0, -1.0)
+        ]
+        parts = (at[0], 0.5 * (at[1] - at[2]), 0.5 * (at[1] + at[2]) - at[0])
+        if len(_QUADRIC_CACHE) > 64:
+            _QUADRIC_CACHE.clear()
+        _QUADRIC_CACHE[key] = parts
+    w = float(geom.center[2]) - origin_z
+    return parts[0] + w * parts[1] + (w * w) * parts[2]
 
 
 class Objective:
@@ -209,6 +380,51 @@ class Objective:
         )
         self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
         self._chassis_plain_softplus = chassis_sharpness * (footprint_radius_m + delta_m) <= 60.0
+        self._setup_fused()
+
+    def _setup_fused(self) -> None:
+        """Constants of the fused kernel :meth:`_fused`.
+
+        A ``(30, K)`` map from pose features to every per-pose coefficient (tanh arguments of
+        both ellipsoids, beta^2 rho^2, reach arguments, w_a J_align) and the point weights with
+        the term weights and 1/|P| folded in.
+        """
+        half = 0.5 * self.alpha
+        geoms = [self._outer] if self._inner is None else [self._outer, self._inner]
+        quads = [_quadric_features(g, float(self._origin[2])) for g in geoms]  # (10, 30) each
+        cols = [-half * quads[0]]
+        cols[0][9, 0] += half  # alpha (1 - d_out) / 2
+        if len(quads) > 1:
+            cols.append(half * quads[1])
+            cols[1][9, 0] -= half  # alpha (d_in - 1) / 2
+        self._n_geom = len(quads)
+        self._k_chassis = 10 * len(quads)
+        cols.append(self.chassis_sharpness**2 * _CHASSIS_FEATURES)
+        k = self.reach_sharpness
+        self._k_reach = self._k_chassis + 4
+        reach = [k * quads[0][9]]
+        reach[0][0] -= k  # kappa (d_out - 1)
+        if len(quads) > 1:
+            reach.append(-k * quads[1][9])
+            reach[1][0] += k  # kappa (1 - d_in)
+        cols.append(np.stack(reach))
+        self._k_align = self._k_reach + len(reach)
+        if self._d_ee is not None:
+            align = np.zeros((1, _POLY_BASIS))
+            align[0, 0] = 1.0
+            align[0, _POS_BASIS] = -float(self._d_ee[0])  # cos t
+            align[0, 2 * _POS_BASIS] = -float(self._d_ee[1])  # sin t
+            cols.append(self.weights[0] * align)
+        self._fused_map = np.ascontiguousarray(np.concatenate(cols, axis=0).T)
+        w_s, w_c = self.weights[1], self.weights[2]
+        scale = (0.25 if self._inner is not None else 0.5) * w_s / self.normalizer
+        self._shell_wf = np.ascontiguousarray(self._shell_w * scale, dtype=self.dtype)
+        self._chassis_wf = np.ascontiguousarray(
+            self._chassis_w * (w_c / self.normalizer), dtype=self.dtype
+        )
+        beta_r = self.chassis_sharpness * (self.footprint_radius_m + self.delta_m)
+        self._rho_clip = self.dtype.type((beta_r + 80.0) ** 2)
+        self._beta_r = self.dtype.type(beta_r)
 
     # ------------------------------------------------------------------ introspection
     @property
@@ -408,15 +624,84 @@ class Objective:
         )
 
     def __call__(self, X: ArrayLike) -> FloatArray:
-        """Total cost ``(P,)`` (float64) for poses ``X (P, 3)``."""
-        x = self._poses(X)
-        coefs = self._coefficients(x)
+        """Total cost ``(P,)`` (float64) for poses ``X (P, 3)`` (the fused kernel)."""
+        return self._fused(self._poses(X))
+
+    def evaluator(self) -> Callable[[FloatArray], FloatArray]:
+        """A swarm's cost callable: :meth:`__call__` without input checks, reusing work buffers.
+
+        For optimisers that call the cost many times with finite ``(P, 3)`` float64 poses (the
+        buffers are kept per swarm size P). Not thread-safe: one evaluator per thread.
+        """
+        buffers: dict[int, tuple[NDArray[Any] | None, NDArray[Any] | None]] = {}
+        n_s, n_c, g = self._shell_feat.shape[1], self._chassis_feat.shape[1], self._n_geom
+
+        def cost(X: FloatArray) -> FloatArray:
+            p = X.shape[0]
+            buf = buffers.get(p)
+            if buf is None:
+                buf = (
+                    np.empty((g * p, n_s), dtype=self.dtype) if n_s else None,
+                    np.empty((p, n_c), dtype=self.dtype) if n_c else None,
+                )
+                buffers[p] = buf
+            return self._fused(X, buf[0], buf[1])
+
+        return cost
+
+    def _fused(
+        self,
+        X: FloatArray,
+        shell_buf: NDArray[Any] | None = None,
+        chassis_buf: NDArray[Any] | None = None,
+    ) -> FloatArray:
+        """J for validated poses ``(P, 3)`` in few passes over the points.
+
+        One small float64 product gives every per-pose coefficient; then J_shell is one product,
+        tanh, +1, product and dot, and J_chassis one product, clip, sqrt, subtract, exp, log1p
+        and dot, in the kernel dtype, into the optional work buffers.
+        """
+        p = X.shape[0]
+        c = np.cos(X[:, 2])
+        s = np.sin(X[:, 2])
+        bx = X[:, 0] - self._origin[0]
+        by = X[:, 1] - self._origin[1]
+        coef = _pose_features(c, s, bx, by) @ self._fused_map
         w_a, w_s, w_c, w_r = self.weights
-        total = w_a * self._align(x) + w_r * self._reach(coefs)
-        if w_s != 0.0:
-            total += w_s * self._shell(x, coefs)
-        if w_c != 0.0:
-            total += w_c * self._chassis(x)
+        kr, g = self._k_reach, self._n_geom
+        total = softplus(coef[:, kr : kr + g]).sum(axis=1)
+        total *= w_r
+        if self._d_ee is not None:
+            total += coef[:, self._k_align]
+        else:
+            total += w_a * self._align(X)
+        dt = self.dtype
+        n_s = self._shell_feat.shape[1]
+        if w_s != 0.0 and n_s:
+            sc = coef[:, : 10 * g].astype(dt)
+            z = np.matmul(sc.reshape(g * p, 10), self._shell_feat, out=shell_buf)
+            np.tanh(z, out=z)
+            z += 1.0
+            if g == 2:
+                z3 = z.reshape(p, 2, n_s)
+                prod = np.multiply(z3[:, 0], z3[:, 1], out=z3[:, 0])
+            else:
+                prod = z
+            total += prod @ self._shell_wf
+        if w_c != 0.0 and self._chassis_feat.shape[1]:
+            kc = self._k_chassis
+            q = np.matmul(coef[:, kc : kc + 4].astype(dt), self._chassis_feat, out=chassis_buf)
+            # Clamping beta rho to <= beta (r_b + delta) + 80 keeps exp() out of the subnormal
+            # range (10-60x slower per element in float32); it changes a point's term by < e^-80.
+            np.clip(q, 0.0, self._rho_clip, out=q)
+            np.sqrt(q, out=q)  # beta rho
+            np.subtract(self._beta_r, q, out=q)  # beta (r_b + delta - rho)
+            if self._chassis_plain_softplus:
+                np.exp(q, out=q)
+                np.log1p(q, out=q)
+            else:
+                q = softplus(q.copy(), out=q)
+            total += q @ self._chassis_wf
         return np.asarray(total, dtype=np.float64)
 
     # ------------------------------------------------------------------ hard checks
@@ -442,10 +727,24 @@ class Objective:
         return np.asarray(inside.sum(axis=1), dtype=np.int64)
 
 
+_MOVED_CACHE: list[tuple[DualEllipsoidShell, Pose3, DualEllipsoidShell]] = []
+
+
+def moved_shell(shell: DualEllipsoidShell, T_base_armbase: Pose3) -> DualEllipsoidShell:
+    """``shell.transformed(T_base_armbase)``, memoised by identity (both are immutable)."""
+    for s_, t_, moved in _MOVED_CACHE:
+        if s_ is shell and t_ is T_base_armbase:
+            return moved
+    moved = shell.transformed(T_base_armbase)
+    _MOVED_CACHE.insert(0, (shell, T_base_armbase, moved))
+    del _MOVED_CACHE[8:]
+    return moved
+
+
 def _chassis_frame_shell(
     shell: DualEllipsoidShell, T_base_armbase: Pose3
 ) -> tuple[_ShellGeometry, _ShellGeometry | None]:
-    moved = shell.transformed(T_base_armbase)
+    moved = moved_shell(shell, T_base_armbase)
     outer = _ShellGeometry(np.array(moved.outer.matrix), np.array(moved.outer.center))
     inner = (
         None

@@ -172,6 +172,10 @@ class ParticleSwarm:
         x = self._project(x, lo, hi, periodic)
         v = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
         vmax = self.velocity_clamp * span
+        # All iterations' uniform draws at once, pre-scaled by c1 and c2 (one generator call).
+        draws = rng.random((self.iterations, 2, p, d))
+        draws[:, 0] *= self.cognitive
+        draws[:, 1] *= self.social
 
         cost = self._evaluate(f, x)
         evaluations = p
@@ -185,32 +189,46 @@ class ParticleSwarm:
         stop = StopReason.MAX_ITERATIONS
         stale = 0
         it = 0
-        wrap = np.where(periodic, span, 0.0)  # per-dimension period (0 = bounded)
-        safe_span = np.where(periodic, span, 1.0)
+        per = np.flatnonzero(periodic)
+        per_lo, per_span = lo[per], span[per]
+        per_inv = 1.0 / per_span
+        lo_b = np.where(periodic, -np.inf, lo)  # bounded dimensions only
+        hi_b = np.where(periodic, np.inf, hi)
+        neg_vmax = -vmax
+        tmp = np.empty((p, d))
+        viol = np.empty((p, d), dtype=bool)
+        better = np.empty(p, dtype=bool)
         for it in range(1, self.iterations + 1):
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
-            r1 = rng.random((p, d))
-            r2 = rng.random((p, d))
             to_p = pbest_x - x
             to_g = gbest_x - x
             if has_periodic:  # shortest way around periodic dimensions
-                to_p -= wrap * np.round(to_p / safe_span)
-                to_g -= wrap * np.round(to_g / safe_span)
+                sub = to_p[:, per]
+                to_p[:, per] = sub - per_span * np.round(sub * per_inv)
+                sub = to_g[:, per]
+                to_g[:, per] = sub - per_span * np.round(sub * per_inv)
             v *= w
-            v += self.cognitive * r1 * to_p
-            v += self.social * r2 * to_g
-            np.clip(v, -vmax, vmax, out=v)
+            np.multiply(draws[it - 1, 0], to_p, out=tmp)
+            v += tmp
+            np.multiply(draws[it - 1, 1], to_g, out=tmp)
+            v += tmp
+            np.minimum(v, vmax, out=v)
+            np.maximum(v, neg_vmax, out=v)
             x = x + v
             # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
-            out_of_box = ((x < lo) | (x > hi)) & ~periodic
-            v[out_of_box] = 0.0
-            x = self._project(x, lo, hi, periodic)
+            np.less(x, lo_b, out=viol)
+            viol |= x > hi_b
+            v[viol] = 0.0
+            np.maximum(x, lo_b, out=x)
+            np.minimum(x, hi_b, out=x)
+            if has_periodic:
+                x[:, per] = per_lo + np.mod(x[:, per] - per_lo, per_span)
             cost = self._evaluate(f, x)
             evaluations += p
-            better = cost < pbest_c
-            pbest_x[better] = x[better]
-            pbest_c[better] = cost[better]
+            np.less(cost, pbest_c, out=better)
+            np.copyto(pbest_x, x, where=better[:, None])
+            np.copyto(pbest_c, cost, where=better)
             g = int(np.argmin(pbest_c))
             previous = gbest_c
             if pbest_c[g] < gbest_c:
@@ -246,13 +264,14 @@ class ParticleSwarm:
 
     @staticmethod
     def _evaluate(f: BatchedCost, x: FloatArray) -> FloatArray:
-        raw = np.asarray(f(x), dtype=np.float64)
+        raw = np.array(f(x), dtype=np.float64)
         if raw.shape != (x.shape[0],):
             raise AnchorValueError(
                 f"the batched cost must return shape ({x.shape[0]},) for {x.shape} positions, "
                 f"got {raw.shape}"
             )
-        return np.where(np.isnan(raw), np.inf, raw)
+        raw[np.isnan(raw)] = np.inf
+        return raw
 
 
 def minimize_pso(

@@ -20,7 +20,7 @@ from __future__ import annotations
 import enum
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal, Protocol, runtime_checkable
@@ -34,6 +34,7 @@ from anchor.alignment.cost import (
     PreparedCloud,
     _vector3,
     build_objective,
+    moved_shell,
     prepare_cloud,
 )
 from anchor.alignment.pso import ParticleSwarm, PSOResult
@@ -266,7 +267,7 @@ def reach_annulus(
     Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
     and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
     """
-    moved = shell.transformed(T_base_armbase).outer
+    moved = moved_shell(shell, T_base_armbase).outer
     E, c = moved.matrix, moved.center
     A, e = E[:2, :2], E[:2, 2]
     w = float(target_height_m) - float(c[2])
@@ -297,11 +298,17 @@ def reach_annulus(
 
 
 def _polar_to_poses(R: FloatArray, target_xy: FloatArray) -> FloatArray:
-    r, phi, psi = R[:, 0], R[:, 1], R[:, 2]
+    r, phi = R[:, 0], R[:, 1]
     X = np.empty_like(R)
-    X[:, 0] = target_xy[0] + r * np.cos(phi)
-    X[:, 1] = target_xy[1] + r * np.sin(phi)
-    X[:, 2] = np.mod(phi + math.pi + psi + math.pi, 2 * math.pi) - math.pi
+    np.cos(phi, out=X[:, 0])
+    X[:, 0] *= r
+    X[:, 0] += target_xy[0]
+    np.sin(phi, out=X[:, 1])
+    X[:, 1] *= r
+    X[:, 1] += target_xy[1]
+    np.add(phi, R[:, 2], out=X[:, 2])  # theta = phi + pi + psi, wrapped into [-pi, pi)
+    np.mod(X[:, 2], 2 * math.pi, out=X[:, 2])
+    X[:, 2] -= math.pi
     return X
 
 
@@ -445,8 +452,8 @@ class BasePoseRefiner:
         txy = target[:2]
         r_b = self.footprint_radius_m
 
-        def penalised(obj: Objective, X: FloatArray) -> FloatArray:
-            cost = obj(X)
+        def penalised(cost_of: Callable[[FloatArray], FloatArray], X: FloatArray) -> FloatArray:
+            cost = cost_of(X)
             if occupancy is not None:
                 cost = cost + cfg.occupancy_penalty * ~self._free(occupancy, X, r_b)
             return cost
@@ -458,8 +465,9 @@ class BasePoseRefiner:
         periodic1: tuple[int, ...] = (1, 2) if annulus.psi_periodic else (1,)
         s1 = cfg.stage1
         init1 = self._stage1_init(annulus, lo1, hi1, coarse, current_pose, txy, s1.particles, rng)
+        coarse_cost = coarse.evaluator()
         res1 = self._swarm(s1).minimize(
-            lambda R: penalised(coarse, _polar_to_poses(R, txy)),
+            lambda R: penalised(coarse_cost, _polar_to_poses(R, txy)),
             lo1,
             hi1,
             periodic_dims=periodic1,
@@ -485,8 +493,9 @@ class BasePoseRefiner:
         inside = np.all(np.abs(cand1 - best1) <= win, axis=1)
         order = np.argsort(res1.personal_best_cost[inside], kind="stable")
         init2 = np.vstack([best1[None, :], cand1[inside][order]])[: max(s2.particles // 2, 1)]
+        fine_cost = fine.evaluator()
         res2 = self._swarm(s2).minimize(
-            lambda X: penalised(fine, X), best1 - win, best1 + win, seed=rng, init=init2
+            lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
         )
         stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
 
