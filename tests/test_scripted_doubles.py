@@ -6,7 +6,7 @@ import pytest
 
 from anchor.errors import AnchorAdapterError, AnchorTimeoutError
 from anchor.geometry import Pose2, Pose3
-from anchor.primitives.guard import AdapterTimeouts, GuardedRobot, call_with_timeout
+from anchor.primitives.guard import AdapterTimeouts, GuardedRobot, call_with_timeout, mark_inline
 from anchor.testing import (
     EMPTY,
     MISS,
@@ -94,6 +94,41 @@ def test_guard_wraps_raise_and_hang():
     h.release()
     with pytest.raises(AnchorTimeoutError):
         call_with_timeout(time.sleep, 5.0, limit_s=0.05)
+
+
+def test_inline_adapters_run_in_the_calling_thread_and_keep_the_wrapping():
+    s = scene()
+    robot = s.robot()
+    seen: list[str] = []
+    pose = robot.base.pose
+
+    def spy() -> Pose2:
+        seen.append(threading.current_thread().name)
+        return pose()
+
+    robot.base.pose = spy  # type: ignore[method-assign]
+    GuardedRobot(robot).pose()
+    mark_inline(robot.base)
+    g = GuardedRobot(robot)
+    g.pose()
+    assert seen[0].startswith("anchor-guard") and seen[1] == threading.current_thread().name
+    # still wrapped: a raising inline adapter gives AnchorAdapterError, a wrong type too
+    s.base.navigate.extend([RuntimeError("CAN bus down")])
+    with pytest.raises(AnchorAdapterError, match="CAN bus down"):
+        g.navigate_to(Pose2(1, 0, 0), timeout_s=0.1)
+    robot.base.pose = lambda: "not a pose"  # type: ignore[method-assign, assignment, return-value]
+    with pytest.raises(AnchorAdapterError, match="expected Pose2"):
+        g.pose()
+
+
+def test_simulator_adapters_are_marked_inline():
+    from anchor.primitives.guard import INLINE_ATTRIBUTE
+    from anchor.sim import HouseholdSim, load_scenario
+
+    r = HouseholdSim(load_scenario("lab"), seed=0).robot()
+    assert all(
+        getattr(a, INLINE_ATTRIBUTE) is True for a in (r.base, r.arm, r.perception, r.grasps)
+    )
 
 
 def test_language_model_double():

@@ -275,7 +275,9 @@ class Pose3:
     def inverse(self) -> Pose3:
         """The inverse transform."""
         rot_t = self.rotation.T
-        return Pose3._unchecked(np.ascontiguousarray(rot_t), -rot_t @ self.translation)
+        # np.array keeps the transposed (Fortran) layout, as the checked constructor did: BLAS
+        # rounds products of differently laid-out operands differently
+        return Pose3._unchecked(np.array(rot_t), -rot_t @ self.translation)
 
     def apply(self, points: ArrayLike) -> FloatArray:
         """Map ``(N, 3)`` points (or one ``(3,)`` point) from this frame to the parent frame."""

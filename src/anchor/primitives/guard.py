@@ -8,6 +8,12 @@ time an :class:`~anchor.errors.AnchorTimeoutError`; the caller (a primitive) tur
 worker thread is abandoned (Python cannot kill threads); it is a daemon, so it never keeps the
 interpreter alive. :class:`GuardedRobot` applies the guard to every method of a
 :class:`~anchor.interfaces.Robot`.
+
+Adapters that cannot block — an in-process simulator, whose calls step simulated time and return
+— can be declared with :func:`mark_inline`: :class:`GuardedRobot` then calls them in the calling
+thread with no wall-clock limit (their exceptions are still wrapped and their return types still
+checked). That saves a thread per call and keeps machine load from ever turning a simulated call
+into a timeout.
 """
 
 from __future__ import annotations
@@ -23,7 +29,13 @@ from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.interfaces import Robot
 from anchor.types import GraspCandidates, GripperReading, MotionResult, Observation, RobotModel
 
-__all__ = ["AdapterTimeouts", "GuardedRobot", "call_with_timeout"]
+__all__ = [
+    "INLINE_ATTRIBUTE",
+    "AdapterTimeouts",
+    "GuardedRobot",
+    "call_with_timeout",
+    "mark_inline",
+]
 
 T = TypeVar("T")
 
@@ -82,6 +94,27 @@ def call_with_timeout(
     return value
 
 
+INLINE_ATTRIBUTE = "anchor_guard_inline"
+"""Attribute that, set to ``True`` on an adapter object, makes :class:`GuardedRobot` call it inline."""
+
+
+def mark_inline(*adapters: object) -> None:
+    """Declare adapters whose calls cannot block, so guards call them inline (no worker thread).
+
+    For in-process simulators only: a hardware adapter must keep its timeouts.
+
+    Args:
+        *adapters: Adapter objects (a base controller, an arm controller, a perception adapter,
+            a grasp proposer).
+    """
+    for adapter in adapters:
+        setattr(adapter, INLINE_ATTRIBUTE, True)
+
+
+def _runs_inline(adapter: object) -> bool:
+    return getattr(adapter, INLINE_ATTRIBUTE, False) is True
+
+
 def _check_type(label: str, value: Any, expected: type) -> Any:
     if not isinstance(value, expected):
         raise AnchorAdapterError(
@@ -126,6 +159,12 @@ class GuardedRobot:
             )
         self.robot = robot
         self.timeouts = AdapterTimeouts() if timeouts is None else timeouts
+        self._inline = {
+            "base": _runs_inline(robot.base),
+            "arm": _runs_inline(robot.arm),
+            "perception": _runs_inline(robot.perception),
+            "grasps": _runs_inline(robot.grasps),
+        }
 
     @property
     def model(self) -> RobotModel:
@@ -133,6 +172,8 @@ class GuardedRobot:
         return self.robot.model
 
     def _call(self, label: str, fn: Callable[..., Any], limit_s: float, *a: Any, **k: Any) -> Any:
+        if self._inline[label.partition(".")[0]]:
+            limit_s = math.inf
         return call_with_timeout(fn, *a, limit_s=limit_s, name=label, **k)
 
     def pose(self) -> Pose2:

@@ -240,6 +240,11 @@ class HouseholdSim:
                 grasps=AntipodalGraspProposer(),
                 model=self.model,
             )
+            # every call steps simulated time and returns: guards call them inline
+            from anchor.primitives.guard import mark_inline
+
+            r = self._robot
+            mark_inline(r.base, r.arm, r.perception, r.grasps)
         return self._robot
 
     # ---------------------------------------------------------------------------- truth

@@ -161,6 +161,7 @@ class SceneGraph:
         self._hi = np.zeros((0, 2))
         self._area = np.zeros(0)
         self._names: list[str] = []
+        self._lattices: dict[str, FloatArray] = {}
 
     # ------------------------------------------------------------------ structure
     @property
@@ -319,16 +320,15 @@ class SceneGraph:
         out: dict[str, float] = {}
         if viewed_polygon_xy is not None:
             poly = _as_xy(viewed_polygon_xy, "viewed_polygon_xy")
-            for name in self._names:
-                box = self._regions[name].box
-                ext = box.hi - box.lo
-                nx = max(1, math.ceil(ext[0] / _LATTICE_STEP_M))
-                ny = max(1, math.ceil(ext[1] / _LATTICE_STEP_M))
-                gx = box.lo[0] + (np.arange(nx) + 0.5) * ext[0] / nx
-                gy = box.lo[1] + (np.arange(ny) + 0.5) * ext[1] / ny
-                mx, my = np.meshgrid(gx, gy)
-                lattice = np.stack([mx.ravel(), my.ravel()], axis=1)
-                out[name] = float(np.mean(points_in_polygon(lattice, poly)))
+            if poly.shape[0] < 3 and self._names:
+                raise AnchorValueError(f"a polygon needs >= 3 vertices, got {poly.shape[0]}")
+            p_lo, p_hi = poly.min(axis=0), poly.max(axis=0)
+            for i, name in enumerate(self._names):
+                # no lattice point of a region outside the polygon's bounding box is inside it
+                if np.any(self._lo[i] > p_hi) or np.any(self._hi[i] < p_lo):
+                    out[name] = 0.0
+                    continue
+                out[name] = float(np.mean(points_in_polygon(self._lattice(name), poly)))
             return out
         pts = _as_xy(np.zeros((0, 2)) if viewed_points_xy is None else viewed_points_xy, "viewed")
         if point_area_m2 is None or not (math.isfinite(point_area_m2) and point_area_m2 > 0.0):
@@ -346,6 +346,21 @@ class SceneGraph:
             area = max(self._area[i], point_area_m2)
             out[name] = float(min(1.0, counts[i] * point_area_m2 / area))
         return out
+
+    def _lattice(self, name: str) -> FloatArray:
+        """Cell centres ``(L, 2)`` of the ~5 cm lattice over region ``name`` [m] (cached)."""
+        lattice = self._lattices.get(name)
+        if lattice is None:
+            box = self._regions[name].box
+            ext = box.hi - box.lo
+            nx = max(1, math.ceil(ext[0] / _LATTICE_STEP_M))
+            ny = max(1, math.ceil(ext[1] / _LATTICE_STEP_M))
+            gx = box.lo[0] + (np.arange(nx) + 0.5) * ext[0] / nx
+            gy = box.lo[1] + (np.arange(ny) + 0.5) * ext[1] / ny
+            mx, my = np.meshgrid(gx, gy)
+            lattice = np.stack([mx.ravel(), my.ravel()], axis=1)
+            self._lattices[name] = lattice
+        return lattice
 
     def observe(
         self,
