@@ -274,9 +274,7 @@ def main(argv=None) -> int:
     cfg = RefinerConfig()
     ref32 = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
     ref64 = BasePoseRefiner(SHELL, MOUNT, R_B, RefinerConfig(dtype="float64"))
-    budget = cfg.stage1.particles * (cfg.stage1.iterations + 1) + cfg.stage2.particles * (
-        cfg.stage2.iterations + 1
-    )
+    budget = cfg.max_evaluations
     print(f"# anchor budget (max particle evaluations) = {budget}; peers matched to it")
     print(
         f"# threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "

@@ -93,29 +93,93 @@ class CropRegion:
     """Disc radius [m]; every candidate chassis origin is within it."""
 
 
-def _monomials(points_local: FloatArray) -> FloatArray:
+def _monomials(points_local: FloatArray, dtype: Any = np.float64) -> FloatArray:
     """The (10, N) features [x^2, y^2, z^2, xy, xz, yz, x, y, z, 1] of local points."""
-    x, y, z = points_local[:, 0], points_local[:, 1], points_local[:, 2]
-    return np.stack([x * x, y * y, z * z, x * y, x * z, y * z, x, y, z, np.ones_like(x)])
+    out = np.empty((10, points_local.shape[0]), dtype=dtype)
+    out[6:9] = points_local.T  # one transposed copy; every product below is contiguous
+    x, y, z = out[6], out[7], out[8]
+    for row, (a, b) in enumerate(((x, x), (y, y), (z, z), (x, y), (x, z), (y, z))):
+        np.multiply(a, b, out=out[row])
+    out[9] = 1.0
+    return out
+
+
+def _chassis_features(points_local: FloatArray, dtype: Any = np.float64) -> FloatArray:
+    """The (4, N) features [x^2 + y^2, x, y, 1] of local points (J_chassis, footprint)."""
+    out = np.empty((4, points_local.shape[0]), dtype=dtype)
+    out[1:3] = points_local[:, :2].T
+    np.multiply(out[1], out[1], out=out[0])
+    out[0] += out[2] * out[2]
+    out[3] = 1.0
+    return out
 
 
 def _weighted_voxels(
     points: FloatArray, weights: FloatArray, voxel_m: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Weighted voxel centroids: one point per occupied voxel carrying the summed weight."""
+    """Weighted voxel centroids: one point per occupied voxel carrying the summed weight.
+
+    Voxels come out in increasing order of their linear key (one sort, then segment sums).
+    """
+    w_in = np.asarray(weights, dtype=np.float64)
     if points.shape[0] == 0:
-        return points, np.asarray(weights, dtype=np.float64)
-    idx = np.floor((points - points.min(axis=0)) / voxel_m).astype(np.int64)
-    dims = idx.max(axis=0) + 1
-    keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
-    _, inverse, _ = np.unique(keys, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    m = int(inverse.max()) + 1
-    w = np.asarray(np.bincount(inverse, weights=weights, minlength=m), dtype=np.float64)
-    out = np.empty((m, 3))
-    for axis in range(3):
-        out[:, axis] = np.bincount(inverse, weights=weights * points[:, axis], minlength=m) / w
-    return out, w
+        return points, w_in
+    # Column-major copy: numpy's axis-0 reductions of an (N, 3) array are ~30x slower.
+    cols = np.ascontiguousarray(points.T)
+    q = cols * (1.0 / voxel_m)
+    q -= np.floor(q.min(axis=1))[:, None]
+    idx = q.astype(np.int64)  # q >= 0: truncation is floor
+    dims = [int(v) + 1 for v in idx.max(axis=1)]
+    n_keys = dims[0] * dims[1] * dims[2]  # Python ints: no overflow
+    if n_keys >= 2**62:  # keys would overflow int64: sort the voxel indices lexicographically
+        order = np.lexsort((idx[2], idx[1], idx[0]))
+        srt = np.take(idx, order, axis=1)
+        change = np.any(srt[:, 1:] != srt[:, :-1], axis=0)
+        start = np.flatnonzero(np.concatenate(([True], change)))
+        wp = w_in.take(order)
+        w = np.add.reduceat(wp, start)
+        sums = np.add.reduceat(np.take(cols, order, axis=1) * wp, start, axis=1)
+        sums /= w
+        return np.ascontiguousarray(sums.T), w
+    keys = (idx[0] * dims[1] + idx[1]) * dims[2] + idx[2]
+    if n_keys <= 4 * keys.size + 4096:
+        # Few possible voxels: sum by key directly (no sort), keep the occupied ones.
+        w_all = np.bincount(keys, weights=w_in, minlength=n_keys)
+        occupied = np.flatnonzero(np.bincount(keys, minlength=n_keys))
+        w = np.asarray(w_all.take(occupied), dtype=np.float64)
+        out = np.empty((occupied.size, 3))
+        for axis in range(3):
+            sums = np.bincount(keys, weights=cols[axis] * w_in, minlength=n_keys)
+            out[:, axis] = sums.take(occupied) / w
+        return out, w
+    order = np.argsort(keys)
+    k = keys.take(order)
+    start = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
+    wp = w_in.take(order)
+    w = np.add.reduceat(wp, start)
+    sums = np.add.reduceat(np.take(cols, order, axis=1) * wp, start, axis=1)
+    sums /= w
+    return np.ascontiguousarray(sums.T), w
+
+
+def _merge_points(
+    shell_local: FloatArray,
+    shell_w: FloatArray,
+    chassis_local: FloatArray,
+    chassis_w: FloatArray,
+    voxel_m: float | None,
+    chassis_pixel_m: float | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The coarse point sets: J_shell points in voxels, J_chassis points in floor cells."""
+    if voxel_m is not None:
+        shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_m)
+    if chassis_pixel_m is not None:
+        flat = chassis_local.copy()
+        flat[:, 2] = 0.0  # J_chassis ignores height: merge on the floor plane
+        chassis_local, chassis_w = _weighted_voxels(flat, chassis_w, chassis_pixel_m)
+    elif voxel_m is not None:
+        chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_m)
+    return shell_local, shell_w, chassis_local, chassis_w
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -206,25 +270,42 @@ class _Poly:
         return vec
 
 
-def _pose_features(c: FloatArray, s: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
-    """The ``(P, 30)`` pose features :data:`_POLY_BASIS` (float64)."""
-    n = c.shape[0]
-    trig = np.empty((n, _TRIG_BASIS))
-    trig[:, 0] = 1.0
-    trig[:, 1] = c
-    trig[:, 2] = s
-    np.multiply(c, c, out=trig[:, 3])
-    trig[:, 3] -= s * s
-    np.multiply(c, s, out=trig[:, 4])
-    trig[:, 4] *= 2.0
-    pos = np.empty((n, _POS_BASIS))
-    pos[:, 0] = 1.0
-    pos[:, 1] = bx
-    pos[:, 2] = by
-    np.multiply(bx, bx, out=pos[:, 3])
-    np.multiply(by, by, out=pos[:, 4])
-    np.multiply(bx, by, out=pos[:, 5])
-    return np.multiply(trig[:, :, None], pos[:, None, :]).reshape(n, _POLY_BASIS)
+def _expansion() -> FloatArray:
+    """``(81, 30)``: each pose feature on the products ``[1, c, s]^2 x [1, bx, by]^2``.
+
+    The kernel builds its per-pose features as two outer products of ``[1, cos t, sin t]`` and
+    ``[1, bx, by]`` (fewer numpy calls than the 30 features themselves); row ``9 (3 i + j) +
+    3 k + l`` is the product ``t_i t_j q_k q_l``.
+    """
+    trig = np.zeros((_TRIG_BASIS, 3, 3))
+    trig[0, 0, 0] = 1.0
+    trig[1, 0, 1] = 1.0  # c
+    trig[2, 0, 2] = 1.0  # s
+    trig[3, 1, 1], trig[3, 2, 2] = 1.0, -1.0  # cos 2t = c^2 - s^2
+    trig[4, 1, 2] = 2.0  # sin 2t = 2 c s
+    pos = np.zeros((_POS_BASIS, 3, 3))
+    pos[0, 0, 0] = 1.0
+    pos[1, 0, 1] = 1.0  # bx
+    pos[2, 0, 2] = 1.0  # by
+    pos[3, 1, 1] = 1.0  # bx^2
+    pos[4, 2, 2] = 1.0  # by^2
+    pos[5, 1, 2] = 1.0  # bx by
+    full = np.einsum("tij,qkl->ijkltq", trig, pos).reshape(81, _POLY_BASIS)
+    return np.ascontiguousarray(full)
+
+
+_EXPAND = _expansion()
+
+
+def _pose_products(trig3: FloatArray, pos3: FloatArray) -> FloatArray:
+    """``(P, 81)`` products of rows ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]``.
+
+    Column order as in :func:`_expansion`.
+    """
+    n = trig3.shape[0]
+    t = np.multiply(trig3[:, :, None], trig3[:, None, :]).reshape(n, 9, 1)
+    q = np.multiply(pos3[:, :, None], pos3[:, None, :]).reshape(n, 1, 9)
+    return np.multiply(t, q).reshape(n, 81)
 
 
 def _quadric_polys(matrix: ArrayLike, center_xyz: ArrayLike, origin_z: float) -> list[_Poly]:
@@ -371,13 +452,10 @@ class Objective:
         self._chassis_w = chassis_weights
         self.dtype = np.dtype(dtype)
         """Kernel dtype (float32 or float64)."""
-        self._shell_feat = np.ascontiguousarray(_monomials(shell_points_local), dtype=dtype)
+        # Features from the float64 points, then rounded once to the kernel dtype.
+        self._shell_feat = _monomials(shell_points_local).astype(dtype, copy=False)
         self._shell_wk = np.ascontiguousarray(shell_weights, dtype=dtype)
-        cp = chassis_points_local
-        self._chassis_feat = np.ascontiguousarray(
-            np.stack([cp[:, 0] ** 2 + cp[:, 1] ** 2, cp[:, 0], cp[:, 1], np.ones(cp.shape[0])]),
-            dtype=dtype,
-        )
+        self._chassis_feat = _chassis_features(chassis_points_local).astype(dtype, copy=False)
         self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
         self._chassis_plain_softplus = chassis_sharpness * (footprint_radius_m + delta_m) <= 60.0
         self._setup_fused()
@@ -409,13 +487,14 @@ class Objective:
             reach[1][0] += k  # kappa (1 - d_in)
         cols.append(np.stack(reach))
         self._k_align = self._k_reach + len(reach)
+        self._reach_w = np.full(len(reach), self.weights[3])
         if self._d_ee is not None:
             align = np.zeros((1, _POLY_BASIS))
             align[0, 0] = 1.0
             align[0, _POS_BASIS] = -float(self._d_ee[0])  # cos t
             align[0, 2 * _POS_BASIS] = -float(self._d_ee[1])  # sin t
             cols.append(self.weights[0] * align)
-        self._fused_map = np.ascontiguousarray(np.concatenate(cols, axis=0).T)
+        self._fused_map = np.ascontiguousarray(_EXPAND @ np.concatenate(cols, axis=0).T)
         w_s, w_c = self.weights[1], self.weights[2]
         scale = (0.25 if self._inner is not None else 0.5) * w_s / self.normalizer
         self._shell_wf = np.ascontiguousarray(self._shell_w * scale, dtype=self.dtype)
@@ -425,6 +504,7 @@ class Objective:
         beta_r = self.chassis_sharpness * (self.footprint_radius_m + self.delta_m)
         self._rho_clip = self.dtype.type((beta_r + 80.0) ** 2)
         self._beta_r = self.dtype.type(beta_r)
+        self._beta_rb2 = self.dtype.type((self.chassis_sharpness * self.footprint_radius_m) ** 2)
 
     # ------------------------------------------------------------------ introspection
     @property
@@ -480,6 +560,49 @@ class Objective:
             region=self.region,
             dtype=dt.type,
             stats=self.stats,
+        )
+
+    def coarsened(
+        self, voxel_size_m: float | None, chassis_pixel_m: float | None = None
+    ) -> Objective:
+        """The same objective on merged points, without re-splitting or re-cropping the cloud.
+
+        As :func:`build_objective` with ``voxel_size_m`` and ``chassis_pixel_m`` on this
+        objective's (cropped) point sets; |P| is unchanged.
+        """
+        for name, value in (("voxel_size_m", voxel_size_m), ("chassis_pixel_m", chassis_pixel_m)):
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise AnchorValueError(f"{name} must be > 0 [m] or None, got {value!r}")
+        sp, sw, cp, cw = _merge_points(
+            self._shell_pts,
+            self._shell_w,
+            self._chassis_pts,
+            self._chassis_w,
+            voxel_size_m,
+            chassis_pixel_m,
+        )
+        stats = dict(self.stats)
+        stats["shell"], stats["chassis"] = int(sp.shape[0]), int(cp.shape[0])
+        return Objective(
+            origin_world=self._origin,
+            target_local=self._target,
+            d_ee=self._d_ee,
+            outer=self._outer,
+            inner=self._inner,
+            footprint_radius_m=self.footprint_radius_m,
+            weights=self.weights,
+            alpha=self.alpha,
+            chassis_sharpness=self.chassis_sharpness,
+            reach_sharpness=self.reach_sharpness,
+            delta_m=self.delta_m,
+            shell_points_local=np.ascontiguousarray(sp),
+            shell_weights=sw,
+            chassis_points_local=np.ascontiguousarray(cp),
+            chassis_weights=cw,
+            normalizer=self.normalizer,
+            region=self.region,
+            dtype=self.dtype.type,
+            stats=stats,
         )
 
     # ------------------------------------------------------------------ kernels
@@ -627,14 +750,29 @@ class Objective:
         """Total cost ``(P,)`` (float64) for poses ``X (P, 3)`` (the fused kernel)."""
         return self._fused(self._poses(X))
 
-    def evaluator(self) -> Callable[[FloatArray], FloatArray]:
+    def evaluator(
+        self, polar: bool = False, infeasible_cost: float = 0.0
+    ) -> Callable[[FloatArray], FloatArray]:
         """A swarm's cost callable: :meth:`__call__` without input checks, reusing work buffers.
 
-        For optimisers that call the cost many times with finite ``(P, 3)`` float64 poses (the
+        For optimisers that call the cost many times with finite ``(P, 3)`` float64 rows (the
         buffers are kept per swarm size P). Not thread-safe: one evaluator per thread.
+
+        Args:
+            polar: Rows are ``(r [m], phi [rad], psi [rad])`` around the target instead of world
+                poses: the chassis origin at distance r and bearing phi from the target, heading
+                ``theta = phi + pi + psi`` (psi = 0 faces the target).
+            infeasible_cost: Added to J for poses that fail the hard checks in the kernel dtype
+                (the target outside the shell, or a J_chassis point strictly inside the footprint
+                radius r_b); 0 evaluates J alone.
         """
+        if not (math.isfinite(infeasible_cost) and infeasible_cost >= 0.0):
+            raise AnchorValueError(
+                f"infeasible_cost must be finite and >= 0, got {infeasible_cost}"
+            )
         buffers: dict[int, tuple[NDArray[Any] | None, NDArray[Any] | None]] = {}
         n_s, n_c, g = self._shell_feat.shape[1], self._chassis_feat.shape[1], self._n_geom
+        origin_xy = self._origin[:2].copy()
 
         def cost(X: FloatArray) -> FloatArray:
             p = X.shape[0]
@@ -645,36 +783,67 @@ class Objective:
                     np.empty((p, n_c), dtype=self.dtype) if n_c else None,
                 )
                 buffers[p] = buf
-            return self._fused(X, buf[0], buf[1])
+            trig3 = np.empty((p, 3))
+            pos3 = np.empty((p, 3))
+            trig3[:, 0] = 1.0
+            pos3[:, 0] = 1.0
+            if polar:
+                r, phi = X[:, 0], X[:, 1]
+                np.cos(phi, out=pos3[:, 1])
+                np.sin(phi, out=pos3[:, 2])
+                pos3[:, 1:] *= r[:, None]
+                heading = phi + X[:, 2]  # theta - pi
+                np.cos(heading, out=trig3[:, 1])
+                np.sin(heading, out=trig3[:, 2])
+                np.negative(trig3[:, 1:], out=trig3[:, 1:])
+            else:
+                np.cos(X[:, 2], out=trig3[:, 1])
+                np.sin(X[:, 2], out=trig3[:, 2])
+                np.subtract(X[:, :2], origin_xy, out=pos3[:, 1:])
+            return self._fused_local(trig3, pos3, buf[0], buf[1], infeasible_cost)
 
         return cost
 
-    def _fused(
+    def _fused(self, X: FloatArray) -> FloatArray:
+        """J for validated world poses ``(P, 3)`` (see :meth:`_fused_local`)."""
+        p = X.shape[0]
+        trig3 = np.ones((p, 3))
+        pos3 = np.ones((p, 3))
+        np.cos(X[:, 2], out=trig3[:, 1])
+        np.sin(X[:, 2], out=trig3[:, 2])
+        np.subtract(X[:, :2], self._origin[:2], out=pos3[:, 1:])
+        return self._fused_local(trig3, pos3)
+
+    def _fused_local(
         self,
-        X: FloatArray,
+        trig3: FloatArray,
+        pos3: FloatArray,
         shell_buf: NDArray[Any] | None = None,
         chassis_buf: NDArray[Any] | None = None,
+        infeasible_cost: float = 0.0,
     ) -> FloatArray:
-        """J for validated poses ``(P, 3)`` in few passes over the points.
+        """J ``(P,)`` from rows ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]``.
 
+        ``(bx, by)`` is the chassis origin relative to the target (the local origin).
         One small float64 product gives every per-pose coefficient; then J_shell is one product,
         tanh, +1, product and dot, and J_chassis one product, clip, sqrt, subtract, exp, log1p
         and dot, in the kernel dtype, into the optional work buffers.
         """
-        p = X.shape[0]
-        c = np.cos(X[:, 2])
-        s = np.sin(X[:, 2])
-        bx = X[:, 0] - self._origin[0]
-        by = X[:, 1] - self._origin[1]
-        coef = _pose_features(c, s, bx, by) @ self._fused_map
-        w_a, w_s, w_c, w_r = self.weights
+        p = trig3.shape[0]
+        coef = _pose_products(trig3, pos3) @ self._fused_map
+        w_a, w_s, w_c, _ = self.weights
         kr, g = self._k_reach, self._n_geom
-        total = softplus(coef[:, kr : kr + g]).sum(axis=1)
-        total *= w_r
+        # softplus of the two reach arguments in one ufunc call (a (P, 2) array: call overhead
+        # dominates, unlike the point terms where logaddexp is slower than the stable form).
+        total = np.logaddexp(0.0, coef[:, kr : kr + g]) @ self._reach_w
         if self._d_ee is not None:
             total += coef[:, self._k_align]
-        else:
-            total += w_a * self._align(X)
+        else:  # face the target: d_ee = -b / |b|
+            c, s, bx, by = trig3[:, 1], trig3[:, 2], pos3[:, 1], pos3[:, 2]
+            norm = np.sqrt(bx * bx + by * by)
+            far = norm > 1e-12
+            dot = np.where(far, -(c * bx + s * by) / np.where(far, norm, 1.0), 1.0)
+            total += w_a * (1.0 - dot)
         dt = self.dtype
         n_s = self._shell_feat.shape[1]
         if w_s != 0.0 and n_s:
@@ -688,9 +857,13 @@ class Objective:
             else:
                 prod = z
             total += prod @ self._shell_wf
-        if w_c != 0.0 and self._chassis_feat.shape[1]:
+        if infeasible_cost > 0.0:
+            bad = np.any(coef[:, kr : kr + g] > 0.0, axis=1)  # d_out(t) > 1 or d_in(t) < 1
+        if (w_c != 0.0 or infeasible_cost > 0.0) and self._chassis_feat.shape[1]:
             kc = self._k_chassis
             q = np.matmul(coef[:, kc : kc + 4].astype(dt), self._chassis_feat, out=chassis_buf)
+            if infeasible_cost > 0.0:  # a point strictly inside r_b: (beta rho)^2 < (beta r_b)^2
+                bad |= q.min(axis=1) < self._beta_rb2
             # Clamping beta rho to <= beta (r_b + delta) + 80 keeps exp() out of the subnormal
             # range (10-60x slower per element in float32); it changes a point's term by < e^-80.
             np.clip(q, 0.0, self._rho_clip, out=q)
@@ -702,6 +875,8 @@ class Objective:
             else:
                 q = softplus(q.copy(), out=q)
             total += q @ self._chassis_wf
+        if infeasible_cost > 0.0:
+            total += infeasible_cost * bad
         return np.asarray(total, dtype=np.float64)
 
     # ------------------------------------------------------------------ hard checks
@@ -808,30 +983,36 @@ def prepare_cloud(
         )
     cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
     n_cloud = cloud.shape[0]
-    local = cloud - target
+    # Masks via np.compress on (N, 3) rows and column arithmetic: boolean row indexing and
+    # per-row einsum/hypot are several times slower in numpy.
     above_floor = cloud[:, 2] >= config.ground_clearance_m
-    local = local[above_floor]
-    d2 = np.einsum("ij,ij->i", local, local)
+    local = np.compress(above_floor, cloud, axis=0)
+    local -= target
+    lx, ly, lz = local[:, 0], local[:, 1], local[:, 2]
+    horiz_d2 = lx * lx + ly * ly
     if target_points_world is not None:
         own = as_points(target_points_world, "target_points_world") - target
         is_target = np.zeros(local.shape[0], dtype=bool)
         if own.shape[0] > 0 and local.shape[0] > 0:
             # Only points near the target can lie on it: query those.
-            reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", own, own))))
+            reach = float(np.sqrt(np.max(np.sum(own * own, axis=1))))
+            d2 = horiz_d2 + lz * lz
             near = np.flatnonzero(d2 <= (reach + config.target_points_tolerance_m) ** 2)
             if near.size:
                 dist, _ = cKDTree(own).query(
-                    local[near], k=1, distance_upper_bound=config.target_points_tolerance_m
+                    local.take(near, axis=0),
+                    k=1,
+                    distance_upper_bound=config.target_points_tolerance_m,
                 )
                 is_target[near] = np.isfinite(dist)
     else:
-        is_target = d2 <= config.target_radius_m**2
-    local = local[~is_target]
-    horiz_d2 = local[:, 0] ** 2 + local[:, 1] ** 2
+        is_target = horiz_d2 + lz * lz <= config.target_radius_m**2
+    keep = ~is_target
+    local = np.compress(keep, local, axis=0)
+    horiz_d2 = np.compress(keep, horiz_d2)
+    lz = local[:, 2]
     support = (
-        (horiz_d2 <= config.support_radius_m**2)
-        & (local[:, 2] <= 0.0)
-        & (local[:, 2] >= -config.support_depth_m)
+        (horiz_d2 <= config.support_radius_m**2) & (lz <= 0.0) & (lz >= -config.support_depth_m)
     )
     stats = {
         "cloud": n_cloud,
@@ -843,10 +1024,8 @@ def prepare_cloud(
     return PreparedCloud(
         target_world=target,
         approach_world=approach / norm,
-        shell_local=np.ascontiguousarray(local[~support]),
-        chassis_local=np.ascontiguousarray(
-            local[local[:, 2] + target[2] <= config.chassis_height_m]
-        ),
+        shell_local=np.compress(~support, local, axis=0),
+        chassis_local=np.compress(lz + target[2] <= config.chassis_height_m, local, axis=0),
         normalizer=float(max(local.shape[0], 1)),
         stats=stats,
     )
@@ -866,6 +1045,7 @@ def build_objective(
     voxel_size_m: float | None = None,
     dtype: type[np.floating[Any]] | str | None = None,
     prepared: PreparedCloud | None = None,
+    chassis_pixel_m: float | None = None,
 ) -> Objective:
     """Build the batched objective J (module docstring) for one target.
 
@@ -886,6 +1066,9 @@ def build_objective(
         dtype: Kernel dtype, ``"float32"`` or ``"float64"`` (default ``config.dtype``).
         prepared: A :func:`prepare_cloud` result for these inputs, to skip re-splitting the cloud
             (then ``target_world``, ``approach_world`` and ``cloud_world`` are not re-read).
+        chassis_pixel_m: Merge the J_chassis points into weighted centroids of floor-plane cells
+            of this size [m] instead (J_chassis only sees horizontal distances, so points stacked
+            vertically merge exactly); ``None`` follows ``voxel_size_m``.
 
     Returns:
         The :class:`Objective`.
@@ -932,22 +1115,27 @@ def build_objective(
         # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
         lam = float(np.linalg.eigvalsh(outer.matrix)[0])
         c_xy = float(np.hypot(outer.center[0], outer.center[1]))
-        rho_min = np.maximum(
-            np.hypot(shell_local[:, 0] - cx, shell_local[:, 1] - cy) - rad - c_xy, 0.0
-        )
-        dz = shell_local[:, 2] + target[2] - outer.center[2]
-        keep = lam * (rho_min**2 + dz**2) < 1.0 + log_eps / config.alpha
-        shell_local = shell_local[keep]
+        dx, dy = shell_local[:, 0] - cx, shell_local[:, 1] - cy
+        rho_min = np.sqrt(dx * dx + dy * dy)
+        rho_min -= rad + c_xy
+        np.maximum(rho_min, 0.0, out=rho_min)
+        dz = shell_local[:, 2] + (target[2] - outer.center[2])
+        keep = lam * (rho_min * rho_min + dz * dz) < 1.0 + log_eps / config.alpha
+        shell_local = np.compress(keep, shell_local, axis=0)
         # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
         # rho >= R + ln(1/eps)/beta.
         reach_c = footprint_radius_m + config.delta_m + log_eps / config.chassis_sharpness
-        rho_c = np.hypot(chassis_local[:, 0] - cx, chassis_local[:, 1] - cy) - rad
-        chassis_local = chassis_local[rho_c < reach_c]
+        dx, dy = chassis_local[:, 0] - cx, chassis_local[:, 1] - cy
+        chassis_local = np.compress(dx * dx + dy * dy < (reach_c + rad) ** 2, chassis_local, axis=0)
     shell_w = np.ones(shell_local.shape[0])
     chassis_w = np.ones(chassis_local.shape[0])
-    if voxel_size_m is not None:
-        shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_size_m)
-        chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_size_m)
+    if chassis_pixel_m is not None and not (
+        math.isfinite(chassis_pixel_m) and chassis_pixel_m > 0.0
+    ):
+        raise AnchorValueError(f"chassis_pixel_m must be > 0 [m] or None, got {chassis_pixel_m!r}")
+    shell_local, shell_w, chassis_local, chassis_w = _merge_points(
+        shell_local, shell_w, chassis_local, chassis_w, voxel_size_m, chassis_pixel_m
+    )
     stats = dict(prepared.stats)
     stats["shell"] = int(shell_local.shape[0])
     stats["chassis"] = int(chassis_local.shape[0])

@@ -189,9 +189,9 @@ class ParticleSwarm:
         stop = StopReason.MAX_ITERATIONS
         stale = 0
         it = 0
-        per = np.flatnonzero(periodic)
-        per_lo, per_span = lo[per], span[per]
-        per_inv = 1.0 / per_span
+        # Periodic dimensions: period and inverse period (0 for bounded ones: no wrapping).
+        period = np.where(periodic, span, 0.0)
+        inv_period = np.where(periodic, 1.0 / span, 0.0)
         lo_b = np.where(periodic, -np.inf, lo)  # bounded dimensions only
         hi_b = np.where(periodic, np.inf, hi)
         neg_vmax = -vmax
@@ -204,10 +204,14 @@ class ParticleSwarm:
             to_p = pbest_x - x
             to_g = gbest_x - x
             if has_periodic:  # shortest way around periodic dimensions
-                sub = to_p[:, per]
-                to_p[:, per] = sub - per_span * np.round(sub * per_inv)
-                sub = to_g[:, per]
-                to_g[:, per] = sub - per_span * np.round(sub * per_inv)
+                np.multiply(to_p, inv_period, out=tmp)
+                np.round(tmp, out=tmp)
+                tmp *= period
+                to_p -= tmp
+                np.multiply(to_g, inv_period, out=tmp)
+                np.round(tmp, out=tmp)
+                tmp *= period
+                to_g -= tmp
             v *= w
             np.multiply(draws[it - 1, 0], to_p, out=tmp)
             v += tmp
@@ -222,8 +226,12 @@ class ParticleSwarm:
             v[viol] = 0.0
             np.maximum(x, lo_b, out=x)
             np.minimum(x, hi_b, out=x)
-            if has_periodic:
-                x[:, per] = per_lo + np.mod(x[:, per] - per_lo, per_span)
+            if has_periodic:  # wrap into [lo, hi): x - period floor((x - lo) / period)
+                np.subtract(x, lo, out=tmp)
+                tmp *= inv_period
+                np.floor(tmp, out=tmp)
+                tmp *= period
+                x -= tmp
             cost = self._evaluate(f, x)
             evaluations += p
             np.less(cost, pbest_c, out=better)

@@ -74,6 +74,9 @@ class StageConfig:
     """Maximum velocity updates."""
     voxel_m: float | None = None
     """Voxel edge [m] the cropped obstacle cloud is merged to (``None``: full resolution)."""
+    chassis_pixel_m: float | None = None
+    """Floor-plane cell [m] the J_chassis points are merged to instead (the term only sees
+    horizontal distances, so stacked points merge exactly); ``None``: as ``voxel_m``."""
     window_xy_m: float = 0.15
     """Stage 2 only: half-width of the (x, y) search window around the stage-1 best [m]."""
     window_theta_rad: float = 0.175
@@ -88,6 +91,10 @@ class StageConfig:
             )
         if self.voxel_m is not None and not self.voxel_m > 0.0:
             raise AnchorValueError(f"voxel_m must be > 0 or None, got {self.voxel_m}")
+        if self.chassis_pixel_m is not None and not self.chassis_pixel_m > 0.0:
+            raise AnchorValueError(
+                f"chassis_pixel_m must be > 0 or None, got {self.chassis_pixel_m}"
+            )
         if not (self.window_xy_m > 0.0 and self.window_theta_rad > 0.0):
             raise AnchorValueError(f"stage windows must be > 0, got {self}")
 
@@ -139,17 +146,36 @@ class RefinerConfig:
     """Points whose term contribution is below this for every candidate are cropped."""
     occupancy_penalty: float = 100.0
     """Cost added inside the swarms to poses whose footprint is not known free."""
+    infeasible_penalty: float = 10.0
+    """Cost added in the re-ranking and stage 2 (full-resolution cloud) to poses failing the
+    hard checks (target outside the shell, an obstacle point inside the footprint), so the fine
+    search stays among feasible poses; 0 lets it follow J alone."""
     stage1: StageConfig = field(default_factory=_stage1_default)
     """Coarse stage over the reach annulus (voxel-merged cloud)."""
+    score_candidates: int = 3
+    """Stage-2 personal bests (lowest cost first) re-scored in float64 with the stage-2 best and
+    centre; the lowest-cost feasible one is the result."""
+    rerank: int = 16
+    """Stage-1 personal bests (lowest coarse cost first) re-scored on the full-resolution cloud;
+    the best of them centres stage 2."""
     stage2: StageConfig = field(default_factory=_stage2_default)
-    """Fine stage in a window around the stage-1 best (full-resolution cloud)."""
+    """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
     dtype: Literal["float32", "float64"] = "float32"
     """Kernel dtype inside the swarms (results are always re-scored in float64)."""
     seed: int = 0
     """Default seed of the swarms."""
 
     def __post_init__(self) -> None:
-        for name in ("w_a", "w_s", "w_c", "w_r", "delta_m", "ground_clearance_m"):
+        for name in (
+            "w_a",
+            "w_s",
+            "w_c",
+            "w_r",
+            "delta_m",
+            "ground_clearance_m",
+            "occupancy_penalty",
+            "infeasible_penalty",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise AnchorValueError(f"RefinerConfig.{name} must be finite and >= 0, got {value}")
@@ -170,6 +196,27 @@ class RefinerConfig:
             raise AnchorValueError(f"support_depth_m must be >= 0, got {self.support_depth_m}")
         if self.dtype not in ("float32", "float64"):
             raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+        if not (isinstance(self.score_candidates, int) and self.score_candidates >= 0):
+            raise AnchorValueError(
+                f"RefinerConfig.score_candidates must be an integer >= 0, got "
+                f"{self.score_candidates!r}"
+            )
+        if not (isinstance(self.rerank, int) and self.rerank >= 1):
+            raise AnchorValueError(
+                f"RefinerConfig.rerank must be an integer >= 1, got {self.rerank!r}"
+            )
+
+    @property
+    def max_evaluations(self) -> int:
+        """Cost evaluations of one refinement when nothing has to fall back.
+
+        Both swarms at their iteration limits, the re-ranking and the final float64 scoring
+        (``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
+        """
+        s1, s2 = self.stage1, self.stage2
+        swarms = s1.particles * (s1.iterations + 1) + s2.particles * (s2.iterations + 1)
+        scored = min(self.score_candidates, s2.particles) + 2
+        return swarms + min(self.rerank, s1.particles) + scored
 
 
 class RefinementStatus(enum.Enum):
@@ -212,7 +259,8 @@ class StageResult:
     pose: Pose2
     """Stage best chassis pose, world frame."""
     cost: float
-    """Stage best cost on the stage's own objective (kernel dtype, plus any occupancy penalty)."""
+    """Stage best cost on the stage's own objective (kernel dtype, plus any occupancy and, in the
+    fine stage, infeasibility penalty)."""
     evaluations: int
     """Particle evaluations."""
     iterations: int
@@ -362,6 +410,7 @@ class BasePoseRefiner:
         voxel_size_m: float | None = None,
         dtype: str | None = None,
         prepared: PreparedCloud | None = None,
+        chassis_pixel_m: float | None = None,
     ) -> Objective:
         """The objective this refiner optimises (see :func:`~anchor.alignment.build_objective`)."""
         return build_objective(
@@ -377,6 +426,7 @@ class BasePoseRefiner:
             voxel_size_m=voxel_size_m,
             dtype=dtype,
             prepared=prepared,
+            chassis_pixel_m=chassis_pixel_m,
         )
 
     def refine(
@@ -427,14 +477,19 @@ class BasePoseRefiner:
         prepared = prepare_cloud(
             target, approach_world, cloud_world, cfg, target_points_world=target_points_world
         )
-        coarse = self.build_objective(
+        # The full-resolution objective over the whole annulus (re-ranking, stage 2, scoring)
+        # and its merged copy for stage 1.
+        full = self.build_objective(
             target,
             approach_world,
             cloud_world,
             region=CropRegion((float(target[0]), float(target[1])), radius),
-            voxel_size_m=cfg.stage1.voxel_m,
             prepared=prepared,
         )
+        s1 = cfg.stage1
+        coarse = full
+        if s1.voxel_m is not None or s1.chassis_pixel_m is not None:
+            coarse = full.coarsened(s1.voxel_m, s1.chassis_pixel_m)
         if annulus is None:
             return RefinementResult(
                 status=RefinementStatus.UNREACHABLE,
@@ -463,11 +518,18 @@ class BasePoseRefiner:
         lo1 = np.array([annulus.r_min_m, -math.pi, annulus.psi_min_rad])
         hi1 = np.array([annulus.r_max_m, math.pi, annulus.psi_max_rad])
         periodic1: tuple[int, ...] = (1, 2) if annulus.psi_periodic else (1,)
-        s1 = cfg.stage1
         init1 = self._stage1_init(annulus, lo1, hi1, coarse, current_pose, txy, s1.particles, rng)
-        coarse_cost = coarse.evaluator()
+        coarse_cost = coarse.evaluator(polar=True)
+
+        def stage1_cost(R: FloatArray) -> FloatArray:
+            cost = coarse_cost(R)
+            if occupancy is not None:
+                X = _polar_to_poses(R, txy)
+                cost = cost + cfg.occupancy_penalty * ~self._free(occupancy, X, r_b)
+            return cost
+
         res1 = self._swarm(s1).minimize(
-            lambda R: penalised(coarse_cost, _polar_to_poses(R, txy)),
+            stage1_cost,
             lo1,
             hi1,
             periodic_dims=periodic1,
@@ -477,45 +539,42 @@ class BasePoseRefiner:
         best1 = _polar_to_poses(res1.x[None, :], txy)[0]
         stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
 
-        # ---- stage 2: Cartesian window around the stage-1 best, full-resolution cloud
+        # ---- re-ranking on the full-resolution objective
         ts = time.perf_counter()
+        full_cost = full.evaluator(infeasible_cost=cfg.infeasible_penalty)
+        # Re-rank: the stage-1 personal bests with the lowest coarse cost, re-scored on the full
+        # cloud, pick the stage-2 centre (the voxel merge can reorder nearby basins).
+        cand1 = _polar_to_poses(res1.personal_best_x, txy)
+        order1 = np.argsort(res1.personal_best_cost, kind="stable")
+        top = cand1.take(order1[: max(cfg.rerank, 1)], axis=0)
+        top_cost = penalised(full_cost, top)
+        n_rerank = int(top.shape[0])
+        best1 = top[int(np.argmin(top_cost))]
+
+        # ---- stage 2: Cartesian window around the re-ranked best, full-resolution cloud
         s2 = cfg.stage2
         win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
-        fine = self.build_objective(
-            target,
-            approach_world,
-            cloud_world,
-            region=CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
-            prepared=prepared,
-        )
-        cand1 = _polar_to_poses(res1.personal_best_x, txy)
-        cand1[:, 2] = best1[2] + np.mod(cand1[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
-        inside = np.all(np.abs(cand1 - best1) <= win, axis=1)
-        order = np.argsort(res1.personal_best_cost[inside], kind="stable")
-        init2 = np.vstack([best1[None, :], cand1[inside][order]])[: max(s2.particles // 2, 1)]
-        fine_cost = fine.evaluator()
+        near = top.copy()
+        near[:, 2] = best1[2] + np.mod(near[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
+        inside = np.flatnonzero(np.all(np.abs(near - best1) <= win, axis=1))
+        inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
+        init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
         res2 = self._swarm(s2).minimize(
-            lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
+            lambda X: penalised(full_cost, X), best1 - win, best1 + win, seed=rng, init=init2
         )
-        stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
+        stage2 = self._stage_result("fine", res2.x, res2, full, time.perf_counter() - ts)
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
-        exact = fine.with_dtype(np.float64)
-        cands = np.vstack([res2.x[None, :], res2.personal_best_x, best1[None, :]])
+        exact = full.with_dtype(np.float64)
+        order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
+        cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
         cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
         costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
         n_scored = int(cands.shape[0])
         if not np.any(ok):
-            # Nothing feasible near the stage-1 best: try the other basins stage 1 visited.
-            exact = self.build_objective(
-                target,
-                approach_world,
-                cloud_world,
-                region=CropRegion((float(target[0]), float(target[1])), radius),
-                dtype="float64",
-                prepared=prepared,
-            )
-            more = _polar_to_poses(res1.personal_best_x, txy)
+            # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
+            # (its personal bests, lowest coarse cost first).
+            more = cand1.take(order1[: max(4 * cfg.rerank, 1)], axis=0)
             scored = self._score(exact, more, occupancy)
             n_scored += int(more.shape[0])
             if np.any(scored[5]):
@@ -545,7 +604,7 @@ class BasePoseRefiner:
             terms=MappingProxyType(terms),
             feasible=feasible,
             reasons=tuple(reasons),
-            evaluations=res1.evaluations + res2.evaluations + n_scored,
+            evaluations=res1.evaluations + n_rerank + res2.evaluations + n_scored,
             time_s=time.perf_counter() - t0,
             stages=(stage1, stage2),
             target_d_out=float(d_out[pick]),
