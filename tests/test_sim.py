@@ -322,6 +322,25 @@ def test_antipodal_proposer_centres_a_sphere_and_uses_anygrasp_layout():
     assert 0.07 <= g.widths[0] <= 0.088
 
 
+def test_antipodal_proposer_holds_a_tall_bottle_across_its_side_walls():
+    """A one-sided view of an upright 6.6 cm x 22 cm bottle: the hidden depth is its width, not
+    its height, so horizontal closings across it fit the 88 mm stroke (regression: the centre
+    correction and the depth blend once used the largest extent across the view, the height)."""
+    from anchor.sim import AntipodalGraspProposer
+
+    rng = np.random.default_rng(3)
+    phi = rng.uniform(-math.pi / 2, math.pi / 2, 3000)  # the half facing the camera at +x
+    z = rng.uniform(0.4, 0.62, 3000)
+    c = np.array([1.0, 2.0])
+    pts = np.column_stack([c[0] + 0.033 * np.cos(phi), c[1] + 0.033 * np.sin(phi), z])
+    g = AntipodalGraspProposer().propose(pts)
+    horizontal = np.abs(g.rotations[:, 2, 1]) < 0.05
+    assert np.any(horizontal)
+    k = int(np.flatnonzero(horizontal)[0])
+    assert 0.066 <= g.widths[k] <= 0.088
+    assert np.linalg.norm(g.translations[k, :2] - c) < 0.012
+
+
 def test_proposer_bad_input():
     from anchor.sim import AntipodalGraspProposer
 

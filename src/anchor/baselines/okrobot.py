@@ -38,11 +38,18 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
-    motion_failure,
     move_arm_through,
 )
 from anchor.primitives.find import ObjFind as ObjFindPrimitive
 from anchor.primitives.find import drive_along_grid_path
+from anchor.primitives.grasp import choose_executable, execute_grasp, gripper_loaded
+from anchor.primitives.look import (
+    DEFAULT_LOOK_CANDIDATES,
+    DEFAULT_LOOK_Z_RANGE_M,
+    point_camera_at,
+)
+from anchor.primitives.look import look_pose as shared_look_pose
+from anchor.primitives.place import choose_drop_pose
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import CameraSpec, GraspCandidates
 from anchor.world.anchors import Anchors, ObjectAnchor
@@ -571,15 +578,12 @@ class OKRobotConfig:
     """Look pose: TCP forward offset in the arm-base frame [m] (:func:`look_pose`)."""
     look_raise_m: float = 0.1
     """Look pose: TCP height above the target [m]."""
-    look_z_range_m: tuple[float, float] = (0.25, 0.5)
-    """Look pose: allowed TCP heights in the arm-base frame [m]."""
-    look_candidates: tuple[tuple[float, float], ...] = (
-        (0.15, 0.1),
-        (0.15, 0.25),
-        (0.25, 0.2),
-        (0.05, 0.3),
-    )
-    """(look_x_m, look_raise_m) pairs tried in order; the first IK-feasible look pose is used."""
+    look_z_range_m: tuple[float, float] = DEFAULT_LOOK_Z_RANGE_M
+    """Look pose: allowed TCP heights in the arm-base frame [m] (the agent's)."""
+    look_candidates: tuple[tuple[float, float], ...] = DEFAULT_LOOK_CANDIDATES
+    """(look_x_m, look_raise_m) pairs tried in order, the TCP forward then towards the target's
+    bearing; the first IK-feasible look pose is used (the agent's,
+    :func:`anchor.primitives.look.point_camera_at`)."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -713,9 +717,8 @@ def look_pose(target_armbase: ArrayLike, config: OKRobotConfig) -> Pose3:
     """The TCP pose (arm-base frame) that points the wrist camera at a target.
 
     OK-Robot points its camera at the object before it captures the grasp (or place) image; with
-    a wrist camera that is an arm pose: the TCP at ``(look_x_m, 0, z)`` with z = target height +
-    ``look_raise_m`` (clipped to ``look_z_range_m``), its approach axis aimed at the target, the
-    closing axis horizontal. A wrist camera looks roughly along the approach axis.
+    a wrist camera that is an arm pose: :func:`anchor.primitives.look.look_pose` with the TCP at
+    ``(look_x_m, 0, z)``, z = target height + ``look_raise_m`` clipped to ``look_z_range_m``.
 
     Args:
         target_armbase: Target position ``(3,)`` in the arm-base frame [m].
@@ -724,17 +727,9 @@ def look_pose(target_armbase: ArrayLike, config: OKRobotConfig) -> Pose3:
     Returns:
         T_armbase_ee of the look pose.
     """
-    t = np.asarray(target_armbase, dtype=np.float64).reshape(3)
-    lo, hi = config.look_z_range_m
-    p = np.array([config.look_x_m, 0.0, float(np.clip(t[2] + config.look_raise_m, lo, hi))])
-    a = t - p
-    norm = float(np.linalg.norm(a))
-    a = a / norm if norm > 1e-6 else np.array([1.0, 0.0, 0.0])
-    closing = np.cross(np.array([0.0, 0.0, 1.0]), a)
-    if float(np.linalg.norm(closing)) < 1e-6:
-        closing = np.array([0.0, 1.0, 0.0])
-    closing /= np.linalg.norm(closing)
-    return Pose3(np.column_stack([a, closing, np.cross(a, closing)]), p)
+    return shared_look_pose(
+        target_armbase, config.look_x_m, config.look_raise_m, config.look_z_range_m
+    )
 
 
 def _look_and_segment(
@@ -748,17 +743,9 @@ def _look_and_segment(
     info: dict[str, object] = {}
     target = world.target_xyz(name)
     if target is not None and world.anchors is not None:
-        target_armbase = world.arm_base().inverse().apply(target)
-        info["look"] = "ik_infeasible"
-        for x_m, raise_m in config.look_candidates:
-            T_look = look_pose(
-                target_armbase, dataclasses.replace(config, look_x_m=x_m, look_raise_m=raise_m)
-            )
-            if ik_check(T_look):
-                result = world.robot.move_to(T_look, timeout_s=world.config.arm_timeout_s)
-                info["look"] = result.status.value
-                if result.ok:
-                    break
+        info["look"] = point_camera_at(
+            world, target, ik_check, config.look_candidates, config.look_z_range_m
+        )
     anchor = None
     for _ in range(world.config.confirm_frames):
         deadline.check()
@@ -770,21 +757,21 @@ def _look_and_segment(
     return None, info
 
 
-def _loaded(world: WorldModel, current_a: float, width_m: float) -> bool:
-    th = world.evaluator.thresholds
-    return bool(current_a >= th.loaded_current_a and width_m >= th.min_closed_width_m)
-
-
 class OKRobotGrasp(Primitive):
     """One grasp attempt chosen by OK-Robot's rule (mask filter, ``score - 0.1 angle**4``).
 
-    The camera is first pointed at the target (:func:`look_pose`, as OK-Robot points its camera
-    before the grasp image); the grasp frame is the first of up to ``confirm_frames`` frames (the
-    agent's perception setting) in which the target is detected; proposals come from one call of the shared proposer
-    on the target's segment in that frame; the best-ranked proposal whose grasp and pre-grasp poses pass the IK check is executed once
-    (open, pre-grasp, grasp, close, lift, stow). Open loop like OK-Robot: the only checks are the
-    gripper's own signals (closed on nothing: ``EMPTY_GRASP``; load lost while lifting: ``SLIP``);
-    ``holding`` is not re-anchored (that is ANCHOR's physically anchored check).
+    The camera is first pointed at the target (as OK-Robot points its camera before the grasp
+    image; the shared :func:`~anchor.primitives.look.point_camera_at`); the grasp frame is the
+    first of up to ``confirm_frames`` frames (the agent's perception setting) in which the target
+    is detected; proposals come from one call of the shared proposer on the target's segment in
+    that frame, ranked by OK-Robot's rule (:func:`okrobot_grasp_ranking`). The first ranked
+    proposal the hand can execute (the shared stack's detector-level collision and width checks
+    and IK, :func:`~anchor.primitives.grasp.choose_executable`, without the agent's arm-link
+    clearance) is executed once with the shared motion (:func:`~anchor.primitives.grasp.execute_grasp`:
+    open, approach, close, lift, stow). Single frame, no temporal consistency (Eq. 11), no base
+    refinement. Open loop like OK-Robot: the only checks are the gripper's own signals (closed on
+    nothing: ``EMPTY_GRASP``; load lost while lifting: ``SLIP``); ``holding`` is not re-anchored
+    (that is ANCHOR's physically anchored check).
 
     Args:
         config: Primitive settings (shared with the agent: offsets, timeouts).
@@ -850,78 +837,39 @@ class OKRobotGrasp(Primitive):
                 ),
                 **info,
             )
-        T_world_armbase = world.arm_base()
-        T_armbase_world = T_world_armbase.inverse()
-        chosen: tuple[int, Pose3, Pose3] | None = None
-        for k in ranking.order:
-            T_grasp = T_armbase_world @ proposals.pose(int(k))
-            T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
-            if self.ik_check(T_grasp) and self.ik_check(T_pre):
-                chosen = (int(k), T_grasp, T_pre)
-                break
-        if chosen is None:
+        # the rank is OK-Robot's; the hand's feasibility checks (the collision and width checks
+        # a grasp detector such as AnyGrasp makes, the arm's IK) and the motion are the shared
+        # manipulation stack's, without the agent's arm-link clearance
+        choice = choose_executable(
+            world, anchor, proposals, [int(k) for k in ranking.order], self.ik_check, cfg
+        )
+        info.update(choice.counts())
+        if choice.index is None or choice.T_grasp is None or choice.T_pre is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
                     action,
-                    {"tried": len(ranking.order)},
-                    f"none of {len(ranking.order)} ranked grasps on {name!r} passes the IK check",
+                    {"tried": len(ranking.order), "blocked_by_obstacles": choice.blocked},
+                    f"none of {len(ranking.order)} ranked grasps on {name!r} is collision-free "
+                    "and passes the IK check",
                     world.t_last,
                 ),
                 **info,
             )
-        k, T_grasp, T_pre = chosen
-        world_grasp = T_world_armbase @ T_grasp
+        k = choice.index
+        world_grasp = world.arm_base() @ choice.T_grasp
         info.update(
             grasp_position=world_grasp.translation.tolist(),
             grasp_rotation=world_grasp.rotation.tolist(),
             grasp_score=float(ranking.scores[k]),
             grasp_angle_rad=float(ranking.angles_rad[k]),
         )
-        robot = world.robot
-        robot.open_gripper()
-        arm_failure = move_arm_through(
-            world,
-            (T_pre, T_grasp),
-            deadline,
-            action,
-            timeout_s=cfg.arm_timeout_s,
-            info=info,
-            home_on_failure=False,
+        failed = execute_grasp(
+            world, name, choice.T_grasp, choice.T_pre, self.ik_check, cfg, deadline, action, info
         )
-        if arm_failure is not None:
-            return arm_failure
-        reading = robot.close_gripper()
-        if not _loaded(world, reading.current_a, reading.width_m):
-            return PrimitiveResult.failed(
-                Failure(
-                    FailureKind.EMPTY_GRASP,
-                    action,
-                    {"width_m": reading.width_m, "current_a": reading.current_a},
-                    f"gripper closed on nothing (width {reading.width_m * 1000:.1f} mm)",
-                    world.t_last,
-                ),
-                **info,
-            )
-        lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
-        result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
-        if not result.ok:
-            return PrimitiveResult.failed(
-                motion_failure(result, action, arm=True, t=world.t_last), **info
-            )
-        robot.home(timeout_s=cfg.arm_timeout_s)
-        reading = robot.gripper()
-        if not _loaded(world, reading.current_a, reading.width_m):
-            return PrimitiveResult.failed(
-                Failure(
-                    FailureKind.SLIP,
-                    action,
-                    {"width_m": reading.width_m, "current_a": reading.current_a},
-                    "the object slipped while lifting",
-                    world.t_last,
-                ),
-                **info,
-            )
+        if failed is not None:
+            return failed
+        world.held = name
         return PrimitiveResult.success(f"gripper loaded after lifting {name}", **info)
 
 
@@ -951,13 +899,11 @@ class OKRobotPlace(Primitive):
         self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
     ) -> PrimitiveResult:
         """Place ``args[0]`` into ``args[1]``; success only when ``in`` is re-anchored."""
-        from anchor.primitives.place import top_down_rotation
-
         item, container = args
         cfg = self.config
         world.perceive()
         reading = world.robot.gripper()
-        if not _loaded(world, reading.current_a, reading.width_m):
+        if not gripper_loaded(world, reading):
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.SLIP,
@@ -983,17 +929,16 @@ class OKRobotPlace(Primitive):
         drop = okrobot_place_point(
             box.points_world, pose.xy, clearance_m=self.okrobot.place_clearance_m
         )
-        T_world_armbase = world.arm_base()
-        T_drop = T_world_armbase.inverse() @ Pose3(top_down_rotation(pose.theta), drop)
-        T_pre = Pose3(
-            T_drop.rotation, T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m])
-        )
         info: dict[str, object] = {
             **look,
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
-        if not (self.ik_check(T_pre) and self.ik_check(T_drop)):
+        # the release motion is the shared stack's: top-down when the arm reaches, else the
+        # approach pitched towards the point (a chassis-mounted arm rarely reaches 0.5 m out
+        # top-down)
+        chosen = choose_drop_pose(world, drop, self.ik_check, cfg)
+        if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
@@ -1004,6 +949,8 @@ class OKRobotPlace(Primitive):
                 ),
                 **info,
             )
+        T_pre, T_drop, pitch = chosen
+        info["drop_pitch_rad"] = pitch
         robot = world.robot
         arm_failure = move_arm_through(
             world,

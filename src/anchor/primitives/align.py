@@ -5,6 +5,9 @@ The target is the latest anchor of the object in A_t, or x̂_o when it is moment
 approach alignment, shell intrusion, chassis footprint, target in the shell); the base drives
 there along the occupancy grid's path (a short SE(2) motion when already close), then the
 primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when ``aligned`` holds.
+When every candidate is rejected only because its footprint has not been observed yet (unknown
+cells, nothing occupied), the base first drives to where the range scan can sweep it and the
+refinement runs again (up to ``observe_footprint_attempts`` times).
 
 With ``use_refiner=False`` (the base-alignment ablation) the endpoint is the naive one: ``standoff_m``
 from the detection on the line towards the robot, facing it; success then only needs ``near``.
@@ -27,10 +30,20 @@ from anchor.primitives.context import (
     PrimitiveResult,
     WorldModel,
 )
-from anchor.primitives.find import drive_along_grid_path
+from anchor.primitives.find import drive_along_grid_path, path_via
 from anchor.recovery.failures import Failure, FailureKind
+from anchor.world.occupancy import OccupancyGrid
 
 __all__ = ["Align", "naive_endpoint"]
+
+
+def _occupied_within(grid: OccupancyGrid, center_xy: FloatArray, radius_m: float) -> bool:
+    """Whether any occupied cell centre lies within ``radius_m`` of ``center_xy`` [m]."""
+    occupied = np.argwhere(grid.occupied_mask())
+    if occupied.shape[0] == 0:
+        return False
+    centres = grid.cell_to_world(occupied)
+    return bool(np.any(np.linalg.norm(centres - np.asarray(center_xy)[None], axis=1) <= radius_m))
 
 
 def naive_endpoint(target_xy: FloatArray, robot_xy: FloatArray, standoff_m: float) -> Pose2:
@@ -104,7 +117,33 @@ class Align(Primitive):
             )
             if result.feasible:
                 break
-        info: dict[str, object] = {
+        info: dict[str, object] = {}
+        observed: list[list[float]] = []
+        for _ in range(self.config.observe_footprint_attempts):
+            if result.feasible or world.grid is None:
+                break
+            viewed = self._observe_footprint(world, target, approach, cloud, target_pts)
+            if viewed is None:
+                break
+            observed.append(viewed)
+            info["observed_footprints"] = observed
+            pose = world.robot.pose()
+            obs = world.observation
+            if obs is not None and obs.cloud_world.shape[0] > 0:
+                cloud = obs.cloud_world
+            for refiner in refiners:
+                result = refiner.refine(
+                    target,
+                    approach,
+                    cloud,
+                    pose,
+                    occupancy=world.grid,
+                    target_points_world=target_pts,
+                    seed=self.rng,
+                )
+                if result.feasible:
+                    break
+        info |= {
             "refiner": refiners.index(refiner),
             "refined_pose": result.pose.as_array().tolist(),
             "refine_cost": result.cost,
@@ -124,6 +163,63 @@ class Align(Primitive):
                 info,
             )
         return result.pose, None, info
+
+    def _observe_footprint(
+        self,
+        world: WorldModel,
+        target: FloatArray,
+        approach: FloatArray,
+        cloud: FloatArray,
+        target_pts: FloatArray | None,
+    ) -> list[float] | None:
+        """Drive to where the best pose's unobserved footprint can be seen; ``None`` if pointless.
+
+        The refiner rejects footprints that are not known free. When the pose it would choose
+        without the grid has no occupied cell in its footprint, only unknown ones (floor the
+        sensors have not swept yet, e.g. the far side of a table), the base drives along the
+        path towards it (unknown cells allowed) to the first point within
+        ``observe_footprint_m`` of it or the last known-free point before the path enters
+        unknown space, facing it, and observes: the range scan then sweeps the footprint.
+        Returns the viewpoint ``[x, y, theta]`` it drove to.
+        """
+        grid = world.grid
+        assert grid is not None and self.refiner is not None
+        pose = world.robot.pose()
+        probe = self.refiner.refine(
+            target, approach, cloud, pose, target_points_world=target_pts, seed=self.rng
+        )
+        if not probe.feasible:
+            return None
+        radius = world.model.footprint_radius_m
+        if _occupied_within(grid, probe.pose.xy, radius):
+            return None
+        path = grid.shortest_path(pose.xy, probe.pose.xy, radius, allow_unknown=True)
+        if not path.ok:
+            return None
+        waypoints = path.waypoints_xy
+        free = grid.footprint_free(waypoints, radius)
+        stop = waypoints.shape[0] - 1
+        for k in range(1, waypoints.shape[0]):
+            near = (
+                float(np.linalg.norm(waypoints[k] - probe.pose.xy))
+                <= self.config.observe_footprint_m
+            )
+            if near or not free[k]:
+                stop = k if (near and free[k]) else max(k - 1, 0)
+                break
+        xy = waypoints[stop]
+        d = probe.pose.xy - xy
+        heading = (
+            math.atan2(float(d[1]), float(d[0])) if float(np.linalg.norm(d)) > 1e-6 else pose.theta
+        )
+        goal = Pose2(float(xy[0]), float(xy[1]), heading)
+        via = path_via(waypoints[: stop + 1])
+        result = world.robot.navigate_to(goal, via=via, timeout_s=self.config.nav_timeout_s)
+        for _ in range(self.config.confirm_frames):
+            world.perceive()
+        if not result.ok:
+            return None
+        return [goal.x, goal.y, goal.theta]
 
     def execute(
         self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str

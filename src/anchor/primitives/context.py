@@ -83,6 +83,10 @@ class PrimitiveConfig:
     """Timeout passed to ``navigate_to`` [s]."""
     arm_timeout_s: float = 10.0
     """Timeout passed to ``move_to`` / ``home`` [s]."""
+    observe_footprint_attempts: int = 2
+    """align: times the base drives to observe an unknown footprint before giving up."""
+    observe_footprint_m: float = 1.2
+    """align: such a viewpoint stops this far from the pose to observe [m]."""
     standoff_m: float = 0.55
     """Base-alignment ablation: distance from the target of the naive endpoint [m]."""
     displaced_m: float = 0.3
@@ -141,9 +145,9 @@ class PrimitiveConfig:
     )
     """place: hand pitches tried for the drop pose, first IK-feasible wins [rad] (pi/2 = top-down,
     0 = level)."""
-    view_lift_m: float = 0.2
+    view_lift_m: float = 0.3
     """place: height above the drop pose from which the release is re-anchored [m] (when the arm
-    reaches it; else from the pre-drop pose)."""
+    reaches it; else from the pre-drop pose; the wrist camera's minimum range is 0.28 m)."""
     drop_clearance_m: float = 0.05
     """place: safety clearance of the held object above the container's surface [m]."""
     lidar_max_range_m: float = 8.0
@@ -186,6 +190,7 @@ class PrimitiveConfig:
             "fit_margin_m",
             "view_lift_m",
             "recall_look_m",
+            "observe_footprint_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
@@ -198,6 +203,14 @@ class PrimitiveConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise AnchorValueError(f"PrimitiveConfig.{name} must be an int >= 1, got {value!r}")
+        if (
+            not isinstance(self.observe_footprint_attempts, int)
+            or self.observe_footprint_attempts < 0
+        ):
+            raise AnchorValueError(
+                "PrimitiveConfig.observe_footprint_attempts must be an int >= 0, got "
+                f"{self.observe_footprint_attempts!r}"
+            )
         for name in (
             "visited_radius_m",
             "nav_timeout_s",

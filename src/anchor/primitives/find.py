@@ -140,7 +140,15 @@ class ObjFind(Primitive):
         if point_camera_at(world, remembered.centroid, self.ik_check) != "succeeded":
             world.robot.home(timeout_s=self.config.arm_timeout_s)
             return None
-        anchor = self._look(world, name, deadline)
+        # a partly occluded target (behind the held item, say) is detected in only some frames:
+        # give the track twice the usual confirmation frames to meet the k-of-m rule
+        anchor = None
+        for _ in range(2 * self.config.confirm_frames):
+            deadline.check()
+            world.perceive()
+            anchor = self._stable_target(world, name)
+            if anchor is not None:
+                break
         world.robot.home(timeout_s=self.config.arm_timeout_s)
         return anchor
 

@@ -34,7 +34,7 @@ re-anchored (loaded gripper and the object in the wrist ROI).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,10 +52,15 @@ from anchor.primitives.context import (
 from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
+from anchor.world.anchors import ObjectAnchor
 
 __all__ = [
     "Grasp",
+    "GraspChoice",
     "GraspScores",
+    "choose_executable",
+    "execute_grasp",
+    "gripper_loaded",
     "gripper_path_clear",
     "hand_boxes",
     "hand_clear",
@@ -307,6 +312,192 @@ def _offset(T: Pose3, along_approach_m: float) -> Pose3:
     return Pose3(T.rotation, T.translation + along_approach_m * T.rotation[:, 0])
 
 
+def gripper_loaded(world: WorldModel, reading: GripperReading) -> bool:
+    """Whether a gripper reading shows a held object (current and width above the thresholds)."""
+    th = world.evaluator.thresholds
+    return bool(
+        reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class GraspChoice:
+    """The first executable candidate of a ranking, and why the ones before it were skipped."""
+
+    index: int | None
+    """Candidate index, ``None`` when none is executable."""
+    T_grasp: Pose3 | None
+    """Grasp TCP pose, arm-base frame (the proposed frame or its pi roll) [m]."""
+    T_pre: Pose3 | None
+    """Pre-grasp pose ``pregrasp_offset_m`` back along the approach, arm-base frame [m]."""
+    blocked: int = 0
+    """Candidates whose gripper body, hand or arm would hit obstacle points."""
+    hand_blocked: int = 0
+    """Of those, the ones stopped by the finger / housing boxes (:func:`hand_clear`)."""
+    too_wide: int = 0
+    """Candidates across whose closing axis the object spans more than the open stroke."""
+    support_z: float = float("nan")
+    """Height of the target's support surface used by the hand check [m]."""
+
+    def counts(self) -> dict[str, object]:
+        """The skip counts and the support height, for a primitive's trace."""
+        return {
+            "blocked_by_obstacles": self.blocked,
+            "blocked_by_hand": self.hand_blocked,
+            "too_wide": self.too_wide,
+            "support_z": self.support_z,
+        }
+
+
+def choose_executable(
+    world: WorldModel,
+    target: ObjectAnchor,
+    candidates: GraspCandidates,
+    order: Sequence[int],
+    ik_check: Callable[[Pose3], bool],
+    config: PrimitiveConfig,
+    *,
+    arm_clear: Callable[[Pose3, FloatArray], bool] | None = None,
+) -> GraspChoice:
+    """The first candidate in ``order`` the hand can execute on ``target``.
+
+    A candidate is executable when the gripper body behind the TCP keeps clear
+    (:func:`gripper_path_clear`), the object fits the open stroke across the closing axis
+    (:func:`span_across`), the fingers and housing keep clear on the final approach
+    (:func:`hand_clear`), the grasp and pre-grasp poses pass ``ik_check`` (as proposed or rolled
+    by pi about the approach axis: a parallel jaw is symmetric, and the X5's joint6 spans only
+    +-1.57 rad), and, with ``arm_clear``, the arm reaching both keeps clear. These are the
+    checks a grasp detector such as AnyGrasp makes against the scene cloud plus the arm's own
+    kinematics; the ranking (``order``) is the caller's policy.
+    """
+    T_world_armbase = world.arm_base()
+    T_armbase_world = T_world_armbase.inverse()
+    cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
+    if world.observation is not None and world.observation.cloud_world.shape[0] > 0:
+        cloud = np.concatenate([cloud, world.observation.cloud_world])
+    lo = target.aabb.lo - 0.01
+    hi = target.aabb.hi + 0.01
+    obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+    obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
+    support_z = support_height(target.points_world, obstacles)
+    opening = float(world.model.gripper_max_width_m)
+    blocked = hand_blocked = too_wide = 0
+    for k in order:
+        pose = candidates.pose(k)
+        if not gripper_path_clear(
+            pose,
+            obstacles,
+            config.gripper_clearance_m,
+            config.gripper_length_m,
+            config.max_obstacle_points,
+        ):
+            blocked += 1
+            continue
+        span = span_across(target.points_world, candidates.rotations[k][:, 1])
+        if span + config.fit_margin_m > opening:
+            too_wide += 1
+            continue
+        if not hand_clear(pose, opening, obstacles, support_z, config):
+            blocked += 1
+            hand_blocked += 1
+            continue
+        feasible = None
+        for R in (candidates.rotations[k], candidates.rotations[k] @ _FLIP):
+            T_grasp = T_armbase_world @ Pose3(R, candidates.translations[k])
+            T_pre = _offset(T_grasp, -config.pregrasp_offset_m)
+            if ik_check(T_grasp) and ik_check(T_pre):
+                feasible = (T_grasp, T_pre)
+                break
+        if feasible is None:
+            continue
+        T_grasp, T_pre = feasible
+        if arm_clear is not None and not (
+            arm_clear(T_grasp, obstacles_armbase) and arm_clear(T_pre, obstacles_armbase)
+        ):
+            blocked += 1
+            continue
+        return GraspChoice(int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z)
+    return GraspChoice(None, None, None, blocked, hand_blocked, too_wide, support_z)
+
+
+def execute_grasp(
+    world: WorldModel,
+    name: str,
+    T_grasp: Pose3,
+    T_pre: Pose3,
+    ik_check: Callable[[Pose3], bool],
+    config: PrimitiveConfig,
+    deadline: Deadline,
+    action: str,
+    info: dict[str, object],
+) -> PrimitiveResult | None:
+    """Open, approach (from above the pre-grasp when the arm can), close, lift and stow.
+
+    Returns ``None`` when the gripper is still loaded after stowing (the caller decides what
+    confirms the grasp), else the failure: a motion failure, ``EMPTY_GRASP`` (closed on nothing:
+    the hand opens, backs off and stows) or ``SLIP`` (the load lost while lifting). Once closed
+    on something, ``name``'s anchor is carried with the hand (:meth:`WorldModel.attach`).
+    """
+    robot = world.robot
+    robot.open_gripper()
+    T_above = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, config.lift_m]))
+    approach = [T_pre, T_grasp]
+    if ik_check(T_above):
+        approach.insert(0, T_above)
+    arm_failure = move_arm_through(
+        world,
+        approach,
+        deadline,
+        action,
+        timeout_s=config.arm_timeout_s,
+        info=info,
+        home_on_failure=True,
+    )
+    if arm_failure is not None:
+        return arm_failure
+    reading = robot.close_gripper()
+    if not gripper_loaded(world, reading):
+        robot.open_gripper()
+        robot.move_to(T_pre, timeout_s=config.arm_timeout_s)
+        robot.home(timeout_s=config.arm_timeout_s)
+        return PrimitiveResult.failed(
+            Failure(
+                FailureKind.EMPTY_GRASP,
+                action,
+                {"width_m": reading.width_m, "current_a": reading.current_a},
+                f"gripper closed on nothing (width {reading.width_m * 1000:.1f} mm, "
+                f"current {reading.current_a:.2f} A)",
+                world.t_last,
+            ),
+            **info,
+        )
+    # the closed hand now carries the object: its anchor follows the wrist from this frame on
+    world.perceive()
+    world.attach(name)
+    lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, config.lift_m]))
+    result = robot.move_to(lift, timeout_s=config.arm_timeout_s)
+    if not result.ok:
+        # the straight lift is only a clearance move: stowing lifts the item too, and the load
+        # check below decides whether it is still held (failing here would leave an item in the
+        # hand that the plan believes is on the table)
+        info["lift"] = f"{result.status.value}: {result.message}"
+    robot.home(timeout_s=config.arm_timeout_s)
+    reading = robot.gripper()
+    if not gripper_loaded(world, reading):
+        world.detach()
+        return PrimitiveResult.failed(
+            Failure(
+                FailureKind.SLIP,
+                action,
+                {"width_m": reading.width_m, "current_a": reading.current_a},
+                "gripper current dropped while lifting: the object slipped",
+                world.t_last,
+            ),
+            **info,
+        )
+    return None
+
+
 class Grasp(Primitive):
     """Two-frame consistent grasp selection (Eq. 11), IK check, execution, ``holding`` check.
 
@@ -330,10 +521,6 @@ class Grasp(Primitive):
         super().__init__(config)
         self.ik_check = ik_check if ik_check is not None else (lambda T: True)
         self.arm_clear = arm_clear
-
-    def _loaded(self, world: WorldModel, reading: GripperReading) -> bool:
-        th = world.evaluator.thresholds
-        return reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m
 
     def execute(
         self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
@@ -412,141 +599,39 @@ class Grasp(Primitive):
                 ),
                 **info,
             )
-        T_world_armbase = world.arm_base()
-        T_armbase_world = T_world_armbase.inverse()
-        cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
-        if world.observation is not None and world.observation.cloud_world.shape[0] > 0:
-            cloud = np.concatenate([cloud, world.observation.cloud_world])
-        lo = anchor2.aabb.lo - 0.01
-        hi = anchor2.aabb.hi + 0.01
-        obstacles = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
-        obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
-        support_z = support_height(anchor2.points_world, obstacles)
-        opening = float(world.model.gripper_max_width_m)
-        chosen: tuple[int, Pose3, Pose3] | None = None
-        blocked = 0
-        hand_blocked = 0
-        too_wide = 0
-        for k in order:
-            if not gripper_path_clear(
-                second.pose(k),
-                obstacles,
-                cfg.gripper_clearance_m,
-                cfg.gripper_length_m,
-                cfg.max_obstacle_points,
-            ):
-                blocked += 1
-                continue
-            if span_across(anchor2.points_world, second.rotations[k][:, 1]) + cfg.fit_margin_m > (
-                opening
-            ):
-                too_wide += 1
-                continue
-            if not hand_clear(second.pose(k), opening, obstacles, support_z, cfg):
-                blocked += 1
-                hand_blocked += 1
-                continue
-            # a parallel jaw is symmetric about its approach axis: when the arm cannot roll its
-            # wrist to the proposed frame (the X5's joint6 spans +-1.57 rad), try it turned by pi
-            feasible = None
-            for R in (second.rotations[k], second.rotations[k] @ _FLIP):
-                T_grasp = T_armbase_world @ Pose3(R, second.translations[k])
-                T_pre = _offset(T_grasp, -cfg.pregrasp_offset_m)
-                if self.ik_check(T_grasp) and self.ik_check(T_pre):
-                    feasible = (T_grasp, T_pre)
-                    break
-            if feasible is None:
-                continue
-            T_grasp, T_pre = feasible
-            if self.arm_clear is not None and not (
-                self.arm_clear(T_grasp, obstacles_armbase)
-                and self.arm_clear(T_pre, obstacles_armbase)
-            ):
-                blocked += 1
-                continue
-            chosen = (k, T_grasp, T_pre)
-            break
-        info["blocked_by_obstacles"] = blocked
-        info["blocked_by_hand"] = hand_blocked
-        info["too_wide"] = too_wide
-        info["support_z"] = support_z
-        if chosen is None:
+        choice = choose_executable(
+            world, anchor2, second, order, self.ik_check, cfg, arm_clear=self.arm_clear
+        )
+        info.update(choice.counts())
+        if choice.index is None or choice.T_grasp is None or choice.T_pre is None:
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.IK_INFEASIBLE,
                     action,
-                    {"tried": len(order), "blocked_by_obstacles": blocked, "too_wide": too_wide},
+                    {
+                        "tried": len(order),
+                        "blocked_by_obstacles": choice.blocked,
+                        "too_wide": choice.too_wide,
+                    },
                     f"none of {len(order)} ranked grasps on {name!r} is collision-free and "
                     "passes the IK check",
                     world.t_last,
                 ),
                 **info,
             )
-        k, T_grasp, T_pre = chosen
-        world_grasp = T_world_armbase @ T_grasp
+        k = choice.index
+        world_grasp = world.arm_base() @ choice.T_grasp
         info.update(
             grasp_position=world_grasp.translation.tolist(),
             grasp_rotation=world_grasp.rotation.tolist(),
             grasp_score=float(scores.score[k]),
             grasp_tilt_factor=float(scores.tilt_factor[k]),
         )
-        robot = world.robot
-        robot.open_gripper()
-        T_above = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, cfg.lift_m]))
-        approach = [T_pre, T_grasp]
-        if self.ik_check(T_above):
-            approach.insert(0, T_above)
-        arm_failure = move_arm_through(
-            world,
-            approach,
-            deadline,
-            action,
-            timeout_s=cfg.arm_timeout_s,
-            info=info,
-            home_on_failure=True,
+        failed = execute_grasp(
+            world, name, choice.T_grasp, choice.T_pre, self.ik_check, cfg, deadline, action, info
         )
-        if arm_failure is not None:
-            return arm_failure
-        reading = robot.close_gripper()
-        if not self._loaded(world, reading):
-            robot.open_gripper()
-            robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
-            robot.home(timeout_s=cfg.arm_timeout_s)
-            return PrimitiveResult.failed(
-                Failure(
-                    FailureKind.EMPTY_GRASP,
-                    action,
-                    {"width_m": reading.width_m, "current_a": reading.current_a},
-                    f"gripper closed on nothing (width {reading.width_m * 1000:.1f} mm, "
-                    f"current {reading.current_a:.2f} A)",
-                    world.t_last,
-                ),
-                **info,
-            )
-        # the closed hand now carries the object: its anchor follows the wrist from this frame on
-        world.perceive()
-        world.attach(name)
-        lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, cfg.lift_m]))
-        result = robot.move_to(lift, timeout_s=cfg.arm_timeout_s)
-        if not result.ok:
-            # the straight lift is only a clearance move: stowing lifts the item too, and the
-            # load and ROI checks below decide whether it is still held (failing here would
-            # leave an item in the hand that the plan believes is on the table)
-            info["lift"] = f"{result.status.value}: {result.message}"
-        robot.home(timeout_s=cfg.arm_timeout_s)
-        reading = robot.gripper()
-        if not self._loaded(world, reading):
-            world.detach()
-            return PrimitiveResult.failed(
-                Failure(
-                    FailureKind.SLIP,
-                    action,
-                    {"width_m": reading.width_m, "current_a": reading.current_a},
-                    "gripper current dropped while lifting: the object slipped",
-                    world.t_last,
-                ),
-                **info,
-            )
+        if failed is not None:
+            return failed
         world.held = name
         state = world.refresh(1)
         if state.holds("holding", ROBOT, name):

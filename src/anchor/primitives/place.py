@@ -33,7 +33,14 @@ from anchor.primitives.context import (
 from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 
-__all__ = ["Place", "container_centre_xy", "drop_position", "pitched_rotation", "top_down_rotation"]
+__all__ = [
+    "Place",
+    "choose_drop_pose",
+    "container_centre_xy",
+    "drop_position",
+    "pitched_rotation",
+    "top_down_rotation",
+]
 
 
 def top_down_rotation(yaw: float) -> FloatArray:
@@ -84,6 +91,43 @@ def container_centre_xy(container_points_world: FloatArray) -> FloatArray:
     pts = np.asarray(container_points_world, dtype=np.float64).reshape(-1, 3)
     lo, hi = np.percentile(pts[:, :2], [1.0, 99.0], axis=0)
     return np.asarray(0.5 * (lo + hi), dtype=np.float64)
+
+
+def choose_drop_pose(
+    world: WorldModel,
+    drop_world: FloatArray,
+    ik_check: Callable[[Pose3], bool],
+    config: PrimitiveConfig,
+) -> tuple[Pose3, Pose3, float] | None:
+    """``(T_pre, T_drop, pitch)`` releasing at ``drop_world`` ``(3,)`` [m], or ``None``.
+
+    The hand is pitched as steeply down as the arm allows: top-down first, then the approach
+    lowered towards the drop point in ``config.drop_pitches_rad`` steps, each with both wrist
+    rolls of the symmetric gripper; the pre-drop pose sits ``pregrasp_offset_m`` above. Both
+    poses (arm-base frame) must pass ``ik_check``.
+    """
+    drop = np.asarray(drop_world, dtype=np.float64).reshape(3)
+    T_world_armbase = world.arm_base()
+    T_armbase_world = T_world_armbase.inverse()
+    base_yaw = world.robot.pose().theta
+    out = drop[:2] - T_world_armbase.translation[:2]
+    heading = math.atan2(float(out[1]), float(out[0])) if np.linalg.norm(out) > 1e-6 else 0.0
+    for pitch in config.drop_pitches_rad:
+        R = (
+            top_down_rotation(base_yaw)
+            if pitch >= math.pi / 2 - 1e-9
+            else pitched_rotation(heading, pitch)
+        )
+        # either wrist roll of the symmetric gripper (pi about the approach axis)
+        for R_roll in (R, R @ np.diag([1.0, -1.0, -1.0])):
+            T_drop = T_armbase_world @ Pose3(R_roll, drop)
+            T_pre = Pose3(
+                T_drop.rotation,
+                T_drop.translation + np.array([0.0, 0.0, config.pregrasp_offset_m]),
+            )
+            if ik_check(T_pre) and ik_check(T_drop):
+                return T_pre, T_drop, float(pitch)
+    return None
 
 
 class Place(Primitive):
@@ -146,36 +190,14 @@ class Place(Primitive):
         held = world.anchor_of(item)
         height = float(held.aabb.extent[2]) if held is not None else 0.05
         drop = drop_position(box.points_world, height, cfg.drop_clearance_m)
-        T_world_armbase = world.arm_base()
-        T_armbase_world = T_world_armbase.inverse()
-        base_yaw = world.robot.pose().theta
-        out = drop[:2] - T_world_armbase.translation[:2]
-        heading = math.atan2(float(out[1]), float(out[0])) if np.linalg.norm(out) > 1e-6 else 0.0
         info: dict[str, object] = {
             "look": look,
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
-        chosen: tuple[Pose3, Pose3] | None = None
-        for pitch in cfg.drop_pitches_rad:
-            R = (
-                top_down_rotation(base_yaw)
-                if pitch >= math.pi / 2 - 1e-9
-                else pitched_rotation(heading, pitch)
-            )
-            # either wrist roll of the symmetric gripper (pi about the approach axis)
-            for R_roll in (R, R @ np.diag([1.0, -1.0, -1.0])):
-                T_drop = T_armbase_world @ Pose3(R_roll, drop)
-                T_pre = Pose3(
-                    T_drop.rotation,
-                    T_drop.translation + np.array([0.0, 0.0, cfg.pregrasp_offset_m]),
-                )
-                if self.ik_check(T_pre) and self.ik_check(T_drop):
-                    chosen = (T_pre, T_drop)
-                    info["drop_pitch_rad"] = float(pitch)
-                    break
-            if chosen is not None:
-                break
+        chosen = choose_drop_pose(world, drop, self.ik_check, cfg)
+        if chosen is not None:
+            info["drop_pitch_rad"] = chosen[2]
         if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
@@ -187,7 +209,7 @@ class Place(Primitive):
                 ),
                 **info,
             )
-        T_pre, T_drop = chosen
+        T_pre, T_drop, _pitch = chosen
         robot = world.robot
         arm_failure = move_arm_through(
             world,
@@ -222,6 +244,10 @@ class Place(Primitive):
             robot.move_to(T_view, timeout_s=cfg.arm_timeout_s)
         state = world.refresh(cfg.confirm_frames)
         robot.home(timeout_s=cfg.arm_timeout_s)
+        if not state.holds("in", item, container):
+            # from close above, a small container can sit inside the depth camera's minimum
+            # range; look once more from the stowed arm, which sees it from farther off
+            state = world.refresh(cfg.confirm_frames)
         if state.holds("in", item, container):
             return PrimitiveResult.success(f"in {item} {container} confirmed", **info)
         evidence = state.why("in", item, container)

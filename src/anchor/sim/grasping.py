@@ -209,16 +209,20 @@ class AntipodalGraspProposer(GraspProposer):
         # a one-sided view (long mean outward normal m, pointing at the sensor) sees the near
         # half of the object: its surface centroid sits about half a radius in front of the
         # centre (r / 2 for a sphere's hemisphere, 2 r / pi for a cylinder's half), with r half
-        # the silhouette width across m
+        # the silhouette width across m in the horizontal plane (not the largest extent across
+        # m, which for an upright bottle is its height)
         mean_normal = normals.mean(axis=0)
         m_len = float(np.linalg.norm(mean_normal))
         m_hat = np.zeros(3)
         width_across = 0.0
         if m_len > 0.3:
             m_hat = mean_normal / m_len
-            across = (pts - centroid) - np.outer((pts - centroid) @ m_hat, m_hat)
-            _, _, vt = np.linalg.svd(across, full_matrices=False)
-            width_across = float(np.ptp(across @ vt[0]))
+            side = np.cross(np.array([0.0, 0.0, 1.0]), m_hat)
+            if float(np.linalg.norm(side)) > 0.2:
+                side /= np.linalg.norm(side)
+            else:  # looking straight down: the smaller horizontal extent
+                side = np.array([1.0, 0.0, 0.0])
+            width_across = float(np.ptp((pts - centroid) @ side))
             centroid = centroid - m_hat * (0.25 * width_across)
         rel = pts - centroid
         approaches = self.approach_directions()
@@ -245,7 +249,8 @@ class AntipodalGraspProposer(GraspProposer):
         u_max = np.where(in_slab, proj_u, -big).max(axis=1)
         u_min = np.where(in_slab, proj_u, big).min(axis=1)
         # a closing axis along the viewing direction sees only the near half of the object:
-        # blend towards the silhouette width and the corrected centre
+        # blend towards the silhouette width (a round object is as deep as it is wide) and the
+        # corrected centre
         w_view = np.abs(U @ m_hat)
         width = (1.0 - w_view) * (u_max - u_min) + w_view * np.maximum(u_max - u_min, width_across)
         u_mid = (1.0 - w_view) * 0.5 * (u_max + u_min)
