@@ -295,3 +295,109 @@ def test_sharp_sigmoid_tends_to_the_hard_shell_indicator():
     inside = shell.contains(T.inverse().apply(obj.shell_points_world())).sum()
     assert inside > 50
     assert obj.terms(pose[None, :])["shell"][0] * obj.normalizer == pytest.approx(inside, abs=0.5)
+
+
+# ----------------------------------------------------------------------------- fused kernel
+def _voxel_reference(points, weights, voxel):
+    """Dict-based weighted centroids on the grid floor(p / voxel) (the kernel's grid)."""
+    q = points / voxel
+    idx = np.floor(q).astype(np.int64)
+    groups = {}
+    for p, w, k in zip(points, weights, map(tuple, idx), strict=True):
+        acc = groups.setdefault(k, [0.0, np.zeros(3)])
+        acc[0] += w
+        acc[1] += w * p
+    return sorted((tuple(v[1] / v[0]), v[0]) for v in groups.values())
+
+
+@pytest.mark.parametrize("voxel", [0.3, 0.05, 1e-4, 1e-7])
+def test_weighted_voxels_match_a_dict_reference(voxel):
+    # 0.3 and 0.05 take the bincount path, 1e-4 the sort path, 1e-7 the lexicographic path.
+    from anchor.alignment.cost import _weighted_voxels
+
+    rng = np.random.default_rng(7)
+    pts = rng.uniform([-1.0, -1.5, 0.0], [2.0, 1.5, 1.2], (2000, 3))
+    w = rng.uniform(0.5, 2.0, 2000)
+    out, ww = _weighted_voxels(pts, w, voxel)
+    got = sorted((tuple(o), x) for o, x in zip(out, ww, strict=True))
+    ref = _voxel_reference(pts, w, voxel)
+    assert len(got) == len(ref)
+    for (gp, gw), (rp, rw) in zip(got, ref, strict=True):
+        np.testing.assert_allclose(gp, rp, rtol=0, atol=1e-12)
+        assert gw == pytest.approx(rw, rel=1e-12)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_evaluators_match_the_term_path_in_float64(seed):
+    rng = np.random.default_rng(seed)
+    shell, mount, target, cloud, approach, poses = random_problem(rng)
+    if rng.random() < 0.3:
+        approach = np.array([0.0, 0.0, -1.0])  # vertical: face the target
+    obj = build_objective(target, approach, cloud, shell, mount, 0.4, dtype="float64")
+    expected = obj.total_from_terms(obj.terms(poses))
+    np.testing.assert_allclose(obj.evaluator()(poses), expected, rtol=0, atol=1e-12)
+    # Polar rows (r, phi, psi) around the target describe the same poses.
+    dx, dy = poses[:, 0] - target[0], poses[:, 1] - target[1]
+    phi = np.arctan2(dy, dx)
+    polar = np.column_stack([np.hypot(dx, dy), phi, poses[:, 2] - phi - math.pi])
+    np.testing.assert_allclose(obj.evaluator(polar=True)(polar), expected, rtol=0, atol=1e-11)
+    # The same evaluator called again (reused buffers) gives the same answer.
+    ev = obj.evaluator()
+    np.testing.assert_array_equal(ev(poses), ev(poses))
+    f32 = obj.with_dtype("float32").evaluator()(poses)
+    np.testing.assert_allclose(f32, expected, rtol=1e-4, atol=1e-5)
+
+
+def test_infeasible_cost_is_added_exactly_for_poses_failing_the_hard_checks():
+    rng = np.random.default_rng(3)
+    shell, mount, target, cloud, approach, _ = random_problem(rng)
+    cloud = cloud[:20]  # sparse enough for some free footprints
+    obj = build_objective(target, approach, cloud, shell, mount, 0.4, dtype="float64")
+    poses = np.column_stack(
+        [
+            target[0] + rng.uniform(-1.2, 1.2, 400),
+            target[1] + rng.uniform(-1.2, 1.2, 400),
+            rng.uniform(-math.pi, math.pi, 400),
+        ]
+    )
+    bad = ~obj.target_in_shell(poses) | (obj.footprint_hits(poses) > 0)
+    assert 0 < bad.sum() < len(poses)
+    extra = obj.evaluator(infeasible_cost=7.0)(poses) - obj(poses)
+    np.testing.assert_allclose(extra, 7.0 * bad, rtol=0, atol=1e-9)
+    with pytest.raises(AnchorValueError, match="infeasible_cost"):
+        obj.evaluator(infeasible_cost=-1.0)
+
+
+def test_coarsened_equals_building_with_merged_points_and_pixels_keep_j_chassis():
+    rng = np.random.default_rng(4)
+    shell, mount, target, cloud, approach, poses = random_problem(rng)
+    region = CropRegion((float(target[0]), float(target[1])), 1.0)
+    full = build_objective(
+        target, approach, cloud, shell, mount, 0.4, region=region, dtype="float64"
+    )
+    built = build_objective(
+        target,
+        approach,
+        cloud,
+        shell,
+        mount,
+        0.4,
+        region=region,
+        voxel_size_m=0.2,
+        chassis_pixel_m=0.05,
+        dtype="float64",
+    )
+    derived = full.coarsened(0.2, 0.05)
+    np.testing.assert_allclose(derived(poses), built(poses), rtol=0, atol=1e-12)
+    assert derived.n_shell_points < full.n_shell_points
+    # J_chassis only sees horizontal distances: points stacked vertically merge exactly.
+    column = np.array([[target[0] + 0.5, target[1], z] for z in np.linspace(0.1, 0.9, 9)])
+    stack = build_objective(target, approach, column, shell, mount, 0.4, dtype="float64")
+    merged = stack.coarsened(None, 1e-3)
+    assert merged.n_chassis_points == 1 and stack.n_chassis_points == 9
+    np.testing.assert_allclose(
+        merged.terms(poses)["chassis"], stack.terms(poses)["chassis"], rtol=1e-12, atol=1e-15
+    )
+    with pytest.raises(AnchorValueError, match="chassis_pixel_m"):
+        full.coarsened(0.2, -1.0)

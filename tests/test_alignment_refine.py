@@ -68,8 +68,10 @@ def test_table_edge_known_answer():
     # The band: the footprint must clear the table edge (x <= -r_b) and the target must be in the
     # outer ellipsoid: |0.1 - x - 0.2| <= 0.75 sqrt(1 - (0.32 / 0.7)^2) -> x >= -0.767.
     x_lo = 0.1 - 0.2 - 0.75 * math.sqrt(1 - (0.32 / 0.7) ** 2)
+    ref = refiner()
+    full = ref.build_objective(target, [1, 0, 0], cloud, target_points_world=own, dtype="float64")
     for seed in range(3):
-        res = refiner().refine(
+        res = ref.refine(
             target, [1, 0, 0], cloud, Pose2(-1.2, 0.8, 2.0), target_points_world=own, seed=seed
         )
         assert res.status is RefinementStatus.FEASIBLE and res.feasible and not res.reasons
@@ -82,7 +84,9 @@ def test_table_edge_known_answer():
             res.evaluations - sum(s.evaluations for s in res.stages)
         )
         assert [s.name for s in res.stages] == ["coarse", "fine"]
-        assert res.stages[1].cost <= res.stages[0].cost + 1e-3
+        # The stage-1 best is among the re-ranked stage-2 seeds: the result is no worse on the
+        # full-resolution cloud (stage 1's own cost is on the merged cloud, not comparable).
+        assert res.cost <= float(full(res.stages[0].pose.as_array()[None, :])[0]) + 1e-3
         assert res.target_d_out <= 1.0 and res.target_d_in >= 1.0 and res.footprint_hits == 0
         assert res.time_s > 0
 
@@ -263,3 +267,19 @@ def test_with_the_library_occupancy_grid_only_known_free_footprints_are_used():
     assert res.feasible
     assert bool(grid.footprint_free(res.pose.xy[None, :], R_B)[0])
     assert math.hypot(res.pose.x + 0.6, res.pose.y) <= 0.7 - R_B + 0.05
+
+
+def test_evaluations_stay_within_the_configured_budget_and_new_settings_are_checked():
+    cloud, target, own = table_edge_scene(4)
+    ref = refiner()
+    res = ref.refine(target, [1, 0, 0], cloud, Pose2(0, 0, 0), target_points_world=own, seed=5)
+    assert res.feasible
+    cfg = ref.config
+    assert res.evaluations <= cfg.max_evaluations
+    assert res.stages[0].evaluations <= cfg.stage1.particles * (cfg.stage1.iterations + 1)
+    with pytest.raises(AnchorValueError, match="rerank"):
+        RefinerConfig(rerank=0)
+    with pytest.raises(AnchorValueError, match="infeasible_penalty"):
+        RefinerConfig(infeasible_penalty=-1.0)
+    with pytest.raises(AnchorValueError, match="chassis_pixel_m"):
+        StageConfig(particles=4, iterations=2, chassis_pixel_m=0.0)

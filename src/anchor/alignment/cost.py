@@ -406,6 +406,7 @@ class Objective:
         region: CropRegion | None,
         dtype: type[np.floating[Any]],
         stats: dict[str, int],
+        features64: tuple[FloatArray, FloatArray] | None = None,
     ) -> None:
         self._origin = origin_world
         self._target = target_local
@@ -452,10 +453,14 @@ class Objective:
         self._chassis_w = chassis_weights
         self.dtype = np.dtype(dtype)
         """Kernel dtype (float32 or float64)."""
-        # Features from the float64 points, then rounded once to the kernel dtype.
-        self._shell_feat = _monomials(shell_points_local).astype(dtype, copy=False)
+        # Features from the float64 points (shared with with_dtype twins), rounded once to the
+        # kernel dtype.
+        if features64 is None:
+            features64 = (_monomials(shell_points_local), _chassis_features(chassis_points_local))
+        self._features64 = features64
+        self._shell_feat = features64[0].astype(dtype, copy=False)
         self._shell_wk = np.ascontiguousarray(shell_weights, dtype=dtype)
-        self._chassis_feat = _chassis_features(chassis_points_local).astype(dtype, copy=False)
+        self._chassis_feat = features64[1].astype(dtype, copy=False)
         self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
         self._chassis_plain_softplus = chassis_sharpness * (footprint_radius_m + delta_m) <= 60.0
         self._setup_fused()
@@ -560,6 +565,7 @@ class Objective:
             region=self.region,
             dtype=dt.type,
             stats=self.stats,
+            features64=self._features64,
         )
 
     def coarsened(
@@ -847,15 +853,14 @@ class Objective:
         dt = self.dtype
         n_s = self._shell_feat.shape[1]
         if w_s != 0.0 and n_s:
-            sc = coef[:, : 10 * g].astype(dt)
-            z = np.matmul(sc.reshape(g * p, 10), self._shell_feat, out=shell_buf)
+            sc = np.empty((g * p, 10), dtype=dt)  # outer rows, then inner rows
+            sc[:p] = coef[:, :10]
+            if g == 2:
+                sc[p:] = coef[:, 10:20]
+            z = np.matmul(sc, self._shell_feat, out=shell_buf)
             np.tanh(z, out=z)
             z += 1.0
-            if g == 2:
-                z3 = z.reshape(p, 2, n_s)
-                prod = np.multiply(z3[:, 0], z3[:, 1], out=z3[:, 0])
-            else:
-                prod = z
+            prod = np.multiply(z[:p], z[p:], out=z[:p]) if g == 2 else z
             total += prod @ self._shell_wf
         if infeasible_cost > 0.0:
             bad = np.any(coef[:, kr : kr + g] > 0.0, axis=1)  # d_out(t) > 1 or d_in(t) < 1

@@ -4,10 +4,15 @@ Stage 1 searches the *reach annulus*: the chassis poses from which the target ca
 shell's outer ellipsoid, parameterised as (r, phi, psi): the chassis origin at distance r and
 bearing phi from the target, heading ``theta = phi + pi + psi`` (psi = 0 faces the target). The
 radii ``[r_min, r_max]`` and the psi range come from the horizontal slice of the outer ellipsoid at
-the target's height (:func:`reach_annulus`). Stage 1 runs on the obstacle cloud cropped to the
-annulus and merged into weighted voxel centroids (``stage1.voxel_m``); stage 2 runs a Cartesian
-swarm in a small window around the stage-1 best on the full-resolution cloud cropped to that window.
-Both stages use the same cost J (:mod:`anchor.alignment.cost`); the result is scored in float64.
+the target's height (:func:`reach_annulus`). Stage 1 is a wide, short swarm on the obstacle cloud
+cropped to the annulus and merged: J_shell points into weighted voxel centroids
+(``stage1.voxel_m``), J_chassis points into floor-plane cells (``stage1.chassis_pixel_m``; that
+term only sees horizontal distances). A merged evaluation costs a tenth of a full-resolution one,
+so the budget goes there. The ``rerank`` stage-1 personal bests with the lowest coarse cost are
+re-scored on the full-resolution cloud (the merge can reorder nearby basins) and the best of them
+centres stage 2, a small Cartesian swarm in a window around it on the full-resolution cloud, with
+poses failing the hard checks penalised (``infeasible_penalty``). All stages use the same cost J
+(:mod:`anchor.alignment.cost`, fused kernel, float32 by default); the result is scored in float64.
 
 A pose is *feasible* when the target is inside the shell (``d_out <= 1, d_in >= 1``), no obstacle
 point lies inside the footprint disc ``r_b`` and, with an occupancy grid, the footprint is known
@@ -100,11 +105,11 @@ class StageConfig:
 
 
 def _stage1_default() -> StageConfig:
-    return StageConfig(particles=24, iterations=30, voxel_m=0.10)
+    return StageConfig(particles=256, iterations=4, voxel_m=0.3, chassis_pixel_m=0.1, patience=3)
 
 
 def _stage2_default() -> StageConfig:
-    return StageConfig(particles=12, iterations=15, voxel_m=None)
+    return StageConfig(particles=8, iterations=4, voxel_m=None, patience=3)
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,10 +156,11 @@ class RefinerConfig:
     hard checks (target outside the shell, an obstacle point inside the footprint), so the fine
     search stays among feasible poses; 0 lets it follow J alone."""
     stage1: StageConfig = field(default_factory=_stage1_default)
-    """Coarse stage over the reach annulus (voxel-merged cloud)."""
+    """Coarse stage over the reach annulus (merged cloud): a wide, short swarm."""
     score_candidates: int = 3
-    """Stage-2 personal bests (lowest cost first) re-scored in float64 with the stage-2 best and
-    centre; the lowest-cost feasible one is the result."""
+    """When the stage-2 best fails the float64 hard checks: stage-2 personal bests (lowest cost
+    first) re-scored in float64 with it and the stage-2 centre; the lowest-cost feasible one is
+    the result."""
     rerank: int = 16
     """Stage-1 personal bests (lowest coarse cost first) re-scored on the full-resolution cloud;
     the best of them centres stage 2."""
@@ -210,12 +216,13 @@ class RefinerConfig:
     def max_evaluations(self) -> int:
         """Cost evaluations of one refinement when nothing has to fall back.
 
-        Both swarms at their iteration limits, the re-ranking and the final float64 scoring
-        (``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
+        Both swarms at their iteration limits, the re-ranking and the final float64 scoring,
+        counted at its maximum (the stage-2 best, then, if its hard checks fail,
+        ``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
         """
         s1, s2 = self.stage1, self.stage2
         swarms = s1.particles * (s1.iterations + 1) + s2.particles * (s2.iterations + 1)
-        scored = min(self.score_candidates, s2.particles) + 2
+        scored = 1 + min(self.score_candidates, s2.particles) + 2
         return swarms + min(self.rerank, s1.particles) + scored
 
 
@@ -327,7 +334,7 @@ def reach_annulus(
     lam, V = np.linalg.eigh(A / k)
     phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
     boundary = q0 + (V @ (np.stack([np.cos(phi), np.sin(phi)]) / np.sqrt(lam)[:, None])).T
-    radii = np.hypot(boundary[:, 0], boundary[:, 1])
+    radii = np.sqrt(boundary[:, 0] ** 2 + boundary[:, 1] ** 2)
     pad = 0.01
     r_max = float(radii.max()) * 1.001 + pad
     r_center = float(np.hypot(q0[0], q0[1]))
@@ -566,11 +573,18 @@ class BasePoseRefiner:
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
         exact = full.with_dtype(np.float64)
-        order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
-        cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
-        cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
+        # The stage-2 best first (its cost includes the infeasibility penalty, so it is feasible
+        # whenever stage 2 saw a feasible pose); more candidates only if the float64 checks
+        # disagree.
+        cands = res2.x[None, :]
         costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
-        n_scored = int(cands.shape[0])
+        n_scored = 1
+        if not ok[0]:
+            order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
+            cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
+            cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
+            costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
+            n_scored += int(cands.shape[0])
         if not np.any(ok):
             # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
             # (its personal bests, lowest coarse cost first).
