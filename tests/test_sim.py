@@ -171,6 +171,38 @@ def test_scheduled_displacement_moves_object(office):
     assert any(r.event == "disturbance" for r in sim.step_log)
 
 
+@pytest.mark.parametrize("scenario_name", ["lab", "home_office"])
+def test_displaced_objects_stay_within_reach_of_an_accessible_edge(scenario_name):
+    """Every displacement lands on a surface, off the others, at most displace_max_depth_m in
+    from an edge with free floor in front of it (never deep on a table against a wall)."""
+    from anchor.sim import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    limit = SimSettings().displace_max_depth_m
+    for obj in [o.id for o in scenario.objects][:4]:
+        for seed in range(6):
+            sim = HouseholdSim(scenario, seed=seed)
+            spot = sim.free_spot_near(obj, 0.6, np.random.default_rng(seed))
+            surfs = [
+                s for s in sim.world.surfaces if abs(s.z - spot[2]) < 1e-9 and s.contains(spot[:2])
+            ]
+            assert surfs, f"{obj} seed {seed}: {spot} is on no surface"
+            assert min(sim.edge_depth(s, spot[:2]) for s in surfs) <= limit + 1e-9
+
+
+def test_edge_depth_of_a_table_against_a_wall():
+    """The lab workbench (y 5.15-5.95) stands against the north wall: its back edge is not
+    accessible, so a point 0.1 m from the back is 0.7 m from the nearest usable (front) edge
+    unless a short end is nearer."""
+    from anchor.sim import load_scenario
+
+    sim = HouseholdSim(load_scenario("lab"), seed=0)
+    bench = next(s for s in sim.world.surfaces if s.owner == "workbench")
+    assert sim.edge_depth(bench, np.array([2.0, 5.85])) == pytest.approx(0.7, abs=1e-9)
+    assert sim.edge_depth(bench, np.array([2.0, 5.2])) == pytest.approx(0.05, abs=1e-9)
+    assert sim.edge_depth(bench, np.array([1.1, 5.85])) == pytest.approx(0.1, abs=1e-9)
+
+
 def test_bad_start_pose_rejected(office):
     with pytest.raises(AnchorValueError, match="collision"):
         HouseholdSim(office, start=Pose2(2.0, 4.1, 0.0))

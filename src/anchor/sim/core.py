@@ -51,7 +51,7 @@ from anchor.sim.grasping import AntipodalGraspProposer, assess_grasp
 from anchor.sim.scenario import Scenario
 from anchor.sim.sensors import DepthRender, lidar_directions, render_depth, simulate_detections
 from anchor.sim.settings import SimSettings
-from anchor.sim.world import SimWorld
+from anchor.sim.world import SimWorld, Surface
 from anchor.types import CameraSpec
 
 __all__ = ["HouseholdSim", "SimClock", "SimState", "StepRecord"]
@@ -195,6 +195,7 @@ class HouseholdSim:
         self._fired: set[int] = set()
         self._armed_at: dict[int, float] = {}
         self._occluders: list[tuple[int, float]] = []
+        self._edges_cache: dict[tuple[str, float], tuple[tuple[int, float], ...]] = {}
         self.step_log: list[StepRecord] = []
         self.clock = SimClock(self)
         self._frame_id = 0
@@ -498,6 +499,7 @@ class HouseholdSim:
             return True
 
         base = obj.position
+        max_depth = self.settings.displace_max_depth_m
         for scale in (1.0, 0.7, 1.4, 0.4):
             angles = rng.uniform(-math.pi, math.pi, 24)
             for a in angles:
@@ -506,17 +508,65 @@ class HouseholdSim:
                     if (
                         abs(surf.z - base[2]) < 0.02
                         and surf.contains(xy, margin=r + 0.02)
+                        and self.edge_depth(surf, xy) <= max_depth
                         and free(xy, surf.z)
                     ):
                         return np.array([xy[0], xy[1], surf.z])
-        surfaces = list(self.world.surfaces)
-        for _ in range(200):
+        surfaces = [s for s in self.world.surfaces if self._accessible_edges(s)]
+        for _ in range(200 if surfaces else 0):
             surf = surfaces[int(rng.integers(len(surfaces)))]
             local = rng.uniform(-1.0, 1.0, 2) * np.maximum(surf.half - r - 0.02, 0.0)
             xy = surf.center + rotation_about_z(surf.yaw)[:2, :2] @ local
-            if surf.contains(xy, margin=r) and free(xy, surf.z):
+            if (
+                surf.contains(xy, margin=r)
+                and self.edge_depth(surf, xy) <= max_depth
+                and free(xy, surf.z)
+            ):
                 return np.array([xy[0], xy[1], surf.z])
         return base.copy()
+
+    def edge_depth(self, surface: Surface, xy: FloatArray) -> float:
+        """Distance [m] from ``xy`` in to the nearest edge of ``surface`` a robot can stand at.
+
+        An edge is accessible when the robot's body fits on the floor 0.45 m out from it (at its
+        middle or a quarter from either end, facing it) inside a room; ``inf`` when no edge is.
+        """
+        c, s = math.cos(surface.yaw), math.sin(surface.yaw)
+        d = np.asarray(xy, dtype=np.float64)[:2] - surface.center
+        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+        depths = [
+            float(surface.half[axis] - sign * local[axis])
+            for axis, sign in self._accessible_edges(surface)
+        ]
+        return min(depths) if depths else math.inf
+
+    def _accessible_edges(self, surface: Surface) -> tuple[tuple[int, float], ...]:
+        key = (surface.owner, float(surface.z))
+        cached = self._edges_cache.get(key)
+        if cached is not None:
+            return cached
+        R = rotation_about_z(surface.yaw)[:2, :2]
+        edges = []
+        for axis in (0, 1):
+            for sign in (1.0, -1.0):
+                normal = np.zeros(2)
+                normal[axis] = sign
+                along = np.array([-normal[1], normal[0]])
+                half_along = float(surface.half[1 - axis])
+                for frac in (0.0, 0.5, -0.5):
+                    local = normal * (surface.half[axis] + 0.45) + along * frac * half_along
+                    xy = surface.center + R @ local
+                    n_world = R @ normal
+                    heading = math.atan2(-float(n_world[1]), -float(n_world[0]))
+                    pose = Pose2(float(xy[0]), float(xy[1]), heading)
+                    if self.scenario.room_of(xy) is not None and not self.world.base_in_collision(
+                        pose, BODY_SIZE_M, BODY_OFFSET_M
+                    ):
+                        edges.append((axis, sign))
+                        break
+        result = tuple(edges)
+        self._edges_cache[key] = result
+        return result
 
     # ---------------------------------------------------------------------------- sensors
 

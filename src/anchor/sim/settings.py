@@ -155,6 +155,11 @@ class SimSettings:
     """How long a temporary occluder stays [s]."""
     displace_distance_m: tuple[float, float] = (0.25, 0.6)
     """Range of the displacement of a displaced object [m]."""
+    displace_max_depth_m: float = 0.25
+    """A displaced object lands at most this far in from an edge of its surface that a robot can
+    stand at (free floor in front of it) [m]: a person moving an object leaves it where it can
+    be picked up, so the disturbance tests re-anchoring, not a task made impossible (every
+    scenario's objects start 0.05-0.1 m from such an edge)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
