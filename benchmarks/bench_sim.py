@@ -1,22 +1,35 @@
 """Household simulator speed: one Level-2 episode on one core, with a profile of where time goes.
 
-    python benchmarks/bench_sim.py [--seeds 6] [--driver scripted|agent|both] [--profile]
+    python benchmarks/bench_sim.py [--seeds 4] [--driver scripted|agent|both] [--profile]
 
 Reports, per driver, the median (and min/max) wall time of a Level-2 episode over seeds in both
-built-in scenarios (target: <= 2 s), the simulated time, and a cProfile breakdown of the
-simulator's parts (depth ray casting, lidar, detection, arm-vs-scene collision, base collision,
-IK, grasp proposals) against the rest (the agent's planning and world model). The ray caster is
-compared with a named peer in the same run: trimesh's ray-triangle engine on the same scene as
-meshes (one depth frame of the same rays).
+built-in scenarios (target: <= 2 s), measured in a warm process (after one warm-up episode), the
+simulated time, and, with ``--profile``, a cProfile breakdown per episode of the simulator's parts
+(depth ray casting, lidar, detection, stepping, collisions, grasp proposals) and the agent's
+(world-model updates, predicates, planning, IK checks, base-pose refinement). The simulator's
+adapters are marked inline (:func:`anchor.primitives.guard.mark_inline`), so every call runs in
+the main thread and the profile sees all of it.
 
-Drivers: ``scripted`` is :func:`anchor.sim.oracle.run_scripted_episode` (ground-truth goals, all
-robot I/O through the adapters); ``agent`` is :class:`anchor.agent.AnchorAgent` with the default
-Fast Downward planner.
+Start-up is reported separately, in a fresh interpreter: ``import anchor.agent, anchor.sim`` and
+the first episode (URDF parsing, model caches). It is paid once per process, not per episode
+(``anchor demo`` pays it once; the evaluation runner once per worker), so it is not part of the
+per-episode figure.
+
+Peers measured in the same run: the scripted oracle driver (ground-truth goals, the same robot
+I/O) for the episode, and trimesh's ray-triangle engine on the same scene as meshes for one depth
+frame of the same rays.
+
+Drivers: ``scripted`` is :func:`anchor.sim.oracle.run_scripted_episode`; ``agent`` is
+:class:`anchor.agent.AnchorAgent` with the default Fast Downward planner.
 """
 
 from __future__ import annotations
 
-import os
+import time
+
+_T_START = time.perf_counter()
+
+import os  # noqa: E402
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -25,7 +38,8 @@ import argparse  # noqa: E402
 import cProfile  # noqa: E402
 import pstats  # noqa: E402
 import statistics  # noqa: E402
-import time  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -34,17 +48,32 @@ from anchor.interfaces import Robot  # noqa: E402
 from anchor.sim import HouseholdSim, load_scenario  # noqa: E402
 from anchor.sim.levels import EpisodeSetup, episode  # noqa: E402
 
-PARTS: dict[str, tuple[str, str]] = {
-    "depth render (ray cast)": ("sensors.py", "render_depth"),
-    "lidar sweep (ray cast)": ("core.py", "lidar_scan"),
-    "detection + segmentation": ("sensors.py", "simulate_detections"),
-    "observe() total (adapter)": ("adapters.py", "observe"),
-    "arm vs scene collision (coal)": ("core.py", "_arm_hits_scene"),
-    "base vs scene collision (fcl)": ("world.py", "base_in_collision"),
-    "IK (pinocchio ArmModel.ik)": ("kinematics.py", "ik"),
-    "grasp proposer": ("grasping.py", "propose"),
-    "sim stepping total": ("core.py", "advance"),
+SIM_PARTS: dict[str, tuple[str, str]] = {
+    "perception adapter observe() total": ("go2_arx/adapters.py", "observe"),
+    "  depth render (ray cast)": ("sim/sensors.py", "render_depth"),
+    "  lidar sweep (ray cast)": ("sim/core.py", "lidar_scan"),
+    "  detection + segmentation": ("sim/sensors.py", "simulate_detections"),
+    "sim stepping total (base, arm, held object)": ("sim/core.py", "advance"),
+    "  base vs scene collision (fcl)": ("sim/world.py", "base_in_collision"),
+    "  arm vs scene collision (coal)": ("sim/core.py", "_arm_hits_scene"),
+    "arm adapter IK (ArxArmController.move_to)": ("go2_arx/adapters.py", "move_to"),
+    "grasp proposer": ("sim/grasping.py", "propose"),
 }
+"""Simulator functions timed by the profile: label -> (file suffix, function name)."""
+
+AGENT_PARTS: dict[str, tuple[str, str]] = {
+    "world model perceive() total (incl. observe)": ("primitives/context.py", "perceive"),
+    "  occupancy grid updates": ("world/occupancy.py", "update"),
+    "  3-D voxel map": ("primitives/context.py", "_update_voxels"),
+    "  scene-graph beliefs": ("primitives/context.py", "_update_beliefs"),
+    "  object tracker": ("world/tracking.py", "update"),
+    "predicates G(A_t)": ("predicates/evaluator.py", "evaluate"),
+    "task planning (Fast Downward + validation)": ("planning/planner.py", "plan"),
+    "IK feasibility checks (agent)": ("anchor/agent.py", "_ik_solution"),
+    "base-pose refinement (PSO)": ("alignment/refine.py", "refine"),
+    "grid shortest paths": ("world/occupancy.py", "shortest_path"),
+}
+"""Agent functions timed by the profile (indented lines are part of the line above)."""
 
 
 def _cumulative(stats: pstats.Stats, file_suffix: str, func: str) -> float:
@@ -116,8 +145,9 @@ def bench_driver(
     fn: Callable[[EpisodeSetup], tuple[bool, float]],
     setups: list[EpisodeSetup],
     profile: bool,
-) -> None:
-    fn(setups[0])  # warm-up: imports, URDF, caches
+) -> float:
+    """Time ``fn`` on every setup in a warm process; returns the median wall time [s]."""
+    fn(setups[0])  # warm-up: URDF, caches
     ADAPTER_TIME.clear()
     walls, sims, ok = [], [], 0
     for s in setups:
@@ -127,7 +157,23 @@ def bench_driver(
         sims.append(sim_t)
         ok += int(success)
     adapter_time = dict(ADAPTER_TIME)
-    prof = None
+    n = len(setups)
+    median = statistics.median(walls)
+    print(f"\n== driver: {name} ({n} Level-2 episodes, both scenarios, warm process)")
+    print(
+        f"   wall per episode: median {median:.2f} s (min {min(walls):.2f}, max {max(walls):.2f});"
+        " target <= 2 s"
+    )
+    print("   per episode     : " + " ".join(f"{w:.2f}" for w in walls))
+    print(f"   simulated time  : median {statistics.median(sims):.1f} s; task success {ok}/{n}")
+    print(f"   real-time factor: {statistics.median(sims) / median:.0f}x")
+    inside = sum(adapter_time.values())
+    print(
+        f"   inside the robot adapters (the simulator's cost): {inside / n:.2f} s per episode "
+        f"({100.0 * inside / sum(walls):.0f} %):"
+    )
+    for key, value in sorted(adapter_time.items(), key=lambda kv: -kv[1])[:6]:
+        print(f"     {key:<44} {value / n:6.3f} s per episode")
     if profile:  # a second, profiled pass (cProfile slows the run down)
         prof = cProfile.Profile()
         t_prof = time.perf_counter()
@@ -136,31 +182,49 @@ def bench_driver(
             fn(s)
         prof.disable()
         t_prof = time.perf_counter() - t_prof
-    print(f"\n== driver: {name} ({len(setups)} Level-2 episodes, both scenarios)")
-    print(
-        f"   wall per episode: median {statistics.median(walls):.2f} s "
-        f"(min {min(walls):.2f}, max {max(walls):.2f}); target <= 2 s"
-    )
-    print(
-        f"   simulated time  : median {statistics.median(sims):.1f} s; task success {ok}/{len(setups)}"
-    )
-    print(f"   real-time factor: {statistics.median(sims) / statistics.median(walls):.0f}x")
-    inside = sum(adapter_time.values())
-    print(
-        f"   inside the robot adapters (the simulator's cost): {inside:.2f} s of {sum(walls):.2f} s"
-        f" ({100.0 * inside / sum(walls):.0f} %), per episode {inside / len(setups):.2f} s:"
-    )
-    for key, value in sorted(adapter_time.items(), key=lambda kv: -kv[1])[:6]:
-        print(f"     {key:<40} {value / len(setups):6.3f} s per episode")
-    if prof is not None:
         stats = pstats.Stats(prof)
-        total = t_prof
-        print(f"   profile ({total:.1f} s profiled, main thread only; cumulative time and share;")
-        print("   parts overlap: observe() includes the depth render, detection and lidar lines;")
-        print("   the agent calls adapters from guard threads, which cProfile does not see):")
-        for label, (suffix, func) in PARTS.items():
-            t = _cumulative(stats, suffix, func)
-            print(f"     {label:<40} {t:7.2f} s  {100.0 * t / total:5.1f} %")
+        print(
+            f"   profile: {t_prof / n:.2f} s per profiled episode (cProfile overhead included); "
+            "cumulative seconds per episode and share:"
+        )
+        for title, parts in (("simulator", SIM_PARTS), ("agent", AGENT_PARTS)):
+            print(f"   -- {title}")
+            for label, (suffix, func) in parts.items():
+                t = _cumulative(stats, suffix, func)
+                if t > 0.0:
+                    print(f"     {label:<46} {t / n:6.3f} s  {100.0 * t / t_prof:5.1f} %")
+        print("   -- top functions by own time (per episode)")
+        rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:12]  # type: ignore[attr-defined]
+        for (filename, line, fname), (_cc, _nc, tt, _ct, _callers) in rows:
+            where = "/".join(filename.split("/")[-2:])
+            print(f"     {tt / n:6.3f} s  {where}:{line}({fname})")
+    return median
+
+
+def cold_start(driver: str) -> None:
+    """Import time and the first episode in a fresh interpreter (paid once per process)."""
+    cmd = [sys.executable, os.path.abspath(__file__), "--cold-child", driver]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=os.environ)
+    imp, first, again = (float(x) for x in out.stdout.split()[-3:])
+    print(
+        f"\n== cold start ({driver}, home_office seed 0, fresh interpreter): imports "
+        f"{imp:.2f} s; first episode {first:.2f} s, the same episode again {again:.2f} s "
+        f"(first-episode overhead {first - again:+.2f} s)"
+    )
+
+
+def _cold_child(driver: str) -> None:
+    import anchor.agent
+    import anchor.sim.command  # noqa: F401
+
+    imported = time.perf_counter() - _T_START
+    run = run_agent if driver == "agent" else run_scripted
+    setup = episode(load_scenario("home_office"), 2, 0)
+    t0 = time.perf_counter()
+    run(setup)
+    t1 = time.perf_counter()
+    run(setup)
+    print(imported, t1 - t0, time.perf_counter() - t1)
 
 
 def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
@@ -238,20 +302,39 @@ def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=6, help="seeds per scenario")
+    parser.add_argument("--seeds", type=int, default=4, help="seeds per scenario")
     parser.add_argument("--driver", choices=("scripted", "agent", "both"), default="both")
     parser.add_argument("--profile", action="store_true", help="cProfile breakdown")
+    parser.add_argument("--no-cold-start", action="store_true", help="skip the start-up run")
+    parser.add_argument("--cold-child", choices=("scripted", "agent"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.cold_child:
+        _cold_child(args.cold_child)
+        return
     setups = [
         episode(load_scenario(name), 2, seed)
         for name in ("home_office", "lab")
         for seed in range(args.seeds)
     ]
     bench_raycast_vs_trimesh()
-    if args.driver in ("scripted", "both"):
-        bench_driver("scripted (anchor.sim.oracle)", run_scripted, setups, args.profile)
-    if args.driver in ("agent", "both"):
-        bench_driver("AnchorAgent (Fast Downward)", run_agent, setups, args.profile)
+    drivers = ("scripted", "agent") if args.driver == "both" else (args.driver,)
+    medians: dict[str, float] = {}
+    for d in drivers:
+        if not args.no_cold_start:
+            cold_start(d)
+        if d == "scripted":
+            medians[d] = bench_driver(
+                "scripted (anchor.sim.oracle)", run_scripted, setups, args.profile
+            )
+        else:
+            medians[d] = bench_driver(
+                "AnchorAgent (Fast Downward)", run_agent, setups, args.profile
+            )
+    if len(medians) == 2:
+        print(
+            f"\n== AnchorAgent / scripted oracle median episode wall: "
+            f"{medians['agent'] / medians['scripted']:.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -552,7 +552,15 @@ class ArmModel:
             return R_ee, p_ee, None
         J = np.empty((B, 6, self.nq))
         rev = self._revolute
-        lin = np.cross(w_all, p_ee[:, None, :] - o_all)
+        # np.cross(w_all, r), written out with numpy's own operation order (same bits, without
+        # its per-call axis handling: this runs once per IK iteration)
+        r = p_ee[:, None, :] - o_all
+        w0, w1, w2 = w_all[..., 0], w_all[..., 1], w_all[..., 2]
+        r0, r1, r2 = r[..., 0], r[..., 1], r[..., 2]
+        lin = np.empty_like(w_all)
+        lin[..., 0] = w1 * r2 - w2 * r1
+        lin[..., 1] = w2 * r0 - w0 * r2
+        lin[..., 2] = w0 * r1 - w1 * r0
         J[:, :3, :] = np.where(rev[None, :, None], lin, w_all).transpose(0, 2, 1)
         J[:, 3:, :] = np.where(rev[None, :, None], w_all, 0.0).transpose(0, 2, 1)
         return R_ee, p_ee, J

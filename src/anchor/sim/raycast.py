@@ -58,11 +58,16 @@ def ray_boxes(
         for lo, dd, h in axes:
             safe = np.where(np.abs(dd) < _EPS, f32(_EPS), dd)
             inv = f32(1.0) / safe
-            hs = np.copysign(h.astype(f32)[None, :], safe)
-            near = (-hs - lo) * inv
-            far = (hs - lo) * inv
-            tnear = near if tnear is None else np.maximum(tnear, near)
-            tfar = far if tfar is None else np.minimum(tfar, far)
+            # the slab ends (-h - lo) and (h - lo) depend on the shape only; scaled by 1/d the
+            # smaller is the near distance (rounding is monotonic, so the same bits as picking
+            # the end by the sign of d)
+            h32 = h.astype(f32)[None, :]
+            a = (-h32 - lo) * inv
+            b = (h32 - lo) * inv
+            near = np.minimum(a, b)
+            far = np.maximum(a, b, out=a)
+            tnear = near if tnear is None else np.maximum(tnear, near, out=near)
+            tfar = far if tfar is None else np.minimum(tfar, far, out=far)
     assert tnear is not None and tfar is not None
     hit = (tfar >= tnear) & (tnear > _EPS)
     return np.where(hit, tnear, f32(np.inf))
