@@ -7,15 +7,20 @@ the reach term) on the same seeded cluttered scenes, and every final pose is re-
 float64 full-resolution objective F (the cloud cropped to the reach annulus, which changes J by
 < 1e-5). Methods:
 
-* ``anchor``: ``BasePoseRefiner.refine`` (defaults: float32 kernel, stage 1 32 x 40 on 5 cm
-  weighted voxels of the annulus crop, stage 2 20 x 25 in a +-15 cm / +-10 deg window);
+* ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; stage 1
+  256 x 6 on the annulus crop merged into 0.3 m voxels / 0.1 m floor cells, 16 personal bests
+  re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud);
 * ``anchor64``: the same with the float64 kernel (shows what float32 buys);
 * ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` on F (float32 kernel, Cartesian box
   [t +- r_max]^2 x [-pi, pi]), 40 particles, constriction settings w 0.7298, c1 = c2 1.49618;
 * ``de``: ``scipy.optimize.differential_evolution`` on F (same box), vectorised, popsize 15,
   no polish (it may stop before its budget on its own tolerance);
-* each peer runs twice: with anchor's evaluation budget (``@matched``, 936 = anchor's maximum)
-  and with the issue's 40 x 100 budget (``@4000``).
+* each peer runs twice: with anchor's evaluation budget (``@matched`` =
+  ``RefinerConfig.max_evaluations``, swarms + re-ranking + final scoring) and with the issue's
+  40 x 100 budget (``@4000``). Every method calls the same cost code
+  (``Objective.evaluator()``, the fused kernel with reused buffers); anchor's advantage at a
+  matched budget is that most of its evaluations run on the merged cloud (the summary prints
+  the point pairs per evaluation of both).
 * ``grid``: the oracle, an exhaustive 5 cm x 5 deg grid over the same box, evaluated exactly in
   float64 by branch and bound: J >= w_a J_align + w_r J_reach (both point-free), so grid poses
   are evaluated in chunks in increasing order of that bound until the bound exceeds the best cost
@@ -298,8 +303,12 @@ def main(argv=None) -> int:
                 seed=i,
             )
             row["anchor"] = (r.pose.as_array(), r.time_s, r.evaluations, r.feasible)
-            row["anchor_pairs"] = sum(
-                s.evaluations * (s.n_shell_points + s.n_chassis_points) for s in r.stages
+            # Point pairs of the swarms plus the re-ranking and scoring on the full cloud.
+            n_full = r.stages[1].n_shell_points + r.stages[1].n_chassis_points
+            swarm_evals = sum(s.evaluations for s in r.stages)
+            row["anchor_pairs"] = (
+                sum(s.evaluations * (s.n_shell_points + s.n_chassis_points) for s in r.stages)
+                + (r.evaluations - swarm_evals) * n_full
             )
             if n == 5000 or len(args.sizes) == 1:
                 r64 = ref64.refine(
@@ -398,6 +407,12 @@ def summarise(n, rows, budget):
     out["f32_abs_err_max"] = max(r["f32_abs_err"] for r in rows)
     pairs = med(r["anchor_pairs"] for r in rows)
     floor_ms = pairs * 1e-9 * 1e3
+    per_eval = med(r["anchor_pairs"] / max(r["anchor"][2], 1) for r in rows)
+    print(
+        f"point pairs per evaluation: anchor {per_eval:.0f} (median over its stages), "
+        f"full-resolution objective (peers) {med(r['n_full_points'] for r in rows):.0f}"
+    )
+    out["pairs_per_eval_anchor"] = per_eval
     print(
         f"anchor: median point-particle pairs {pairs:.3g}; at 1 ns/pair the floor is "
         f"{floor_ms:.1f} ms -> measured/floor = {1e3 * t_anchor / floor_ms:.1f}x; "

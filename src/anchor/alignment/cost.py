@@ -298,14 +298,15 @@ _EXPAND = _expansion()
 
 
 def _pose_products(trig3: FloatArray, pos3: FloatArray) -> FloatArray:
-    """``(P, 81)`` products of rows ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]``.
+    """``(81, P)`` products of the rows of ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]``.
 
-    Column order as in :func:`_expansion`.
+    Both ``(3, P)``; row order as in :func:`_expansion`. Particles run along the last axis so
+    every numpy inner loop is P long (an (P, 9, 9) layout is several times slower).
     """
-    n = trig3.shape[0]
-    t = np.multiply(trig3[:, :, None], trig3[:, None, :]).reshape(n, 9, 1)
-    q = np.multiply(pos3[:, :, None], pos3[:, None, :]).reshape(n, 1, 9)
-    return np.multiply(t, q).reshape(n, 81)
+    n = trig3.shape[1]
+    t = np.multiply(trig3[:, None, :], trig3[None, :, :]).reshape(9, 1, n)
+    q = np.multiply(pos3[:, None, :], pos3[None, :, :]).reshape(1, 9, n)
+    return np.multiply(t, q).reshape(81, n)
 
 
 def _quadric_polys(matrix: ArrayLike, center_xyz: ArrayLike, origin_z: float) -> list[_Poly]:
@@ -407,6 +408,7 @@ class Objective:
         dtype: type[np.floating[Any]],
         stats: dict[str, int],
         features64: tuple[FloatArray, FloatArray] | None = None,
+        template: Objective | None = None,
     ) -> None:
         self._origin = origin_world
         self._target = target_local
@@ -463,15 +465,35 @@ class Objective:
         self._chassis_feat = features64[1].astype(dtype, copy=False)
         self._chassis_wk = np.ascontiguousarray(chassis_weights, dtype=dtype)
         self._chassis_plain_softplus = chassis_sharpness * (footprint_radius_m + delta_m) <= 60.0
-        self._setup_fused()
+        self._setup_fused(template)
 
-    def _setup_fused(self) -> None:
-        """Constants of the fused kernel :meth:`_fused`.
+    _MAP_ATTRS = ("_n_geom", "_k_chassis", "_k_reach", "_k_align", "_reach_w", "_fused_map_t")
 
-        A ``(30, K)`` map from pose features to every per-pose coefficient (tanh arguments of
-        both ellipsoids, beta^2 rho^2, reach arguments, w_a J_align) and the point weights with
-        the term weights and 1/|P| folded in.
+    def _setup_fused(self, template: Objective | None = None) -> None:
+        """Constants of the fused kernel :meth:`_fused_local`.
+
+        A ``(K, 81)`` map from pose products to every per-pose coefficient (tanh arguments of
+        both ellipsoids, beta^2 rho^2, reach arguments, w_a J_align), point-independent and so
+        shared with ``template`` (an objective with the same shell, target and weights), and the
+        point weights with the term weights and 1/|P| folded in.
         """
+        if template is not None:
+            for name in self._MAP_ATTRS:
+                setattr(self, name, getattr(template, name))
+        else:
+            self._setup_map()
+        w_s, w_c = self.weights[1], self.weights[2]
+        scale = (0.25 if self._inner is not None else 0.5) * w_s / self.normalizer
+        self._shell_wf = np.ascontiguousarray(self._shell_w * scale, dtype=self.dtype)
+        self._chassis_wf = np.ascontiguousarray(
+            self._chassis_w * (w_c / self.normalizer), dtype=self.dtype
+        )
+        beta_r = self.chassis_sharpness * (self.footprint_radius_m + self.delta_m)
+        self._rho_clip = self.dtype.type((beta_r + 80.0) ** 2)
+        self._beta_r = self.dtype.type(beta_r)
+        self._beta_rb2 = self.dtype.type((self.chassis_sharpness * self.footprint_radius_m) ** 2)
+
+    def _setup_map(self) -> None:
         half = 0.5 * self.alpha
         geoms = [self._outer] if self._inner is None else [self._outer, self._inner]
         quads = [_quadric_features(g, float(self._origin[2])) for g in geoms]  # (10, 30) each
@@ -499,17 +521,7 @@ class Objective:
             align[0, _POS_BASIS] = -float(self._d_ee[0])  # cos t
             align[0, 2 * _POS_BASIS] = -float(self._d_ee[1])  # sin t
             cols.append(self.weights[0] * align)
-        self._fused_map = np.ascontiguousarray(_EXPAND @ np.concatenate(cols, axis=0).T)
-        w_s, w_c = self.weights[1], self.weights[2]
-        scale = (0.25 if self._inner is not None else 0.5) * w_s / self.normalizer
-        self._shell_wf = np.ascontiguousarray(self._shell_w * scale, dtype=self.dtype)
-        self._chassis_wf = np.ascontiguousarray(
-            self._chassis_w * (w_c / self.normalizer), dtype=self.dtype
-        )
-        beta_r = self.chassis_sharpness * (self.footprint_radius_m + self.delta_m)
-        self._rho_clip = self.dtype.type((beta_r + 80.0) ** 2)
-        self._beta_r = self.dtype.type(beta_r)
-        self._beta_rb2 = self.dtype.type((self.chassis_sharpness * self.footprint_radius_m) ** 2)
+        self._fused_map_t = np.ascontiguousarray(np.concatenate(cols, axis=0) @ _EXPAND.T)
 
     # ------------------------------------------------------------------ introspection
     @property
@@ -566,6 +578,7 @@ class Objective:
             dtype=dt.type,
             stats=self.stats,
             features64=self._features64,
+            template=self,
         )
 
     def coarsened(
@@ -609,6 +622,7 @@ class Objective:
             region=self.region,
             dtype=self.dtype.type,
             stats=stats,
+            template=self,
         )
 
     # ------------------------------------------------------------------ kernels
@@ -789,23 +803,23 @@ class Objective:
                     np.empty((p, n_c), dtype=self.dtype) if n_c else None,
                 )
                 buffers[p] = buf
-            trig3 = np.empty((p, 3))
-            pos3 = np.empty((p, 3))
-            trig3[:, 0] = 1.0
-            pos3[:, 0] = 1.0
+            trig3 = np.empty((3, p))
+            pos3 = np.empty((3, p))
+            trig3[0] = 1.0
+            pos3[0] = 1.0
             if polar:
                 r, phi = X[:, 0], X[:, 1]
-                np.cos(phi, out=pos3[:, 1])
-                np.sin(phi, out=pos3[:, 2])
-                pos3[:, 1:] *= r[:, None]
+                np.cos(phi, out=pos3[1])
+                np.sin(phi, out=pos3[2])
+                pos3[1:] *= r
                 heading = phi + X[:, 2]  # theta - pi
-                np.cos(heading, out=trig3[:, 1])
-                np.sin(heading, out=trig3[:, 2])
-                np.negative(trig3[:, 1:], out=trig3[:, 1:])
+                np.cos(heading, out=trig3[1])
+                np.sin(heading, out=trig3[2])
+                np.negative(trig3[1:], out=trig3[1:])
             else:
-                np.cos(X[:, 2], out=trig3[:, 1])
-                np.sin(X[:, 2], out=trig3[:, 2])
-                np.subtract(X[:, :2], origin_xy, out=pos3[:, 1:])
+                np.cos(X[:, 2], out=trig3[1])
+                np.sin(X[:, 2], out=trig3[2])
+                np.subtract(X[:, :2].T, origin_xy[:, None], out=pos3[1:])
             return self._fused_local(trig3, pos3, buf[0], buf[1], infeasible_cost)
 
         return cost
@@ -813,11 +827,11 @@ class Objective:
     def _fused(self, X: FloatArray) -> FloatArray:
         """J for validated world poses ``(P, 3)`` (see :meth:`_fused_local`)."""
         p = X.shape[0]
-        trig3 = np.ones((p, 3))
-        pos3 = np.ones((p, 3))
-        np.cos(X[:, 2], out=trig3[:, 1])
-        np.sin(X[:, 2], out=trig3[:, 2])
-        np.subtract(X[:, :2], self._origin[:2], out=pos3[:, 1:])
+        trig3 = np.ones((3, p))
+        pos3 = np.ones((3, p))
+        np.cos(X[:, 2], out=trig3[1])
+        np.sin(X[:, 2], out=trig3[2])
+        np.subtract(X[:, :2].T, self._origin[:2, None], out=pos3[1:])
         return self._fused_local(trig3, pos3)
 
     def _fused_local(
@@ -828,24 +842,24 @@ class Objective:
         chassis_buf: NDArray[Any] | None = None,
         infeasible_cost: float = 0.0,
     ) -> FloatArray:
-        """J ``(P,)`` from rows ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]``.
+        """J ``(P,)`` from ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]``, ``(3, P)``.
 
         ``(bx, by)`` is the chassis origin relative to the target (the local origin).
         One small float64 product gives every per-pose coefficient; then J_shell is one product,
         tanh, +1, product and dot, and J_chassis one product, clip, sqrt, subtract, exp, log1p
         and dot, in the kernel dtype, into the optional work buffers.
         """
-        p = trig3.shape[0]
-        coef = _pose_products(trig3, pos3) @ self._fused_map
+        p = trig3.shape[1]
+        coef = self._fused_map_t @ _pose_products(trig3, pos3)  # (K, P)
         w_a, w_s, w_c, _ = self.weights
         kr, g = self._k_reach, self._n_geom
-        # softplus of the two reach arguments in one ufunc call (a (P, 2) array: call overhead
+        # softplus of the two reach arguments in one ufunc call (a (2, P) array: call overhead
         # dominates, unlike the point terms where logaddexp is slower than the stable form).
-        total = np.logaddexp(0.0, coef[:, kr : kr + g]) @ self._reach_w
+        total = self._reach_w @ np.logaddexp(0.0, coef[kr : kr + g])
         if self._d_ee is not None:
-            total += coef[:, self._k_align]
+            total += coef[self._k_align]
         else:  # face the target: d_ee = -b / |b|
-            c, s, bx, by = trig3[:, 1], trig3[:, 2], pos3[:, 1], pos3[:, 2]
+            c, s, bx, by = trig3[1], trig3[2], pos3[1], pos3[2]
             norm = np.sqrt(bx * bx + by * by)
             far = norm > 1e-12
             dot = np.where(far, -(c * bx + s * by) / np.where(far, norm, 1.0), 1.0)
@@ -854,19 +868,19 @@ class Objective:
         n_s = self._shell_feat.shape[1]
         if w_s != 0.0 and n_s:
             sc = np.empty((g * p, 10), dtype=dt)  # outer rows, then inner rows
-            sc[:p] = coef[:, :10]
+            sc[:p] = coef[:10].T
             if g == 2:
-                sc[p:] = coef[:, 10:20]
+                sc[p:] = coef[10:20].T
             z = np.matmul(sc, self._shell_feat, out=shell_buf)
             np.tanh(z, out=z)
             z += 1.0
             prod = np.multiply(z[:p], z[p:], out=z[:p]) if g == 2 else z
             total += prod @ self._shell_wf
         if infeasible_cost > 0.0:
-            bad = np.any(coef[:, kr : kr + g] > 0.0, axis=1)  # d_out(t) > 1 or d_in(t) < 1
+            bad = np.any(coef[kr : kr + g] > 0.0, axis=0)  # d_out(t) > 1 or d_in(t) < 1
         if (w_c != 0.0 or infeasible_cost > 0.0) and self._chassis_feat.shape[1]:
             kc = self._k_chassis
-            q = np.matmul(coef[:, kc : kc + 4].astype(dt), self._chassis_feat, out=chassis_buf)
+            q = np.matmul(coef[kc : kc + 4].T.astype(dt), self._chassis_feat, out=chassis_buf)
             if infeasible_cost > 0.0:  # a point strictly inside r_b: (beta rho)^2 < (beta r_b)^2
                 bad |= q.min(axis=1) < self._beta_rb2
             # Clamping beta rho to <= beta (r_b + delta) + 80 keeps exp() out of the subnormal

@@ -189,12 +189,20 @@ class ParticleSwarm:
         stop = StopReason.MAX_ITERATIONS
         stale = 0
         it = 0
-        # Periodic dimensions: period and inverse period (0 for bounded ones: no wrapping).
-        period = np.where(periodic, span, 0.0)
-        inv_period = np.where(periodic, 1.0 / span, 0.0)
-        lo_b = np.where(periodic, -np.inf, lo)  # bounded dimensions only
-        hi_b = np.where(periodic, np.inf, hi)
-        neg_vmax = -vmax
+
+        # Per-dimension constants broadcast to the swarm's shape once: same-shape operands let
+        # numpy run each update as one flat loop instead of P loops of length d.
+        def full(row: FloatArray) -> FloatArray:
+            return np.ascontiguousarray(np.broadcast_to(row, (p, d)))
+
+        period = full(np.where(periodic, span, 0.0))  # 0 for bounded ones: no wrapping
+        inv_period = full(np.where(periodic, 1.0 / span, 0.0))
+        lo_b = full(np.where(periodic, -np.inf, lo))  # bounded dimensions only
+        hi_b = full(np.where(periodic, np.inf, hi))
+        lo_full = full(lo)
+        vmax_full = full(vmax)
+        neg_vmax = -vmax_full
+        gbest_full = np.empty((p, d))
         tmp = np.empty((p, d))
         viol = np.empty((p, d), dtype=bool)
         better = np.empty(p, dtype=bool)
@@ -202,7 +210,8 @@ class ParticleSwarm:
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
             to_p = pbest_x - x
-            to_g = gbest_x - x
+            gbest_full[...] = gbest_x
+            to_g = gbest_full - x
             if has_periodic:  # shortest way around periodic dimensions
                 np.multiply(to_p, inv_period, out=tmp)
                 np.round(tmp, out=tmp)
@@ -217,17 +226,17 @@ class ParticleSwarm:
             v += tmp
             np.multiply(draws[it - 1, 1], to_g, out=tmp)
             v += tmp
-            np.minimum(v, vmax, out=v)
+            np.minimum(v, vmax_full, out=v)
             np.maximum(v, neg_vmax, out=v)
             x = x + v
             # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
             np.less(x, lo_b, out=viol)
             viol |= x > hi_b
-            v[viol] = 0.0
+            np.putmask(v, viol, 0.0)
             np.maximum(x, lo_b, out=x)
             np.minimum(x, hi_b, out=x)
             if has_periodic:  # wrap into [lo, hi): x - period floor((x - lo) / period)
-                np.subtract(x, lo, out=tmp)
+                np.subtract(x, lo_full, out=tmp)
                 tmp *= inv_period
                 np.floor(tmp, out=tmp)
                 tmp *= period
