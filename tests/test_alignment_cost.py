@@ -401,3 +401,24 @@ def test_coarsened_equals_building_with_merged_points_and_pixels_keep_j_chassis(
     )
     with pytest.raises(AnchorValueError, match="chassis_pixel_m"):
         full.coarsened(0.2, -1.0)
+
+
+def test_cropped_objective_agrees_inside_its_region():
+    rng = np.random.default_rng(6)
+    shell, mount, target, cloud, approach, _ = random_problem(rng)
+    full = build_objective(target, approach, cloud, shell, mount, 0.4, dtype="float64")
+    center = (float(target[0]) + 0.4, float(target[1]) - 0.2)
+    small = full.cropped(CropRegion(center, 0.2))
+    assert small.n_shell_points < full.n_shell_points
+    assert small.n_chassis_points < full.n_chassis_points
+    r = 0.2 * np.sqrt(rng.random(60))
+    a = rng.uniform(-math.pi, math.pi, 60)
+    poses = np.column_stack(
+        [center[0] + r * np.cos(a), center[1] + r * np.sin(a), rng.uniform(-4, 4, 60)]
+    )
+    t_full, t_small = full.terms(poses), small.terms(poses)
+    for name in ("shell", "chassis"):
+        assert np.max(np.abs(t_full[name] - t_small[name])) < 1e-5
+    np.testing.assert_allclose(small(poses), small.total_from_terms(t_small), atol=1e-12)
+    with pytest.raises(AnchorValueError, match="crop_epsilon"):
+        full.cropped(CropRegion(center, 0.2), crop_epsilon=0.0)

@@ -625,6 +625,57 @@ class Objective:
             template=self,
         )
 
+    def cropped(self, region: CropRegion, crop_epsilon: float = 1e-5) -> Objective:
+        """The same objective for candidates in a smaller ``region`` (a subset of this one's).
+
+        Drops the points that cannot contribute more than ``crop_epsilon`` there (the rule of
+        :func:`build_objective`) from this objective's point sets; |P| is unchanged.
+        """
+        if not (math.isfinite(crop_epsilon) and 0.0 < crop_epsilon < 1.0):
+            raise AnchorValueError(f"crop_epsilon must be in (0, 1), got {crop_epsilon!r}")
+        shell_keep, chassis_keep = _crop_masks(
+            self._shell_pts,
+            self._chassis_pts,
+            region,
+            self._origin,
+            self._outer,
+            self.footprint_radius_m,
+            self.alpha,
+            self.chassis_sharpness,
+            self.delta_m,
+            crop_epsilon,
+        )
+        stats = dict(self.stats)
+        stats["shell"] = int(np.count_nonzero(shell_keep))
+        stats["chassis"] = int(np.count_nonzero(chassis_keep))
+        f64 = self._features64
+        return Objective(
+            origin_world=self._origin,
+            target_local=self._target,
+            d_ee=self._d_ee,
+            outer=self._outer,
+            inner=self._inner,
+            footprint_radius_m=self.footprint_radius_m,
+            weights=self.weights,
+            alpha=self.alpha,
+            chassis_sharpness=self.chassis_sharpness,
+            reach_sharpness=self.reach_sharpness,
+            delta_m=self.delta_m,
+            shell_points_local=np.compress(shell_keep, self._shell_pts, axis=0),
+            shell_weights=np.compress(shell_keep, self._shell_w),
+            chassis_points_local=np.compress(chassis_keep, self._chassis_pts, axis=0),
+            chassis_weights=np.compress(chassis_keep, self._chassis_w),
+            normalizer=self.normalizer,
+            region=region,
+            dtype=self.dtype.type,
+            stats=stats,
+            features64=(
+                np.compress(shell_keep, f64[0], axis=1),
+                np.compress(chassis_keep, f64[1], axis=1),
+            ),
+            template=self,
+        )
+
     # ------------------------------------------------------------------ kernels
     def _poses(self, X: ArrayLike) -> FloatArray:
         x = np.asarray(X, dtype=np.float64)
@@ -1050,6 +1101,43 @@ def prepare_cloud(
     )
 
 
+def _crop_masks(
+    shell_local: FloatArray,
+    chassis_local: FloatArray,
+    region: CropRegion,
+    target: FloatArray,
+    outer: _ShellGeometry,
+    footprint_radius_m: float,
+    alpha: float,
+    chassis_sharpness: float,
+    delta_m: float,
+    crop_epsilon: float,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which J_shell / J_chassis points can contribute more than ``crop_epsilon`` in ``region``."""
+    cx = float(region.center_xy[0]) - target[0]
+    cy = float(region.center_xy[1]) - target[1]
+    rad = float(region.radius_m)
+    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(rad) and rad >= 0.0):
+        raise AnchorValueError(f"region must be finite with radius >= 0, got {region}")
+    log_eps = math.log(1.0 / crop_epsilon)
+    # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
+    # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
+    lam = float(np.linalg.eigvalsh(outer.matrix)[0])
+    c_xy = float(np.hypot(outer.center[0], outer.center[1]))
+    dx, dy = shell_local[:, 0] - cx, shell_local[:, 1] - cy
+    rho_min = np.sqrt(dx * dx + dy * dy)
+    rho_min -= rad + c_xy
+    np.maximum(rho_min, 0.0, out=rho_min)
+    dz = shell_local[:, 2] + (target[2] - outer.center[2])
+    shell_keep = lam * (rho_min * rho_min + dz * dz) < 1.0 + log_eps / alpha
+    # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
+    # rho >= R + ln(1/eps)/beta.
+    reach_c = footprint_radius_m + delta_m + log_eps / chassis_sharpness
+    dx, dy = chassis_local[:, 0] - cx, chassis_local[:, 1] - cy
+    chassis_keep = dx * dx + dy * dy < (reach_c + rad) ** 2
+    return shell_keep, chassis_keep
+
+
 def build_objective(
     target_world: ArrayLike,
     approach_world: ArrayLike,
@@ -1123,29 +1211,21 @@ def build_objective(
     chassis_local = prepared.chassis_local
 
     outer, inner = _chassis_frame_shell(shell, T_base_armbase)
-    log_eps = math.log(1.0 / config.crop_epsilon)
     if region is not None:
-        cx = float(region.center_xy[0]) - target[0]
-        cy = float(region.center_xy[1]) - target[1]
-        rad = float(region.radius_m)
-        if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(rad) and rad >= 0.0):
-            raise AnchorValueError(f"region must be finite with radius >= 0, got {region}")
-        # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
-        # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
-        lam = float(np.linalg.eigvalsh(outer.matrix)[0])
-        c_xy = float(np.hypot(outer.center[0], outer.center[1]))
-        dx, dy = shell_local[:, 0] - cx, shell_local[:, 1] - cy
-        rho_min = np.sqrt(dx * dx + dy * dy)
-        rho_min -= rad + c_xy
-        np.maximum(rho_min, 0.0, out=rho_min)
-        dz = shell_local[:, 2] + (target[2] - outer.center[2])
-        keep = lam * (rho_min * rho_min + dz * dz) < 1.0 + log_eps / config.alpha
-        shell_local = np.compress(keep, shell_local, axis=0)
-        # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
-        # rho >= R + ln(1/eps)/beta.
-        reach_c = footprint_radius_m + config.delta_m + log_eps / config.chassis_sharpness
-        dx, dy = chassis_local[:, 0] - cx, chassis_local[:, 1] - cy
-        chassis_local = np.compress(dx * dx + dy * dy < (reach_c + rad) ** 2, chassis_local, axis=0)
+        shell_keep, chassis_keep = _crop_masks(
+            shell_local,
+            chassis_local,
+            region,
+            target,
+            outer,
+            footprint_radius_m,
+            config.alpha,
+            config.chassis_sharpness,
+            config.delta_m,
+            config.crop_epsilon,
+        )
+        shell_local = np.compress(shell_keep, shell_local, axis=0)
+        chassis_local = np.compress(chassis_keep, chassis_local, axis=0)
     shell_w = np.ones(shell_local.shape[0])
     chassis_w = np.ones(chassis_local.shape[0])
     if chassis_pixel_m is not None and not (

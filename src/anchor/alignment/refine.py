@@ -333,8 +333,9 @@ def reach_annulus(
     q0 = c[:2] - w * A_inv_e
     lam, V = np.linalg.eigh(A / k)
     phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    boundary = q0 + (V @ (np.stack([np.cos(phi), np.sin(phi)]) / np.sqrt(lam)[:, None])).T
-    radii = np.sqrt(boundary[:, 0] ** 2 + boundary[:, 1] ** 2)
+    # Boundary points as two contiguous rows (x, y).
+    bx, by = q0[:, None] + V @ (np.stack([np.cos(phi), np.sin(phi)]) / np.sqrt(lam)[:, None])
+    radii = np.sqrt(bx * bx + by * by)
     pad = 0.01
     r_max = float(radii.max()) * 1.001 + pad
     r_center = float(np.hypot(q0[0], q0[1]))
@@ -344,7 +345,7 @@ def reach_annulus(
         return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True, r_center, psi_center)
     r_min = max(float(radii.min()) - pad, 0.0)
     ref = math.atan2(float(q0[1]), float(q0[0]))
-    bearing = np.mod(np.arctan2(boundary[:, 1], boundary[:, 0]) - ref + math.pi, 2 * math.pi)
+    bearing = np.mod(np.arctan2(by, bx) - ref + math.pi, 2 * math.pi)
     bearing = bearing - math.pi + ref
     # psi = -(target bearing in the chassis frame); pad by 2 degrees.
     lo = -float(bearing.max()) - math.radians(2.0)
@@ -546,7 +547,7 @@ class BasePoseRefiner:
         best1 = _polar_to_poses(res1.x[None, :], txy)[0]
         stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
 
-        # ---- re-ranking on the full-resolution objective
+        # ---- re-ranking on the full-resolution objective over the annulus
         ts = time.perf_counter()
         full_cost = full.evaluator(infeasible_cost=cfg.infeasible_penalty)
         # Re-rank: the stage-1 personal bests with the lowest coarse cost, re-scored on the full
@@ -566,13 +567,19 @@ class BasePoseRefiner:
         inside = np.flatnonzero(np.all(np.abs(near - best1) <= win, axis=1))
         inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
         init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
-        res2 = self._swarm(s2).minimize(
-            lambda X: penalised(full_cost, X), best1 - win, best1 + win, seed=rng, init=init2
+        # The full cloud cropped to what can matter inside the window (J changes by < 1e-5).
+        fine = full.cropped(
+            CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
+            cfg.crop_epsilon,
         )
-        stage2 = self._stage_result("fine", res2.x, res2, full, time.perf_counter() - ts)
+        fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
+        res2 = self._swarm(s2).minimize(
+            lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
+        )
+        stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
-        exact = full.with_dtype(np.float64)
+        exact = fine.with_dtype(np.float64)
         # The stage-2 best first (its cost includes the infeasibility penalty, so it is feasible
         # whenever stage 2 saw a feasible pose); more candidates only if the float64 checks
         # disagree.
@@ -589,10 +596,11 @@ class BasePoseRefiner:
             # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
             # (its personal bests, lowest coarse cost first).
             more = cand1.take(order1[: max(4 * cfg.rerank, 1)], axis=0)
-            scored = self._score(exact, more, occupancy)
+            wide = full.with_dtype(np.float64)
+            scored = self._score(wide, more, occupancy)
             n_scored += int(more.shape[0])
             if np.any(scored[5]):
-                cands = more
+                exact, cands = wide, more
                 costs, d_out, d_in, hits, free, ok = scored
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
