@@ -1,9 +1,11 @@
 """Hypothesis over random outcome scripts: budgets hold and the trace accounts for everything."""
 
+import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from anchor.agent import AgentConfig, AgentEventKind, AnchorAgent, EpisodeStatus
+from anchor.geometry import Pose3
 from anchor.recovery import RecoveryLayer
 from anchor.testing import AUTO, EMPTY, MISS
 from anchor.testing.planner import BreadthFirstPlanner
@@ -103,3 +105,24 @@ def test_random_scripts(
     m = metrics([result])
     assert m.l1_recovered <= m.l1_total and m.l2_recovered <= m.l2_total
     assert m.sr == (1.0 if result.success else 0.0)
+
+
+def test_batched_ik_check_answers_as_the_unbatched_one():
+    from anchor.agent import _ArmIK
+    from anchor.robots.go2_arx.model import arm_model
+
+    arm = arm_model()
+    rng = np.random.default_rng(11)
+    poses = []
+    for q in arm.random_configurations(20, rng):
+        T = arm.fk(q)
+        poses.append(Pose3(T.rotation, T.translation * (1.0 + 0.4 * rng.random())))
+    plain, batched = _ArmIK(arm), _ArmIK(arm)
+    batched.expect(poses + poses[:3])  # repeats are solved once
+    got = [batched(T) for T in poses]
+    assert got == [plain(T) for T in poses]
+    assert got == [arm.ik(T, restarts=4).success for T in poses]
+    assert any(got) and not all(got)
+    # a pose that was never announced is solved on its own
+    extra = arm.fk(arm.home_q)
+    assert batched(extra) == arm.ik(extra, restarts=4).success

@@ -227,3 +227,31 @@ def test_other_urdfs(rel: str, base: str, ee: str, nq: int) -> None:
             assert arm.is_collision_free(q)
         elif d < -1e-6:
             assert arm.in_collision(q)
+
+
+def _ik_key(r):  # every field of an IKResult, bit for bit
+    return (
+        r.status,
+        r.q.tobytes(),
+        r.position_error_m,
+        r.rotation_error_rad,
+        r.iterations,
+        r.restarts,
+    )
+
+
+@pytest.mark.parametrize("restarts", [1, 4, 6])
+def test_ik_many_returns_exactly_what_ik_returns_per_pose(arm: ArmModel, restarts: int) -> None:
+    rng = np.random.default_rng(7)
+    poses = []
+    for q in arm.random_configurations(24, rng):
+        T = arm.fk(q)  # reachable, then some pushed out of reach
+        poses.append(Pose3(T.rotation, T.translation * (1.0 + 0.4 * rng.random())))
+    one_by_one = [arm.ik(T, restarts=restarts) for T in poses]
+    together = arm.ik_many(poses, restarts=restarts)
+    assert [_ik_key(r) for r in together] == [_ik_key(r) for r in one_by_one]
+    statuses = {r.status for r in one_by_one}
+    assert IKStatus.SUCCEEDED in statuses and len(statuses) > 1  # both outcomes exercised
+    assert arm.ik_many([], restarts=restarts) == []
+    with pytest.raises(AnchorValueError):
+        arm.ik_many(poses, restarts=0)

@@ -24,7 +24,7 @@ import enum
 import itertools
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -529,6 +529,65 @@ def _load_shell(robot: Robot, thresholds: Thresholds) -> DualEllipsoidShell:
     return DualEllipsoidShell(Ellipsoid.sphere(np.zeros(3), thresholds.max_reach_m))
 
 
+class _ArmIK:
+    """The arm model's IK (``restarts=4``) as a feasibility test, memoised on the pose's bytes.
+
+    The solve is deterministic (fixed seeds) and the primitives ask about the same poses many
+    times (feasibility, clearance, retries). A caller about to test a ranked list of poses in
+    order (the grasp choice) announces it with :meth:`expect`; a miss on an announced pose then
+    solves it with the next announced ones in one
+    :meth:`~anchor.reachability.kinematics.ArmModel.ik_many` call (8, 16, 32, ... poses), whose
+    results are those of solving the poses one by one.
+    """
+
+    def __init__(self, arm: Any) -> None:
+        self.arm = arm
+        self._memo: dict[bytes, Any] = {}
+        self._upcoming: list[tuple[bytes, Pose3]] = []
+        self._position: dict[bytes, int] = {}
+        self._chunk = 8
+
+    @staticmethod
+    def _key(T: Pose3) -> bytes:
+        return T.rotation.tobytes() + T.translation.tobytes()
+
+    def expect(self, poses: Sequence[Pose3]) -> None:
+        """Announce the poses (arm-base frame) about to be tested, in order."""
+        self._upcoming = [(self._key(T), T) for T in poses]
+        self._position = {}
+        for i, (key, _) in enumerate(self._upcoming):
+            self._position.setdefault(key, i)
+        self._chunk = 8
+
+    def solution(self, T: Pose3) -> Any:
+        """The :class:`~anchor.reachability.kinematics.IKResult` of ``T`` (arm-base frame)."""
+        key = self._key(T)
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit
+        if len(self._memo) >= 4096:
+            self._memo.clear()
+        i = self._position.get(key)
+        if i is None:
+            hit = self.arm.ik(T, restarts=4)
+            self._memo[key] = hit
+            return hit
+        batch: dict[bytes, Pose3] = {}
+        for k, pose in self._upcoming[i:]:
+            if k not in self._memo and k not in batch:
+                batch[k] = pose
+                if len(batch) >= self._chunk:
+                    break
+        self._chunk = min(2 * self._chunk, 128)
+        for k, res in zip(batch, self.arm.ik_many(list(batch.values()), restarts=4), strict=True):
+            self._memo[k] = res
+        return self._memo[key]
+
+    def __call__(self, T: Pose3) -> bool:
+        """Whether ``T`` (arm-base frame) has a collision-free IK solution."""
+        return bool(self.solution(T).success)
+
+
 class AnchorAgent:
     """The closed loop of paper Algorithm 1 with hierarchical recovery.
 
@@ -597,7 +656,7 @@ class AnchorAgent:
         self.shell = _load_shell(robot, self.thresholds)
         self._ik: Callable[[Pose3], bool] | None = ik_check
         self._arm_model: Any = False
-        self._ik_memo: dict[bytes, Any] = {}
+        self._arm_ik: _ArmIK | None = None
         self._episodes = itertools.count()
         self._cycle = 0
 
@@ -635,19 +694,10 @@ class AnchorAgent:
         return self._arm_model
 
     def _ik_solution(self, arm: Any, T_armbase_ee: Pose3) -> Any:
-        """``arm.ik(T, restarts=4)``, memoised on the pose's exact bytes.
-
-        The solve is deterministic (fixed seeds), and the grasp and place primitives ask about
-        the same candidate poses many times (feasibility, then clearance, then again on retry).
-        """
-        key = T_armbase_ee.rotation.tobytes() + T_armbase_ee.translation.tobytes()
-        hit = self._ik_memo.get(key)
-        if hit is None:
-            if len(self._ik_memo) >= 4096:
-                self._ik_memo.clear()
-            hit = arm.ik(T_armbase_ee, restarts=4)
-            self._ik_memo[key] = hit
-        return hit
+        """``arm.ik(T, restarts=4)``, memoised (see :class:`_ArmIK`)."""
+        if self._arm_ik is None or self._arm_ik.arm is not arm:
+            self._arm_ik = _ArmIK(arm)
+        return self._arm_ik.solution(T_armbase_ee)
 
     def ik_check(self) -> Callable[[Pose3], bool]:
         """``f(T_armbase_ee) -> bool``: the arm model's IK when the URDF loads, else the shell."""
@@ -661,11 +711,9 @@ class AnchorAgent:
         check: Callable[[Pose3], bool] = in_shell
         arm = self._arm()
         if arm is not None:
-
-            def solvable(T: Pose3) -> bool:
-                return bool(self._ik_solution(arm, T).success)
-
-            check = solvable
+            if self._arm_ik is None or self._arm_ik.arm is not arm:
+                self._arm_ik = _ArmIK(arm)
+            check = self._arm_ik
         self._ik = check
         return check
 

@@ -382,6 +382,14 @@ def choose_executable(
     support_z = support_height(target.points_world, obstacles)
     opening = float(world.model.gripper_max_width_m)
     blocked = hand_blocked = too_wide = 0
+    expect = getattr(ik_check, "expect", None)
+    if expect is not None:  # a batching IK check solves the ranked poses together
+        ranked = []
+        for k in order:
+            for R in (candidates.rotations[k], candidates.rotations[k] @ _FLIP):
+                T_grasp = T_armbase_world @ Pose3(R, candidates.translations[k])
+                ranked += [T_grasp, _offset(T_grasp, -config.pregrasp_offset_m)]
+        expect(ranked)
     for k in order:
         pose = candidates.pose(k)
         if not gripper_path_clear(

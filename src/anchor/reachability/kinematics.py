@@ -108,11 +108,16 @@ def _skew(v: ArrayLike) -> FloatArray:
 
 def rotation_log_batch(R: FloatArray) -> FloatArray:
     """Rotation vectors ``(B, 3)`` (axis times angle in [0, pi]) of rotations ``(B, 3, 3)``."""
-    v = 0.5 * np.stack(
-        (R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]), axis=-1
-    )
-    s = np.linalg.norm(v, axis=-1)
-    c = np.clip(0.5 * (R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0), -1.0, 1.0)
+    # The same operations as 0.5 * stack(...), linalg.norm and clip, without their per-call
+    # overhead (this runs once per IK iteration): same bits.
+    v = np.empty((R.shape[0], 3))
+    np.subtract(R[:, 2, 1], R[:, 1, 2], out=v[:, 0])
+    np.subtract(R[:, 0, 2], R[:, 2, 0], out=v[:, 1])
+    np.subtract(R[:, 1, 0], R[:, 0, 1], out=v[:, 2])
+    v *= 0.5
+    s = np.sqrt(np.add.reduce(v * v, axis=-1))
+    c = 0.5 * (R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0)
+    np.minimum(np.maximum(c, -1.0, out=c), 1.0, out=c)
     theta = np.arctan2(s, c)
     scale = np.where(s > 1e-12, theta / np.maximum(s, 1e-300), 1.0)
     w = v * scale[:, None]
@@ -746,6 +751,100 @@ class ArmModel:
         assert best is not None
         status = IKStatus.IN_COLLISION if any_converged else IKStatus.NOT_CONVERGED
         return IKResult(status, best[1], best[2], best[3], total, restarts)
+
+    def ik_many(
+        self,
+        T_base_ee: Sequence[Pose3],
+        *,
+        restarts: int = 32,
+        position_only: bool = False,
+        check_collision: bool = True,
+        max_iterations: int = 60,
+        tol_position_m: float = 1e-5,
+        tol_rotation_rad: float = 1e-4,
+    ) -> list[IKResult]:
+        """:meth:`ik` (default ``q0`` and seed) for many poses in one vectorised solve per stage.
+
+        Every pose's seeds go into one :meth:`ik_batch` call (its rows are independent), and
+        each pose's solution is picked as :meth:`ik` picks it, so the results are those of
+        ``[ik(T, restarts=restarts, ...) for T in T_base_ee]`` at a fraction of the Python
+        overhead when many candidate poses are checked.
+
+        Raises:
+            AnchorValueError: Bad ``restarts``.
+        """
+        if restarts < 1:
+            raise AnchorValueError(f"restarts must be >= 1, got {restarts}")
+        poses = list(T_base_ee)
+        n = len(poses)
+        start = self.home_q
+        Q0_all = np.vstack(
+            [start[None, :], self.random_configurations(restarts - 1, np.random.default_rng(0))]
+        )
+        results: list[IKResult | None] = [None] * n
+        totals = [0] * n
+        any_converged = [False] * n
+        best: list[tuple[float, FloatArray, float, float] | None] = [None] * n
+        pending = list(range(n))
+        first = min(restarts, 4)
+        for lo, hi in ((0, first), (first, restarts)):
+            if hi <= lo or not pending:
+                continue
+            m = hi - lo
+            R_t = (
+                None
+                if position_only
+                else np.repeat(np.stack([poses[i].rotation for i in pending]), m, axis=0)
+            )
+            p_t = np.repeat(np.stack([poses[i].translation for i in pending]), m, axis=0)
+            Q, ok, ep, er, it = self.ik_batch(
+                R_t,
+                p_t,
+                np.tile(Q0_all[lo:hi], (len(pending), 1)),
+                max_iterations=max_iterations,
+                tol_position_m=tol_position_m,
+                tol_rotation_rad=tol_rotation_rad,
+            )
+            still = []
+            for j, i in enumerate(pending):
+                rows = slice(j * m, (j + 1) * m)
+                Qi, oki, epi, eri = Q[rows], ok[rows], ep[rows], er[rows]
+                totals[i] += int(it[rows].sum())
+                order = np.argsort(np.linalg.norm(Qi - start, axis=1), kind="stable")
+                for k in order:
+                    if not oki[k]:
+                        continue
+                    any_converged[i] = True
+                    if check_collision and self.in_collision(Qi[k]):
+                        continue
+                    results[i] = IKResult(
+                        IKStatus.SUCCEEDED,
+                        Qi[k].copy(),
+                        float(epi[k]),
+                        float(eri[k]),
+                        totals[i],
+                        hi,
+                    )
+                    break
+                if results[i] is not None:
+                    continue
+                cost = epi + 0.25 * eri
+                k = int(np.argmin(cost))
+                prev = best[i]
+                if prev is None or cost[k] < prev[0]:
+                    best[i] = (float(cost[k]), Qi[k].copy(), float(epi[k]), float(eri[k]))
+                still.append(i)
+            pending = still
+        out: list[IKResult] = []
+        for i in range(n):
+            res = results[i]
+            if res is None:
+                b = best[i]
+                assert b is not None
+                status = IKStatus.IN_COLLISION if any_converged[i] else IKStatus.NOT_CONVERGED
+                res = IKResult(status, b[1], b[2], b[3], totals[i], restarts)
+            out.append(res)
+        return out
 
     # ------------------------------------------------------------------------ collisions
 
