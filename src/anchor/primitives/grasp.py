@@ -382,15 +382,8 @@ def choose_executable(
     support_z = support_height(target.points_world, obstacles)
     opening = float(world.model.gripper_max_width_m)
     blocked = hand_blocked = too_wide = 0
-    expect = getattr(ik_check, "expect", None)
-    if expect is not None:  # a batching IK check solves the ranked poses together
-        ranked = []
-        for k in order:
-            for R in (candidates.rotations[k], candidates.rotations[k] @ _FLIP):
-                T_grasp = T_armbase_world @ Pose3(R, candidates.translations[k])
-                ranked += [T_grasp, _offset(T_grasp, -config.pregrasp_offset_m)]
-        expect(ranked)
-    for k in order:
+
+    def hand_verdict(k: int) -> str:
         pose = candidates.pose(k)
         if not gripper_path_clear(
             pose,
@@ -399,32 +392,57 @@ def choose_executable(
             config.gripper_length_m,
             config.max_obstacle_points,
         ):
-            blocked += 1
-            continue
+            return "blocked"
         span = span_across(target.points_world, candidates.rotations[k][:, 1])
         if span + config.fit_margin_m > opening:
-            too_wide += 1
-            continue
+            return "too_wide"
         if not hand_clear(pose, opening, obstacles, support_z, config):
-            blocked += 1
-            hand_blocked += 1
-            continue
-        feasible = None
+            return "hand_blocked"
+        return ""
+
+    def arm_poses(k: int) -> list[tuple[Pose3, Pose3]]:
+        out = []
         for R in (candidates.rotations[k], candidates.rotations[k] @ _FLIP):
             T_grasp = T_armbase_world @ Pose3(R, candidates.translations[k])
-            T_pre = _offset(T_grasp, -config.pregrasp_offset_m)
-            if ik_check(T_grasp) and ik_check(T_pre):
-                feasible = (T_grasp, T_pre)
-                break
-        if feasible is None:
-            continue
-        T_grasp, T_pre = feasible
-        if arm_clear is not None and not (
-            arm_clear(T_grasp, obstacles_armbase) and arm_clear(T_pre, obstacles_armbase)
-        ):
-            blocked += 1
-            continue
-        return GraspChoice(int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z)
+            out.append((T_grasp, _offset(T_grasp, -config.pregrasp_offset_m)))
+        return out
+
+    # Candidates go in ranked chunks (8, 16, 32, 64): the hand's checks for a chunk first, so a
+    # batching IK check (one with ``expect``) can solve the survivors' poses together.
+    expect = getattr(ik_check, "expect", None)
+    ranked = list(order)
+    chunk, done = 8, 0
+    while done < len(ranked):
+        part = ranked[done : done + chunk]
+        done += len(part)
+        chunk = min(2 * chunk, 64)
+        verdicts = {k: hand_verdict(k) for k in part}
+        poses = {k: arm_poses(k) for k in part if not verdicts[k]}
+        if expect is not None:
+            expect([T for k in part if k in poses for pair in poses[k] for T in pair])
+        for k in part:
+            verdict = verdicts[k]
+            if verdict == "too_wide":
+                too_wide += 1
+                continue
+            if verdict:
+                blocked += 1
+                hand_blocked += verdict == "hand_blocked"
+                continue
+            feasible = None
+            for T_grasp, T_pre in poses[k]:
+                if ik_check(T_grasp) and ik_check(T_pre):
+                    feasible = (T_grasp, T_pre)
+                    break
+            if feasible is None:
+                continue
+            T_grasp, T_pre = feasible
+            if arm_clear is not None and not (
+                arm_clear(T_grasp, obstacles_armbase) and arm_clear(T_pre, obstacles_armbase)
+            ):
+                blocked += 1
+                continue
+            return GraspChoice(int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z)
     return GraspChoice(None, None, None, blocked, hand_blocked, too_wide, support_z)
 
 
