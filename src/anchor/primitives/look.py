@@ -94,6 +94,15 @@ def point_camera_at(
     """
     target_armbase = world.arm_base().inverse().apply(np.asarray(target_world, dtype=np.float64))
     status = "ik_infeasible"
+    expect = getattr(ik_check, "expect", None)
+    if expect is not None:  # a batching IK check solves the candidates together
+        expect(
+            [
+                look_pose(target_armbase, x_m, raise_m, z_range_m, along_bearing=along)
+                for along in (False, True)
+                for x_m, raise_m in candidates
+            ]
+        )
     for along_bearing in (False, True):
         for x_m, raise_m in candidates:
             T_look = look_pose(target_armbase, x_m, raise_m, z_range_m, along_bearing=along_bearing)
