@@ -271,42 +271,54 @@ class _Poly:
 
 
 def _expansion() -> FloatArray:
-    """``(81, 30)``: each pose feature on the products ``[1, c, s]^2 x [1, bx, by]^2``.
+    """``(36, 30)``: each pose feature on the 36 products of trig and position monomials.
 
-    The kernel builds its per-pose features as two outer products of ``[1, cos t, sin t]`` and
-    ``[1, bx, by]`` (fewer numpy calls than the 30 features themselves); row ``9 (3 i + j) +
-    3 k + l`` is the product ``t_i t_j q_k q_l``.
+    Trig monomials ``[1, c, s, c^2, cs, s^2]``, position monomials ``[1, bx, by, bx^2, bx by,
+    by^2]``. The kernel builds these 36 per-pose products with a few row operations (fewer numpy calls
+    than the 30 features themselves); row ``6 i + k`` is trig monomial i times position
+    monomial k.
     """
-    trig = np.zeros((_TRIG_BASIS, 3, 3))
-    trig[0, 0, 0] = 1.0
-    trig[1, 0, 1] = 1.0  # c
-    trig[2, 0, 2] = 1.0  # s
-    trig[3, 1, 1], trig[3, 2, 2] = 1.0, -1.0  # cos 2t = c^2 - s^2
-    trig[4, 1, 2] = 2.0  # sin 2t = 2 c s
-    pos = np.zeros((_POS_BASIS, 3, 3))
-    pos[0, 0, 0] = 1.0
-    pos[1, 0, 1] = 1.0  # bx
-    pos[2, 0, 2] = 1.0  # by
-    pos[3, 1, 1] = 1.0  # bx^2
-    pos[4, 2, 2] = 1.0  # by^2
-    pos[5, 1, 2] = 1.0  # bx by
-    full = np.einsum("tij,qkl->ijkltq", trig, pos).reshape(81, _POLY_BASIS)
+    trig = np.zeros((_TRIG_BASIS, 6))
+    trig[0, 0] = 1.0
+    trig[1, 1] = 1.0  # c
+    trig[2, 2] = 1.0  # s
+    trig[3, 3], trig[3, 5] = 1.0, -1.0  # cos 2t = c^2 - s^2
+    trig[4, 4] = 2.0  # sin 2t = 2 c s
+    pos = np.zeros((_POS_BASIS, 6))
+    pos[0, 0] = 1.0
+    pos[1, 1] = 1.0  # bx
+    pos[2, 2] = 1.0  # by
+    pos[3, 3] = 1.0  # bx^2
+    pos[4, 5] = 1.0  # by^2
+    pos[5, 4] = 1.0  # bx by
+    full = np.einsum("ti,qk->iktq", trig, pos).reshape(36, _POLY_BASIS)
     return np.ascontiguousarray(full)
 
 
 _EXPAND = _expansion()
 
 
+def _monomials6(rows3: FloatArray) -> FloatArray:
+    """``(6, P)`` rows ``[1, u, v, u^2, u v, v^2]`` from ``rows3 = [1, u, v]`` ``(3, P)``."""
+    out = np.empty((6, rows3.shape[1]))
+    out[:3] = rows3
+    u, v = rows3[1], rows3[2]
+    np.multiply(u, u, out=out[3])
+    np.multiply(u, v, out=out[4])
+    np.multiply(v, v, out=out[5])
+    return out
+
+
 def _pose_products(trig3: FloatArray, pos3: FloatArray) -> FloatArray:
-    """``(81, P)`` products of the rows of ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]``.
+    """``(36, P)`` products of ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]`` monomials.
 
     Both ``(3, P)``; row order as in :func:`_expansion`. Particles run along the last axis so
-    every numpy inner loop is P long (an (P, 9, 9) layout is several times slower).
+    every numpy inner loop is P long (a (P, 6, 6) layout is several times slower).
     """
     n = trig3.shape[1]
-    t = np.multiply(trig3[:, None, :], trig3[None, :, :]).reshape(9, 1, n)
-    q = np.multiply(pos3[:, None, :], pos3[None, :, :]).reshape(1, 9, n)
-    return np.multiply(t, q).reshape(81, n)
+    t = _monomials6(trig3)
+    q = _monomials6(pos3)
+    return np.multiply(t[:, None, :], q[None, :, :]).reshape(36, n)
 
 
 def _quadric_polys(matrix: ArrayLike, center_xyz: ArrayLike, origin_z: float) -> list[_Poly]:
@@ -472,7 +484,7 @@ class Objective:
     def _setup_fused(self, template: Objective | None = None) -> None:
         """Constants of the fused kernel :meth:`_fused_local`.
 
-        A ``(K, 81)`` map from pose products to every per-pose coefficient (tanh arguments of
+        A ``(K, 36)`` map from pose products to every per-pose coefficient (tanh arguments of
         both ellipsoids, beta^2 rho^2, reach arguments, w_a J_align), point-independent and so
         shared with ``template`` (an objective with the same shell, target and weights), and the
         point weights with the term weights and 1/|P| folded in.

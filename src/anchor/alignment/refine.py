@@ -674,9 +674,9 @@ class BasePoseRefiner:
             particles
         )
         # Every other particle starts facing the target (psi ~ 0) at a comfortable range.
-        odd = np.arange(1, particles, 2)
-        init[odd, 0] = hi[0] * rng.uniform(0.5, 1.0, odd.size)
-        init[odd, 2] = rng.normal(0.0, 0.3, odd.size)
+        n_odd = particles // 2
+        init[1::2, 0] = hi[0] * rng.uniform(0.5, 1.0, n_odd)
+        init[1::2, 2] = rng.normal(0.0, 0.3, n_odd)
         seeds = []
         d_ee = objective.approach_xy
         if d_ee is not None:
