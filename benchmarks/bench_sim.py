@@ -69,7 +69,7 @@ AGENT_PARTS: dict[str, tuple[str, str]] = {
     "  object tracker": ("world/tracking.py", "update"),
     "predicates G(A_t)": ("predicates/evaluator.py", "evaluate"),
     "task planning (Fast Downward + validation)": ("planning/planner.py", "plan"),
-    "IK feasibility checks (agent)": ("anchor/agent.py", "_ik_solution"),
+    "IK feasibility checks (agent, memoised/batched)": ("anchor/agent.py", "solution"),
     "base-pose refinement (PSO)": ("alignment/refine.py", "refine"),
     "grid shortest paths": ("world/occupancy.py", "shortest_path"),
 }
@@ -149,11 +149,12 @@ def bench_driver(
     """Time ``fn`` on every setup in a warm process; returns the median wall time [s]."""
     fn(setups[0])  # warm-up: URDF, caches
     ADAPTER_TIME.clear()
-    walls, sims, ok = [], [], 0
+    walls, cpus, sims, ok = [], [], [], 0
     for s in setups:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         success, sim_t = fn(s)
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         sims.append(sim_t)
         ok += int(success)
     adapter_time = dict(ADAPTER_TIME)
@@ -165,6 +166,10 @@ def bench_driver(
         " target <= 2 s"
     )
     print("   per episode     : " + " ".join(f"{w:.2f}" for w in walls))
+    print(
+        f"   CPU per episode : median {statistics.median(cpus):.2f} s (this process; the better "
+        "guide on a shared machine)"
+    )
     print(f"   simulated time  : median {statistics.median(sims):.1f} s; task success {ok}/{n}")
     print(f"   real-time factor: {statistics.median(sims) / median:.0f}x")
     inside = sum(adapter_time.values())

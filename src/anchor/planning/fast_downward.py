@@ -24,6 +24,7 @@ import math
 import os
 import re
 import resource
+import select
 import signal
 import subprocess
 import tempfile
@@ -165,6 +166,41 @@ def _limit_child(pid: int, memory_bytes: int, cpu_s: int) -> None:
     with contextlib.suppress(ProcessLookupError, PermissionError, OSError):
         resource.prlimit(pid, resource.RLIMIT_AS, (memory_bytes, memory_bytes))
         resource.prlimit(pid, resource.RLIMIT_CPU, (cpu_s, cpu_s + 1))
+
+
+_PIPE_SAFE_BYTES = 60_000
+"""Inputs up to this size fit a pipe's buffer (64 KiB on Linux): writing them cannot block."""
+
+
+def _feed_and_wait(proc: subprocess.Popen[bytes], data: bytes, timeout_s: float) -> None:
+    """``proc.communicate(data, timeout=timeout_s)``, waking as soon as the child exits.
+
+    ``communicate`` waits for the exit by polling with sleeps that double up to 50 ms, which
+    overshoots a 20 ms search by up to ~10 ms; a pidfd (Linux >= 5.3) becomes readable at the
+    exit itself. Large inputs, or no pidfd support, fall back to ``communicate``.
+
+    Raises:
+        subprocess.TimeoutExpired: The child is still running after ``timeout_s``.
+        BrokenPipeError: The child exited before reading its input.
+    """
+    pidfd_open = getattr(os, "pidfd_open", None)
+    if pidfd_open is None or len(data) > _PIPE_SAFE_BYTES or proc.stdin is None:
+        proc.communicate(data, timeout=timeout_s)
+        return
+    try:
+        fd = pidfd_open(proc.pid)
+    except OSError:
+        proc.communicate(data, timeout=timeout_s)
+        return
+    try:
+        proc.stdin.write(data)
+        proc.stdin.close()
+        ready, _, _ = select.select([fd], [], [], timeout_s)
+        if not ready:
+            raise subprocess.TimeoutExpired(proc.args, timeout_s)
+        proc.wait()
+    finally:
+        os.close(fd)
 
 
 def _kill_group(proc: subprocess.Popen[bytes], grace_s: float) -> None:
@@ -349,7 +385,7 @@ class FastDownwardPlanner(Planner):
             try:
                 # Limits first: the search cannot allocate before it has read its input.
                 _limit_child(proc.pid, memory, cpu)
-                proc.communicate(sas.encode("ascii"), timeout=self.time_budget_s)
+                _feed_and_wait(proc, sas.encode("ascii"), self.time_budget_s)
             except subprocess.TimeoutExpired:
                 timed_out = True
             except BrokenPipeError:
