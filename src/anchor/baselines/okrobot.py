@@ -574,6 +574,9 @@ class OKRobotConfig:
     """Depth and lidar points in this height band mark their cells occupied in the endpoint
     rule's map [m] (OK-Robot's obstacle map comes from the 3-D point cloud, so table tops are
     obstacles); see :class:`OKRobotWorld`."""
+    prescan_m: float = 1.5
+    """A target farther than this is first approached to the agent's viewpoint and observed,
+    standing in for OK-Robot's prior scan of the home (:class:`OKRobotNavigate`) [m]."""
     look_x_m: float = 0.15
     """Look pose: TCP forward offset in the arm-base frame [m] (:func:`look_pose`)."""
     look_raise_m: float = 0.1
@@ -641,7 +644,14 @@ class OKRobotWorld(WorldModel):
 
 
 class OKRobotNavigate(Primitive):
-    """Drive to OK-Robot's endpoint for the object (no refinement, no operability check)."""
+    """Drive to OK-Robot's endpoint for the object (no refinement, no operability check).
+
+    OK-Robot computes its endpoint on a map from a prior scan of the whole home; here the map is
+    built online, so a target seen from afar has unseen (hence "occupied") floor around it and
+    the rule would pick a far cell. The base therefore first comes within ``prescan_m`` of the
+    target (the agent's approach viewpoint, along the grid path) and observes, the way the prior
+    scan would have covered that area; the endpoint rule then runs on that map.
+    """
 
     name = "navigate"
     arity = 1
@@ -674,6 +684,28 @@ class OKRobotNavigate(Primitive):
                 Failure(FailureKind.NO_FEASIBLE_BASE_POSE, action, {}, "no map yet", world.t_last)
             )
         pose = world.robot.pose()
+        if float(np.linalg.norm(target[:2] - pose.xy)) > self.okrobot.prescan_m:
+            view = ObjFindPrimitive(self.config).approach_point(world, target[:2])
+            if view is not None:
+                d = target[:2] - view
+                heading = math.atan2(float(d[1]), float(d[0]))
+                scan_info: dict[str, object] = {}
+                failed = drive_along_grid_path(
+                    world,
+                    pose,
+                    Pose2(float(view[0]), float(view[1]), heading),
+                    deadline,
+                    action,
+                    timeout_s=self.config.nav_timeout_s,
+                    info=scan_info,
+                )
+                if failed is not None:
+                    return failed
+                for _ in range(world.config.confirm_frames):
+                    world.perceive()
+                fresh = world.target_xyz(name)
+                target = fresh if fresh is not None else target
+                pose = world.robot.pose()
         cells = occupancy_array_from_grid(world.grid, self.okrobot.cell_m)
         if isinstance(world, OKRobotWorld):
             cells = with_obstacle_points(
@@ -739,7 +771,11 @@ def _look_and_segment(
     config: OKRobotConfig,
     deadline: Deadline,
 ) -> tuple[ObjectAnchor | None, dict[str, object]]:
-    """Point the camera at ``name``'s anchor (when IK allows) and segment it in a fresh frame."""
+    """Point the camera at ``name``'s anchor (when IK allows) and segment it in a fresh frame.
+
+    Without a fresh detection in ``confirm_frames`` frames, the remembered anchor (its last
+    segment) is returned; ``None`` only when there is no anchor at all.
+    """
     info: dict[str, object] = {}
     target = world.target_xyz(name)
     if target is not None and world.anchors is not None:
@@ -753,8 +789,14 @@ def _look_and_segment(
         anchor = world.anchor_of(name)
         snapshot = world.anchors
         if anchor is not None and snapshot is not None and anchor.last_seen >= snapshot.t:
+            info["segment"] = "fresh"
             return anchor, info
-    return None, info
+    # open loop: with no fresh segment (a held item in front of the wrist camera, say) the
+    # remembered anchor's last segment is used, as OK-Robot uses the view it has
+    anchor = world.anchor_of(name)
+    if anchor is not None:
+        info["segment"] = "remembered"
+    return anchor, info
 
 
 class OKRobotGrasp(Primitive):

@@ -30,20 +30,10 @@ from anchor.primitives.context import (
     PrimitiveResult,
     WorldModel,
 )
-from anchor.primitives.find import drive_along_grid_path, path_via
+from anchor.primitives.find import drive_along_grid_path, occupied_within, path_via
 from anchor.recovery.failures import Failure, FailureKind
-from anchor.world.occupancy import OccupancyGrid
 
 __all__ = ["Align", "naive_endpoint"]
-
-
-def _occupied_within(grid: OccupancyGrid, center_xy: FloatArray, radius_m: float) -> bool:
-    """Whether any occupied cell centre lies within ``radius_m`` of ``center_xy`` [m]."""
-    occupied = np.argwhere(grid.occupied_mask())
-    if occupied.shape[0] == 0:
-        return False
-    centres = grid.cell_to_world(occupied)
-    return bool(np.any(np.linalg.norm(centres - np.asarray(center_xy)[None], axis=1) <= radius_m))
 
 
 def naive_endpoint(target_xy: FloatArray, robot_xy: FloatArray, standoff_m: float) -> Pose2:
@@ -191,7 +181,7 @@ class Align(Primitive):
         if not probe.feasible:
             return None
         radius = world.model.footprint_radius_m
-        if _occupied_within(grid, probe.pose.xy, radius):
+        if occupied_within(grid, probe.pose.xy, radius):
             return None
         path = grid.shortest_path(pose.xy, probe.pose.xy, radius, allow_unknown=True)
         if not path.ok:

@@ -81,6 +81,14 @@ class PrimitiveConfig:
     """obj_find: viewpoints visited before the search gives up (exploration budget)."""
     nav_timeout_s: float = 60.0
     """Timeout passed to ``navigate_to`` [s]."""
+    path_clearance_m: float = 0.05
+    """Paths keep this much beyond the footprint radius from occupied cells when they can [m]
+    (path following deviates by a few centimetres; the footprint radius alone leaves none)."""
+    replan_ahead_m: float = 1.0
+    """A path whose footprint leaves known-free space farther ahead than this is driven in legs,
+    observing and re-planning in between [m] (see ``drive_along_grid_path``)."""
+    max_path_segments: int = 8
+    """Most legs of one drive (the last one goes to the goal whatever the map says)."""
     arm_timeout_s: float = 10.0
     """Timeout passed to ``move_to`` / ``home`` [s]."""
     observe_footprint_attempts: int = 2
@@ -190,6 +198,8 @@ class PrimitiveConfig:
             "fit_margin_m",
             "view_lift_m",
             "recall_look_m",
+            "path_clearance_m",
+            "replan_ahead_m",
             "observe_footprint_m",
         ):
             value = getattr(self, name)
@@ -199,7 +209,13 @@ class PrimitiveConfig:
             raise AnchorValueError(
                 f"PrimitiveConfig.look_overlap must be in [0, 1), got {self.look_overlap!r}"
             )
-        for name in ("look_headings", "confirm_frames", "frontier_min_size", "max_viewpoints"):
+        for name in (
+            "look_headings",
+            "confirm_frames",
+            "frontier_min_size",
+            "max_viewpoints",
+            "max_path_segments",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise AnchorValueError(f"PrimitiveConfig.{name} must be an int >= 1, got {value!r}")

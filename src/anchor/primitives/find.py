@@ -43,8 +43,9 @@ from anchor.primitives.context import (
 from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.world.anchors import ObjectAnchor
+from anchor.world.occupancy import OccupancyGrid
 
-__all__ = ["ObjFind", "drive_along_grid_path", "path_via"]
+__all__ = ["ObjFind", "clear_goal", "drive_along_grid_path", "occupied_within", "path_via"]
 
 _REGULARISER_M = 0.5
 
@@ -81,30 +82,143 @@ def drive_along_grid_path(
 ) -> PrimitiveResult | None:
     """Drive the base from ``start`` to ``goal`` along the occupancy grid's shortest path.
 
-    The path (footprint-inflated, unknown cells allowed) becomes the ``via`` waypoints and is
-    recorded as ``info["path_xy"]``. The base drives straight to ``goal`` when there is no grid,
-    no path, or ``goal`` is no farther than ``plan_beyond_m`` [m] from ``start`` (``None``:
-    always plan).
+    A goal closer than the footprint radius + ``path_clearance_m`` to occupied cells is first
+    moved to the nearest point that is not (:func:`clear_goal`, within 0.6 m), as a navigation
+    stack's goal tolerance does. Paths keep ``path_clearance_m`` beyond the footprint radius from
+    occupied cells where they can (the bare radius otherwise) and may cross unknown cells; where
+    a path's footprint leaves known-free space more than ``replan_ahead_m`` ahead, the base
+    drives only to ``replan_ahead_m / 2`` short of that point, observes (the range scan sweeps
+    what was unknown), and plans again, up to ``max_path_segments`` times. The first path is
+    recorded as ``info["path_xy"]`` and the number of legs as ``info["path_segments"]``. The base
+    drives straight to ``goal`` when there is no grid, no path, or ``goal`` is no farther than
+    ``plan_beyond_m`` [m] from ``start`` (``None``: always plan).
 
     Returns:
         ``None`` on arrival, else the failed result of the base motion (carrying ``info``).
     """
-    via: tuple[Pose2, ...] = ()
+    cfg = world.config
+    grid = world.grid
+    if grid is not None:
+        goal = clear_goal(
+            grid, start, goal, world.model.footprint_radius_m + cfg.path_clearance_m, info
+        )
     far = plan_beyond_m is None or start.distance_to(goal) > plan_beyond_m
-    if world.grid is not None and far:
-        path = world.grid.shortest_path(
-            start.xy, goal.xy, world.model.footprint_radius_m, allow_unknown=True
-        )
-        if path.ok:
-            via = path_via(path.waypoints_xy)
-            info["path_xy"] = path.waypoints_xy.tolist()
-    deadline.check()
-    result = world.robot.navigate_to(goal, via=via, timeout_s=timeout_s)
-    if not result.ok:
-        return PrimitiveResult.failed(
-            motion_failure(result, action, arm=False, t=world.t_last), **info
-        )
+    radius = world.model.footprint_radius_m
+    here = start
+    for segment in range(cfg.max_path_segments):
+        via: tuple[Pose2, ...] = ()
+        leg_goal = goal
+        if grid is not None and far:
+            # a base standing close to furniture (where it grasped, say) is inside the
+            # obstacles' inflation: paths then start from the nearest traversable cell
+            origin = ObjFind.start_xy(world, here.xy)
+            path = grid.shortest_path(
+                origin, goal.xy, radius + cfg.path_clearance_m, allow_unknown=True
+            )
+            if not path.ok:
+                path = grid.shortest_path(origin, goal.xy, radius, allow_unknown=True)
+            if path.ok:
+                waypoints = path.waypoints_xy
+                if float(np.linalg.norm(origin - here.xy)) > 1e-9:
+                    waypoints = np.vstack([here.xy[None], waypoints])
+                if segment == 0:
+                    info["path_xy"] = waypoints.tolist()
+                cut = _replan_cut(grid, waypoints, radius, cfg.replan_ahead_m)
+                if cut is not None and segment + 1 < cfg.max_path_segments:
+                    d = waypoints[cut] - waypoints[cut - 1]
+                    leg_goal = Pose2(
+                        float(waypoints[cut, 0]),
+                        float(waypoints[cut, 1]),
+                        math.atan2(float(d[1]), float(d[0])),
+                    )
+                    waypoints = waypoints[: cut + 1]
+                via = path_via(waypoints)
+        deadline.check()
+        result = world.robot.navigate_to(leg_goal, via=via, timeout_s=timeout_s)
+        if not result.ok:
+            info["path_segments"] = segment + 1
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=False, t=world.t_last), **info
+            )
+        if leg_goal is goal:
+            info["path_segments"] = segment + 1
+            return None
+        world.perceive()
+        here = world.robot.pose()
+    info["path_segments"] = cfg.max_path_segments
     return None
+
+
+def _replan_cut(
+    grid: OccupancyGrid, waypoints_xy: FloatArray, radius_m: float, ahead_m: float
+) -> int | None:
+    """Index of the waypoint to stop at and re-plan from, or ``None`` to drive the whole path.
+
+    The path is cut ``ahead_m / 2`` before the first waypoint whose footprint is not known free,
+    when that waypoint lies more than ``ahead_m`` along the path (nearer unknown cells are ones
+    the sensors cannot see from here: drive on).
+    """
+    if waypoints_xy.shape[0] < 3:
+        return None
+    known = grid.footprint_free(waypoints_xy, radius_m)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(waypoints_xy, axis=0), axis=1))])
+    unknown = np.flatnonzero(~known[1:]) + 1
+    if unknown.size == 0 or s[unknown[0]] <= ahead_m:
+        return None
+    stop = s[unknown[0]] - 0.5 * ahead_m
+    cut = int(np.searchsorted(s, stop, side="right") - 1)
+    return cut if cut >= 1 else None
+
+
+def occupied_within(grid: OccupancyGrid, center_xy: FloatArray, radius_m: float) -> bool:
+    """Whether any occupied cell centre of ``grid`` lies within ``radius_m`` of ``center_xy``."""
+    occupied = np.argwhere(grid.occupied_mask())
+    if occupied.shape[0] == 0:
+        return False
+    centres = grid.cell_to_world(occupied)
+    return bool(np.any(np.linalg.norm(centres - np.asarray(center_xy)[None], axis=1) <= radius_m))
+
+
+def clear_goal(
+    grid: OccupancyGrid,
+    start: Pose2,
+    goal: Pose2,
+    radius_m: float,
+    info: dict[str, object],
+    tolerance_m: float = 0.6,
+) -> Pose2:
+    """``goal``, or the nearest point within ``tolerance_m`` [m] of it a path can end at.
+
+    A path can end in a cell no occupied cell is within ``radius_m`` of (unknown cells allowed:
+    :meth:`~anchor.world.OccupancyGrid.traversable`); among the nearest such cell centres the
+    one closest to ``start`` is taken. The heading is kept. When there is none the goal is
+    returned unchanged (the motion then reports what happens).
+    """
+    ok = grid.traversable(radius_m, allow_unknown=True)
+    cell = grid.world_to_cell(goal.xy[None])[0]
+    r, c = int(cell[0]), int(cell[1])
+    rows, cols = ok.shape
+    if 0 <= r < rows and 0 <= c < cols and ok[r, c]:
+        return goal
+    k = math.ceil(tolerance_m / grid.resolution_m)
+    r0, r1 = max(0, r - k), min(rows, r + k + 1)
+    c0, c1 = max(0, c - k), min(cols, c + k + 1)
+    if r0 >= r1 or c0 >= c1:
+        return goal
+    cells = np.argwhere(ok[r0:r1, c0:c1]) + np.array([r0, c0])
+    if cells.shape[0] == 0:
+        return goal
+    centres = grid.cell_to_world(cells)
+    d_goal = np.linalg.norm(centres - goal.xy[None], axis=1)
+    inside = d_goal <= tolerance_m
+    if not np.any(inside):
+        return goal
+    centres, d_goal = centres[inside], d_goal[inside]
+    d_start = np.linalg.norm(centres - start.xy[None], axis=1)
+    best = int(np.lexsort((d_start, np.round(d_goal, 6)))[0])
+    xy = centres[best]
+    info["goal_adjusted_m"] = round(float(d_goal[best]), 3)
+    return Pose2(float(xy[0]), float(xy[1]), goal.theta)
 
 
 class ObjFind(Primitive):
@@ -329,7 +443,10 @@ class ObjFind(Primitive):
         heading = math.atan2(float(goal_xy[1] - pose.y), float(goal_xy[0] - pose.x))
         if grid is not None:
             start = self.start_xy(world, pose.xy)
-            path = grid.shortest_path(start, goal_xy, world.model.footprint_radius_m)
+            radius = world.model.footprint_radius_m
+            path = grid.shortest_path(start, goal_xy, radius + self.config.path_clearance_m)
+            if not path.ok:
+                path = grid.shortest_path(start, goal_xy, radius)
             if path.ok and path.waypoints_xy.shape[0] >= 2:
                 waypoints = path.waypoints_xy
                 if float(np.linalg.norm(start - pose.xy)) > 1e-9:

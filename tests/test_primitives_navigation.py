@@ -1,0 +1,58 @@
+"""The shared navigation helpers: goal tolerance and driving in legs into unknown space."""
+
+import numpy as np
+import pytest
+
+from anchor.geometry import Pose2
+from anchor.primitives.find import _replan_cut, clear_goal
+from anchor.world.occupancy import OccupancyGrid
+
+
+def walled_grid():
+    """4 x 4 m, 5 cm cells, all free, with a wall along x = 3.0 m for y in [1, 3]."""
+    g = OccupancyGrid(0.05, (0.0, 0.0), (80, 80), grow=False)
+    g.mark_free_disc((2.0, 2.0), 3.0)
+    hits = np.column_stack([np.full(41, 3.02), np.linspace(1.0, 3.0, 41), np.full(41, 0.3)])
+    for _ in range(5):  # from confidently free (l_min) to occupied
+        g.update(np.array([1.0, 2.0, 0.3]), hits)
+    return g
+
+
+def test_clear_goal_moves_a_goal_out_of_the_inflation_to_the_nearest_clear_cell():
+    g = walled_grid()
+    assert g.is_occupied([[3.02, 2.0]]).all()
+    start = Pose2(1.0, 2.0, 0.0)
+    goal = Pose2(2.8, 2.0, 0.3)
+    info: dict[str, object] = {}
+    moved = clear_goal(g, start, goal, 0.4, info)
+    occupied = g.cell_to_world(np.argwhere(g.occupied_mask()))
+    clearance = float(np.min(np.linalg.norm(occupied - moved.xy[None], axis=1)))
+    assert clearance > 0.4
+    assert moved.theta == goal.theta
+    # the nearest such cell: about 0.2-0.3 m back from the wall side, not anywhere farther
+    assert 0.15 <= float(info["goal_adjusted_m"]) <= 0.35
+    assert abs(moved.y - 2.0) < 0.1
+    # a goal already clear is returned as it is
+    clear = Pose2(1.5, 2.0, 0.0)
+    assert clear_goal(g, start, clear, 0.4, {}) is clear
+
+
+def test_clear_goal_gives_up_beyond_its_tolerance():
+    g = walled_grid()
+    goal = Pose2(3.0, 2.0, 0.0)  # on the wall: nothing clear within 5 cm
+    assert clear_goal(g, Pose2(1.0, 2.0, 0.0), goal, 0.4, {}, tolerance_m=0.05) is goal
+
+
+def test_replan_cut_stops_short_of_unknown_space_far_ahead():
+    g = OccupancyGrid(0.05, (0.0, 0.0), (80, 80), grow=False)
+    g.mark_free_disc((1.0, 2.0), 1.0)  # known free: a disc of 1 m; the rest unknown
+    xs = np.arange(0.5, 3.51, 0.05)
+    waypoints = np.column_stack([xs, np.full(xs.size, 2.0)])
+    cut = _replan_cut(g, waypoints, 0.3, 1.0)
+    assert cut is not None
+    # the footprint first leaves known space near x = 1.7 (s ~ 1.2 m): stop 0.5 m before it
+    assert waypoints[cut, 0] == pytest.approx(1.2, abs=0.11)
+    # unknown space nearer than replan_ahead_m: drive the whole path
+    assert _replan_cut(g, waypoints, 0.3, 1.5) is None
+    # an all-known path is driven whole
+    assert _replan_cut(g, waypoints[:10], 0.3, 1.0) is None
