@@ -749,8 +749,16 @@ class AnchorAgent:
             near = pts[np.all(np.abs(pts - links.mean(axis=0)) <= 1.0, axis=1)]
             if near.shape[0] == 0:
                 return True
-            d = np.linalg.norm(links[:, None, :] - near[None, :, :], axis=2)
-            return bool(d.min() > 0.04)
+            # min over pairs of |link - obstacle| > 4 cm, by the operations linalg.norm uses
+            # (squares summed x, y, z in order; sqrt is monotonic, so one sqrt of the least sum)
+            # on (L, N) arrays instead of an (L, N, 3) one
+            dx = links[:, 0:1] - near[None, :, 0]
+            sq = dx * dx
+            dy = links[:, 1:2] - near[None, :, 1]
+            sq += dy * dy
+            dz = links[:, 2:3] - near[None, :, 2]
+            sq += dz * dz
+            return bool(math.sqrt(float(sq.min())) > 0.04)
 
         return clear
 
