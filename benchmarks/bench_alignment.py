@@ -8,7 +8,7 @@ float64 full-resolution objective F (the cloud cropped to the reach annulus, whi
 < 1e-5). Methods:
 
 * ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; stage 1
-  256 x 6 on the annulus crop merged into 0.3 m voxels / 0.1 m floor cells, 16 personal bests
+  256 x 6 on the annulus crop merged into 0.3 m voxels / 0.15 m floor cells, 16 personal bests
   re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud);
 * ``anchor64``: the same with the float64 kernel (shows what float32 buys);
 * ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` on F (float32 kernel, Cartesian box

@@ -105,7 +105,7 @@ class StageConfig:
 
 
 def _stage1_default() -> StageConfig:
-    return StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.1, patience=3)
+    return StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
 
 
 def _stage2_default() -> StageConfig:
