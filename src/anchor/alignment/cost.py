@@ -37,6 +37,15 @@ precomputed monomial features (coordinates relative to the target to avoid cance
 sigmoid is evaluated as ``(1 + tanh(z / 2)) / 2`` (several times faster than ``expit``). Points that
 cannot contribute more than ``crop_epsilon`` (1e-5) for any candidate in the search region are
 dropped beforehand, and the kernel runs in float32 or float64.
+
+The swarm path (``Objective.__call__`` and :meth:`Objective.evaluator`) is one fused kernel: the
+per-pose coefficients (both ellipsoids' tanh arguments, beta^2 rho^2, the reach arguments and
+w_a J_align) are polynomials of degree <= 2 in (cos theta, sin theta) and in the local chassis
+position, so one small float64 product of 36 pose monomials with a fixed map gives all of them
+(the map is derived exactly, once per ellipsoid, with a tiny polynomial algebra). J_chassis clips
+beta rho at beta (r_b + delta) + 80 so that ``exp`` never produces float32 subnormals (10-60x
+slower per element); that changes a point's term by < e^-80. :meth:`Objective.terms` keeps the
+plain per-term path the reference tests check.
 """
 
 from __future__ import annotations
