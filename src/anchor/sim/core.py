@@ -343,11 +343,12 @@ class HouseholdSim:
 
     def _step_base(self, h: float) -> bool:
         s = self.settings
-        if not (np.any(self._v_cmd != 0.0) or np.any(self._v_exec != 0.0)):
+        # ndarray.any() is the same test as np.any(x != 0.0) (NaN counts as non-zero in both)
+        if not (self._v_cmd.any() or self._v_exec.any()):
             return False
         noise = self._rng_base.standard_normal(3)
         target = self._v_cmd * (1.0 + s.base_speed_noise_frac * noise)
-        if np.any(self._v_cmd != 0.0):
+        if self._v_cmd.any():
             extra = self._rng_base.standard_normal(3)
             target[:2] += s.base_speed_noise_mps * extra[:2]
             target[2] += s.base_yaw_rate_noise_rps * extra[2]
@@ -357,7 +358,7 @@ class HouseholdSim:
         if norm > limit:
             dv *= limit / norm
         v = np.array([self._v_exec[0] + dv[0], self._v_exec[1] + dv[1], target[2]])
-        if np.all(self._v_cmd == 0.0) and np.linalg.norm(v[:2]) < 1e-3:
+        if not self._v_cmd.any() and np.linalg.norm(v[:2]) < 1e-3:
             v[:] = 0.0
         p = self.true_base_pose
         c, sn = math.cos(p.theta), math.sin(p.theta)
@@ -375,7 +376,7 @@ class HouseholdSim:
         self._base_fault = ""
         self._v_exec = v
         self.true_base_pose = new
-        return bool(np.any(v != 0.0))
+        return bool(v.any())
 
     def _step_arm(self, h: float) -> bool:
         if np.array_equal(self._q, self._q_cmd):
@@ -613,7 +614,7 @@ class SimBaseTransport(BaseTransport):
     def send_velocity(self, vx: float, vy: float, wz: float) -> None:
         """Command body velocities [m/s, m/s, rad/s]."""
         v = np.array([vx, vy, wz], dtype=np.float64)
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():
             raise AnchorValueError(f"velocity command must be finite, got {v}")
         self.sim._v_cmd = v
         self.sim._base_fault = ""
