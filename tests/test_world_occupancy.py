@@ -267,3 +267,21 @@ def test_flat_traversal_matches_the_cell_traversal(seed, on_grid_lines, inside):
     all_inside = bool(g._inside(g.world_to_cell(ends)).all())
     got = g._traverse_flat(o, ends, all_inside=all_inside)
     assert set((ref[:, 0] * 50 + ref[:, 1]).tolist()) == set(got.tolist())
+
+
+def test_rays_from_above_mark_without_clearing_what_they_pass_over():
+    """A camera above a table sees its top at the far side: the end cell is an obstacle, and
+    with clear_along_rays=False the crossed cells (the table's near half) are not cleared."""
+    g = OccupancyGrid(1.0, (0.0, 0.0), (1, 10), grow=False)
+    g.update([0.5, 0.5, 0.55], [[5.5, 0.5, 0.42]], clear_along_rays=False)
+    assert g.is_occupied([[5.5, 0.5]]).tolist() == [True]
+    assert g.is_unknown([[2.5, 0.5], [4.5, 0.5]]).all()
+    # a floor end point still clears its own cell
+    g.update(
+        [0.5, 0.5, 0.55], [[7.5, 0.5, 0.0]], obstacle_z_range_m=(0.05, 2.0), clear_along_rays=False
+    )
+    assert g.is_free([[7.5, 0.5]]).tolist() == [True]
+    assert g.is_unknown([[6.5, 0.5]]).all()
+    # the default clears the crossed cells
+    g.update([0.5, 0.5, 0.55], [[5.5, 0.5, 0.42]])
+    assert g.is_free([[2.5, 0.5], [4.5, 0.5]]).all()

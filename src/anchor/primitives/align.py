@@ -246,6 +246,7 @@ class Align(Primitive):
             timeout_s=self.config.nav_timeout_s,
             info=info,
             plan_beyond_m=0.5,
+            goal_tolerance=not self.use_refiner,
         )
         if drive_failure is not None:
             return drive_failure

@@ -160,6 +160,9 @@ class PrimitiveConfig:
     """place: safety clearance of the held object above the container's surface [m]."""
     lidar_max_range_m: float = 8.0
     """Occupancy update: rays are cut at this range [m]."""
+    lidar_clear_rise_m: float = 0.05
+    """Range-scan rays ending more than this above the sensor clear no cells [m] (they pass
+    over obstacles just below the sensor's height)."""
     obstacle_z_band_m: tuple[float, float] = (0.05, 2.0)
     """Occupancy update: scan and depth points in this height band are obstacles [m]."""
     cloud_voxel_m: float = 0.05
@@ -237,6 +240,7 @@ class PrimitiveConfig:
             "match_rotation_rad",
             "tilt_scale_rad",
             "lidar_max_range_m",
+            "lidar_clear_rise_m",
             "approach_view_m",
             "backoff_m",
             "finger_length_m",
@@ -522,12 +526,27 @@ class WorldModel:
         if self.grid is None:
             self.grid = OccupancyGrid(0.05, (pose.x - 5.0, pose.y - 5.0), (200, 200))
         if obs.scan_world.shape[0] > 0:
-            self.grid.update(
-                obs.scan_origin_world,
-                obs.scan_world,
-                max_range_m=cfg.lidar_max_range_m,
-                obstacle_z_range_m=cfg.obstacle_z_band_m,
+            # a ray that climbs above the sensor passes over what stands just below its height
+            # (a table top a few centimetres above a body-mounted lidar): it marks what it hits
+            # but clears nothing; level and descending rays clear the cells they cross
+            origin = np.asarray(obs.scan_origin_world, dtype=np.float64).reshape(-1)
+            climbing = (
+                obs.scan_world[:, 2] > origin[2] + cfg.lidar_clear_rise_m
+                if origin.shape[0] == 3
+                else np.zeros(obs.scan_world.shape[0], dtype=bool)
             )
+            for rays, clear in (
+                (obs.scan_world[~climbing], True),
+                (obs.scan_world[climbing], False),
+            ):
+                if rays.shape[0] > 0:
+                    self.grid.update(
+                        obs.scan_origin_world,
+                        rays,
+                        max_range_m=cfg.lidar_max_range_m,
+                        obstacle_z_range_m=cfg.obstacle_z_band_m,
+                        clear_along_rays=clear,
+                    )
         if cfg.cloud_voxel_m > 0 and obs.cloud_world.shape[0] > 0:
             cloud = voxel_downsample(obs.cloud_world, cfg.cloud_voxel_m)
             held = self.anchor_of(self.held) if self.held is not None else None
@@ -535,11 +554,14 @@ class WorldModel:
                 keep = ~held.aabb.contains(cloud)
                 cloud = cloud[keep]
             if cloud.shape[0] > 0:
+                # the wrist camera looks down over table tops: its rays mark obstacles and
+                # the floor they end on, but clearing along them would erase the tables below
                 self.grid.update(
                     obs.camera_pose.translation,
                     cloud,
                     max_range_m=float(self.model.camera.max_range_m),
                     obstacle_z_range_m=cfg.obstacle_z_band_m,
+                    clear_along_rays=False,
                 )
         self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
 

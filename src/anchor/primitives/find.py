@@ -79,12 +79,14 @@ def drive_along_grid_path(
     timeout_s: float,
     info: dict[str, object],
     plan_beyond_m: float | None = None,
+    goal_tolerance: bool = True,
 ) -> PrimitiveResult | None:
     """Drive the base from ``start`` to ``goal`` along the occupancy grid's shortest path.
 
     A goal closer than the footprint radius + ``path_clearance_m`` to occupied cells is first
     moved to the nearest point that is not (:func:`clear_goal`, within 0.6 m), as a navigation
-    stack's goal tolerance does. Paths keep ``path_clearance_m`` beyond the footprint radius from
+    stack's goal tolerance does (``goal_tolerance=False`` keeps the goal: a refined base pose
+    was chosen with its own footprint check, and moving it can take the target out of reach). Paths keep ``path_clearance_m`` beyond the footprint radius from
     occupied cells where they can (the bare radius otherwise) and may cross unknown cells; where
     a path's footprint leaves known-free space more than ``replan_ahead_m`` ahead, the base
     drives only to ``replan_ahead_m / 2`` short of that point, observes (the range scan sweeps
@@ -98,7 +100,7 @@ def drive_along_grid_path(
     """
     cfg = world.config
     grid = world.grid
-    if grid is not None:
+    if grid is not None and goal_tolerance:
         goal = clear_goal(
             grid, start, goal, world.model.footprint_radius_m + cfg.path_clearance_m, info
         )

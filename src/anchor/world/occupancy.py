@@ -273,6 +273,7 @@ class OccupancyGrid:
         *,
         max_range_m: float | None = None,
         obstacle_z_range_m: tuple[float, float] | None = None,
+        clear_along_rays: bool = True,
     ) -> None:
         """Integrate one scan: free evidence along each ray, occupied evidence at its end.
 
@@ -287,6 +288,10 @@ class OccupancyGrid:
             obstacle_z_range_m: ``(z_min, z_max)`` [m]: only end points in this height band are
                 obstacles; lower ones (the floor) end their ray with free evidence, higher ones
                 (ceiling, overhangs) are ignored. ``None``: every end point is an obstacle.
+            clear_along_rays: ``False`` gives no free evidence to the cells a ray crosses, only
+                to its non-obstacle end cell. For a sensor above the obstacles (a wrist camera
+                looking down over a table top), a ray's 2-D trace crosses cells whose
+                obstacles lie below the ray: clearing them would erase the table.
 
         Raises:
             AnchorValueError: Non-finite origin or points, or bad ranges. The grid is unchanged.
@@ -327,10 +332,9 @@ class OccupancyGrid:
         end_in = self._inside(ends)
         end_flat = ends[:, 0] * cols + ends[:, 1]
         # free: the crossed cells, plus end points that are not obstacles (floor, range-cut)
-        free_idx = [
-            self._traverse_flat(o_xy, end_xy, all_inside=bool(end_in.all())),
-            end_flat[~is_obstacle & end_in],
-        ]
+        free_idx = [end_flat[~is_obstacle & end_in]]
+        if clear_along_rays:
+            free_idx.append(self._traverse_flat(o_xy, end_xy, all_inside=bool(end_in.all())))
         free = np.zeros(rows * cols, dtype=bool)
         for idx in free_idx:
             free[idx] = True
