@@ -56,3 +56,50 @@ def test_replan_cut_stops_short_of_unknown_space_far_ahead():
     assert _replan_cut(g, waypoints, 0.3, 1.5) is None
     # an all-known path is driven whole
     assert _replan_cut(g, waypoints[:10], 0.3, 1.0) is None
+
+
+sim = pytest.importorskip("anchor.sim")
+
+
+def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
+    """Lab workbench orange (1.6, 5.21): with only a strip in front of the bench known free, the
+    sweep returns a pose on it whose footprint is free and which holds the target in the shell."""
+    import math
+
+    from anchor.agent import AnchorAgent
+    from anchor.alignment.refine import RefinementResult
+    from anchor.planning import TaskObject, TaskSpec
+    from anchor.predicates.evaluator import PredicateEvaluator
+    from anchor.predicates.state import Atom
+    from anchor.primitives import GuardedRobot, WorldModel
+
+    scenario = sim.load_scenario("lab")
+    start = Pose2(1.6, 4.3, math.pi / 2)
+    world_sim = sim.HouseholdSim(scenario.with_start(start), seed=0)
+    agent = AnchorAgent(world_sim.robot())
+    align = agent.build_primitives()["align"]
+    spec = TaskSpec(
+        (TaskObject("orange", "item", "orange"),), frozenset({Atom("found", ("orange",))})
+    )
+    world = WorldModel(GuardedRobot(world_sim.robot()), spec, PredicateEvaluator(shell=agent.shell))
+    world.perceive()
+    grid = OccupancyGrid(0.05, (0.0, 3.0), (60, 80), grow=False)
+    grid.mark_free_disc((1.6, 4.4), 0.7)  # free floor up to y = 5.1; the bench starts at 5.15
+    world.grid = grid
+    target = world.anchor_of("orange").centroid
+    obs = world.observation
+    refiner = align.refiner
+    result = refiner.refine(
+        target, np.array([0.0, 1.0, 0.0]), obs.cloud_world, start, occupancy=None, seed=0
+    )
+    assert isinstance(result, RefinementResult) and result.annulus is not None
+    found = align._sweep_free(
+        world, refiner, result, target, np.array([0.0, 1.0, 0.0]), obs.cloud_world, None
+    )
+    assert found is not None
+    pose, cost = found
+    assert bool(grid.footprint_free(pose.xy[None], world.model.footprint_radius_m)[0])
+    objective = refiner.build_objective(target, np.array([0.0, 1.0, 0.0]), obs.cloud_world)
+    d_out, d_in = objective.target_quadrics(pose.as_array()[None])
+    assert float(d_out[0]) <= 1.0 and float(d_in[0]) >= 1.0
+    assert math.isfinite(cost)

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from anchor.alignment.refine import BasePoseRefiner, RefinementStatus
+from anchor.alignment.refine import BasePoseRefiner, RefinementResult, RefinementStatus
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2
 from anchor.predicates.state import ROBOT
@@ -133,6 +133,12 @@ class Align(Primitive):
                 )
                 if result.feasible:
                     break
+        swept: tuple[Pose2, float] | None = None
+        if not result.feasible and world.grid is not None and result.annulus is not None:
+            swept = self._sweep_free(world, refiner, result, target, approach, cloud, target_pts)
+            if swept is not None:
+                info["free_sweep_pose"] = swept[0].as_array().tolist()
+                info["free_sweep_cost"] = swept[1]
         info |= {
             "refiner": refiners.index(refiner),
             "refined_pose": result.pose.as_array().tolist(),
@@ -140,6 +146,8 @@ class Align(Primitive):
             "refine_status": result.status.value,
             "refine_time_s": result.time_s,
         }
+        if swept is not None:
+            return swept[0], None, info
         if result.status is RefinementStatus.UNREACHABLE or not result.feasible:
             return (
                 None,
@@ -153,6 +161,57 @@ class Align(Primitive):
                 info,
             )
         return result.pose, None, info
+
+    def _sweep_free(
+        self,
+        world: WorldModel,
+        refiner: BasePoseRefiner,
+        result: RefinementResult,
+        target: FloatArray,
+        approach: FloatArray,
+        cloud: FloatArray,
+        target_pts: FloatArray | None,
+    ) -> tuple[Pose2, float] | None:
+        """The best pose on known-free floor when the swarm found no feasible one.
+
+        The swarm's occupancy penalty is a soft term; where known-free floor is a thin strip
+        (beside a table with unexplored space around it) it can settle elsewhere. This sweeps the
+        reach annulus on a lattice (5 cm in range, 5 degrees in bearing), keeps the positions
+        whose footprint is known free, tries nine headings across the annulus' heading range
+        at each, and scores them on the refiner's own objective and hard checks (target inside
+        the shell's outer and outside its inner ellipsoid, no obstacle point in the footprint).
+        """
+        grid = world.grid
+        ann = result.annulus
+        if grid is None or ann is None:
+            return None
+        radius = world.model.footprint_radius_m
+        r = np.arange(max(ann.r_min_m, radius), ann.r_max_m + 1e-9, 0.05)
+        if r.size == 0:
+            return None
+        phi = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+        rr, pp = np.meshgrid(r, phi, indexing="ij")
+        xy = target[None, :2] + np.stack(
+            [rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel())], axis=1
+        )
+        xy = xy[grid.footprint_free(xy, radius)]
+        if xy.shape[0] == 0:
+            return None
+        facing = np.arctan2(target[1] - xy[:, 1], target[0] - xy[:, 0])
+        if ann.psi_periodic:
+            psis = np.linspace(-math.pi, math.pi, 12, endpoint=False)
+        else:
+            psis = np.linspace(ann.psi_min_rad, ann.psi_max_rad, 9)
+        poses = np.concatenate([np.column_stack([xy, facing + psi]) for psi in psis], axis=0)
+        objective = refiner.build_objective(target, approach, cloud, target_points_world=target_pts)
+        costs = np.asarray(objective(poses), dtype=np.float64)
+        d_out, d_in = objective.target_quadrics(poses)
+        hits = objective.footprint_hits(poses)
+        ok = (np.asarray(d_out) <= 1.0) & (np.asarray(d_in) >= 1.0) & (np.asarray(hits) == 0)
+        if not np.any(ok):
+            return None
+        best = int(np.argmin(np.where(ok, costs, np.inf)))
+        return Pose2.from_array(poses[best]), float(costs[best])
 
     def _observe_footprint(
         self,
