@@ -171,6 +171,8 @@ class Align(Primitive):
         approach: FloatArray,
         cloud: FloatArray,
         target_pts: FloatArray | None,
+        *,
+        known_free: bool = True,
     ) -> tuple[Pose2, float] | None:
         """The best pose on known-free floor when the swarm found no feasible one.
 
@@ -180,6 +182,8 @@ class Align(Primitive):
         whose footprint is known free, tries nine headings across the annulus' heading range
         at each, and scores them on the refiner's own objective and hard checks (target inside
         the shell's outer and outside its inner ellipsoid, no obstacle point in the footprint).
+        With ``known_free=False`` positions only need no occupied cell within the footprint
+        (unknown floor allowed): a pose worth driving over to observe.
         """
         grid = world.grid
         ann = result.annulus
@@ -194,7 +198,20 @@ class Align(Primitive):
         xy = target[None, :2] + np.stack(
             [rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel())], axis=1
         )
-        xy = xy[grid.footprint_free(xy, radius)]
+        if known_free:
+            xy = xy[grid.footprint_free(xy, radius)]
+        else:
+            passable = grid.traversable(radius, allow_unknown=True)
+            cells = grid.world_to_cell(xy)
+            inside = (
+                (cells[:, 0] >= 0)
+                & (cells[:, 0] < passable.shape[0])
+                & (cells[:, 1] >= 0)
+                & (cells[:, 1] < passable.shape[1])
+            )
+            ok = np.zeros(xy.shape[0], dtype=bool)
+            ok[inside] = passable[cells[inside, 0], cells[inside, 1]]
+            xy = xy[ok]
         if xy.shape[0] == 0:
             return None
         facing = np.arctan2(target[1] - xy[:, 1], target[0] - xy[:, 0])
@@ -237,12 +254,18 @@ class Align(Primitive):
         probe = self.refiner.refine(
             target, approach, cloud, pose, target_points_world=target_pts, seed=self.rng
         )
-        if not probe.feasible:
-            return None
         radius = world.model.footprint_radius_m
-        if occupied_within(grid, probe.pose.xy, radius):
+        probe_pose: Pose2 | None = probe.pose if probe.feasible else None
+        if probe_pose is None or occupied_within(grid, probe_pose.xy, radius):
+            # the unconstrained optimum overlaps furniture: the best pose whose footprint is
+            # merely not occupied (unknown floor allowed) is the one worth observing
+            found = self._sweep_free(
+                world, self.refiner, probe, target, approach, cloud, target_pts, known_free=False
+            )
+            probe_pose = found[0] if found is not None else None
+        if probe_pose is None:
             return None
-        path = grid.shortest_path(pose.xy, probe.pose.xy, radius, allow_unknown=True)
+        path = grid.shortest_path(pose.xy, probe_pose.xy, radius, allow_unknown=True)
         if not path.ok:
             return None
         waypoints = path.waypoints_xy
@@ -250,14 +273,14 @@ class Align(Primitive):
         stop = waypoints.shape[0] - 1
         for k in range(1, waypoints.shape[0]):
             near = (
-                float(np.linalg.norm(waypoints[k] - probe.pose.xy))
+                float(np.linalg.norm(waypoints[k] - probe_pose.xy))
                 <= self.config.observe_footprint_m
             )
             if near or not free[k]:
                 stop = k if (near and free[k]) else max(k - 1, 0)
                 break
         xy = waypoints[stop]
-        d = probe.pose.xy - xy
+        d = probe_pose.xy - xy
         heading = (
             math.atan2(float(d[1]), float(d[0])) if float(np.linalg.norm(d)) > 1e-6 else pose.theta
         )
