@@ -95,18 +95,24 @@ class Align(Primitive):
         if cloud.shape[0] == 0:
             cloud = target_pts if target_pts is not None else target[None, :]
         refiners = [r for r in (self.refiner, self.fallback_refiner) if r is not None]
-        for refiner in refiners:
-            result = refiner.refine(
-                target,
-                approach,
-                cloud,
-                pose,
-                occupancy=world.grid,
-                target_points_world=target_pts,
-                seed=self.rng,
-            )
-            if result.feasible:
-                break
+
+        def refine_all(cloud: FloatArray, pose: Pose2) -> tuple[BasePoseRefiner, RefinementResult]:
+            """The first refiner's feasible result, else the last refiner's."""
+            for refiner in refiners:
+                result = refiner.refine(
+                    target,
+                    approach,
+                    cloud,
+                    pose,
+                    occupancy=world.grid,
+                    target_points_world=target_pts,
+                    seed=self.rng,
+                )
+                if result.feasible:
+                    break
+            return refiner, result
+
+        refiner, result = refine_all(cloud, pose)
         info: dict[str, object] = {}
         observed: list[list[float]] = []
         for _ in range(self.config.observe_footprint_attempts):
@@ -121,18 +127,7 @@ class Align(Primitive):
             obs = world.observation
             if obs is not None and obs.cloud_world.shape[0] > 0:
                 cloud = obs.cloud_world
-            for refiner in refiners:
-                result = refiner.refine(
-                    target,
-                    approach,
-                    cloud,
-                    pose,
-                    occupancy=world.grid,
-                    target_points_world=target_pts,
-                    seed=self.rng,
-                )
-                if result.feasible:
-                    break
+            refiner, result = refine_all(cloud, pose)
         swept: tuple[Pose2, float] | None = None
         if not result.feasible and world.grid is not None and result.annulus is not None:
             swept = self._sweep_free(world, refiner, result, target, approach, cloud, target_pts)
