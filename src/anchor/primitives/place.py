@@ -112,6 +112,7 @@ def choose_drop_pose(
     base_yaw = world.robot.pose().theta
     out = drop[:2] - T_world_armbase.translation[:2]
     heading = math.atan2(float(out[1]), float(out[0])) if np.linalg.norm(out) > 1e-6 else 0.0
+    candidates: list[tuple[Pose3, Pose3, float]] = []
     for pitch in config.drop_pitches_rad:
         R = (
             top_down_rotation(base_yaw)
@@ -125,8 +126,13 @@ def choose_drop_pose(
                 T_drop.rotation,
                 T_drop.translation + np.array([0.0, 0.0, config.pregrasp_offset_m]),
             )
-            if ik_check(T_pre) and ik_check(T_drop):
-                return T_pre, T_drop, float(pitch)
+            candidates.append((T_pre, T_drop, float(pitch)))
+    expect = getattr(ik_check, "expect", None)
+    if expect is not None:  # a batching IK check solves the candidates together
+        expect([T for T_pre, T_drop, _ in candidates for T in (T_pre, T_drop)])
+    for T_pre, T_drop, pitch in candidates:
+        if ik_check(T_pre) and ik_check(T_drop):
+            return T_pre, T_drop, pitch
     return None
 
 
