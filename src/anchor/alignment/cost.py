@@ -578,28 +578,15 @@ class Objective:
         dt = np.dtype(dtype)
         if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise AnchorValueError(f"dtype must be float32 or float64, got {dt}")
-        return Objective(
-            origin_world=self._origin,
-            target_local=self._target,
-            d_ee=self._d_ee,
-            outer=self._outer,
-            inner=self._inner,
-            footprint_radius_m=self.footprint_radius_m,
-            weights=self.weights,
-            alpha=self.alpha,
-            chassis_sharpness=self.chassis_sharpness,
-            reach_sharpness=self.reach_sharpness,
-            delta_m=self.delta_m,
-            shell_points_local=self._shell_pts,
-            shell_weights=self._shell_w,
-            chassis_points_local=self._chassis_pts,
-            chassis_weights=self._chassis_w,
-            normalizer=self.normalizer,
+        return self._variant(
+            self._shell_pts,
+            self._shell_w,
+            self._chassis_pts,
+            self._chassis_w,
             region=self.region,
             dtype=dt.type,
             stats=self.stats,
             features64=self._features64,
-            template=self,
         )
 
     def coarsened(
@@ -623,27 +610,14 @@ class Objective:
         )
         stats = dict(self.stats)
         stats["shell"], stats["chassis"] = int(sp.shape[0]), int(cp.shape[0])
-        return Objective(
-            origin_world=self._origin,
-            target_local=self._target,
-            d_ee=self._d_ee,
-            outer=self._outer,
-            inner=self._inner,
-            footprint_radius_m=self.footprint_radius_m,
-            weights=self.weights,
-            alpha=self.alpha,
-            chassis_sharpness=self.chassis_sharpness,
-            reach_sharpness=self.reach_sharpness,
-            delta_m=self.delta_m,
-            shell_points_local=np.ascontiguousarray(sp),
-            shell_weights=sw,
-            chassis_points_local=np.ascontiguousarray(cp),
-            chassis_weights=cw,
-            normalizer=self.normalizer,
+        return self._variant(
+            np.ascontiguousarray(sp),
+            sw,
+            np.ascontiguousarray(cp),
+            cw,
             region=self.region,
             dtype=self.dtype.type,
             stats=stats,
-            template=self,
         )
 
     def cropped(self, region: CropRegion, crop_epsilon: float = 1e-5) -> Objective:
@@ -670,6 +644,33 @@ class Objective:
         stats["shell"] = int(np.count_nonzero(shell_keep))
         stats["chassis"] = int(np.count_nonzero(chassis_keep))
         f64 = self._features64
+        return self._variant(
+            np.compress(shell_keep, self._shell_pts, axis=0),
+            np.compress(shell_keep, self._shell_w),
+            np.compress(chassis_keep, self._chassis_pts, axis=0),
+            np.compress(chassis_keep, self._chassis_w),
+            region=region,
+            dtype=self.dtype.type,
+            stats=stats,
+            features64=(
+                np.compress(shell_keep, f64[0], axis=1),
+                np.compress(chassis_keep, f64[1], axis=1),
+            ),
+        )
+
+    def _variant(
+        self,
+        shell_points_local: FloatArray,
+        shell_weights: FloatArray,
+        chassis_points_local: FloatArray,
+        chassis_weights: FloatArray,
+        *,
+        region: CropRegion | None,
+        dtype: type[np.floating[Any]],
+        stats: dict[str, int],
+        features64: tuple[FloatArray, FloatArray] | None = None,
+    ) -> Objective:
+        """This objective (same target, shell, weights, normaliser) on other point sets."""
         return Objective(
             origin_world=self._origin,
             target_local=self._target,
@@ -682,18 +683,15 @@ class Objective:
             chassis_sharpness=self.chassis_sharpness,
             reach_sharpness=self.reach_sharpness,
             delta_m=self.delta_m,
-            shell_points_local=np.compress(shell_keep, self._shell_pts, axis=0),
-            shell_weights=np.compress(shell_keep, self._shell_w),
-            chassis_points_local=np.compress(chassis_keep, self._chassis_pts, axis=0),
-            chassis_weights=np.compress(chassis_keep, self._chassis_w),
+            shell_points_local=shell_points_local,
+            shell_weights=shell_weights,
+            chassis_points_local=chassis_points_local,
+            chassis_weights=chassis_weights,
             normalizer=self.normalizer,
             region=region,
-            dtype=self.dtype.type,
+            dtype=dtype,
             stats=stats,
-            features64=(
-                np.compress(shell_keep, f64[0], axis=1),
-                np.compress(chassis_keep, f64[1], axis=1),
-            ),
+            features64=features64,
             template=self,
         )
 
