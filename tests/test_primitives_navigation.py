@@ -103,3 +103,13 @@ def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
     d_out, d_in = objective.target_quadrics(pose.as_array()[None])
     assert float(d_out[0]) <= 1.0 and float(d_in[0]) >= 1.0
     assert math.isfinite(cost)
+
+
+def test_traversable_at_matches_the_traversable_mask():
+    g = walled_grid()
+    pts = np.array([[1.5, 2.0], [2.8, 2.0], [3.02, 2.0], [50.0, 2.0]])
+    mask = g.traversable(0.4, allow_unknown=True)
+    cells = g.world_to_cell(pts[:3])
+    expected = [bool(mask[r, c]) for r, c in cells] + [False]  # outside the grid
+    assert g.traversable_at(pts, 0.4, allow_unknown=True).tolist() == expected
+    assert expected[:3] == [True, False, False]

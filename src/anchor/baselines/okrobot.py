@@ -1006,8 +1006,7 @@ class OKRobotPlace(Primitive):
         if arm_failure is not None:
             return arm_failure
         robot.open_gripper()
-        world.held = None
-        world.detach()
+        world.release()
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
         robot.home(timeout_s=cfg.arm_timeout_s)
         state = world.refresh(cfg.confirm_frames)

@@ -196,17 +196,7 @@ class Align(Primitive):
         if known_free:
             xy = xy[grid.footprint_free(xy, radius)]
         else:
-            passable = grid.traversable(radius, allow_unknown=True)
-            cells = grid.world_to_cell(xy)
-            inside = (
-                (cells[:, 0] >= 0)
-                & (cells[:, 0] < passable.shape[0])
-                & (cells[:, 1] >= 0)
-                & (cells[:, 1] < passable.shape[1])
-            )
-            ok = np.zeros(xy.shape[0], dtype=bool)
-            ok[inside] = passable[cells[inside, 0], cells[inside, 1]]
-            xy = xy[ok]
+            xy = xy[grid.traversable_at(xy, radius, allow_unknown=True)]
         if xy.shape[0] == 0:
             return None
         facing = np.arctan2(target[1] - xy[:, 1], target[0] - xy[:, 0])

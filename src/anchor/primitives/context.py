@@ -444,6 +444,14 @@ class WorldModel:
         """Stop carrying a held anchor with the hand (the grasp failed or the item was released)."""
         self._carry = None
 
+    def release(self) -> None:
+        """The hand no longer holds anything (released, slipped): no held item, no carried anchor.
+
+        The item's anchor stays where it was last carried to instead of following the hand.
+        """
+        self.held = None
+        self.detach()
+
     def _visibility(self, camera_pose: Pose3) -> Callable[[FloatArray], NDArray[np.bool_]]:
         """Which world points the wrist camera could see: its frustum minus the held item's shadow.
 
@@ -898,8 +906,7 @@ class Primitive(abc.ABC):
         th = world.evaluator.thresholds
         if reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m:
             return result
-        world.held = None
-        world.detach()
+        world.release()
         failure = Failure(
             FailureKind.SLIP,
             action,

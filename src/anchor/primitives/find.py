@@ -196,12 +196,12 @@ def clear_goal(
     one closest to ``start`` is taken. The heading is kept. When there is none the goal is
     returned unchanged (the motion then reports what happens).
     """
+    if bool(grid.traversable_at(goal.xy[None], radius_m, allow_unknown=True)[0]):
+        return goal
     ok = grid.traversable(radius_m, allow_unknown=True)
     cell = grid.world_to_cell(goal.xy[None])[0]
     r, c = int(cell[0]), int(cell[1])
     rows, cols = ok.shape
-    if 0 <= r < rows and 0 <= c < cols and ok[r, c]:
-        return goal
     k = math.ceil(tolerance_m / grid.resolution_m)
     r0, r1 = max(0, r - k), min(rows, r + k + 1)
     c0, c1 = max(0, c - k), min(cols, c + k + 1)

@@ -555,8 +555,7 @@ class Grasp(Primitive):
         (name,) = args
         cfg = self.config
         if world.held == name:
-            world.held = None
-            world.detach()
+            world.release()
         world.perceive()
         anchor = world.anchor_of(name)
         look = ""

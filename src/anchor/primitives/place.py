@@ -232,9 +232,7 @@ class Place(Primitive):
         # release is judged from where the item was let go, not from where the arm was stowed
         world.perceive()
         robot.open_gripper()
-        # released: the item's anchor stays where it was let go instead of following the hand
-        world.held = None
-        world.detach()
+        world.release()  # the item's anchor stays where it was let go
         robot.move_to(T_pre, timeout_s=cfg.arm_timeout_s)
         # re-anchor from above the container: from the stowed pose a low container's content is
         # often out of view, and from the pre-drop pose it can be nearer than the depth camera's

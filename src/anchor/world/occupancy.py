@@ -590,6 +590,15 @@ class OccupancyGrid:
             shape=(n, n),
         )
 
+    def traversable_at(
+        self, xy: ArrayLike, inflate_m: float, *, allow_unknown: bool = False
+    ) -> BoolArray:
+        """Whether each planar point ``(P, 2)`` [m] lies in a :meth:`traversable` cell, ``(P,)``.
+
+        Points outside the grid are not traversable.
+        """
+        return self._lookup(self.traversable(inflate_m, allow_unknown=allow_unknown), xy, False)
+
     def _passable_from(
         self, start_cell: IntArray, inflate_m: float, allow_unknown: bool
     ) -> BoolArray:
