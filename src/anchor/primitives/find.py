@@ -45,7 +45,14 @@ from anchor.recovery.failures import Failure, FailureKind
 from anchor.world.anchors import ObjectAnchor
 from anchor.world.occupancy import OccupancyGrid
 
-__all__ = ["ObjFind", "clear_goal", "drive_along_grid_path", "occupied_within", "path_via"]
+__all__ = [
+    "ObjFind",
+    "clear_goal",
+    "drive_along_grid_path",
+    "grid_path",
+    "occupied_within",
+    "path_via",
+]
 
 _REGULARISER_M = 0.5
 
@@ -111,18 +118,8 @@ def drive_along_grid_path(
         via: tuple[Pose2, ...] = ()
         leg_goal = goal
         if grid is not None and far:
-            # a base standing close to furniture (where it grasped, say) is inside the
-            # obstacles' inflation: paths then start from the nearest traversable cell
-            origin = ObjFind.start_xy(world, here.xy)
-            path = grid.shortest_path(
-                origin, goal.xy, radius + cfg.path_clearance_m, allow_unknown=True
-            )
-            if not path.ok:
-                path = grid.shortest_path(origin, goal.xy, radius, allow_unknown=True)
-            if path.ok:
-                waypoints = path.waypoints_xy
-                if float(np.linalg.norm(origin - here.xy)) > 1e-9:
-                    waypoints = np.vstack([here.xy[None], waypoints])
+            waypoints = grid_path(world, here.xy, goal.xy, allow_unknown=True)
+            if waypoints is not None:
                 if segment == 0:
                     info["path_xy"] = waypoints.tolist()
                 cut = _replan_cut(grid, waypoints, radius, cfg.replan_ahead_m)
@@ -149,6 +146,34 @@ def drive_along_grid_path(
         here = world.robot.pose()
     info["path_segments"] = cfg.max_path_segments
     return None
+
+
+def grid_path(
+    world: WorldModel, from_xy: FloatArray, goal_xy: FloatArray, *, allow_unknown: bool = False
+) -> FloatArray | None:
+    """Waypoints ``(K, 2)`` [m] of the grid path from ``from_xy`` to ``goal_xy``, or ``None``.
+
+    The path keeps ``path_clearance_m`` beyond the footprint radius from occupied cells when it
+    can, the bare radius otherwise. A base standing close to furniture (where it grasped, say) is
+    inside the obstacles' inflation: the path then starts from the nearest traversable cell
+    (:meth:`ObjFind.start_xy`) and ``from_xy`` is prepended as the first waypoint.
+    """
+    grid = world.grid
+    if grid is None:
+        return None
+    radius = world.model.footprint_radius_m
+    origin = ObjFind.start_xy(world, from_xy)
+    path = grid.shortest_path(
+        origin, goal_xy, radius + world.config.path_clearance_m, allow_unknown=allow_unknown
+    )
+    if not path.ok:
+        path = grid.shortest_path(origin, goal_xy, radius, allow_unknown=allow_unknown)
+    if not path.ok:
+        return None
+    waypoints = path.waypoints_xy
+    if float(np.linalg.norm(origin - from_xy)) > 1e-9:
+        waypoints = np.vstack([np.asarray(from_xy, dtype=np.float64)[None], waypoints])
+    return np.asarray(waypoints, dtype=np.float64)
 
 
 def _replan_cut(
@@ -444,15 +469,8 @@ class ObjFind(Primitive):
         path_xy = [[pose.x, pose.y], [float(goal_xy[0]), float(goal_xy[1])]]
         heading = math.atan2(float(goal_xy[1] - pose.y), float(goal_xy[0] - pose.x))
         if grid is not None:
-            start = self.start_xy(world, pose.xy)
-            radius = world.model.footprint_radius_m
-            path = grid.shortest_path(start, goal_xy, radius + self.config.path_clearance_m)
-            if not path.ok:
-                path = grid.shortest_path(start, goal_xy, radius)
-            if path.ok and path.waypoints_xy.shape[0] >= 2:
-                waypoints = path.waypoints_xy
-                if float(np.linalg.norm(start - pose.xy)) > 1e-9:
-                    waypoints = np.vstack([pose.xy[None], waypoints])
+            waypoints = grid_path(world, pose.xy, goal_xy)
+            if waypoints is not None:
                 via = path_via(waypoints)
                 path_xy = waypoints.tolist()
                 d = waypoints[-1] - waypoints[-2]
