@@ -197,6 +197,8 @@ class _ShellGeometry:
 
     matrix: FloatArray
     center: FloatArray
+    lambda_min: float
+    """Smallest eigenvalue of :attr:`matrix` (the crop bound of :func:`_crop_masks`)."""
 
 
 # ----------------------------------------------------------------------------- pose polynomials
@@ -436,22 +438,27 @@ class Objective:
         self._d_ee = d_ee
         self._outer = outer
         self._inner = inner
-        geoms = [outer] if inner is None else [outer, inner]
-        self._geom_centers = np.array([q.center for q in geoms])
-        self._geom_full = np.array([q.matrix for q in geoms])
-        E = self._geom_full
-        self._geom_k = np.stack(
-            [
-                0.5 * (E[:, 0, 0] + E[:, 1, 1]),
-                0.5 * (E[:, 0, 0] - E[:, 1, 1]),
-                E[:, 0, 1],
-                2.0 * E[:, 0, 2],
-                2.0 * E[:, 1, 2],
-                self._geom_centers[:, 0],
-                self._geom_centers[:, 1],
-                self._geom_centers[:, 2] - origin_world[2],
-            ]
-        )[:, :, None]
+        self._geom_full: FloatArray
+        self._geom_k: FloatArray
+        if template is not None:  # same shell and target: share the pose-only constants
+            self._geom_full = template._geom_full
+            self._geom_k = template._geom_k
+        else:
+            geoms = [outer] if inner is None else [outer, inner]
+            centers = np.array([q.center for q in geoms])
+            self._geom_full = E = np.array([q.matrix for q in geoms])
+            self._geom_k = np.stack(
+                [
+                    0.5 * (E[:, 0, 0] + E[:, 1, 1]),
+                    0.5 * (E[:, 0, 0] - E[:, 1, 1]),
+                    E[:, 0, 1],
+                    2.0 * E[:, 0, 2],
+                    2.0 * E[:, 1, 2],
+                    centers[:, 0],
+                    centers[:, 1],
+                    centers[:, 2] - origin_world[2],
+                ]
+            )[:, :, None]
         self.footprint_radius_m = footprint_radius_m
         """Footprint radius r_b [m]."""
         self.weights = weights
@@ -817,7 +824,12 @@ class Objective:
     def terms(self, X: ArrayLike) -> dict[str, FloatArray]:
         """Unweighted terms ``{"align", "shell", "chassis", "reach"}``, each ``(P,)`` float64."""
         x = self._poses(X)
-        coefs = self._coefficients(x)
+        return self._terms(x, self._coefficients(x))
+
+    def _terms(
+        self, x: FloatArray, coefs: tuple[FloatArray, FloatArray | None]
+    ) -> dict[str, FloatArray]:
+        """:meth:`terms` for validated poses and their :meth:`_coefficients`."""
         return {
             "align": self._align(x),
             "shell": self._shell(x, coefs),
@@ -982,7 +994,9 @@ class Objective:
 
     def footprint_hits(self, X: ArrayLike) -> NDArray[np.int64]:
         """Number of J_chassis points strictly inside the footprint disc r_b, ``(P,)``."""
-        x = self._poses(X)
+        return self._footprint_hits(self._poses(X))
+
+    def _footprint_hits(self, x: FloatArray) -> NDArray[np.int64]:
         if self._chassis_pts.shape[0] == 0:
             return np.zeros(x.shape[0], dtype=np.int64)
         dx = self._chassis_pts[None, :, 0] - (x[:, 0, None] - self._origin[0])
@@ -1005,17 +1019,28 @@ def moved_shell(shell: DualEllipsoidShell, T_base_armbase: Pose3) -> DualEllipso
     return moved
 
 
+_FRAME_CACHE: list[
+    tuple[DualEllipsoidShell, Pose3, tuple[_ShellGeometry, _ShellGeometry | None]]
+] = []
+
+
+def _geometry(ellipsoid: Any) -> _ShellGeometry:
+    matrix = np.array(ellipsoid.matrix)
+    return _ShellGeometry(matrix, np.array(ellipsoid.center), float(np.linalg.eigvalsh(matrix)[0]))
+
+
 def _chassis_frame_shell(
     shell: DualEllipsoidShell, T_base_armbase: Pose3
 ) -> tuple[_ShellGeometry, _ShellGeometry | None]:
+    """Both ellipsoids in the floor-level chassis frame, memoised by identity (immutable)."""
+    for s_, t_, geoms in _FRAME_CACHE:
+        if s_ is shell and t_ is T_base_armbase:
+            return geoms
     moved = moved_shell(shell, T_base_armbase)
-    outer = _ShellGeometry(np.array(moved.outer.matrix), np.array(moved.outer.center))
-    inner = (
-        None
-        if moved.inner is None
-        else _ShellGeometry(np.array(moved.inner.matrix), np.array(moved.inner.center))
-    )
-    return outer, inner
+    geoms = (_geometry(moved.outer), None if moved.inner is None else _geometry(moved.inner))
+    _FRAME_CACHE.insert(0, (shell, T_base_armbase, geoms))
+    del _FRAME_CACHE[8:]
+    return geoms
 
 
 def _vector3(name: str, value: ArrayLike) -> FloatArray:
@@ -1141,7 +1166,7 @@ def _crop_masks(
     log_eps = math.log(1.0 / crop_epsilon)
     # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
     # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
-    lam = float(np.linalg.eigvalsh(outer.matrix)[0])
+    lam = outer.lambda_min
     c_xy = float(np.hypot(outer.center[0], outer.center[1]))
     dx, dy = shell_local[:, 0] - cx, shell_local[:, 1] - cy
     rho_min = np.sqrt(dx * dx + dy * dy)

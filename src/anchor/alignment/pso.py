@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray
@@ -72,6 +72,26 @@ def _as_bounds(lower: ArrayLike, upper: ArrayLike) -> tuple[FloatArray, FloatArr
             f"bounds must be finite with lower < upper in every dimension, got {lo} and {hi}"
         )
     return lo, hi
+
+
+def _runs(periodic: NDArray[np.bool_]) -> list[tuple[int, int, bool]]:
+    """Maximal runs ``(start, stop, is_periodic)`` of equal entries of ``periodic``."""
+    runs: list[tuple[int, int, bool]] = []
+    start = 0
+    for k in range(1, periodic.size + 1):
+        if k == periodic.size or periodic[k] != periodic[start]:
+            runs.append((start, k, bool(periodic[start])))
+            start = k
+    return runs
+
+
+def _project_rows(x: FloatArray, lo: FloatArray, hi: FloatArray, wraps: bool) -> None:
+    """Rows of a transposed swarm into the box in place: periodic ones wrapped, others clipped."""
+    if wraps:
+        x[...] = lo + np.mod(x - lo, hi - lo)
+    else:
+        np.maximum(x, lo, out=x)
+        np.minimum(x, hi, out=x)
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,7 +150,8 @@ class ParticleSwarm:
         """Minimise ``f`` over the box ``[lower, upper]``.
 
         Args:
-            f: Batched cost ``(P, d) -> (P,)``; NaN costs count as +inf.
+            f: Batched cost ``(P, d) -> (P,)``; NaN costs count as +inf. Its argument is a
+                read-only-by-contract view of the swarm (Fortran-ordered): do not modify or keep it.
             lower: Lower bounds ``(d,)``.
             upper: Upper bounds ``(d,)``; a periodic dimension has period ``upper - lower``.
             periodic_dims: Indices of dimensions that wrap around (angles).
@@ -156,33 +177,42 @@ class ParticleSwarm:
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         span = hi - lo
         p = self.particles
-        x = lo + rng.random((p, d)) * span
+        x0 = lo + rng.random((p, d)) * span
         if init is not None:
-            x0 = np.asarray(init, dtype=np.float64)
-            if x0.ndim == 1:
-                x0 = x0.reshape(1, -1)
-            if x0.ndim != 2 or x0.shape[1] != d or x0.shape[0] > p:
+            seeds = np.asarray(init, dtype=np.float64)
+            if seeds.ndim == 1:
+                seeds = seeds.reshape(1, -1)
+            if seeds.ndim != 2 or seeds.shape[1] != d or seeds.shape[0] > p:
                 raise AnchorValueError(
-                    f"init must have shape (K, {d}) with K <= particles={p}, got {x0.shape}"
+                    f"init must have shape (K, {d}) with K <= particles={p}, got {seeds.shape}"
                 )
-            if not np.all(np.isfinite(x0)):
+            if not np.all(np.isfinite(seeds)):
                 raise AnchorValueError("init positions must be finite")
-            x[: x0.shape[0]] = x0
-        has_periodic = bool(np.any(periodic))
-        x = self._project(x, lo, hi, periodic)
-        v = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
-        vmax = self.velocity_clamp * span
+            x0[: seeds.shape[0]] = seeds
+        v0 = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
         # All iterations' uniform draws at once, pre-scaled by c1 and c2 (one generator call).
-        draws = rng.random((self.iterations, 2, p, d))
-        draws[:, 0] *= self.cognitive
-        draws[:, 1] *= self.social
+        draws0 = rng.random((self.iterations, 2, p, d))
+        draws0[:, 0] *= self.cognitive
+        draws0[:, 1] *= self.social
 
-        cost = self._evaluate(f, x)
+        # The swarm is kept transposed, (d, P): every update is a few row operations P long with
+        # per-dimension constants as (d, 1) columns, and periodic and bounded dimensions are
+        # handled on their own rows only. ``f`` sees the (P, d) transpose (a view).
+        runs = _runs(periodic)
+        x = np.ascontiguousarray(x0.T)
+        for a, b, wraps in runs:
+            _project_rows(x[a:b], lo[a:b, None], hi[a:b, None], wraps)
+        v = np.ascontiguousarray(v0.T)
+        draws = np.ascontiguousarray(draws0.transpose(0, 1, 3, 2))
+        vmax = (self.velocity_clamp * span)[:, None]
+        neg_vmax = -vmax
+
+        cost = self._evaluate(f, x.T)
         evaluations = p
         pbest_x = x.copy()
         pbest_c = cost.copy()
         g = int(np.argmin(pbest_c))
-        gbest_x = pbest_x[g].copy()
+        gbest_x = pbest_x[:, g].copy()
         gbest_c = float(pbest_c[g])
         initial_best = gbest_c
         history = [gbest_c]
@@ -190,67 +220,71 @@ class ParticleSwarm:
         stale = 0
         it = 0
 
-        # Per-dimension constants broadcast to the swarm's shape once: same-shape operands let
-        # numpy run each update as one flat loop instead of P loops of length d.
-        def full(row: FloatArray) -> FloatArray:
-            return np.ascontiguousarray(np.broadcast_to(row, (p, d)))
-
-        period = full(np.where(periodic, span, 0.0))  # 0 for bounded ones: no wrapping
-        inv_period = full(np.where(periodic, 1.0 / span, 0.0))
-        lo_b = full(np.where(periodic, -np.inf, lo))  # bounded dimensions only
-        hi_b = full(np.where(periodic, np.inf, hi))
-        lo_full = full(lo)
-        vmax_full = full(vmax)
-        neg_vmax = -vmax_full
-        gbest_full = np.empty((p, d))
-        tmp = np.empty((p, d))
-        viol = np.empty((p, d), dtype=bool)
+        to_p = np.empty((d, p))
+        to_g = np.empty((d, p))
+        tmp = np.empty((d, p))
+        viol = np.empty((d, p), dtype=bool)
         better = np.empty(p, dtype=bool)
+        # Row views per run of periodic / bounded dimensions, made once.
+        wrap_rows = []
+        for a, b, wraps in runs:
+            if wraps:
+                period = span[a:b, None]
+                rows = (to_p[a:b], to_g[a:b], tmp[a:b], x[a:b], lo[a:b, None], period)
+                wrap_rows.append((*rows, 1.0 / period))
+        clip_rows = [
+            (x[a:b], v[a:b], viol[a:b], tmp[a:b], lo[a:b, None], hi[a:b, None])
+            for a, b, wraps in runs
+            if not wraps
+        ]
+        gbest_col = gbest_x[:, None]
         for it in range(1, self.iterations + 1):
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
-            to_p = pbest_x - x
-            gbest_full[...] = gbest_x
-            to_g = gbest_full - x
-            if has_periodic:  # shortest way around periodic dimensions
-                np.multiply(to_p, inv_period, out=tmp)
-                np.round(tmp, out=tmp)
-                tmp *= period
-                to_p -= tmp
-                np.multiply(to_g, inv_period, out=tmp)
-                np.round(tmp, out=tmp)
-                tmp *= period
-                to_g -= tmp
+            np.subtract(pbest_x, x, out=to_p)
+            np.subtract(gbest_col, x, out=to_g)
+            for tp, tg, tm, _, _, period, inv_period in wrap_rows:
+                # Shortest way around: d - period round(d / period).
+                np.multiply(tp, inv_period, out=tm)
+                np.rint(tm, out=tm)
+                tm *= period
+                tp -= tm
+                np.multiply(tg, inv_period, out=tm)
+                np.rint(tm, out=tm)
+                tm *= period
+                tg -= tm
             v *= w
             np.multiply(draws[it - 1, 0], to_p, out=tmp)
             v += tmp
             np.multiply(draws[it - 1, 1], to_g, out=tmp)
             v += tmp
-            np.minimum(v, vmax_full, out=v)
+            np.minimum(v, vmax, out=v)
             np.maximum(v, neg_vmax, out=v)
-            x = x + v
+            x += v
             # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
-            np.less(x, lo_b, out=viol)
-            viol |= x > hi_b
-            np.putmask(v, viol, 0.0)
-            np.maximum(x, lo_b, out=x)
-            np.minimum(x, hi_b, out=x)
-            if has_periodic:  # wrap into [lo, hi): x - period floor((x - lo) / period)
-                np.subtract(x, lo_full, out=tmp)
-                tmp *= inv_period
-                np.floor(tmp, out=tmp)
-                tmp *= period
-                x -= tmp
-            cost = self._evaluate(f, x)
+            for xb, vb, vi, _, lob, hib in clip_rows:
+                np.less(xb, lob, out=vi)
+                vi |= xb > hib
+                np.putmask(vb, vi, 0.0)
+                np.maximum(xb, lob, out=xb)
+                np.minimum(xb, hib, out=xb)
+            for _, _, tm, xp, lop, period, inv_period in wrap_rows:
+                # Into [lo, hi): x - period floor((x - lo) / period).
+                np.subtract(xp, lop, out=tm)
+                tm *= inv_period
+                np.floor(tm, out=tm)
+                tm *= period
+                xp -= tm
+            cost = self._evaluate(f, x.T)
             evaluations += p
             np.less(cost, pbest_c, out=better)
-            np.copyto(pbest_x, x, where=better[:, None])
+            np.copyto(pbest_x, x, where=better)
             np.copyto(pbest_c, cost, where=better)
             g = int(np.argmin(pbest_c))
             previous = gbest_c
             if pbest_c[g] < gbest_c:
                 gbest_c = float(pbest_c[g])
-                gbest_x = pbest_x[g].copy()
+                gbest_col[:, 0] = pbest_x[:, g]
             history.append(gbest_c)
             if previous - gbest_c > self.tolerance * max(abs(previous), 1e-12):
                 stale = 0
@@ -267,17 +301,9 @@ class ParticleSwarm:
             history=np.asarray(history),
             stop_reason=stop,
             initial_best_cost=initial_best,
-            personal_best_x=pbest_x,
+            personal_best_x=np.ascontiguousarray(pbest_x.T),
             personal_best_cost=pbest_c,
         )
-
-    @staticmethod
-    def _project(x: FloatArray, lo: FloatArray, hi: FloatArray, periodic: np.ndarray) -> FloatArray:
-        out = np.clip(x, lo, hi)
-        if np.any(periodic):
-            wrapped = lo + np.mod(x - lo, hi - lo)
-            out = np.where(periodic, wrapped, out)
-        return np.asarray(out, dtype=np.float64)
 
     @staticmethod
     def _evaluate(f: BatchedCost, x: FloatArray) -> FloatArray:

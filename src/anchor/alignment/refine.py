@@ -584,13 +584,13 @@ class BasePoseRefiner:
         # whenever stage 2 saw a feasible pose); more candidates only if the float64 checks
         # disagree.
         cands = res2.x[None, :]
-        costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
+        costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
         n_scored = 1
         if not ok[0]:
             order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
             cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
             cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
-            costs, d_out, d_in, hits, free, ok = self._score(exact, cands, occupancy)
+            costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
             n_scored += int(cands.shape[0])
         if not np.any(ok):
             # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
@@ -601,10 +601,13 @@ class BasePoseRefiner:
             n_scored += int(more.shape[0])
             if np.any(scored[5]):
                 exact, cands = wide, more
-                costs, d_out, d_in, hits, free, ok = scored
+                costs, d_out, d_in, hits, free, ok, coefs = scored
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
-        terms = {k: float(v[0]) for k, v in exact.terms(x[None, :]).items()}
+        # The common case, the stage-2 best alone, reuses its quadric coefficients.
+        one = cands.shape[0] == 1
+        raw_terms = exact._terms(cands, coefs) if one else exact.terms(x[None, :])
+        terms = {k: float(v[0]) for k, v in raw_terms.items()}
         reasons: list[str] = []
         if not d_out[pick] <= 1.0:
             reasons.append(
@@ -639,17 +642,31 @@ class BasePoseRefiner:
     def _score(
         self, exact: Objective, cands: FloatArray, occupancy: FootprintOccupancy | None
     ) -> tuple[
-        FloatArray, FloatArray, FloatArray, NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]
+        FloatArray,
+        FloatArray,
+        FloatArray,
+        NDArray[np.int64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        tuple[FloatArray, FloatArray | None],
     ]:
-        """Cost and hard checks of candidate poses: (cost, d_out, d_in, hits, free, feasible)."""
-        costs = exact(cands)
-        d_out, d_in = exact.target_quadrics(cands)
-        hits = exact.footprint_hits(cands)
-        free = np.ones(cands.shape[0], dtype=bool)
+        """Cost and hard checks of candidate poses: (cost, d_out, d_in, hits, free, feasible).
+
+        The same values as ``exact(cands)``, ``exact.target_quadrics(cands)`` and
+        ``exact.footprint_hits(cands)``, validating the poses and computing their quadric
+        coefficients once (also returned, for :meth:`Objective._terms`).
+        """
+        x = exact._poses(cands)
+        costs = exact._fused(x)
+        coefs = exact._coefficients(x)
+        d_out, d_in_or_none = exact._target_quadrics(coefs)
+        d_in = np.full(x.shape[0], np.inf) if d_in_or_none is None else d_in_or_none
+        hits = exact._footprint_hits(x)
+        free = np.ones(x.shape[0], dtype=bool)
         if occupancy is not None:
-            free = self._free(occupancy, cands, self.footprint_radius_m)
+            free = self._free(occupancy, x, self.footprint_radius_m)
         ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0) & free
-        return costs, d_out, d_in, hits, free, ok
+        return costs, d_out, d_in, hits, free, ok, coefs
 
     @staticmethod
     def _stage1_init(
