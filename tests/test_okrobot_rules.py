@@ -250,11 +250,54 @@ def test_grasp_ranking_keeps_mask_and_penalises_angle() -> None:
 
 def test_place_point_uses_near_half_top() -> None:
     pts = [(1.0, -0.1, 0.3), (1.0, 0.1, 0.3), (1.2, -0.1, 0.5), (1.2, 0.1, 0.5)]
-    assert okrobot_place_point(pts, (0.0, 0.0)) == pytest.approx([1.1, 0.0, 0.4])
-    # Seen from the other side, the tall wall is the near half.
-    assert okrobot_place_point(pts, (3.0, 0.0)) == pytest.approx([1.1, 0.0, 0.6])
+    # median over the four distinct 1 cm cells (their centres), top of the near part + 0.1 m
+    assert okrobot_place_point(pts, (0.0, 0.0)) == pytest.approx([1.105, 0.005, 0.4])
+    # Seen from the other side, the tall wall is the near part.
+    assert okrobot_place_point(pts, (3.0, 0.0)) == pytest.approx([1.105, 0.005, 0.6])
     with pytest.raises(AnchorValueError, match="empty"):
         okrobot_place_point(np.zeros((0, 3)), (0.0, 0.0))
+    with pytest.raises(AnchorValueError, match="cell_m"):
+        okrobot_place_point(pts, (0.0, 0.0), cell_m=0.0)
+
+
+def test_place_point_median_ignores_point_density() -> None:
+    # A box 0.3 m deep seen from x = 0: its near wall (x = 1.0) returns 40x more points per cell
+    # than the floor inside; the median over distinct cells still lands mid-box, the plain
+    # median of the points would sit on the near wall.
+    ys = np.linspace(-0.095, 0.095, 20)
+    wall = [(1.0, y, z) for y in ys for z in np.linspace(0.0, 0.12, 40)]
+    floor = [(x, y, 0.02) for x in np.linspace(1.005, 1.295, 30) for y in ys]
+    pts = np.array(wall + floor)
+    assert float(np.median(pts[:, 0])) < 1.01
+    px, py, pz = okrobot_place_point(pts, (0.0, 0.0))
+    assert px == pytest.approx(1.15, abs=0.01) and py == pytest.approx(0.0, abs=0.01)
+    assert pz == pytest.approx(0.12 + 0.1)
+    # points off to the side of the line of sight do not set the height
+    pole = np.array([[1.05, 0.5, 0.9]])
+    assert okrobot_place_point(np.vstack([pts, pole]), (0.0, 0.0))[2] == pytest.approx(0.22)
+
+
+def test_obstacle_cells_leave_out_the_robot_and_its_load() -> None:
+    from anchor.baselines.okrobot import obstacle_cells
+    from anchor.geometry import AABB
+
+    pts = np.array(
+        [
+            (2.05, 0.05, 0.5),  # obstacle: 2 m away, in the band
+            (0.25, 0.0, 0.5),  # on the robot (within its 0.35 m footprint)
+            (0.62, 0.0, 0.45),  # the held item, carried in front
+            (3.05, 1.05, 0.01),  # floor, below the band
+            (3.05, 1.05, 2.0),  # above the band
+        ]
+    )
+    held = AABB(np.array([0.55, -0.05, 0.4]), np.array([0.65, 0.05, 0.5]))
+    kw = {"footprint_radius_m": 0.35, "z_band_m": (0.05, 1.5), "cell_m": 0.1}
+    cells = obstacle_cells(pts, (0.0, 0.0), held_aabb=held, **kw)
+    assert cells.tolist() == [[0, 20]]
+    # without the held box the item is an obstacle; away from the robot its body point is too
+    assert obstacle_cells(pts, (0.0, 0.0), **kw).tolist() == [[0, 6], [0, 20]]
+    assert obstacle_cells(pts, (-1.0, 0.0), **kw).tolist() == [[0, 2], [0, 6], [0, 20]]
+    assert obstacle_cells(np.zeros((0, 3)), (0.0, 0.0), **kw).shape == (0, 2)
 
 
 def test_adapter_from_occupancy_grid() -> None:

@@ -8,8 +8,8 @@ description, not copied.
   occupancy array of :data:`FREE` / :data:`OCCUPIED` / :data:`UNKNOWN` cells.
 * :func:`okrobot_grasp_ranking` — proposals whose centre projects into the target mask, rescored
   ``score - 0.1 * angle**4``.
-* :func:`okrobot_place_point` — the median of the receptacle's points at the top height of its
-  near half plus 0.1 m.
+* :func:`okrobot_place_point` — the median of the receptacle's distinct 1 cm floor cells at the top
+  height of its near part plus 0.1 m.
 * :class:`OKRobotBaseline` — the open-loop pipeline built on them and on the agent's perception,
   world model and exploration (one grasp attempt, no base refinement, no recovery).
 """
@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from anchor.errors import AnchorValueError
-from anchor.geometry import FloatArray, Pose2, Pose3, as_points
+from anchor.geometry import AABB, FloatArray, Pose2, Pose3, as_points
 from anchor.interfaces import Robot
 from anchor.primitives.context import (
     Deadline,
@@ -75,6 +75,7 @@ __all__ = [
     "OKRobotWorld",
     "OccupancyArray",
     "look_pose",
+    "obstacle_cells",
     "occupancy_array_from_grid",
     "okrobot_endpoint",
     "okrobot_grasp_ranking",
@@ -461,30 +462,54 @@ def okrobot_grasp_ranking(
 
 
 def okrobot_place_point(
-    receptacle_points_world: ArrayLike, robot_xy: ArrayLike, *, clearance_m: float = 0.1
+    receptacle_points_world: ArrayLike,
+    robot_xy: ArrayLike,
+    *,
+    clearance_m: float = 0.1,
+    cell_m: float = 0.01,
+    lateral_m: float = 0.1,
 ) -> FloatArray:
-    """OK-Robot's place point: the receptacle's median, above the top of its near half.
+    """OK-Robot's place point: the receptacle's floor-plane median, above its near part's top.
 
-    (x, y) is the median of the receptacle's points; z is the top height of the half of the
-    points nearer the robot, plus ``clearance_m``.
+    As in OK-Robot's manipulation code, the median is taken over the distinct ``cell_m`` floor
+    cells the points occupy (each cell once, so the dense face nearest the camera does not pull
+    it towards the viewer), each coordinate separately. The height is the top of the points
+    within ``lateral_m`` of the median across the line of sight from the robot and no farther
+    along it than the median, plus ``clearance_m``.
 
     Args:
         receptacle_points_world: Segmented receptacle points ``(N, 3)`` [m], N >= 1.
-        robot_xy: The robot's (x, y) [m]; "near" is planar distance to it.
+        robot_xy: The robot's (x, y) [m]; the line of sight runs from it to the median.
         clearance_m: Release height above the top [m] (OK-Robot: 0.1).
+        cell_m: Floor cell of the median [m] (OK-Robot: 1 cm).
+        lateral_m: Half-width of the band across the line of sight [m] (OK-Robot: 0.1).
 
     Returns:
         The release point ``(3,)`` in the world frame [m].
 
     Raises:
-        AnchorValueError: Empty or non-finite points, or a non-finite robot position.
+        AnchorValueError: Empty or non-finite points, a non-finite robot position, or a
+            non-positive cell.
     """
     pts = as_points(receptacle_points_world, "receptacle_points_world", allow_empty=False)
     rx, ry = _xy(robot_xy, "robot_xy")
-    dist = np.hypot(pts[:, 0] - rx, pts[:, 1] - ry)
-    near = dist <= np.median(dist)
+    if not (math.isfinite(cell_m) and cell_m > 0.0):
+        raise AnchorValueError(f"cell_m must be a positive length [m], got {cell_m!r}")
+    cells = np.unique(np.floor(pts[:, :2] / cell_m).astype(np.int64), axis=0)
+    mx, my = (np.median(cells, axis=0) + 0.5) * cell_m
+    sight = np.array([mx - rx, my - ry])
+    n = float(np.linalg.norm(sight))
+    u = sight / n if n > 1e-9 else np.array([1.0, 0.0])
+    rel = pts[:, :2] - np.array([mx, my])
+    along = rel @ u
+    across = rel @ np.array([-u[1], u[0]])
+    near = (along <= 1e-9) & (np.abs(across) <= lateral_m + 1e-9)
+    if not near.any():
+        near = along <= 1e-9
+    if not near.any():
+        near = np.ones(len(pts), dtype=bool)
     top = float(pts[near, 2].max())
-    return np.array([float(np.median(pts[:, 0])), float(np.median(pts[:, 1])), top + clearance_m])
+    return np.array([float(mx), float(my), top + clearance_m])
 
 
 def occupancy_array_from_grid(grid: OccupancyGrid, resolution_m: float = 0.1) -> OccupancyArray:
@@ -590,13 +615,52 @@ class OKRobotConfig:
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
-    """Release height above the top of the receptacle's near half [m]."""
+    """Release height above the top of the receptacle's near part [m] (:func:`okrobot_place_point`)."""
     find_timeout_s: float = 600.0
     """Budget of each ``obj_find`` [s] (same as the agent's)."""
     step_timeout_s: float = 120.0
     """Budget of each navigate / grasp / place step [s]."""
     seed: int = 0
     """Episode seed (recorded in the episode id)."""
+
+
+def obstacle_cells(
+    points_world: ArrayLike,
+    robot_xy: ArrayLike,
+    *,
+    footprint_radius_m: float,
+    z_band_m: tuple[float, float],
+    cell_m: float,
+    held_aabb: AABB | None = None,
+) -> NDArray[np.int64]:
+    """The distinct (row, col) cells about the world origin that one observation marks occupied.
+
+    A point in the height band is an obstacle unless it lies on the robot: within
+    ``footprint_radius_m`` of its position (the agent's grid frees that disc too) or inside the
+    held item's box (the item in the hand is seen wherever it is carried).
+
+    Args:
+        points_world: ``(N, 3)`` depth and lidar points [m].
+        robot_xy: The robot's (x, y) when they were observed [m].
+        footprint_radius_m: Radius of the robot's footprint disc [m].
+        z_band_m: ``(z_min, z_max)`` of obstacle points [m].
+        cell_m: Cell edge [m].
+        held_aabb: World box of the held item, if any.
+
+    Returns:
+        ``(M, 2)`` int64 (row, col) = floor((y, x) / cell_m), sorted and unique.
+    """
+    pts = as_points(points_world, "points_world")
+    rx, ry = _xy(robot_xy, "robot_xy")
+    lo, hi = z_band_m
+    keep = (pts[:, 2] >= lo) & (pts[:, 2] <= hi)
+    keep &= np.hypot(pts[:, 0] - rx, pts[:, 1] - ry) > footprint_radius_m
+    if held_aabb is not None:
+        keep &= ~held_aabb.contains(pts)
+    pts = pts[keep]
+    if len(pts) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.unique(np.floor(pts[:, [1, 0]] / cell_m).astype(np.int64), axis=0)
 
 
 class OKRobotWorld(WorldModel):
@@ -625,12 +689,16 @@ class OKRobotWorld(WorldModel):
         anchors = super().perceive()
         obs = self.observation
         if obs is not None:
-            lo, hi = self.okrobot.obstacle_z_band_m
-            pts = np.concatenate([obs.cloud_world, obs.scan_world], axis=0)
-            pts = pts[(pts[:, 2] >= lo) & (pts[:, 2] <= hi)]
-            if len(pts):
-                ij = np.floor(pts[:, [1, 0]] / self.okrobot.cell_m).astype(np.int64)
-                self.obstacle_cells.update(map(tuple, np.unique(ij, axis=0).tolist()))
+            held = self.anchor_of(self.held) if self.held is not None else None
+            ij = obstacle_cells(
+                np.concatenate([obs.cloud_world, obs.scan_world], axis=0),
+                self.robot.pose().xy,
+                footprint_radius_m=self.model.footprint_radius_m,
+                z_band_m=self.okrobot.obstacle_z_band_m,
+                cell_m=self.okrobot.cell_m,
+                held_aabb=None if held is None else held.aabb,
+            )
+            self.obstacle_cells.update(map(tuple, ij.tolist()))
         return anchors
 
     def obstacle_points(self) -> FloatArray:
