@@ -320,16 +320,48 @@ def _monomials6(rows3: FloatArray) -> FloatArray:
     return out
 
 
-def _pose_products(trig3: FloatArray, pos3: FloatArray) -> FloatArray:
+def _pose_products(trig3: FloatArray, pos3: FloatArray, work: _Work | None = None) -> FloatArray:
     """``(36, P)`` products of ``trig3 = [1, c, s]`` and ``pos3 = [1, bx, by]`` monomials.
 
     Both ``(3, P)``; row order as in :func:`_expansion`. Particles run along the last axis so
-    every numpy inner loop is P long (a (P, 6, 6) layout is several times slower).
+    every numpy inner loop is P long (a (P, 6, 6) layout is several times slower). With
+    ``work``, ``trig3`` and ``pos3`` must be its rows ``trig6[:3]`` and ``pos6[:3]``; the
+    products are written into its buffers (same values).
     """
     n = trig3.shape[1]
-    t = _monomials6(trig3)
-    q = _monomials6(pos3)
-    return np.multiply(t[:, None, :], q[None, :, :]).reshape(36, n)
+    if work is None:
+        t = _monomials6(trig3)
+        q = _monomials6(pos3)
+        return np.multiply(t[:, None, :], q[None, :, :]).reshape(36, n)
+    t, q = work.trig6, work.pos6
+    for m in (t, q):
+        np.multiply(m[1], m[1], out=m[3])
+        np.multiply(m[1], m[2], out=m[4])
+        np.multiply(m[2], m[2], out=m[5])
+    np.multiply(t[:, None, :], q[None, :, :], out=work.products)
+    return work.products.reshape(36, n)
+
+
+class _Work:
+    """Work buffers of one evaluator for one swarm size P (reused across calls)."""
+
+    __slots__ = ("chassis", "pos6", "products", "shell", "shell_coef", "trig6")
+
+    def __init__(self, p: int, g: int, n_shell: int, n_chassis: int, dtype: np.dtype[Any]):
+        self.trig6 = np.empty((6, p))
+        """Heading monomials ``[1, c, s, c^2, c s, s^2]``; row 0 stays 1."""
+        self.pos6 = np.empty((6, p))
+        """Position monomials ``[1, bx, by, bx^2, bx by, by^2]``; row 0 stays 1."""
+        self.trig6[0] = 1.0
+        self.pos6[0] = 1.0
+        self.products = np.empty((6, 6, p))
+        """The 36 pose products (:func:`_pose_products`)."""
+        self.shell_coef = np.empty((g * p, 10), dtype=dtype)
+        """Per-pose monomial coefficients of the tanh arguments, outer rows then inner rows."""
+        self.shell = np.empty((g * p, n_shell), dtype=dtype) if n_shell else None
+        """Pose x J_shell point values."""
+        self.chassis = np.empty((p, n_chassis), dtype=dtype) if n_chassis else None
+        """Pose x J_chassis point values."""
 
 
 def _quadric_polys(matrix: ArrayLike, center_xyz: ArrayLike, origin_z: float) -> list[_Poly]:
@@ -872,23 +904,16 @@ class Objective:
             raise AnchorValueError(
                 f"infeasible_cost must be finite and >= 0, got {infeasible_cost}"
             )
-        buffers: dict[int, tuple[NDArray[Any] | None, NDArray[Any] | None]] = {}
+        buffers: dict[int, _Work] = {}
         n_s, n_c, g = self._shell_feat.shape[1], self._chassis_feat.shape[1], self._n_geom
         origin_xy = self._origin[:2].copy()
 
         def cost(X: FloatArray) -> FloatArray:
             p = X.shape[0]
-            buf = buffers.get(p)
-            if buf is None:
-                buf = (
-                    np.empty((g * p, n_s), dtype=self.dtype) if n_s else None,
-                    np.empty((p, n_c), dtype=self.dtype) if n_c else None,
-                )
-                buffers[p] = buf
-            trig3 = np.empty((3, p))
-            pos3 = np.empty((3, p))
-            trig3[0] = 1.0
-            pos3[0] = 1.0
+            work = buffers.get(p)
+            if work is None:
+                work = buffers[p] = _Work(p, g, n_s, n_c, self.dtype)
+            trig3, pos3 = work.trig6[:3], work.pos6[:3]
             if polar:
                 r, phi = X[:, 0], X[:, 1]
                 np.cos(phi, out=pos3[1])
@@ -902,7 +927,9 @@ class Objective:
                 np.cos(X[:, 2], out=trig3[1])
                 np.sin(X[:, 2], out=trig3[2])
                 np.subtract(X[:, :2].T, origin_xy[:, None], out=pos3[1:])
-            return self._fused_local(trig3, pos3, buf[0], buf[1], infeasible_cost)
+            return self._fused_local(
+                trig3, pos3, work.shell, work.chassis, infeasible_cost, work=work
+            )
 
         return cost
 
@@ -923,16 +950,18 @@ class Objective:
         shell_buf: NDArray[Any] | None = None,
         chassis_buf: NDArray[Any] | None = None,
         infeasible_cost: float = 0.0,
+        work: _Work | None = None,
     ) -> FloatArray:
         """J ``(P,)`` from ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]``, ``(3, P)``.
 
         ``(bx, by)`` is the chassis origin relative to the target (the local origin).
         One small float64 product gives every per-pose coefficient; then J_shell is one product,
         tanh, +1, product and dot, and J_chassis one product, clip, sqrt, subtract, exp, log1p
-        and dot, in the kernel dtype, into the optional work buffers.
+        and dot, in the kernel dtype, into the optional work buffers (``work``: an evaluator's
+        buffers for this P, ``trig3`` and ``pos3`` being its rows).
         """
         p = trig3.shape[1]
-        coef = self._fused_map_t @ _pose_products(trig3, pos3)  # (K, P)
+        coef = self._fused_map_t @ _pose_products(trig3, pos3, work)  # (K, P)
         w_a, w_s, w_c, _ = self.weights
         kr, g = self._k_reach, self._n_geom
         # softplus of the two reach arguments in one ufunc call (a (2, P) array: call overhead
@@ -949,7 +978,8 @@ class Objective:
         dt = self.dtype
         n_s = self._shell_feat.shape[1]
         if w_s != 0.0 and n_s:
-            sc = np.empty((g * p, 10), dtype=dt)  # outer rows, then inner rows
+            # Outer rows, then inner rows.
+            sc = np.empty((g * p, 10), dtype=dt) if work is None else work.shell_coef
             sc[:p] = coef[:10].T
             if g == 2:
                 sc[p:] = coef[10:20].T

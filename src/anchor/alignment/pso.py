@@ -67,7 +67,8 @@ def _as_bounds(lower: ArrayLike, upper: ArrayLike) -> tuple[FloatArray, FloatArr
         raise AnchorValueError(
             f"lower and upper bounds must be non-empty with equal shapes, got {lo.shape}, {hi.shape}"
         )
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(hi <= lo):
+    bounds = list(zip(lo.tolist(), hi.tolist(), strict=True))
+    if not all(math.isfinite(a) and math.isfinite(b) and a < b for a, b in bounds):
         raise AnchorValueError(
             f"bounds must be finite with lower < upper in every dimension, got {lo} and {hi}"
         )
@@ -209,10 +210,15 @@ class ParticleSwarm:
 
         cost = self._evaluate(f, x.T)
         evaluations = p
-        pbest_x = x.copy()
+        # attract[0] holds the personal bests, attract[1] the global best broadcast over the
+        # swarm: one subtraction gives both attraction vectors.
+        attract = np.empty((2, d, p))
+        pbest_x = attract[0]
+        pbest_x[...] = x
         pbest_c = cost.copy()
         g = int(np.argmin(pbest_c))
         gbest_x = pbest_x[:, g].copy()
+        attract[1] = gbest_x[:, None]
         gbest_c = float(pbest_c[g])
         initial_best = gbest_c
         history = [gbest_c]
@@ -220,9 +226,8 @@ class ParticleSwarm:
         stale = 0
         it = 0
 
-        to_p = np.empty((d, p))
-        to_g = np.empty((d, p))
-        tmp = np.empty((d, p))
+        dirs = np.empty((2, d, p))
+        tmp = np.empty((2, d, p))
         viol = np.empty((d, p), dtype=bool)
         better = np.empty(p, dtype=bool)
         # Row views per run of periodic / bounded dimensions, made once.
@@ -230,39 +235,32 @@ class ParticleSwarm:
         for a, b, wraps in runs:
             if wraps:
                 period = span[a:b, None]
-                rows = (to_p[a:b], to_g[a:b], tmp[a:b], x[a:b], lo[a:b, None], period)
+                rows = (dirs[:, a:b], tmp[:, a:b], tmp[0, a:b], x[a:b], lo[a:b, None], period)
                 wrap_rows.append((*rows, 1.0 / period))
         clip_rows = [
-            (x[a:b], v[a:b], viol[a:b], tmp[a:b], lo[a:b, None], hi[a:b, None])
+            (x[a:b], v[a:b], viol[a:b], lo[a:b, None], hi[a:b, None])
             for a, b, wraps in runs
             if not wraps
         ]
-        gbest_col = gbest_x[:, None]
         for it in range(1, self.iterations + 1):
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
-            np.subtract(pbest_x, x, out=to_p)
-            np.subtract(gbest_col, x, out=to_g)
-            for tp, tg, tm, _, _, period, inv_period in wrap_rows:
+            np.subtract(attract, x, out=dirs)  # (pbest - x, gbest - x)
+            for dv, tv, _, _, _, period, inv_period in wrap_rows:
                 # Shortest way around: d - period round(d / period).
-                np.multiply(tp, inv_period, out=tm)
-                np.rint(tm, out=tm)
-                tm *= period
-                tp -= tm
-                np.multiply(tg, inv_period, out=tm)
-                np.rint(tm, out=tm)
-                tm *= period
-                tg -= tm
+                np.multiply(dv, inv_period, out=tv)
+                np.rint(tv, out=tv)
+                tv *= period
+                dv -= tv
             v *= w
-            np.multiply(draws[it - 1, 0], to_p, out=tmp)
-            v += tmp
-            np.multiply(draws[it - 1, 1], to_g, out=tmp)
-            v += tmp
+            np.multiply(draws[it - 1], dirs, out=tmp)  # (c1 r1, c2 r2) * dirs
+            v += tmp[0]
+            v += tmp[1]
             np.minimum(v, vmax, out=v)
             np.maximum(v, neg_vmax, out=v)
             x += v
             # Bounded dimensions: clip and kill the outward velocity; periodic ones wrap.
-            for xb, vb, vi, _, lob, hib in clip_rows:
+            for xb, vb, vi, lob, hib in clip_rows:
                 np.less(xb, lob, out=vi)
                 vi |= xb > hib
                 np.putmask(vb, vi, 0.0)
@@ -284,7 +282,8 @@ class ParticleSwarm:
             previous = gbest_c
             if pbest_c[g] < gbest_c:
                 gbest_c = float(pbest_c[g])
-                gbest_col[:, 0] = pbest_x[:, g]
+                gbest_x = pbest_x[:, g].copy()
+                attract[1] = gbest_x[:, None]
             history.append(gbest_c)
             if previous - gbest_c > self.tolerance * max(abs(previous), 1e-12):
                 stale = 0

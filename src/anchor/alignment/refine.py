@@ -314,6 +314,22 @@ class RefinementResult:
     """The stage-1 search region (``None`` when unreachable)."""
 
 
+_CIRCLES: dict[int, FloatArray] = {}
+
+
+def _unit_circle(samples: int) -> FloatArray:
+    """``(2, samples)`` rows (cos phi, sin phi) at ``samples`` even angles from 0 (cached)."""
+    circle = _CIRCLES.get(samples)
+    if circle is None:
+        phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+        circle = np.stack([np.cos(phi), np.sin(phi)])
+        circle.flags.writeable = False
+        if len(_CIRCLES) > 16:
+            _CIRCLES.clear()
+        _CIRCLES[samples] = circle
+    return circle
+
+
 def reach_annulus(
     shell: DualEllipsoidShell, T_base_armbase: Pose3, target_height_m: float, samples: int = 720
 ) -> ReachAnnulus | None:
@@ -332,9 +348,8 @@ def reach_annulus(
         return None
     q0 = c[:2] - w * A_inv_e
     lam, V = np.linalg.eigh(A / k)
-    phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
     # Boundary points as two contiguous rows (x, y).
-    bx, by = q0[:, None] + V @ (np.stack([np.cos(phi), np.sin(phi)]) / np.sqrt(lam)[:, None])
+    bx, by = q0[:, None] + V @ (_unit_circle(samples) / np.sqrt(lam)[:, None])
     radii = np.sqrt(bx * bx + by * by)
     pad = 0.01
     r_max = float(radii.max()) * 1.001 + pad
@@ -705,7 +720,8 @@ class BasePoseRefiner:
             seeds.append(polar0.tolist())
         if seeds:
             init[: len(seeds)] = np.asarray(seeds)[:particles]
-        init = np.clip(init, lo, hi)
+        np.maximum(init, lo, out=init)  # = np.clip(init, lo, hi)
+        np.minimum(init, hi, out=init)
         return init
 
     @staticmethod
