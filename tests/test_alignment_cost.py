@@ -327,6 +327,23 @@ def test_weighted_voxels_match_a_dict_reference(voxel):
         assert gw == pytest.approx(rw, rel=1e-12)
 
 
+@pytest.mark.parametrize("voxel", [0.3, 0.05, 1e-4, 1e-7])
+def test_planar_voxels_equal_voxels_of_the_flattened_points(voxel):
+    # The floor-cell merge of J_chassis points is exactly the voxel merge with z set to 0.
+    from anchor.alignment.cost import _weighted_voxels
+
+    rng = np.random.default_rng(11)
+    pts = rng.uniform([-1.0, -1.5, 0.0], [2.0, 1.5, 1.2], (1500, 3))
+    w = rng.uniform(0.5, 2.0, 1500)
+    flat = pts.copy()
+    flat[:, 2] = 0.0
+    out, ww = _weighted_voxels(pts, w, voxel, planar=True)
+    ref, rw = _weighted_voxels(flat, w, voxel)
+    np.testing.assert_array_equal(out, ref)
+    np.testing.assert_array_equal(ww, rw)
+    assert np.all(out[:, 2] == 0.0)
+
+
 @settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_evaluators_match_the_term_path_in_float64(seed):

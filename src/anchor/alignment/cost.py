@@ -124,24 +124,30 @@ def _chassis_features(points_local: FloatArray, dtype: Any = np.float64) -> Floa
 
 
 def _weighted_voxels(
-    points: FloatArray, weights: FloatArray, voxel_m: float
+    points: FloatArray, weights: FloatArray, voxel_m: float, planar: bool = False
 ) -> tuple[FloatArray, FloatArray]:
     """Weighted voxel centroids: one point per occupied voxel carrying the summed weight.
 
     Voxels come out in increasing order of their linear key (one sort, then segment sums).
+    ``planar``: merge in floor-plane cells instead (the points' z ignored, the centroids at
+    z = 0), the same as voxels of the points with z set to 0. Weights must be > 0.
     """
     w_in = np.asarray(weights, dtype=np.float64)
     if points.shape[0] == 0:
+        if planar:
+            points = points.copy()
+            points[:, 2] = 0.0
         return points, w_in
+    rows = 2 if planar else 3
     # Column-major copy: numpy's axis-0 reductions of an (N, 3) array are ~30x slower.
-    cols = np.ascontiguousarray(points.T)
+    cols = np.ascontiguousarray(points[:, :rows].T)
     q = cols * (1.0 / voxel_m)
     q -= np.floor(q.min(axis=1))[:, None]
     idx = q.astype(np.int64)  # q >= 0: truncation is floor
     dims = [int(v) + 1 for v in idx.max(axis=1)]
-    n_keys = dims[0] * dims[1] * dims[2]  # Python ints: no overflow
+    n_keys = math.prod(dims)  # Python ints: no overflow
     if n_keys >= 2**62:  # keys would overflow int64: sort the voxel indices lexicographically
-        order = np.lexsort((idx[2], idx[1], idx[0]))
+        order = np.lexsort(idx[::-1])
         srt = np.take(idx, order, axis=1)
         change = np.any(srt[:, 1:] != srt[:, :-1], axis=0)
         start = np.flatnonzero(np.concatenate(([True], change)))
@@ -149,26 +155,32 @@ def _weighted_voxels(
         w = np.add.reduceat(wp, start)
         sums = np.add.reduceat(np.take(cols, order, axis=1) * wp, start, axis=1)
         sums /= w
-        return np.ascontiguousarray(sums.T), w
-    keys = (idx[0] * dims[1] + idx[1]) * dims[2] + idx[2]
-    if n_keys <= 4 * keys.size + 4096:
-        # Few possible voxels: sum by key directly (no sort), keep the occupied ones.
-        w_all = np.bincount(keys, weights=w_in, minlength=n_keys)
-        occupied = np.flatnonzero(np.bincount(keys, minlength=n_keys))
-        w = np.asarray(w_all.take(occupied), dtype=np.float64)
-        out = np.empty((occupied.size, 3))
-        for axis in range(3):
-            sums = np.bincount(keys, weights=cols[axis] * w_in, minlength=n_keys)
-            out[:, axis] = sums.take(occupied) / w
-        return out, w
-    order = np.argsort(keys)
-    k = keys.take(order)
-    start = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
-    wp = w_in.take(order)
-    w = np.add.reduceat(wp, start)
-    sums = np.add.reduceat(np.take(cols, order, axis=1) * wp, start, axis=1)
-    sums /= w
-    return np.ascontiguousarray(sums.T), w
+    else:
+        keys = idx[0] * dims[1] + idx[1]
+        if not planar:
+            keys *= dims[2]
+            keys += idx[2]
+        if n_keys <= 4 * keys.size + 4096:
+            # Few possible voxels: sum by key directly (no sort), keep the occupied ones (the
+            # weights are > 0, so a voxel is occupied exactly when its weight sum is).
+            w_all = np.bincount(keys, weights=w_in, minlength=n_keys)
+            occupied = np.flatnonzero(w_all)
+            w = np.asarray(w_all.take(occupied), dtype=np.float64)
+            out = np.zeros((occupied.size, 3))
+            for axis in range(rows):
+                sums = np.bincount(keys, weights=cols[axis] * w_in, minlength=n_keys)
+                out[:, axis] = sums.take(occupied) / w
+            return out, w
+        order = np.argsort(keys)
+        k = keys.take(order)
+        start = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
+        wp = w_in.take(order)
+        w = np.add.reduceat(wp, start)
+        sums = np.add.reduceat(np.take(cols, order, axis=1) * wp, start, axis=1)
+        sums /= w
+    out = np.zeros((w.size, 3))
+    out[:, :rows] = sums.T
+    return out, w
 
 
 def _merge_points(
@@ -182,10 +194,10 @@ def _merge_points(
     """The coarse point sets: J_shell points in voxels, J_chassis points in floor cells."""
     if voxel_m is not None:
         shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_m)
-    if chassis_pixel_m is not None:
-        flat = chassis_local.copy()
-        flat[:, 2] = 0.0  # J_chassis ignores height: merge on the floor plane
-        chassis_local, chassis_w = _weighted_voxels(flat, chassis_w, chassis_pixel_m)
+    if chassis_pixel_m is not None:  # J_chassis ignores height: merge on the floor plane
+        chassis_local, chassis_w = _weighted_voxels(
+            chassis_local, chassis_w, chassis_pixel_m, planar=True
+        )
     elif voxel_m is not None:
         chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_m)
     return shell_local, shell_w, chassis_local, chassis_w
@@ -1120,7 +1132,7 @@ def prepare_cloud(
         config = RefinerConfig()
     target = _vector3("target_world", target_world)
     approach = _vector3("approach_world", approach_world)
-    norm = float(np.linalg.norm(approach))
+    norm = math.sqrt(float(approach @ approach))  # = np.linalg.norm, without its wrapper
     if norm <= 1e-12:
         raise AnchorValueError(
             f"approach_world must be a non-zero direction, got {approach.tolist()}"
@@ -1131,7 +1143,8 @@ def prepare_cloud(
     # per-row einsum/hypot are several times slower in numpy.
     above_floor = cloud[:, 2] >= config.ground_clearance_m
     local = np.compress(above_floor, cloud, axis=0)
-    local -= target
+    for k in range(3):  # column by column: a (3,) broadcast over (N, 3) runs N loops of 3
+        local[:, k] -= target[k]
     lx, ly, lz = local[:, 0], local[:, 1], local[:, 2]
     horiz_d2 = lx * lx + ly * ly
     if target_points_world is not None:
@@ -1279,7 +1292,7 @@ def build_objective(
         raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {dt}")
     target = prepared.target_world
     horiz = prepared.approach_world[:2]
-    h = float(np.linalg.norm(horiz))
+    h = math.sqrt(float(horiz @ horiz))
     d_ee = horiz / h if h > 1e-6 else None
     shell_local = prepared.shell_local
     chassis_local = prepared.chassis_local

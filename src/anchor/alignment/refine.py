@@ -330,6 +330,28 @@ def _unit_circle(samples: int) -> FloatArray:
     return circle
 
 
+_SLICE_CACHE: list[tuple[Any, tuple[FloatArray, FloatArray, FloatArray, float, float]]] = []
+
+
+def _slice_constants(
+    outer: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """Height-independent parts of :func:`reach_annulus`, memoised by ellipsoid identity.
+
+    For one (immutable) chassis-frame ellipsoid: ``(A, c, A^-1 e, E_zz, e . A^-1 e)``.
+    """
+    for key, consts in _SLICE_CACHE:
+        if key is outer:
+            return consts
+    E, c = outer.matrix, outer.center
+    A, e = E[:2, :2], E[:2, 2]
+    A_inv_e = np.linalg.solve(A, e)
+    consts = (A, c, A_inv_e, E[2, 2], float(e @ A_inv_e))
+    _SLICE_CACHE.insert(0, (outer, consts))
+    del _SLICE_CACHE[8:]
+    return consts
+
+
 def reach_annulus(
     shell: DualEllipsoidShell, T_base_armbase: Pose3, target_height_m: float, samples: int = 720
 ) -> ReachAnnulus | None:
@@ -338,12 +360,9 @@ def reach_annulus(
     Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
     and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
     """
-    moved = moved_shell(shell, T_base_armbase).outer
-    E, c = moved.matrix, moved.center
-    A, e = E[:2, :2], E[:2, 2]
+    A, c, A_inv_e, E22, eAe = _slice_constants(moved_shell(shell, T_base_armbase).outer)
     w = float(target_height_m) - float(c[2])
-    A_inv_e = np.linalg.solve(A, e)
-    k = 1.0 - E[2, 2] * w * w + w * w * float(e @ A_inv_e)
+    k = 1.0 - E22 * w * w + w * w * eAe
     if k <= 0.0:
         return None
     q0 = c[:2] - w * A_inv_e
