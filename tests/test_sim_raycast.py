@@ -140,3 +140,26 @@ def test_primitive_set_returns_nearest_owner_and_occlusion_free_counts():
     # a cone that excludes everything culls all shapes
     away = ps.cast(np.zeros(3), dirs[2:], 10.0, cone=(np.array([-1.0, 0.0, 0.0]), 0.1))
     assert away.owner.tolist() == [-1]
+
+
+def test_repeated_cast_reuses_hits_until_the_scene_or_rays_change():
+    ps = PrimitiveSet()
+    ps.add_box(1, np.array([2.0, 0.0, 0.0]), 0.0, np.array([0.2, 2.0, 2.0]))
+    ps.add_sphere(2, np.array([1.0, 0.0, 0.0]), 0.2)
+    dirs = np.array([[1.0, 0.0, 0.0], [1.0, 0.3, 0.0]])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    first = ps.cast(np.zeros(3), dirs, 10.0)
+    assert first.owner.tolist() == [2, 1]
+    assert ps.cast(np.zeros(3), dirs.copy(), 10.0) is first  # same rays, same scene
+    assert not first.distance_m.flags.writeable  # shared results are read-only
+    # other rays, origin or range are cast anew
+    assert ps.cast(np.zeros(3), dirs[::-1].copy(), 10.0).owner.tolist() == [1, 2]
+    assert ps.cast(np.array([0.0, 0.0, 5.0]), dirs, 10.0).owner.tolist() == [-1, -1]
+    assert ps.cast(np.zeros(3), dirs, 0.5).owner.tolist() == [-1, -1]
+    # a moved shape invalidates: the sphere is gone from ray 0, then back where it was
+    ps.remove_owner(2)
+    assert ps.cast(np.zeros(3), dirs, 10.0).owner.tolist() == [1, 1]
+    ps.add_sphere(2, np.array([1.0, 0.0, 0.0]), 0.2)
+    again = ps.cast(np.zeros(3), dirs, 10.0)
+    assert again.owner.tolist() == [2, 1]
+    assert np.array_equal(again.distance_m, first.distance_m)

@@ -6,10 +6,16 @@ origins ``(R, 3)`` and returns hit distances ``(R, P)`` against ``P`` shapes (``
 Shapes that contain the ray origin are ignored (a camera touching a wall still sees the room).
 This replaces a mesh BVH: a room has tens of shapes, and one ``(R, P)`` numpy expression per shape
 kind beats per-ray traversal at these sizes (see ``benchmarks/bench_sim.py``).
+
+:meth:`PrimitiveSet.cast` remembers its recent results keyed by the exact shape parameters: a robot
+that looks again from where it stands (the base still, the arm re-aimed, or nothing moved at all)
+casts the same rays from the same origin into the same scene, and gets the same hits back without
+the cast.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +28,8 @@ __all__ = ["PrimitiveSet", "RayHits", "ray_boxes", "ray_cylinders", "ray_spheres
 
 _EPS = 1e-9
 IntArray = NDArray[np.int64]
+_CACHE_SIZE = 48
+"""Casts remembered per :class:`PrimitiveSet` (least recently used dropped first)."""
 
 
 def _rel(origins: FloatArray, centers: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -148,13 +156,18 @@ class PrimitiveSet:
         self._cyls: list[tuple[int, FloatArray, float, float, bool]] = []
         self._spheres: list[tuple[int, FloatArray, float]] = []
         self._packed: dict[str, tuple[Any, ...]] | None = None
+        self._scene_key = b""
+        self._recent: OrderedDict[tuple[Any, ...], tuple[FloatArray, RayHits]] = OrderedDict()
+
+    def _changed(self) -> None:
+        self._packed = None
 
     def add_box(self, owner: int, center: FloatArray, yaw: float, size: FloatArray) -> None:
         """A box with full extents ``size`` ``(3,)`` [m] centred at ``center``, rotated by ``yaw``."""
         self._boxes.append(
             (owner, np.asarray(center, float), float(yaw), 0.5 * np.asarray(size, float))
         )
-        self._packed = None
+        self._changed()
 
     def add_cylinder(
         self, owner: int, center: FloatArray, radius: float, height: float, *, capped: bool = True
@@ -163,19 +176,19 @@ class PrimitiveSet:
         self._cyls.append(
             (owner, np.asarray(center, float), float(radius), 0.5 * float(height), capped)
         )
-        self._packed = None
+        self._changed()
 
     def add_sphere(self, owner: int, center: FloatArray, radius: float) -> None:
         """A sphere."""
         self._spheres.append((owner, np.asarray(center, float), float(radius)))
-        self._packed = None
+        self._changed()
 
     def remove_owner(self, owner: int) -> None:
         """Drop every shape of ``owner``."""
         self._boxes = [b for b in self._boxes if b[0] != owner]
         self._cyls = [c for c in self._cyls if c[0] != owner]
         self._spheres = [s for s in self._spheres if s[0] != owner]
-        self._packed = None
+        self._changed()
 
     def __len__(self) -> int:
         return len(self._boxes) + len(self._cyls) + len(self._spheres)
@@ -203,6 +216,14 @@ class PrimitiveSet:
                     np.array([x[2] for x in s]),
                 ),
             }
+            # the shape counts, then every shape parameter in order: equal keys mean equal casts
+            self._scene_key = np.array(
+                [len(b), len(c), len(s)], dtype=np.int64
+            ).tobytes() + b"".join(
+                np.ascontiguousarray(a).tobytes()
+                for kind in ("box", "cyl", "sph")
+                for a in self._packed[kind]
+            )
         return self._packed
 
     def cast(
@@ -223,8 +244,46 @@ class PrimitiveSet:
             track: Owners whose occlusion-free hits to report in :attr:`RayHits.unoccluded`.
             cone: ``(axis (3,), half_angle_rad)`` containing every ray: shapes outside it are
                 culled before the cast (a camera frustum).
+
+        Returns:
+            The hits (read-only arrays). A cast equal to a recent one (the same shapes in the
+            same order, origin, directions bit for bit, range, tracked owners and cone) returns
+            that cast's hits: the same values it would compute again.
         """
         origin = np.asarray(origin, dtype=np.float64).reshape(3)
+        dirs = np.asarray(dirs)
+        self._pack()
+        key = (
+            self._scene_key,
+            origin.tobytes(),
+            dirs.shape,
+            dirs.dtype.str,
+            float(max_range_m),
+            tuple(int(o) for o in track),
+            None
+            if cone is None
+            else (np.asarray(cone[0], dtype=np.float64).tobytes(), float(cone[1])),
+        )
+        recent = self._recent.get(key)
+        if recent is not None and np.array_equal(recent[0], dirs):
+            self._recent.move_to_end(key)
+            return recent[1]
+        hits = self._cast(origin, dirs, max_range_m, track, cone)
+        for arr in (hits.distance_m, hits.owner, *hits.unoccluded.values()):
+            arr.flags.writeable = False
+        self._recent[key] = (dirs.copy(), hits)
+        if len(self._recent) > _CACHE_SIZE:
+            self._recent.popitem(last=False)
+        return hits
+
+    def _cast(
+        self,
+        origin: FloatArray,
+        dirs: FloatArray,
+        max_range_m: float,
+        track: tuple[int, ...],
+        cone: tuple[FloatArray, float] | None,
+    ) -> RayHits:
         packed = self._pack()
 
         def visible(centers: FloatArray, radius: FloatArray) -> NDArray[np.bool_]:
