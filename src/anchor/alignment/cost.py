@@ -696,16 +696,16 @@ class Objective:
         stats["chassis"] = int(np.count_nonzero(chassis_keep))
         f64 = self._features64
         return self._variant(
-            np.compress(shell_keep, self._shell_pts, axis=0),
-            np.compress(shell_keep, self._shell_w),
-            np.compress(chassis_keep, self._chassis_pts, axis=0),
-            np.compress(chassis_keep, self._chassis_w),
+            self._shell_pts.compress(shell_keep, axis=0),
+            self._shell_w.compress(shell_keep),
+            self._chassis_pts.compress(chassis_keep, axis=0),
+            self._chassis_w.compress(chassis_keep),
             region=region,
             dtype=self.dtype.type,
             stats=stats,
             features64=(
-                np.compress(shell_keep, f64[0], axis=1),
-                np.compress(chassis_keep, f64[1], axis=1),
+                f64[0].compress(shell_keep, axis=1),
+                f64[1].compress(chassis_keep, axis=1),
             ),
         )
 
@@ -753,7 +753,7 @@ class Objective:
             x = x.reshape(1, 3)
         if x.ndim != 2 or x.shape[1] != 3:
             raise AnchorValueError(f"poses must have shape (P, 3) = (x, y, theta), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise AnchorValueError("poses contain non-finite values")
         return x
 
@@ -1001,7 +1001,7 @@ class Objective:
             prod = np.multiply(z[:p], z[p:], out=z[:p]) if g == 2 else z
             total += prod @ self._shell_wf
         if infeasible_cost > 0.0:
-            bad = np.any(coef[kr : kr + g] > 0.0, axis=0)  # d_out(t) > 1 or d_in(t) < 1
+            bad = (coef[kr : kr + g] > 0.0).any(axis=0)  # d_out(t) > 1 or d_in(t) < 1
         if (w_c != 0.0 or infeasible_cost > 0.0) and self._chassis_feat.shape[1]:
             kc = self._k_chassis
             q = np.matmul(coef[kc : kc + 4].T.astype(dt), self._chassis_feat, out=chassis_buf)
@@ -1090,7 +1090,7 @@ def _vector3(name: str, value: ArrayLike) -> FloatArray:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise AnchorValueError(f"{name} must be 3 numbers, got {value!r}") from exc
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (3,) or not np.isfinite(arr).all():
         raise AnchorValueError(f"{name} must be 3 finite numbers [m], got {arr.tolist()}")
     return arr
 
@@ -1142,7 +1142,7 @@ def prepare_cloud(
     # Masks via np.compress on (N, 3) rows and column arithmetic: boolean row indexing and
     # per-row einsum/hypot are several times slower in numpy.
     above_floor = cloud[:, 2] >= config.ground_clearance_m
-    local = np.compress(above_floor, cloud, axis=0)
+    local = cloud.compress(above_floor, axis=0)
     for k in range(3):  # column by column: a (3,) broadcast over (N, 3) runs N loops of 3
         local[:, k] -= target[k]
     lx, ly, lz = local[:, 0], local[:, 1], local[:, 2]
@@ -1165,8 +1165,8 @@ def prepare_cloud(
     else:
         is_target = horiz_d2 + lz * lz <= config.target_radius_m**2
     keep = ~is_target
-    local = np.compress(keep, local, axis=0)
-    horiz_d2 = np.compress(keep, horiz_d2)
+    local = local.compress(keep, axis=0)
+    horiz_d2 = horiz_d2.compress(keep)
     lz = local[:, 2]
     support = (
         (horiz_d2 <= config.support_radius_m**2) & (lz <= 0.0) & (lz >= -config.support_depth_m)
@@ -1181,8 +1181,8 @@ def prepare_cloud(
     return PreparedCloud(
         target_world=target,
         approach_world=approach / norm,
-        shell_local=np.compress(~support, local, axis=0),
-        chassis_local=np.compress(lz + target[2] <= config.chassis_height_m, local, axis=0),
+        shell_local=local.compress(~support, axis=0),
+        chassis_local=local.compress(lz + target[2] <= config.chassis_height_m, axis=0),
         normalizer=float(max(local.shape[0], 1)),
         stats=stats,
     )
@@ -1311,8 +1311,8 @@ def build_objective(
             config.delta_m,
             config.crop_epsilon,
         )
-        shell_local = np.compress(shell_keep, shell_local, axis=0)
-        chassis_local = np.compress(chassis_keep, chassis_local, axis=0)
+        shell_local = shell_local.compress(shell_keep, axis=0)
+        chassis_local = chassis_local.compress(chassis_keep, axis=0)
     shell_w = np.ones(shell_local.shape[0])
     chassis_w = np.ones(chassis_local.shape[0])
     if chassis_pixel_m is not None and not (

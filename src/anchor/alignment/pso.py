@@ -216,7 +216,7 @@ class ParticleSwarm:
         pbest_x = attract[0]
         pbest_x[...] = x
         pbest_c = cost.copy()
-        g = int(np.argmin(pbest_c))
+        g = int(pbest_c.argmin())
         gbest_x = pbest_x[:, g].copy()
         attract[1] = gbest_x[:, None]
         gbest_c = float(pbest_c[g])
@@ -278,7 +278,7 @@ class ParticleSwarm:
             np.less(cost, pbest_c, out=better)
             np.copyto(pbest_x, x, where=better)
             np.copyto(pbest_c, cost, where=better)
-            g = int(np.argmin(pbest_c))
+            g = int(pbest_c.argmin())
             previous = gbest_c
             if pbest_c[g] < gbest_c:
                 gbest_c = float(pbest_c[g])
