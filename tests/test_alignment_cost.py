@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from anchor.alignment import CropRegion, RefinerConfig, build_objective, softplus
+from anchor.alignment.cost import prepare_cloud
 from anchor.errors import AnchorValueError
 from anchor.geometry import Pose2, Pose3
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
@@ -325,6 +326,25 @@ def test_weighted_voxels_match_a_dict_reference(voxel):
     for (gp, gw), (rp, rw) in zip(got, ref, strict=True):
         np.testing.assert_allclose(gp, rp, rtol=0, atol=1e-12)
         assert gw == pytest.approx(rw, rel=1e-12)
+
+
+def test_target_points_brute_force_and_tree_agree(monkeypatch):
+    # Few (near point, target point) pairs take the brute-force path, many the k-d tree: the
+    # same points are the target's either way.
+    import anchor.alignment.cost as cost_mod
+
+    rng = np.random.default_rng(5)
+    target = np.array([0.4, -0.2, 0.8])
+    own = target + rng.uniform(-0.03, 0.03, (120, 3))
+    cloud = np.vstack([own + rng.normal(0.0, 0.006, own.shape), rng.uniform(-1, 1, (800, 3))])
+    cloud[:, 2] = np.abs(cloud[:, 2])
+    brute = prepare_cloud(target, [1.0, 0.0, 0.0], cloud, target_points_world=own)
+    monkeypatch.setattr(cost_mod, "_BRUTE_FORCE_PAIRS", 0)
+    tree = prepare_cloud(target, [1.0, 0.0, 0.0], cloud, target_points_world=own)
+    assert brute.stats == tree.stats
+    assert 0 < brute.stats["target"] < 240
+    np.testing.assert_array_equal(brute.shell_local, tree.shell_local)
+    np.testing.assert_array_equal(brute.chassis_local, tree.chassis_local)
 
 
 @pytest.mark.parametrize("voxel", [0.3, 0.05, 1e-4, 1e-7])

@@ -58,6 +58,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose3, as_points
@@ -75,6 +76,9 @@ __all__ = [
     "prepare_cloud",
     "softplus",
 ]
+
+_BRUTE_FORCE_PAIRS = 65536
+"""Up to this many (near cloud point, target point) pairs the target test is brute force."""
 
 TERM_NAMES = ("align", "shell", "chassis", "reach")
 """Keys of :meth:`Objective.terms`, in the order of Eq. (7) plus the reachability term."""
@@ -1155,11 +1159,15 @@ def prepare_cloud(
             reach = float(np.sqrt(np.max(np.sum(own * own, axis=1))))
             d2 = horiz_d2 + lz * lz
             near = np.flatnonzero(d2 <= (reach + config.target_points_tolerance_m) ** 2)
-            if near.size:
+            tol = config.target_points_tolerance_m
+            if 0 < near.size * own.shape[0] <= _BRUTE_FORCE_PAIRS:
+                # Few pairs: all squared distances at once (cheaper than building a tree; the
+                # same test, squared distance < tol^2, summed over x, y, z in order).
+                d2_pairs = cdist(local.take(near, axis=0), own, "sqeuclidean")
+                is_target[near] = d2_pairs.min(axis=1) < tol * tol
+            elif near.size:
                 dist, _ = cKDTree(own).query(
-                    local.take(near, axis=0),
-                    k=1,
-                    distance_upper_bound=config.target_points_tolerance_m,
+                    local.take(near, axis=0), k=1, distance_upper_bound=tol
                 )
                 is_target[near] = np.isfinite(dist)
     else:

@@ -237,11 +237,13 @@ class ParticleSwarm:
                 period = span[a:b, None]
                 rows = (dirs[:, a:b], tmp[:, a:b], tmp[0, a:b], x[a:b], lo[a:b, None], period)
                 wrap_rows.append((*rows, 1.0 / period))
-        clip_rows = [
-            (x[a:b], v[a:b], viol[a:b], lo[a:b, None], hi[a:b, None])
-            for a, b, wraps in runs
-            if not wraps
-        ]
+        # Bounded dimensions as (d, 1) bound columns, +-inf on periodic rows (no-ops there): one
+        # set of operations on the whole swarm however the bounded rows are interleaved.
+        clip_rows = []
+        if not periodic.all():
+            lo_b = np.where(periodic, -np.inf, lo)[:, None]
+            hi_b = np.where(periodic, np.inf, hi)[:, None]
+            clip_rows.append((x, v, viol, lo_b, hi_b))
         for it in range(1, self.iterations + 1):
             frac = (it - 1) / max(self.iterations - 1, 1)
             w = self.inertia_start + (self.inertia_end - self.inertia_start) * frac
@@ -312,7 +314,9 @@ class ParticleSwarm:
                 f"the batched cost must return shape ({x.shape[0]},) for {x.shape} positions, "
                 f"got {raw.shape}"
             )
-        raw[np.isnan(raw)] = np.inf
+        nan = np.isnan(raw)
+        if nan.any():
+            raw[nan] = np.inf
         return raw
 
 
