@@ -285,3 +285,28 @@ def test_rays_from_above_mark_without_clearing_what_they_pass_over():
     # the default clears the crossed cells
     g.update([0.5, 0.5, 0.55], [[5.5, 0.5, 0.42]])
     assert g.is_free([[2.5, 0.5], [4.5, 0.5]]).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rows=st.integers(1, 30),
+    cols=st.integers(1, 30),
+    density=st.floats(0.0, 0.4),
+    radius=st.floats(1.0, 10.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_disc_dilation_matches_scipy_cell_for_cell(rows, cols, density, radius, seed):
+    from scipy import ndimage
+
+    from anchor.world.occupancy import _disc_dilate, _disc_structure
+
+    mask = np.random.default_rng(seed).random((rows, cols)) < density
+    disc = _disc_structure(radius)
+    assert np.array_equal(
+        _disc_dilate(mask, radius, outside=False), ndimage.binary_dilation(mask, structure=disc)
+    )
+    # the footprint test's erosion: beyond the edge counts as not free
+    assert np.array_equal(
+        ~_disc_dilate(~mask, radius, outside=True),
+        ndimage.binary_erosion(mask, structure=disc, border_value=0),
+    )

@@ -87,6 +87,30 @@ def _disc_structure(radius_cells: float) -> BoolArray:
     return np.asarray(dr * dr + dc * dc <= radius_cells * radius_cells + 1e-9)
 
 
+def _disc_dilate(mask: BoolArray, radius_cells: float, *, outside: bool) -> BoolArray:
+    """``mask`` dilated by the disc :func:`_disc_structure`; cells beyond the edge read ``outside``.
+
+    Equals ``scipy.ndimage.binary_dilation(mask, structure=_disc_structure(radius_cells))`` for
+    ``outside=False`` (and gives the complement of ``binary_erosion(~mask, ..., border_value=0)``
+    for ``outside=True``), cell for cell: the disc is a stack of centred row runs, so the result
+    is the OR over the disc's rows of a shifted horizontal run test, each from one prefix sum.
+    """
+    structure = _disc_structure(radius_cells)
+    r = structure.shape[0] // 2
+    rows, cols = mask.shape
+    padded = np.pad(np.asarray(mask, dtype=bool), r, constant_values=outside)
+    prefix = np.zeros((rows + 2 * r, cols + 2 * r + 1), dtype=np.int32)
+    np.cumsum(padded, axis=1, out=prefix[:, 1:])
+    runs: dict[int, BoolArray] = {}
+    out = np.zeros((rows, cols), dtype=bool)
+    for dy in range(-r, r + 1):
+        w = int(np.count_nonzero(structure[dy + r])) // 2  # the row is the run -w..w
+        if w not in runs:
+            runs[w] = prefix[:, r + w + 1 : r + w + 1 + cols] > prefix[:, r - w : r - w + cols]
+        out |= runs[w][r + dy : r + dy + rows]
+    return out
+
+
 class PathStatus(enum.Enum):
     """How a shortest-path query ended."""
 
@@ -492,7 +516,7 @@ class OccupancyGrid:
             occ = self.occupied_mask()
             radius_cells = radius_m / self.resolution_m
             if radius_cells >= 1.0 and np.any(occ):
-                occ = ndimage.binary_dilation(occ, structure=_disc_structure(radius_cells))
+                occ = _disc_dilate(occ, radius_cells, outside=False)
             self._cache[key] = np.asarray(occ, dtype=bool)
         return np.asarray(self._cache[key])
 
@@ -501,10 +525,8 @@ class OccupancyGrid:
         if key not in self._cache:
             free = self.free_mask()
             radius_cells = radius_m / self.resolution_m
-            if radius_cells >= 1.0:
-                free = ndimage.binary_erosion(
-                    free, structure=_disc_structure(radius_cells), border_value=0
-                )
+            if radius_cells >= 1.0:  # the erosion of free (beyond the edge: not free)
+                free = ~_disc_dilate(~free, radius_cells, outside=True)
             self._cache[key] = np.asarray(free, dtype=bool)
         return np.asarray(self._cache[key])
 
