@@ -557,9 +557,11 @@ def voxel_downsample(
     n = pts.shape[0]
     if n == 0:
         return pts.copy()
-    origin = pts.min(axis=0) - (0.5 * voxel_size if open3d_grid else 0.0)
+    # per-column min/max: the same values as min(axis=0), without numpy's slow short-row reduce
+    lo = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 2].min()])
+    origin = lo - (0.5 * voxel_size if open3d_grid else 0.0)
     idx = np.floor((pts - origin) / voxel_size).astype(np.int64)
-    dims = idx.max(axis=0) + 1
+    dims = np.array([idx[:, 0].max(), idx[:, 1].max(), idx[:, 2].max()]) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) < 2**62:
         keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
         _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)

@@ -316,7 +316,8 @@ class _VoxelMap:
     def insert(self, pts: FloatArray) -> None:
         """Store one point per voxel of ``pts`` ``(N, 3)``, replacing earlier frames' points."""
         keys: NDArray[np.int64] = np.floor(pts / self.edge_m).astype(np.int64) + self._OFFSET
-        ok = np.all((keys >= 0) & (keys < (1 << self._BITS)), axis=1)
+        in_range = (keys >= 0) & (keys < (1 << self._BITS))
+        ok = in_range[:, 0] & in_range[:, 1] & in_range[:, 2]
         if not np.all(ok):
             keys, pts = keys[ok], pts[ok]
         codes = (keys[:, 0] << (2 * self._BITS)) | (keys[:, 1] << self._BITS) | keys[:, 2]

@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Sequence
@@ -54,8 +55,12 @@ class QueryMatch:
     """The remaining words (colours)."""
 
 
+@functools.lru_cache(maxsize=256)
 def match_query(query: str) -> QueryMatch:
-    """Parse ``"red mug"`` into its category and adjectives (longest synonym wins)."""
+    """Parse ``"red mug"`` into its category and adjectives (longest synonym wins).
+
+    Memoised: the agent asks the same few phrases on every frame.
+    """
     text = " ".join(_WORDS.findall(query.lower()))
     best: tuple[int, str, str] | None = None
     for name, cat in CATEGORIES.items():
@@ -211,9 +216,10 @@ def simulate_detections(
     owner = render.owner
     flat = owner.reshape(-1)
     depth = render.depth_m.reshape(-1)
+    seen = flat[flat >= 0]
     counts = (
-        np.bincount(flat[flat >= 0], minlength=max(world.owner_names) + 1)
-        if np.any(flat >= 0)
+        np.bincount(seen, minlength=max(world.owner_names) + 1)
+        if seen.size
         else np.zeros(1, dtype=np.int64)
     )
     cam = render.T_world_camera.translation

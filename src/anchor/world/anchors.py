@@ -69,7 +69,9 @@ class ObjectAnchor:
         pts = as_points(self.points_world, f"object anchor {self.id!r}", allow_empty=False)
         pts.flags.writeable = False
         object.__setattr__(self, "points_world", pts)
-        object.__setattr__(self, "aabb", AABB(pts.min(axis=0), pts.max(axis=0)))
+        lo = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 2].min()])  # = min(axis=0)
+        hi = np.array([pts[:, 0].max(), pts[:, 1].max(), pts[:, 2].max()])
+        object.__setattr__(self, "aabb", AABB(lo, hi))
         centroid = pts.mean(axis=0)
         centroid.flags.writeable = False
         object.__setattr__(self, "centroid", centroid)

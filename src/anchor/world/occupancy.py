@@ -271,8 +271,8 @@ class OccupancyGrid:
         if xy.shape[0] == 0:
             return
         res = self.resolution_m
-        lo = xy.min(axis=0)
-        hi = xy.max(axis=0)
+        lo = np.array([xy[:, 0].min(), xy[:, 1].min()])  # = min(axis=0), minus numpy's overhead
+        hi = np.array([xy[:, 0].max(), xy[:, 1].max()])
         bounds = self.bounds
         if np.all(lo >= bounds.lo) and np.all(hi < bounds.hi):
             return

@@ -564,7 +564,11 @@ class WristPerception(Perception):
         near = pts_world
         local = T_we.inverse().apply(near) if near.shape[0] else near
         lo, hi = np.array(self.config.roi_lo_ee), np.array(self.config.roi_hi_ee)
-        roi = near[np.all((local >= lo) & (local <= hi), axis=1)] if near.shape[0] else near
+        if near.shape[0]:
+            box = (local >= lo) & (local <= hi)
+            roi = near[box[:, 0] & box[:, 1] & box[:, 2]]
+        else:
+            roi = near
         if scan is not None:
             T_wl = T_wb @ self.lidar_in_base
             scan_world = (
