@@ -36,9 +36,9 @@ def test_nominal_script_succeeds_without_align() -> None:
     actions = [r.action for r in result.trace if r.kind == "cycle"]
     assert actions == [
         "(obj_find orange)",
+        "(obj_find bowl)",  # both localised with the hand empty, as in OK-Robot's memory lookup
         "(navigate orange)",
         "(grasp orange)",
-        "(obj_find bowl)",
         "(navigate bowl)",
         "(place orange bowl)",
     ]
@@ -75,3 +75,13 @@ def test_missing_target_ends_as_target_missing() -> None:
     result = run(room(orange=False))
     assert result.status is EpisodeStatus.TARGET_MISSING
     assert [r.action for r in result.trace if r.kind == "cycle"] == ["(obj_find orange)"]
+
+
+def test_missing_receptacle_ends_before_anything_is_picked_up() -> None:
+    s = room()
+    del s.objects["bowl"]
+    result = run(s)
+    assert result.status is EpisodeStatus.TARGET_MISSING
+    actions = [r.action for r in result.trace if r.kind == "cycle"]
+    assert actions == ["(obj_find orange)", "(obj_find bowl)"]
+    assert ("close_gripper", None) not in s.arm.calls and s.held is None

@@ -340,3 +340,26 @@ def test_look_pose_aims_the_approach_at_the_target() -> None:
     assert T.rotation[:, 0] == pytest.approx(to_target / np.linalg.norm(to_target))
     assert abs(T.rotation[2, 1]) < 1e-12  # closing axis horizontal
     assert look_pose((0.5, 0.0, 2.0), cfg).translation[2] == pytest.approx(0.5)
+
+
+def test_look_candidates_reach_a_floor_receptacle() -> None:
+    """For a basket on the floor the agent's look poses are all IK-infeasible on the reference
+    arm (the TCP clips at the arm base's height and the gripper aimed down meets the body);
+    OK-Robot*'s extra raised poses make the place image a view from above."""
+    from anchor.baselines.okrobot import OKRobotConfig
+    from anchor.primitives.look import DEFAULT_LOOK_CANDIDATES
+    from anchor.primitives.look import look_pose as shared_look_pose
+    from anchor.robots.go2_arx.model import arm_model, mount_pose
+
+    arm = arm_model()
+    cfg = OKRobotConfig()
+    for distance in (0.45, 0.6, 0.8):
+        target = mount_pose().inverse().apply(np.array([distance, 0.0, 0.07]))
+
+        def feasible(candidates: tuple[tuple[float, float], ...], t: np.ndarray = target) -> bool:
+            return any(
+                arm.ik(shared_look_pose(t, x, r, cfg.look_z_range_m)).success for x, r in candidates
+            )
+
+        assert not feasible(DEFAULT_LOOK_CANDIDATES)
+        assert feasible(cfg.look_candidates)

@@ -608,10 +608,17 @@ class OKRobotConfig:
     """Look pose: TCP height above the target [m]."""
     look_z_range_m: tuple[float, float] = DEFAULT_LOOK_Z_RANGE_M
     """Look pose: allowed TCP heights in the arm-base frame [m] (the agent's)."""
-    look_candidates: tuple[tuple[float, float], ...] = DEFAULT_LOOK_CANDIDATES
+    look_candidates: tuple[tuple[float, float], ...] = (
+        *DEFAULT_LOOK_CANDIDATES,
+        (0.25, 0.35),
+        (0.35, 0.35),
+    )
     """(look_x_m, look_raise_m) pairs tried in order, the TCP forward then towards the target's
     bearing; the first IK-feasible look pose is used (the agent's,
-    :func:`anchor.primitives.look.point_camera_at`)."""
+    :func:`anchor.primitives.look.point_camera_at`). The agent's candidates plus two raised,
+    farther-forward poses: OK-Robot's head camera can look at any receptacle, and for one on the
+    floor every default candidate's TCP clips at the arm base's height, where the gripper aimed
+    steeply down meets the body (IK infeasible), leaving the place image a partial side view."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -1097,10 +1104,15 @@ class OKRobotPlace(Primitive):
 class OKRobotBaseline:
     """OK-Robot* (paper §IV-B): the agent's perception and navigation stack run open loop.
 
-    A fixed script, no planner, no recovery: ``obj_find(item)``, ``navigate(item)`` (OK-Robot's
-    endpoint rule, no base refinement), ``grasp(item)`` (OK-Robot's ranking, one attempt),
-    ``obj_find(container)``, ``navigate(container)``, ``place(item, container)`` (OK-Robot's place
+    A fixed script, no planner, no recovery: ``obj_find(item)``, ``obj_find(container)``,
+    ``navigate(item)`` (OK-Robot's endpoint rule, no base refinement), ``grasp(item)`` (OK-Robot's
+    ranking, one attempt), ``navigate(container)``, ``place(item, container)`` (OK-Robot's place
     point). The first failure terminates the episode (:class:`~anchor.recovery.NoRecoveryPolicy`).
+    Both objects are localised before the robot picks anything up: OK-Robot looks the object and
+    the receptacle up in the semantic memory it built before the task, and never searches with an
+    item in the hand; here that memory is built by the shared exploration (``obj_find``), hand
+    empty, so the held item cannot hide the receptacle from the wrist camera or slip during a
+    search.
     The perception, world model, exploration, IK check and thresholds are the agent's own
     (built by an :class:`~anchor.agent.AnchorAgent` with recovery off), so only the navigation
     endpoint, the grasp choice, the place point and the missing recovery differ. The trace has the
@@ -1148,9 +1160,9 @@ class OKRobotBaseline:
         """The fixed action sequence (primitive name, arguments)."""
         return [
             ("obj_find", (item,)),
+            ("obj_find", (container,)),
             ("navigate", (item,)),
             ("grasp", (item,)),
-            ("obj_find", (container,)),
             ("navigate", (container,)),
             ("place", (item, container)),
         ]
