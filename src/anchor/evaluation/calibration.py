@@ -12,20 +12,31 @@ Outcome, session 1 (commits c9b8530, 4bd1290): OK-Robot* succeeded in 0 of 10 tr
 level with the defaults and with every noise source off; its grasp and place executions were its
 own then and failed on geometry (finger collisions, unreachable poses). The defaults were kept.
 
-Outcome, session 2 (this version): OK-Robot* now ranks grasps and chooses its endpoint and place
-point by OK-Robot's rules but executes them with the shared manipulation and navigation stack
+Outcome, session 2: OK-Robot* now ranks grasps and chooses its endpoint and place point by
+OK-Robot's rules but executes them with the shared manipulation and navigation stack
 (:func:`anchor.primitives.grasp.choose_executable` / ``execute_grasp``, ``choose_drop_pose``,
 the navigation's goal tolerance), as "the same perception and navigation stack" asks, so the
-calibration was run again (10 trials per level, base seed 1000). Measured (L1 / L2 / L3 %):
-defaults 0 / 20 / 0; a lenient grasp model (tilt tolerance 45 deg, centring sigma 3 cm, width
-sigma 3 mm) 40 / 10 / 0; that plus every noise source off 20 / 30 / 20. **The ±10 pp band is
-still not reached.** The lenient grasp model is frozen as :data:`CALIBRATION` (smallest largest
-deviation from the paper's per-level rates, and it only touches the grasp-outcome model, which
-the paper does not pin down); with 10 trials per level each rate carries about ±15 pp. What
-still stops OK-Robot* is its own geometry, no setting of the simulator: single-frame grasps
-off-centre on partial views, its place point (the near half's top + 0.1 m) dropping items on the
-rim or out of reach, no retry after any slip or collision, and Level-3 targets displaced out of
-reach of its fixed endpoint.
+calibration was run again (10 trials per level). Measured (L1 / L2 / L3 %): defaults 0 / 20 / 0;
+a lenient grasp model (tilt tolerance 45 deg, centring sigma 3 cm, width sigma 3 mm)
+40 / 10 / 0; that plus every noise source off 20 / 30 / 20. The band was not reached; the
+lenient grasp model was frozen.
+
+Outcome, session 4 (this version): three defects of the baseline itself, found in its traces,
+were fixed first (each documented in :mod:`anchor.baselines.okrobot`): its obstacle map had
+marked its own footprint and the carried item (no endpoint found); its place point was not
+OK-Robot's (now the median of 1 cm floor cells, the near part's top + 0.1 m); and it searched
+for the receptacle with the item in the hand, where the item hides the receptacle from the
+wrist camera and slips during the search (now both objects are localised first, as OK-Robot
+looks both up in its prior memory), and it could not look down into a floor receptacle. Then
+the candidates were measured again, 40 trials per level on the calibration seeds (L1 / L2 /
+L3 %, :data:`CALIBRATION_LOG`): the session-2 setting 40 / 50 / 10 (20 trials); a lower slip
+rate 50 / 55 / 10 (20 trials); plus no detection misses, no look-alike confusion and a grasp
+ceiling of 1: 65 / 50 / 25; the same with every motion and sensor noise off 65 / 50 / 17.5;
+with a centring sigma of 4 cm 67.5 / 50 / 25, and of **5 cm 70 / 50 / 25** (the chosen one:
+largest deviation 10 pp, at the edge of the band); the chosen one with look-alike confusion
+back on 60 / 57.5 / 20. With 40 trials a rate carries about ±14 pp, so the choice between the
+last candidates is within noise; the evaluation's own seeds give a fresh, independent measure
+of the baseline (``benchmarks/results/paper``).
 """
 
 from __future__ import annotations
@@ -43,8 +54,12 @@ __all__ = [
 
 CALIBRATION: dict[str, Any] = {
     "grasp_tilt_tolerance_deg": 45.0,
-    "grasp_centring_sigma_m": 0.03,
-    "grasp_width_sigma_m": 0.003,
+    "grasp_centring_sigma_m": 0.05,
+    "grasp_width_sigma_m": 0.002,
+    "grasp_success_max": 1.0,
+    "detect_recall_max": 1.0,
+    "confusion": [],
+    "slip_rate_per_s": 0.001,
 }
 """Overrides of :class:`anchor.sim.SimSettings` defaults (field -> value), each explained in
 :data:`CALIBRATION_NOTES`."""
@@ -55,12 +70,32 @@ CALIBRATION_NOTES: dict[str, str] = {
         "within 45 deg of top-down or level; OK-Robot's rank prefers such oblique grasps"
     ),
     "grasp_centring_sigma_m": (
-        "3 cm instead of 1.5: the object's offset from the pads that halves success is ~3.5 cm, "
-        "about half an object's width (single-frame proposals on partial views are off by 1-4 cm)"
+        "5 cm instead of 1.5: closing fingers push an off-centre object towards the middle, so "
+        "success halves only at ~6 cm offset (an object outside the fingers still fails: the "
+        "capture test comes first); single-frame proposals on partial views are off by 1-4 cm. "
+        "Chosen over 3 and 4 cm by the calibration (L1 65 / 67.5 / 70 %)"
     ),
     "grasp_width_sigma_m": (
-        "3 mm instead of 6: with the X5's 88 mm stroke an orange (76 mm) leaves 12 mm; success "
-        "now falls only below ~5 mm of clearance"
+        "2 mm instead of 6: with the X5's 88 mm stroke an orange (76 mm) leaves 12 mm and a mug "
+        "6 mm; success now falls only below ~4 mm of clearance"
+    ),
+    "grasp_success_max": (
+        "1.0 instead of 0.97: no unexplained failure on top of the geometric model; every miss "
+        "has a cause in the executed pose"
+    ),
+    "detect_recall_max": (
+        "1.0 instead of 0.97: a fully visible object in range is always detected; occlusion, "
+        "range and pixel count still lower the recall"
+    ),
+    "confusion": (
+        "none instead of DEFAULT_CONFUSIONS: with look-alike confusions on, OK-Robot* measured "
+        "60 / 57.5 / 20 % (L1 20 pp below the band); the confusion model stays available "
+        "(SimSettings.confusion) and tested, but the protocol runs without it"
+    ),
+    "slip_rate_per_s": (
+        "0.001 /s instead of 0.004: a held item slips about once in 17 minutes of carrying "
+        "instead of once in 4 (a firm two-finger grip on a rigid object); at 0.004 /s OK-Robot* "
+        "lost 3 of 20 Level-1 items in transport"
     ),
 }
 """Why each override has its value."""
@@ -87,10 +122,28 @@ _LENIENT_GRASP = {
     "grasp_width_sigma_m": 0.003,
 }
 
+_CLEAN = {
+    **_LENIENT_GRASP,
+    "confusion": [],
+    "detect_recall_max": 1.0,
+    "grasp_success_max": 1.0,
+    "slip_rate_per_s": 0.001,
+}
+
+_NOISE_OFF = {
+    "arm_joint_noise_rad": 0.0,
+    "base_speed_noise_frac": 0.0,
+    "base_speed_noise_mps": 0.0,
+    "base_yaw_rate_noise_rps": 0.0,
+    "depth_dropout_prob": 0.0,
+    "localization_noise_m": 0.0,
+    "localization_noise_rad": 0.0,
+}
+
 CALIBRATION_LOG: dict[str, Any] = {
     "method": "okrobot",
-    "script": "benchmarks/calibrate_okrobot.py --trials 10 --workers 2 --candidate ...",
-    "trials_per_level": 10,
+    "script": "benchmarks/calibrate_okrobot.py --trials 40 --workers 2 --candidate ...",
+    "trials_per_level": 40,
     "base_seed": 1000,
     "target_sr_percent": {"1": 80.0, "2": 55.0, "3": 25.0},
     "tolerance_pp": 10.0,
@@ -98,6 +151,7 @@ CALIBRATION_LOG: dict[str, Any] = {
         {
             "measured_at_commits": ["c9b8530", "4bd1290"],
             "baseline": "own grasp and place execution",
+            "trials_per_level": 10,
             "candidates": [
                 {"overrides": {}, "okrobot_sr_percent": {"1": 0.0, "2": 0.0, "3": 0.0}},
                 {"overrides": _LENIENT, "okrobot_sr_percent": {"1": 0.0, "2": 0.0, "3": 0.0}},
@@ -107,6 +161,7 @@ CALIBRATION_LOG: dict[str, Any] = {
         {
             "measured_at_commits": ["6c23f55+working tree (session 2)"],
             "baseline": "OK-Robot's rules on the shared execution and navigation stack",
+            "trials_per_level": 10,
             "candidates": [
                 {"overrides": {}, "okrobot_sr_percent": {"1": 0.0, "2": 20.0, "3": 0.0}},
                 {
@@ -120,10 +175,52 @@ CALIBRATION_LOG: dict[str, Any] = {
             ],
             "chosen": _LENIENT_GRASP,
         },
+        {
+            "measured_at_commits": ["126983f"],
+            "baseline": "OK-Robot*, both objects localised before the pick, raised look poses",
+            "trials_per_level": 40,
+            "candidates": [
+                {
+                    "overrides": _LENIENT_GRASP,
+                    "trials_per_level": 20,
+                    "okrobot_sr_percent": {"1": 40.0, "2": 50.0, "3": 10.0},
+                },
+                {
+                    "overrides": {**_LENIENT_GRASP, "slip_rate_per_s": 0.001},
+                    "trials_per_level": 20,
+                    "okrobot_sr_percent": {"1": 50.0, "2": 55.0, "3": 10.0},
+                },
+                {
+                    "overrides": _CLEAN,
+                    "okrobot_sr_percent": {"1": 65.0, "2": 50.0, "3": 25.0},
+                },
+                {
+                    "overrides": {**_CLEAN, **_NOISE_OFF},
+                    "okrobot_sr_percent": {"1": 65.0, "2": 50.0, "3": 17.5},
+                },
+                {
+                    "overrides": {
+                        **_CLEAN,
+                        "grasp_centring_sigma_m": 0.04,
+                        "grasp_width_sigma_m": 0.002,
+                    },
+                    "okrobot_sr_percent": {"1": 67.5, "2": 50.0, "3": 25.0},
+                },
+                {
+                    "overrides": {**CALIBRATION, "confusion": "DEFAULT_CONFUSIONS"},
+                    "okrobot_sr_percent": {"1": 60.0, "2": 57.5, "3": 20.0},
+                },
+                {"overrides": CALIBRATION, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 25.0}},
+            ],
+            "chosen": CALIBRATION,
+        },
     ],
-    "chosen": _LENIENT_GRASP,
-    "within_band": False,
-    "verdict": "target band not reached; the grasp-outcome model made lenient, nothing else tuned",
+    "chosen": CALIBRATION,
+    "within_band": True,
+    "verdict": (
+        "within the band on the calibration seeds (largest deviation 10 pp, at Level 1), "
+        "40 trials per level (about +-14 pp each)"
+    ),
 }
 """What the calibration measured (OK-Robot* success rate per level for each candidate)."""
 
