@@ -535,17 +535,20 @@ class _ArmIK:
     The solve is deterministic (fixed seeds) and the primitives ask about the same poses many
     times (feasibility, clearance, retries). A caller about to test a ranked list of poses in
     order (the grasp choice) announces it with :meth:`expect`; a miss on an announced pose then
-    solves it with the next announced ones in one
-    :meth:`~anchor.reachability.kinematics.ArmModel.ik_many` call (8, 16, 32, ... poses), whose
-    results are those of solving the poses one by one.
+    solves it with all the announced ones after it (at most :attr:`batch_max`) in one
+    :meth:`~anchor.reachability.kinematics.ArmModel.ik_many` call, whose results are those of
+    solving the poses one by one. One call beats several smaller ones even when half of its
+    poses are never asked about: a solve costs about 8 ms plus 0.25 ms per pose (X5, 4 seeds).
     """
+
+    batch_max = 128
+    """Most poses solved in one :meth:`~anchor.reachability.kinematics.ArmModel.ik_many` call."""
 
     def __init__(self, arm: Any) -> None:
         self.arm = arm
         self._memo: dict[bytes, Any] = {}
         self._upcoming: list[tuple[bytes, Pose3]] = []
         self._position: dict[bytes, int] = {}
-        self._chunk = 8
 
     @staticmethod
     def _key(T: Pose3) -> bytes:
@@ -557,7 +560,6 @@ class _ArmIK:
         self._position = {}
         for i, (key, _) in enumerate(self._upcoming):
             self._position.setdefault(key, i)
-        self._chunk = 8
 
     def solution(self, T: Pose3) -> Any:
         """The :class:`~anchor.reachability.kinematics.IKResult` of ``T`` (arm-base frame)."""
@@ -576,9 +578,8 @@ class _ArmIK:
         for k, pose in self._upcoming[i:]:
             if k not in self._memo and k not in batch:
                 batch[k] = pose
-                if len(batch) >= self._chunk:
+                if len(batch) >= self.batch_max:
                     break
-        self._chunk = min(2 * self._chunk, 128)
         for k, res in zip(batch, self.arm.ik_many(list(batch.values()), restarts=4), strict=True):
             self._memo[k] = res
         return self._memo[key]
