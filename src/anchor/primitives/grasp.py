@@ -278,8 +278,20 @@ def hand_clear(
         return True
     local = (obs - T_world_grasp.translation) @ T_world_grasp.rotation
     g = config.hand_clearance_m
+    lo_g, hi_g = lo - g, hi + g
+    # a point inside a grown box is inside their union's bounding box: test that per column
+    # over all points, then the boxes on the few points left (the same comparisons, so the same
+    # count as testing every point against every box)
+    x, y, z = local[:, 0], local[:, 1], local[:, 2]
+    u_lo, u_hi = lo_g.min(axis=0), hi_g.max(axis=0)
+    near = (x >= u_lo[0]) & (x <= u_hi[0])
+    near &= (y >= u_lo[1]) & (y <= u_hi[1])
+    near &= (z >= u_lo[2]) & (z <= u_hi[2])
+    pts = local[near]
+    if pts.shape[0] <= config.max_obstacle_points:
+        return True
     inside = np.any(
-        np.all((local[:, None, :] >= lo[None] - g) & (local[:, None, :] <= hi[None] + g), axis=2),
+        np.all((pts[:, None, :] >= lo_g[None]) & (pts[:, None, :] <= hi_g[None]), axis=2),
         axis=1,
     )
     return int(np.count_nonzero(inside)) <= config.max_obstacle_points
