@@ -5,7 +5,7 @@ import pytest
 
 from anchor.geometry import Pose3
 from anchor.primitives import PrimitiveConfig
-from anchor.primitives.grasp import hand_boxes, hand_clear
+from anchor.primitives.grasp import gripper_path_clear, hand_boxes, hand_clear
 
 CFG = PrimitiveConfig()
 
@@ -50,3 +50,30 @@ def test_hand_clear_matches_the_plain_test(seed: int) -> None:
     for support_z in (-1.0, float(rng.uniform(-0.3, 0.1))):
         want = _hand_clear_plain(T, opening, obstacles, support_z, CFG)
         assert hand_clear(T, opening, obstacles, support_z, CFG) is want
+
+
+def _gripper_path_clear_plain(T, obstacles, radius_m, length_m, max_points):
+    """gripper_path_clear as first written: the distance of every point to the segment."""
+    if obstacles.shape[0] == 0:
+        return True
+    a = T.rotation[:, 0]
+    start = T.translation - 0.02 * a
+    s = np.clip((obstacles - start) @ (-a), 0.0, length_m)
+    d = np.linalg.norm(obstacles - (start - np.outer(s, a)), axis=1)
+    return int(np.count_nonzero(d <= radius_m)) <= max_points
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_gripper_path_clear_matches_the_plain_test(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    T = Pose3(_random_rotation(rng), rng.uniform(-0.5, 0.5, 3))
+    n = int(rng.integers(0, 600))
+    pts = T.translation + rng.uniform(-0.4, 0.4, (n, 3)) * rng.uniform(0.1, 1.0)
+    radius, length = float(rng.uniform(0.0, 0.08)), float(rng.uniform(0.0, 0.3))
+    # some points exactly on the capsule's surface at its radius
+    a = T.rotation[:, 0]
+    ring = T.translation - (0.02 + length / 2) * a + radius * T.rotation[:, 1]
+    pts = np.vstack([pts, np.repeat(ring[None], 3, axis=0)]) if n else np.zeros((0, 3))
+    for max_points in (0, 3, 10):
+        want = _gripper_path_clear_plain(T, pts, radius, length, max_points)
+        assert gripper_path_clear(T, pts, radius, length, max_points) is want

@@ -196,9 +196,23 @@ def gripper_path_clear(
     a = T_world_grasp.rotation[:, 0]
     start = T_world_grasp.translation - 0.02 * a
     rel = obstacles_world - start
-    s = np.clip(rel @ (-a), 0.0, length_m)
+    along = rel @ (-a)
+    # only points in the capsule's bounding box (grown by 1 um beyond the radius, far more than
+    # any rounding) can lie within the radius of the segment: the distances of those alone, each
+    # computed as for the whole cloud, give the same count
+    end = start - length_m * a
+    grow = max(radius_m, 0.0) + 1e-6
+    lo, hi = np.minimum(start, end) - grow, np.maximum(start, end) + grow
+    x, y, z = obstacles_world[:, 0], obstacles_world[:, 1], obstacles_world[:, 2]
+    near = (x >= lo[0]) & (x <= hi[0])
+    near &= (y >= lo[1]) & (y <= hi[1])
+    near &= (z >= lo[2]) & (z <= hi[2])
+    idx = np.flatnonzero(near)
+    if idx.shape[0] <= max_points:
+        return True
+    s = np.clip(along[idx], 0.0, length_m)
     nearest = start - np.outer(s, a)
-    d = np.linalg.norm(obstacles_world - nearest, axis=1)
+    d = np.linalg.norm(obstacles_world[idx] - nearest, axis=1)
     return int(np.count_nonzero(d <= radius_m)) <= max_points
 
 
