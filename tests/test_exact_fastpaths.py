@@ -77,3 +77,102 @@ def test_gripper_path_clear_matches_the_plain_test(seed: int) -> None:
     for max_points in (0, 3, 10):
         want = _gripper_path_clear_plain(T, pts, radius, length, max_points)
         assert gripper_path_clear(T, pts, radius, length, max_points) is want
+
+
+def _fk_arrays_plain(arm, Q, with_jacobian=False):
+    """ArmModel._fk_arrays as first written: (B, 3, 3) broadcast products, np.where assembly."""
+    B = Q.shape[0]
+    R = np.broadcast_to(arm._T_base_univ.rotation, (B, 3, 3)).copy()
+    p = np.broadcast_to(arm._T_base_univ.translation, (B, 3)).copy()
+    w_all = np.empty((B, arm.nq, 3))
+    o_all = np.empty((B, arm.nq, 3))
+    for k in range(arm.nq):
+        p = p + R @ arm._M_trans[k]
+        if not arm._M_identity[k]:
+            R = R @ arm._M_rot[k]
+        qk = Q[:, k]
+        a = arm._axis_index[k]
+        if arm._revolute[k]:
+            s, c = np.sin(qk)[:, None], np.cos(qk)[:, None]
+            if a >= 0:
+                i, j = (a + 1) % 3, (a + 2) % 3
+                ci, cj = R[:, :, i].copy(), R[:, :, j]
+                R[:, :, i] = c * ci + s * cj
+                R[:, :, j] = c * cj - s * ci
+            else:
+                Rj = np.eye(3) + s[:, :, None] * arm._K[k] + (1.0 - c)[:, :, None] * arm._K2[k]
+                R = R @ Rj
+        else:
+            p = p + (R @ arm._axes[k]) * qk[:, None]
+        w_all[:, k] = R[:, :, a] if a >= 0 else R @ arm._axes[k]
+        o_all[:, k] = p
+    p_ee = p + R @ arm._ee_trans
+    R_ee = R @ arm._ee_rot
+    if not with_jacobian:
+        return R_ee, p_ee, None
+    J = np.empty((B, 6, arm.nq))
+    rev = arm._revolute
+    lin = np.cross(w_all, p_ee[:, None, :] - o_all)
+    J[:, :3, :] = np.where(rev[None, :, None], lin, w_all).transpose(0, 2, 1)
+    J[:, 3:, :] = np.where(rev[None, :, None], w_all, 0.0).transpose(0, 2, 1)
+    return R_ee, p_ee, J
+
+
+@pytest.fixture(scope="module")
+def x5_arm():
+    pytest.importorskip("pinocchio")
+    from anchor.robots.go2_arx.model import arm_model
+
+    return arm_model()
+
+
+@pytest.mark.parametrize("batch", [1, 2, 3, 4, 5, 7, 8, 16, 31, 96, 257])
+def test_fk_arrays_match_the_broadcast_products(x5_arm, batch: int) -> None:
+    rng = np.random.default_rng(batch)
+    for _ in range(5):
+        Q = x5_arm.random_configurations(batch, rng)
+        for jac in (False, True):
+            got = x5_arm._fk_arrays(Q, with_jacobian=jac)
+            want = _fk_arrays_plain(x5_arm, Q, with_jacobian=jac)
+            for g, w in zip(got, want, strict=True):
+                assert (g is None and w is None) or np.array_equal(g, w)
+
+
+_MIXED_URDF = """<?xml version="1.0"?>
+<robot name="mixed">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
+  <link name="tcp"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.05 0 0.2" rpy="0.3 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.2" upper="0.3" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 0.1 0.2" rpy="0 0.2 0.1"/><axis xyz="0.6 0.8 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="j4" type="prismatic"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0 0 0.15" rpy="0 0 0"/><axis xyz="0 0.6 0.8"/>
+    <limit lower="0" upper="0.1" effort="1" velocity="1"/></joint>
+  <joint name="j5" type="fixed"><parent link="l4"/><child link="tcp"/>
+    <origin xyz="0.05 0 0.02" rpy="0 1.2 0"/></joint>
+</robot>
+"""
+
+
+def test_fk_arrays_match_on_sliders_and_unaligned_axes(tmp_path) -> None:
+    pytest.importorskip("pinocchio")
+    from anchor.reachability.kinematics import ArmModel
+
+    path = tmp_path / "mixed.urdf"
+    path.write_text(_MIXED_URDF)
+    arm = ArmModel.from_urdf(path, "base", "tcp", check_collisions=False)
+    assert not arm._revolute.all() and min(arm._axis_index) < 0
+    rng = np.random.default_rng(0)
+    for batch in (1, 2, 5, 64):
+        Q = arm.random_configurations(batch, rng)
+        for jac in (False, True):
+            got = arm._fk_arrays(Q, with_jacobian=jac)
+            want = _fk_arrays_plain(arm, Q, with_jacobian=jac)
+            for g, w in zip(got, want, strict=True):
+                assert (g is None and w is None) or np.array_equal(g, w)

@@ -361,6 +361,7 @@ class ArmModel:
         self._M_trans = np.array(trans)
         self._axes = np.array(axes)
         self._revolute = np.array(revolute, dtype=bool)
+        self._all_revolute = bool(self._revolute.all())
         self._K = np.array([_skew(a) for a in self._axes])
         self._M_identity = [bool(np.allclose(r, np.eye(3), atol=0.0)) for r in self._M_rot]
         self._axis_index = [
@@ -520,17 +521,25 @@ class ArmModel:
     def _fk_arrays(
         self, Q: FloatArray, with_jacobian: bool = False
     ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-        """Batched chain FK: rotations ``(B, 3, 3)``, positions ``(B, 3)`` [, J ``(B, 6, nq)``]."""
+        """Batched chain FK: rotations ``(B, 3, 3)``, positions ``(B, 3)`` [, J ``(B, 6, nq)``].
+
+        Products of the batch with one fixed matrix or vector run as one BLAS product of the
+        ``(3 B, 3)`` stacked rows (the same rows through the same kernel: the same bits as the
+        ``(B, 3, 3)`` broadcast product, which loops over the batch; this runs once per IK
+        iteration).
+        """
         B = Q.shape[0]
+        nq = self.nq
         R = np.broadcast_to(self._T_base_univ.rotation, (B, 3, 3)).copy()
         p = np.broadcast_to(self._T_base_univ.translation, (B, 3)).copy()
+        J = O = None
         if with_jacobian:
-            w_all = np.empty((B, self.nq, 3))
-            o_all = np.empty((B, self.nq, 3))
-        for k in range(self.nq):
-            p = p + R @ self._M_trans[k]
+            J = np.empty((B, 6, nq))
+            O = np.empty((B, 3, nq))
+        for k in range(nq):
+            p = p + (R.reshape(3 * B, 3) @ self._M_trans[k]).reshape(B, 3)
             if not self._M_identity[k]:
-                R = R @ self._M_rot[k]
+                R = (R.reshape(3 * B, 3) @ self._M_rot[k]).reshape(B, 3, 3)
             qk = Q[:, k]
             a = self._axis_index[k]
             if self._revolute[k]:
@@ -538,36 +547,40 @@ class ArmModel:
                 if a >= 0:
                     # R @ R_axis(q) only mixes the two columns orthogonal to the axis.
                     i, j = (a + 1) % 3, (a + 2) % 3
-                    ci, cj = R[:, :, i].copy(), R[:, :, j]
-                    R[:, :, i] = c * ci + s * cj
-                    R[:, :, j] = c * cj - s * ci
+                    ci, cj = R[:, :, i], R[:, :, j]
+                    new_i = c * ci + s * cj
+                    new_j = c * cj - s * ci
+                    R[:, :, i] = new_i
+                    R[:, :, j] = new_j
                 else:
                     Rj = (
                         np.eye(3) + s[:, :, None] * self._K[k] + (1.0 - c)[:, :, None] * self._K2[k]
                     )
                     R = R @ Rj
             else:
-                p = p + (R @ self._axes[k]) * qk[:, None]
-            if with_jacobian:
-                w_all[:, k] = R[:, :, a] if a >= 0 else R @ self._axes[k]
-                o_all[:, k] = p
-        p_ee = p + R @ self._ee_trans
-        R_ee = R @ self._ee_rot
-        if not with_jacobian:
+                p = p + (R.reshape(3 * B, 3) @ self._axes[k]).reshape(B, 3) * qk[:, None]
+            if J is not None and O is not None:
+                # the joint axis in the base frame goes to J's angular rows (linear for a slider)
+                J[:, 3:, k] = (
+                    R[:, :, a] if a >= 0 else (R.reshape(3 * B, 3) @ self._axes[k]).reshape(B, 3)
+                )
+                O[:, :, k] = p
+        p_ee = p + (R.reshape(3 * B, 3) @ self._ee_trans).reshape(B, 3)
+        R_ee = (R.reshape(3 * B, 3) @ self._ee_rot).reshape(B, 3, 3)
+        if J is None or O is None:
             return R_ee, p_ee, None
-        J = np.empty((B, 6, self.nq))
-        rev = self._revolute
-        # np.cross(w_all, r), written out with numpy's own operation order (same bits, without
-        # its per-call axis handling: this runs once per IK iteration)
-        r = p_ee[:, None, :] - o_all
-        w0, w1, w2 = w_all[..., 0], w_all[..., 1], w_all[..., 2]
-        r0, r1, r2 = r[..., 0], r[..., 1], r[..., 2]
-        lin = np.empty_like(w_all)
-        lin[..., 0] = w1 * r2 - w2 * r1
-        lin[..., 1] = w2 * r0 - w0 * r2
-        lin[..., 2] = w0 * r1 - w1 * r0
-        J[:, :3, :] = np.where(rev[None, :, None], lin, w_all).transpose(0, 2, 1)
-        J[:, 3:, :] = np.where(rev[None, :, None], w_all, 0.0).transpose(0, 2, 1)
+        # revolute columns: w x (p_ee - o), np.cross written out with numpy's own operation
+        # order (same bits, without its per-call axis handling); prismatic columns: (w, 0)
+        r = p_ee[:, :, None] - O
+        w0, w1, w2 = J[:, 3], J[:, 4], J[:, 5]
+        r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
+        J[:, 0] = w1 * r2 - w2 * r1
+        J[:, 1] = w2 * r0 - w0 * r2
+        J[:, 2] = w0 * r1 - w1 * r0
+        if not self._all_revolute:
+            slide = ~self._revolute
+            J[:, :3, slide] = J[:, 3:, slide]
+            J[:, 3:, slide] = 0.0
         return R_ee, p_ee, J
 
     def fk_batch(self, Q: ArrayLike) -> FloatArray:
