@@ -85,3 +85,22 @@ def test_missing_receptacle_ends_before_anything_is_picked_up() -> None:
     actions = [r.action for r in result.trace if r.kind == "cycle"]
     assert actions == ["(obj_find orange)", "(obj_find bowl)"]
     assert ("close_gripper", None) not in s.arm.calls and s.held is None
+
+
+def test_no_alignment_ablation_aligns_at_okrobots_endpoint() -> None:
+    from anchor.agent import AgentConfig
+    from anchor.evaluation.methods import _endpoint_agent
+
+    s = room()
+    agent = _endpoint_agent()(
+        s.robot(), config=AgentConfig(base_alignment=False), ik_check=s.ik_check
+    )
+    assert type(agent.build_primitives()["align"]).__name__ == "EndpointAlign"
+    result = agent.run("put the orange in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    align = next(r for r in result.trace if r.action == "(align orange)")
+    assert align.outcome == "succeeded"
+    gx, gy, gtheta = align.geometry["goal_pose"]
+    # OK-Robot's rule, not a refined pose: >= 0.4 m from the target cell, facing the target
+    assert math.hypot(1.3 - gx, 0.0 - gy) >= 0.4 - 1e-9
+    assert abs(math.atan2(0.0 - gy, 1.3 - gx) - gtheta) < 0.2

@@ -343,9 +343,9 @@ def test_look_pose_aims_the_approach_at_the_target() -> None:
 
 
 def test_look_candidates_reach_a_floor_receptacle() -> None:
-    """For a basket on the floor the agent's look poses are all IK-infeasible on the reference
-    arm (the TCP clips at the arm base's height and the gripper aimed down meets the body);
-    OK-Robot*'s extra raised poses make the place image a view from above."""
+    """For a basket on the floor the low look poses are all IK-infeasible on the reference arm
+    (the TCP clips at the arm base's height and the gripper aimed down meets the body); the
+    raised ones at the end of the default list make the look a view from above."""
     from anchor.baselines.okrobot import OKRobotConfig
     from anchor.primitives.look import DEFAULT_LOOK_CANDIDATES
     from anchor.primitives.look import look_pose as shared_look_pose
@@ -353,6 +353,8 @@ def test_look_candidates_reach_a_floor_receptacle() -> None:
 
     arm = arm_model()
     cfg = OKRobotConfig()
+    assert cfg.look_candidates == DEFAULT_LOOK_CANDIDATES
+    low, raised = DEFAULT_LOOK_CANDIDATES[:4], DEFAULT_LOOK_CANDIDATES[4:]
     for distance in (0.45, 0.6, 0.8):
         target = mount_pose().inverse().apply(np.array([distance, 0.0, 0.07]))
 
@@ -361,5 +363,5 @@ def test_look_candidates_reach_a_floor_receptacle() -> None:
                 arm.ik(shared_look_pose(t, x, r, cfg.look_z_range_m)).success for x, r in candidates
             )
 
-        assert not feasible(DEFAULT_LOOK_CANDIDATES)
-        assert feasible(cfg.look_candidates)
+        assert not feasible(low)
+        assert feasible(raised)

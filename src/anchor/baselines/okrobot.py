@@ -64,6 +64,7 @@ __all__ = [
     "FREE",
     "OCCUPIED",
     "UNKNOWN",
+    "EndpointAlign",
     "EndpointResult",
     "EndpointStatus",
     "GraspRanking",
@@ -608,17 +609,11 @@ class OKRobotConfig:
     """Look pose: TCP height above the target [m]."""
     look_z_range_m: tuple[float, float] = DEFAULT_LOOK_Z_RANGE_M
     """Look pose: allowed TCP heights in the arm-base frame [m] (the agent's)."""
-    look_candidates: tuple[tuple[float, float], ...] = (
-        *DEFAULT_LOOK_CANDIDATES,
-        (0.25, 0.35),
-        (0.35, 0.35),
-    )
+    look_candidates: tuple[tuple[float, float], ...] = DEFAULT_LOOK_CANDIDATES
     """(look_x_m, look_raise_m) pairs tried in order, the TCP forward then towards the target's
     bearing; the first IK-feasible look pose is used (the agent's,
-    :func:`anchor.primitives.look.point_camera_at`). The agent's candidates plus two raised,
-    farther-forward poses: OK-Robot's head camera can look at any receptacle, and for one on the
-    floor every default candidate's TCP clips at the arm base's height, where the gripper aimed
-    steeply down meets the body (IK infeasible), leaving the place image a partial side view."""
+    :func:`anchor.primitives.look.point_camera_at`, whose raised poses let the wrist camera look
+    down into a floor receptacle as OK-Robot's head camera can)."""
     angle_weight: float = 0.1
     """Weight of the angle**4 penalty in the grasp rescoring [-]."""
     place_clearance_m: float = 0.1
@@ -787,9 +782,22 @@ class OKRobotNavigate(Primitive):
                 cells, world.obstacle_points(), self.okrobot.obstacle_z_band_m
             )
         elif world.observation is not None:
-            cells = with_obstacle_points(
-                cells, world.observation.cloud_world, self.okrobot.obstacle_z_band_m
+            # the agent's world model: this observation's points, minus the robot and its load
+            # (as OKRobotWorld accumulates them)
+            held = world.anchor_of(world.held) if world.held is not None else None
+            ij = obstacle_cells(
+                world.observation.cloud_world,
+                pose.xy,
+                footprint_radius_m=world.model.footprint_radius_m,
+                z_band_m=self.okrobot.obstacle_z_band_m,
+                cell_m=self.okrobot.cell_m,
+                held_aabb=None if held is None else held.aabb,
+            ).astype(np.float64)
+            c, z = self.okrobot.cell_m, 0.5 * sum(self.okrobot.obstacle_z_band_m)
+            centres = np.stack(
+                [(ij[:, 1] + 0.5) * c, (ij[:, 0] + 0.5) * c, np.full(len(ij), z)], axis=1
             )
+            cells = with_obstacle_points(cells, centres, self.okrobot.obstacle_z_band_m)
         end = okrobot_endpoint(
             cells, pose.xy, target[:2], inflation_cells=self.okrobot.inflation_cells
         )
@@ -814,6 +822,58 @@ class OKRobotNavigate(Primitive):
             return drive_failure
         info["base_pose_after"] = world.robot.pose().as_array().tolist()
         return PrimitiveResult.success(f"at OK-Robot's endpoint for {name}", **info)
+
+
+class EndpointAlign(Primitive):
+    """``align`` without base alignment: OK-Robot's endpoint, then ``near`` must hold.
+
+    The base-alignment ablation (paper §IV-E, "w/o Base Alignment") keeps everything of ANCHOR
+    but the operability-aware refinement: the base goes to the navigation stack's ordinary
+    endpoint, the one OK-Robot* uses (:class:`OKRobotNavigate`: OK-Robot's rule on the shared
+    grid plus the observation's obstacle points), and the grasp is tried from there. Success
+    needs only ``near`` (the agent treats ``aligned`` as ``near`` in this ablation); a failure
+    is retried by the agent's recovery like any other.
+
+    Args:
+        config: Primitive settings (shared with the agent).
+        okrobot: Endpoint-rule settings.
+    """
+
+    name = "align"
+    arity = 1
+
+    def __init__(
+        self, config: PrimitiveConfig | None = None, okrobot: OKRobotConfig | None = None
+    ) -> None:
+        super().__init__(config)
+        self.navigate = OKRobotNavigate(config, okrobot)
+
+    def execute(
+        self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
+    ) -> PrimitiveResult:
+        """Drive to OK-Robot's endpoint for the object, re-anchor, confirm ``near``."""
+        from anchor.predicates.state import ROBOT
+
+        (name,) = args
+        world.robot.home(timeout_s=self.config.arm_timeout_s)
+        moved = self.navigate.execute(world, args, deadline, action)
+        if not moved.ok:
+            return moved
+        info = dict(moved.geometry)
+        state = world.refresh(self.config.confirm_frames)
+        if state.holds("near", ROBOT, name):
+            return PrimitiveResult.success(f"near {name} confirmed", **info)
+        evidence = state.why("near", ROBOT, name)
+        note = evidence.note if evidence is not None else ""
+        kind = (
+            FailureKind.TARGET_NOT_DETECTED
+            if world.anchor_of(name) is None
+            else FailureKind.TARGET_OUTSIDE_SHELL
+        )
+        return PrimitiveResult.failed(
+            Failure(kind, action, {"note": note}, f"near not confirmed: {note}", world.t_last),
+            **info,
+        )
 
 
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:

@@ -6,7 +6,10 @@ seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
 
 * ``okrobot`` — :class:`anchor.baselines.okrobot.OKRobotBaseline`;
 * ``anchor`` — :class:`anchor.agent.AnchorAgent` with base alignment and hierarchical recovery;
-* ``anchor_no_align`` — the agent with ``AgentConfig(base_alignment=False)``;
+* ``anchor_no_align`` — the agent with ``AgentConfig(base_alignment=False)`` whose ``align``
+  drives to the navigation stack's ordinary endpoint, OK-Robot's rule
+  (:class:`anchor.baselines.okrobot.EndpointAlign`), and needs only ``near``: ANCHOR minus the
+  operability-aware refinement, on the same navigation as the baseline;
 * ``anchor_no_recovery`` — the agent with ``AgentConfig(hierarchical_recovery=False)``.
 
 Success is judged by the simulator's ground truth when the episode ends (the target lies in the
@@ -51,6 +54,21 @@ def scene_graph_factory(scenario: Any) -> Callable[[], SceneGraph]:
     return build
 
 
+def _endpoint_agent() -> type:
+    from anchor.agent import AnchorAgent
+    from anchor.baselines.okrobot import EndpointAlign
+
+    class _EndpointAgent(AnchorAgent):
+        """ANCHOR with ``align`` by OK-Robot's endpoint rule (the base-alignment ablation)."""
+
+        def build_primitives(self) -> dict[str, Any]:
+            prims = super().build_primitives()
+            prims["align"] = EndpointAlign(self.config.primitives)
+            return prims
+
+    return _EndpointAgent
+
+
 def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dict[str, Any]]:
     """Build the episode of ``spec`` with ``settings`` and run ``method`` on it.
 
@@ -85,7 +103,8 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
             seed=spec.seed,
             adapter_timeouts=timeouts,
         )
-        agent = AnchorAgent(robot, config=config, scene_graph_factory=graphs)
+        agent_cls = AnchorAgent if method is not Method.ANCHOR_NO_ALIGN else _endpoint_agent()
+        agent = agent_cls(robot, config=config, scene_graph_factory=graphs)
         result = agent.run(setup.instruction)
     state = sim.state()
     truth: dict[str, Any] = {

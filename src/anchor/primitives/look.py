@@ -29,8 +29,13 @@ DEFAULT_LOOK_CANDIDATES: tuple[tuple[float, float], ...] = (
     (0.15, 0.25),
     (0.25, 0.2),
     (0.05, 0.3),
+    (0.25, 0.35),
+    (0.35, 0.35),
 )
-"""(TCP forward offset, height above the target) pairs [m], tried in order."""
+"""(TCP forward offset, height above the target) pairs [m], tried in order. The last two are for
+targets near the floor (a basket, a box): there the lower poses clip at the arm base's height
+(``DEFAULT_LOOK_Z_RANGE_M``) and aiming the gripper steeply down from there meets the Go2's body,
+so without them no look at a floor receptacle is IK-feasible and it is seen only from the side."""
 
 DEFAULT_LOOK_Z_RANGE_M: tuple[float, float] = (0.0, 0.5)
 """Allowed TCP heights of a look pose in the arm-base frame [m]."""

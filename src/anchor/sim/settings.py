@@ -155,11 +155,14 @@ class SimSettings:
     """How long a temporary occluder stays [s]."""
     displace_distance_m: tuple[float, float] = (0.25, 0.6)
     """Range of the displacement of a displaced object [m]."""
-    displace_max_depth_m: float = 0.25
+    displace_max_depth_m: float = 0.15
     """A displaced object lands at most this far in from an edge of its surface that a robot can
     stand at (free floor in front of it) [m]: a person moving an object leaves it where it can
     be picked up, so the disturbance tests re-anchoring, not a task made impossible (every
-    scenario's objects start 0.05-0.1 m from such an edge)."""
+    scenario's objects start 0.05-0.1 m from such an edge). An edge counts as accessible when
+    the body fits 0.45 m out from it, and the Go2/X5 reaches about 0.6 m from the chassis centre
+    at table height, so deeper spots (0.25 m was the earlier value) could be out of reach from
+    every pose: Level-3 episodes then failed on geometry, for every method."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
