@@ -176,3 +176,52 @@ def test_fk_arrays_match_on_sliders_and_unaligned_axes(tmp_path) -> None:
             want = _fk_arrays_plain(arm, Q, with_jacobian=jac)
             for g, w in zip(got, want, strict=True):
                 assert (g is None and w is None) or np.array_equal(g, w)
+
+
+def _base_in_collision_plain(world, pose, body_size, body_offset):
+    """SimWorld.base_in_collision as first written: the broad phase at every call."""
+    import math
+
+    import trimesh
+
+    key = tuple(float(v) for v in body_size)
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    off = np.asarray(body_offset, dtype=np.float64)
+    center = np.array([pose.x + c * off[0] - s * off[1], pose.y + s * off[0] + c * off[1]])
+    d = center - world._static_centers[:, :2]
+    cy, sy = world._static_cs[:, 0], world._static_cs[:, 1]
+    local = np.stack([cy * d[:, 0] + sy * d[:, 1], -sy * d[:, 0] + cy * d[:, 1]], axis=1)
+    gap = np.linalg.norm(np.maximum(np.abs(local) - world._static_halves[:, :2], 0.0), axis=1)
+    if gap.size == 0 or float(gap.min()) > 0.5 * float(np.hypot(key[0], key[1])):
+        return False
+    mesh = trimesh.creation.box(extents=np.asarray(body_size, dtype=np.float64))
+    T = np.array(
+        [[c, -s, 0.0, center[0]], [s, c, 0.0, center[1]], [0.0, 0.0, 1.0, off[2]], [0, 0, 0, 1.0]]
+    )
+    return bool(world._collision.in_collision_single(mesh, T))
+
+
+@pytest.mark.parametrize("scenario", ["home_office", "lab"])
+def test_base_collision_skip_gives_the_broad_phase_verdict(scenario: str) -> None:
+    from anchor.geometry import Pose2
+    from anchor.sim import load_scenario
+    from anchor.sim.core import BODY_OFFSET_M, BODY_SIZE_M
+    from anchor.sim.world import SimWorld
+
+    world = SimWorld(load_scenario(scenario))
+    b = world.scenario.bounds
+    rng = np.random.default_rng(1)
+    x, y, th = (*rng.uniform(b.lo, b.hi).tolist(), 0.0)
+    verdicts = []
+    for step in range(1200):
+        if step % 100 == 0:  # a jump, then a random walk in 1 cm steps
+            x, y = rng.uniform(b.lo, b.hi)
+        x += rng.normal(0.0, 0.01)
+        y += rng.normal(0.0, 0.01)
+        th += rng.normal(0.0, 0.05)
+        size = BODY_SIZE_M if step % 500 else 1.5 * BODY_SIZE_M  # the body size may change
+        pose = Pose2(float(x), float(y), float(th))
+        got = world.base_in_collision(pose, size, BODY_OFFSET_M)
+        assert got == _base_in_collision_plain(world, pose, size, BODY_OFFSET_M)
+        verdicts.append(got)
+    assert any(verdicts) and not all(verdicts)

@@ -150,6 +150,9 @@ class SimWorld:
         self._coal_static = self._build_coal_static()
         self._body_key: tuple[float, ...] = ()
         self._body_mesh: Any = None
+        self._last_gap: tuple[tuple[float, ...], float, float, float] | None = None
+        """The last broad phase of :meth:`base_in_collision`: body size, centre x, y [m] and the
+        distance [m] from that centre to the nearest static rectangle."""
 
     # -------------------------------------------------------------------- construction
 
@@ -315,12 +318,25 @@ class SimWorld:
         c, s = math.cos(pose.theta), math.sin(pose.theta)
         off = np.asarray(body_offset, dtype=np.float64)
         center = np.array([pose.x + c * off[0] - s * off[1], pose.y + s * off[0] + c * off[1]])
+        reach = 0.5 * float(np.hypot(key[0], key[1]))
+        # the distance to the nearest static rectangle moves by at most as much as the centre
+        # (1-Lipschitz): a centre that has not moved closer than 1 nm to the reach since the last
+        # broad phase still clears every rectangle (exactly the verdict the test below would give)
+        last = self._last_gap
+        if last is not None and last[0] == key:
+            moved = math.hypot(float(center[0]) - last[1], float(center[1]) - last[2])
+            if last[3] - moved > reach + 1e-9:
+                return False
         # broad phase: the body's bounding circle against every (yawed) static rectangle
         d = center - self._static_centers[:, :2]
         cy, sy = self._static_cs[:, 0], self._static_cs[:, 1]
         local = np.stack([cy * d[:, 0] + sy * d[:, 1], -sy * d[:, 0] + cy * d[:, 1]], axis=1)
         gap = np.linalg.norm(np.maximum(np.abs(local) - self._static_halves[:, :2], 0.0), axis=1)
-        if gap.size == 0 or float(gap.min()) > 0.5 * float(np.hypot(key[0], key[1])):
+        if gap.size == 0:
+            return False
+        nearest = float(gap.min())
+        self._last_gap = (key, float(center[0]), float(center[1]), nearest)
+        if nearest > reach:
             return False
         T = np.array(
             [
