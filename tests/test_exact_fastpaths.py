@@ -225,3 +225,27 @@ def test_base_collision_skip_gives_the_broad_phase_verdict(scenario: str) -> Non
         assert got == _base_in_collision_plain(world, pose, size, BODY_OFFSET_M)
         verdicts.append(got)
     assert any(verdicts) and not all(verdicts)
+
+
+def test_pose2_lift_is_the_checked_pose3() -> None:
+    from anchor.errors import AnchorValueError
+    from anchor.geometry import Pose2, rotation_about_z
+
+    rng = np.random.default_rng(0)
+    for x, y, th, z in rng.uniform(-50.0, 50.0, (500, 4)):
+        p = Pose2(float(x), float(y), float(th))
+        fast = p.to_pose3(float(z))
+        checked = Pose3(rotation_about_z(p.theta), np.array([p.x, p.y, z]))
+        assert fast.rotation.tobytes() == checked.rotation.tobytes()
+        assert fast.translation.tobytes() == checked.translation.tobytes()
+        assert fast.rotation.flags.c_contiguous and not fast.rotation.flags.writeable
+        assert not fast.translation.flags.writeable
+    assert p.to_pose3().translation[2] == 0.0
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(AnchorValueError):
+            Pose2(1.0, 2.0, 0.3).to_pose3(bad)
+    for bad_t in ([0.0, float("nan"), 0.0], [float("-inf"), 0.0, 0.0]):
+        with pytest.raises(AnchorValueError, match="non-finite"):
+            Pose3(np.eye(3), bad_t)
+    with pytest.raises(AnchorValueError, match="non-finite"):
+        Pose3(np.diag([1.0, float("nan"), 1.0]), [0.0, 0.0, 0.0])

@@ -150,7 +150,13 @@ class Pose2:
 
     def to_pose3(self, z: float = 0.0) -> Pose3:
         """Lift to SE(3) at height ``z`` [m]."""
-        return Pose3(rotation_about_z(self.theta), np.array([self.x, self.y, z]))
+        rot = rotation_about_z(self.theta)
+        trans = np.array([self.x, self.y, z], dtype=np.float64)
+        if trans.shape != (3,) or not math.isfinite(trans[2]):
+            return Pose3(rot, trans)  # the checked constructor reports it
+        # a rotation about z by a finite angle passes Pose3's checks (x, y, theta are finite):
+        # the same arrays without them (this runs once per simulator step)
+        return Pose3._unchecked(rot, trans)
 
 
 _EYE3 = np.eye(3)
@@ -175,13 +181,14 @@ class Pose3:
                 f"Pose3 needs a (3, 3) rotation and a (3,) translation, got {rot.shape} and "
                 f"{trans.shape}"
             )
-        if not (np.isfinite(rot).all() and np.isfinite(trans).all()):
+        # np.isfinite(...).all() on the 12 entries, and the test of np.allclose(R R^T, I,
+        # atol=1e-6) (rtol 1e-5) and det(R) >= 0, written out: this constructor runs tens of
+        # thousands of times per simulated episode
+        r = rot.ravel().tolist()
+        if not (all(map(math.isfinite, r)) and all(map(math.isfinite, trans.tolist()))):
             raise AnchorValueError(
                 f"Pose3 has non-finite entries: R={rot.tolist()}, t={trans.tolist()}"
             )
-        # the test of np.allclose(R R^T, I, atol=1e-6) (rtol 1e-5) and det(R) >= 0, written out:
-        # this constructor runs tens of thousands of times per simulated episode
-        r = rot.ravel().tolist()
         det = (
             r[0] * (r[4] * r[8] - r[5] * r[7])
             - r[1] * (r[3] * r[8] - r[5] * r[6])
