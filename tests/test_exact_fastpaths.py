@@ -249,3 +249,23 @@ def test_pose2_lift_is_the_checked_pose3() -> None:
             Pose3(np.eye(3), bad_t)
     with pytest.raises(AnchorValueError, match="non-finite"):
         Pose3(np.diag([1.0, float("nan"), 1.0]), [0.0, 0.0, 0.0])
+
+
+def test_viewed_fraction_repeats_and_sees_new_regions() -> None:
+    from anchor.geometry import Box2
+    from anchor.world.scene_graph import SceneGraph, points_in_polygon
+
+    g = SceneGraph()
+    g.add_room("r")
+    g.add_region("r", "r/a", Box2(np.array([0.0, 0.0]), np.array([1.0, 1.0])))
+    poly = np.array([[0.0, 0.0], [2.0, 0.5], [0.5, 2.0]])
+    first = g.viewed_fraction(viewed_polygon_xy=poly)
+    first["r/a"] = -1.0  # the caller's copy
+    again = g.viewed_fraction(viewed_polygon_xy=poly.copy())
+    assert again == {"r/a": float(np.mean(points_in_polygon(g._lattice("r/a"), poly)))}
+    g.add_region("r", "r/b", Box2(np.array([0.2, 0.2]), np.array([0.6, 0.9])))
+    both = g.viewed_fraction(viewed_polygon_xy=poly)
+    assert set(both) == {"r/a", "r/b"} and both["r/a"] == again["r/a"]
+    assert both["r/b"] == float(np.mean(points_in_polygon(g._lattice("r/b"), poly)))
+    other = g.viewed_fraction(viewed_polygon_xy=poly + 0.5)
+    assert other != both

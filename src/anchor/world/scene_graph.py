@@ -162,6 +162,8 @@ class SceneGraph:
         self._area = np.zeros(0)
         self._names: list[str] = []
         self._lattices: dict[str, FloatArray] = {}
+        self._last_view: tuple[int, bytes, dict[str, float]] | None = None
+        """The last polygon's :meth:`viewed_fraction`: region count, polygon bytes, fractions."""
 
     # ------------------------------------------------------------------ structure
     @property
@@ -322,6 +324,12 @@ class SceneGraph:
             poly = _as_xy(viewed_polygon_xy, "viewed_polygon_xy")
             if poly.shape[0] < 3 and self._names:
                 raise AnchorValueError(f"a polygon needs >= 3 vertices, got {poly.shape[0]}")
+            # the same polygon over the same regions (one frame observed for several queries, a
+            # camera that has not moved) has the same coverage: regions are only ever added
+            key = poly.tobytes()
+            last = self._last_view
+            if last is not None and last[0] == len(self._names) and last[1] == key:
+                return dict(last[2])
             p_lo, p_hi = poly.min(axis=0), poly.max(axis=0)
             for i, name in enumerate(self._names):
                 # no lattice point of a region outside the polygon's bounding box is inside it
@@ -329,6 +337,7 @@ class SceneGraph:
                     out[name] = 0.0
                     continue
                 out[name] = float(np.mean(points_in_polygon(self._lattice(name), poly)))
+            self._last_view = (len(self._names), key, dict(out))
             return out
         pts = _as_xy(np.zeros((0, 2)) if viewed_points_xy is None else viewed_points_xy, "viewed")
         if point_area_m2 is None or not (math.isfinite(point_area_m2) and point_area_m2 > 0.0):
