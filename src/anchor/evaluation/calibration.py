@@ -35,8 +35,13 @@ ceiling of 1: 65 / 50 / 25; the same with every motion and sensor noise off 65 /
 with a centring sigma of 4 cm 67.5 / 50 / 25, and of **5 cm 70 / 50 / 25** (the chosen one:
 largest deviation 10 pp, at the edge of the band); the chosen one with look-alike confusion
 back on 60 / 57.5 / 20. With 40 trials a rate carries about ±14 pp, so the choice between the
-last candidates is within noise; the evaluation's own seeds give a fresh, independent measure
-of the baseline (``benchmarks/results/paper``).
+last candidates is within noise. After two later fixes that apply to every method (raised look
+poses for floor receptacles; displaced objects at most 0.15 m in from an accessible edge) the
+chosen settings measured 70 / 50 / 22.5 % on the calibration seeds. On the evaluation's own
+seeds (base seed 0, 20 trials per level, ``benchmarks/results/paper``) OK-Robot* measured
+45 / 55 / 15 %: Level 1 is 35 pp below the paper there (four of its eleven failures are place
+points out of the arm's reach above a floor receptacle), so the band holds on the calibration
+seeds only.
 """
 
 from __future__ import annotations
@@ -214,12 +219,27 @@ CALIBRATION_LOG: dict[str, Any] = {
             ],
             "chosen": CALIBRATION,
         },
+        {
+            "measured_at_commits": ["a169018"],
+            "baseline": "confirmation: shared raised look poses, displacements at most 0.15 m deep",
+            "trials_per_level": 40,
+            "candidates": [
+                {"overrides": CALIBRATION, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 22.5}},
+            ],
+            "chosen": CALIBRATION,
+            "evaluation_seeds_okrobot_sr_percent": {"1": 45.0, "2": 55.0, "3": 15.0},
+            "evaluation_seeds_note": (
+                "the evaluation's own seeds (base seed 0, 20 trials per level) put Level 1 35 pp "
+                "below the paper: more of its Level-1 episodes have a floor receptacle, where "
+                "OK-Robot's place point is out of the arm's reach from its >= 0.4 m endpoint"
+            ),
+        },
     ],
     "chosen": CALIBRATION,
     "within_band": True,
     "verdict": (
-        "within the band on the calibration seeds (largest deviation 10 pp, at Level 1), "
-        "40 trials per level (about +-14 pp each)"
+        "within the band on the calibration seeds (70 / 50 / 22.5 %, 40 trials per level, about "
+        "+-14 pp each); on the evaluation seeds Level 1 is 35 pp below it (45 / 55 / 15 %)"
     ),
 }
 """What the calibration measured (OK-Robot* success rate per level for each candidate)."""
