@@ -344,22 +344,26 @@ class HouseholdSim:
     def _step_base(self, h: float) -> bool:
         s = self.settings
         # ndarray.any() is the same test as np.any(x != 0.0) (NaN counts as non-zero in both)
-        if not (self._v_cmd.any() or self._v_exec.any()):
+        commanded = bool(self._v_cmd.any())
+        if not (commanded or self._v_exec.any()):
             return False
         noise = self._rng_base.standard_normal(3)
         target = self._v_cmd * (1.0 + s.base_speed_noise_frac * noise)
-        if self._v_cmd.any():
+        if commanded:
             extra = self._rng_base.standard_normal(3)
             target[:2] += s.base_speed_noise_mps * extra[:2]
             target[2] += s.base_yaw_rate_noise_rps * extra[2]
         dv = target[:2] - self._v_exec[:2]
         limit = s.base_accel_mps2 * h
-        norm = float(np.linalg.norm(dv))
+        # np.linalg.norm of a vector is sqrt(x.dot(x)): the same operations without the wrapper
+        norm = math.sqrt(float(dv.dot(dv)))
         if norm > limit:
             dv *= limit / norm
         v = np.array([self._v_exec[0] + dv[0], self._v_exec[1] + dv[1], target[2]])
-        if not self._v_cmd.any() and np.linalg.norm(v[:2]) < 1e-3:
-            v[:] = 0.0
+        if not commanded:
+            vxy = v[:2]
+            if math.sqrt(float(vxy.dot(vxy))) < 1e-3:
+                v[:] = 0.0
         p = self.true_base_pose
         c, sn = math.cos(p.theta), math.sin(p.theta)
         new = Pose2(
@@ -379,7 +383,8 @@ class HouseholdSim:
         return bool(v.any())
 
     def _step_arm(self, h: float) -> bool:
-        if np.array_equal(self._q, self._q_cmd):
+        # np.array_equal on the two (6,) joint vectors, without its wrapper
+        if (self._q == self._q_cmd).all():
             return False
         step = np.clip(
             self._q_cmd - self._q,
