@@ -269,3 +269,45 @@ def test_viewed_fraction_repeats_and_sees_new_regions() -> None:
     assert both["r/b"] == float(np.mean(points_in_polygon(g._lattice("r/b"), poly)))
     other = g.viewed_fraction(viewed_polygon_xy=poly + 0.5)
     assert other != both
+
+
+def test_arm_clearance_matches_the_all_pairs_test() -> None:
+    import itertools
+    import math
+
+    pytest.importorskip("pinocchio")
+    from anchor.agent import AnchorAgent
+    from anchor.sim import load_scenario
+    from anchor.sim.levels import episode
+
+    sim = episode(load_scenario("home_office"), 1, 0).make_sim()
+    agent = AnchorAgent(sim.robot())
+    clear = agent.arm_clearance()
+    arm = agent._arm()
+    assert clear is not None and arm is not None
+    frames = list(arm.joint_names)
+
+    def plain(T, pts):
+        ik = arm.ik(T, restarts=4)
+        if not ik.success:
+            return False
+        placed = arm.frame_placements(ik.q, frames)
+        chain = np.array([placed[f].translation for f in frames])
+        samples = [chain[:1]]
+        for a, b in itertools.pairwise(chain):
+            n = max(1, math.ceil(float(np.linalg.norm(b - a)) / 0.02))
+            samples.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+        links = np.concatenate(samples)
+        d = np.linalg.norm(links[:, None, :] - pts[None, :, :], axis=2)
+        return bool(d.min() > 0.04)
+
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for q in arm.random_configurations(25, rng):
+        T = arm.fk(q)
+        centre = T.translation
+        pts = centre + rng.uniform(-0.6, 0.6, (int(rng.integers(1, 800)), 3))
+        got = clear(T, pts)
+        assert got == plain(T, pts)
+        verdicts.append(got)
+    assert any(verdicts) and not all(verdicts)

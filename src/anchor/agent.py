@@ -750,6 +750,18 @@ class AnchorAgent:
             near = pts[np.all(np.abs(pts - links.mean(axis=0)) <= 1.0, axis=1)]
             if near.shape[0] == 0:
                 return True
+            # a point within 4 cm of a link sample lies in the samples' bounding box grown by
+            # 4 cm (+ 1 um, far more than any rounding): only those can make the verdict False,
+            # and the least squared distance among them is the same number when one of them does
+            lo = links.min(axis=0) - 0.040001
+            hi = links.max(axis=0) + 0.040001
+            x, y, z = near[:, 0], near[:, 1], near[:, 2]
+            box = (x >= lo[0]) & (x <= hi[0])
+            box &= (y >= lo[1]) & (y <= hi[1])
+            box &= (z >= lo[2]) & (z <= hi[2])
+            near = near[box]
+            if near.shape[0] == 0:
+                return True
             # min over pairs of |link - obstacle| > 4 cm, by the operations linalg.norm uses
             # (squares summed x, y, z in order; sqrt is monotonic, so one sqrt of the least sum)
             # on (L, N) arrays instead of an (L, N, 3) one
