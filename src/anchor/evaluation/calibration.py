@@ -40,8 +40,10 @@ poses for floor receptacles; displaced objects at most 0.15 m in from an accessi
 chosen settings measured 70 / 50 / 22.5 % on the calibration seeds. On the evaluation's own
 seeds (base seed 0, 20 trials per level, ``benchmarks/results/paper``) OK-Robot* measured
 45 / 55 / 15 %: Level 1 is 35 pp below the paper there (four of its eleven failures are place
-points out of the arm's reach above a floor receptacle), so the band holds on the calibration
-seeds only.
+points out of the arm's reach above a floor receptacle). Two more seed sets of 40 Level-1
+trials gave 55 and 57.5 %; over all 140 Level-1 trials measured with these settings OK-Robot*
+succeeds in 58.6 %, about 20 pp below the paper's 80 %. The band holds at Levels 2 and 3 and on
+the calibration seeds, not at Level 1 in general.
 """
 
 from __future__ import annotations
@@ -228,10 +230,15 @@ CALIBRATION_LOG: dict[str, Any] = {
             ],
             "chosen": CALIBRATION,
             "evaluation_seeds_okrobot_sr_percent": {"1": 45.0, "2": 55.0, "3": 15.0},
+            "other_seed_sets_level1_okrobot_sr_percent": {"2000": 55.0, "3000": 57.5},
             "evaluation_seeds_note": (
                 "the evaluation's own seeds (base seed 0, 20 trials per level) put Level 1 35 pp "
-                "below the paper: more of its Level-1 episodes have a floor receptacle, where "
-                "OK-Robot's place point is out of the arm's reach from its >= 0.4 m endpoint"
+                "below the paper, and two more seed sets of 40 Level-1 trials (base seeds 2000, "
+                "3000) gave 55 and 57.5 %: over the 140 Level-1 trials measured with these "
+                "settings OK-Robot* succeeds in 58.6 %, so the calibration seeds' 70 % was a "
+                "favourable draw. Its Level-1 failures are mostly its place rule (drops on the "
+                "rim of a bowl seen from the side, place points above a floor receptacle out of "
+                "the arm's reach from its >= 0.4 m endpoint) and single grasp attempts"
             ),
         },
     ],
@@ -239,7 +246,8 @@ CALIBRATION_LOG: dict[str, Any] = {
     "within_band": True,
     "verdict": (
         "within the band on the calibration seeds (70 / 50 / 22.5 %, 40 trials per level, about "
-        "+-14 pp each); on the evaluation seeds Level 1 is 35 pp below it (45 / 55 / 15 %)"
+        "+-14 pp each), but not at Level 1 in general: 58.6 % over 140 Level-1 trials on four "
+        "seed sets (evaluation seeds 45 / 55 / 15 %)"
     ),
 }
 """What the calibration measured (OK-Robot* success rate per level for each candidate)."""
