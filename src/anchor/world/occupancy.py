@@ -364,10 +364,14 @@ class OccupancyGrid:
             free[idx] = True
         hit = np.zeros(rows * cols, dtype=bool)
         hit[end_flat[is_obstacle & end_in]] = True
-        free &= ~hit
+        # the marked cells' indices once, in increasing order (what the boolean masks select),
+        # instead of four passes of mask indexing over the whole grid; hit cells are not free
+        hit_cells = np.flatnonzero(hit)
+        free[hit_cells] = False
+        free_cells = np.flatnonzero(free)
         flat = self._logodds.reshape(-1)
-        flat[free] = np.maximum(flat[free] + self.l_miss, self.l_min)
-        flat[hit] = np.minimum(flat[hit] + self.l_hit, self.l_max)
+        flat[free_cells] = np.maximum(flat[free_cells] + self.l_miss, self.l_min)
+        flat[hit_cells] = np.minimum(flat[hit_cells] + self.l_hit, self.l_max)
         self._cache.clear()
 
     def _traverse(self, o_xy: FloatArray, end_xy: FloatArray) -> IntArray:
