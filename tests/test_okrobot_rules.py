@@ -365,3 +365,27 @@ def test_look_candidates_reach_a_floor_receptacle() -> None:
 
         assert not feasible(low)
         assert feasible(raised)
+
+
+def test_okrobot_memory_outlives_tracks_and_keeps_the_hand_empty_view(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from anchor.baselines.okrobot import OKRobotWorld
+    from anchor.primitives.context import WorldModel
+
+    first, second = object(), object()
+    tracked: dict[str, object] = {"bowl": first}
+    monkeypatch.setattr(
+        WorldModel, "anchor_of", lambda self, name, *, stable_only=False: tracked.get(name)
+    )
+    world = OKRobotWorld.__new__(OKRobotWorld)  # only the memory is exercised here
+    world.memory, world.hand_empty_views, world.held = {}, {}, None
+    assert world.anchor_of("bowl") is first
+    tracked.clear()  # the tracker expired the track: OK-Robot's memory still has it
+    assert world.anchor_of("bowl") is first
+    assert world.anchor_of("bowl", stable_only=True) is None
+    assert world.anchor_of("mug") is None
+    world.held = "orange"  # seen again while carrying: the current view, the empty-hand one kept
+    tracked["bowl"] = second
+    assert world.anchor_of("bowl") is second
+    assert world.hand_empty_views["bowl"] is first

@@ -685,6 +685,26 @@ class OKRobotWorld(WorldModel):
         self.okrobot = OKRobotConfig() if okrobot is None else okrobot
         self.obstacle_cells: set[tuple[int, int]] = set()
         """(row, col) at ``okrobot.cell_m`` about the world origin, holding obstacle points."""
+        self.memory: dict[str, ObjectAnchor] = {}
+        """The last anchor seen of each PDDL object, kept after its track expires."""
+        self.hand_empty_views: dict[str, ObjectAnchor] = {}
+        """The last anchor of each PDDL object seen while the hand was empty."""
+
+    def anchor_of(self, name: str, *, stable_only: bool = False) -> ObjectAnchor | None:
+        """The agent's grounding, else the last anchor of ``name`` OK-Robot's memory holds.
+
+        OK-Robot looks objects up in a semantic memory built from a prior scan, which does not
+        forget an object because a later frame missed it (the tracker expires a track that is
+        in view but undetected: a receptacle half hidden behind the carried item, say). A
+        remembered anchor is stale when the object has since moved, as OK-Robot's memory is.
+        """
+        anchor = super().anchor_of(name, stable_only=stable_only)
+        if anchor is not None:
+            self.memory[name] = anchor
+            if self.held is None:
+                self.hand_empty_views[name] = anchor
+            return anchor
+        return None if stable_only else self.memory.get(name)
 
     def perceive(self) -> Anchors:
         """Observe as the agent does, then add the observation's obstacle points to the map."""
@@ -1102,6 +1122,13 @@ class OKRobotPlace(Primitive):
                 ),
                 **look,
             )
+        # OK-Robot takes the place image with a head camera the carried item does not block;
+        # the wrist camera's view past the held item shows a sliver of the receptacle, so the
+        # place point comes from the receptacle as last seen with the hand empty, when known
+        view = world.hand_empty_views.get(container) if isinstance(world, OKRobotWorld) else None
+        if view is not None:
+            box = view
+            look["segment"] = "hand-empty view"
         pose = world.robot.pose()
         drop = okrobot_place_point(
             box.points_world, pose.xy, clearance_m=self.okrobot.place_clearance_m
@@ -1179,9 +1206,13 @@ class OKRobotBaseline:
     agent's format, so :func:`anchor.trace.metrics` applies unchanged.
 
     Adaptations to this platform, each documented where it lives: the endpoint rule sees the
-    shared grid plus OK-Robot's point-cloud obstacle map (:class:`OKRobotWorld`); before the grasp
-    and place images the wrist camera is pointed at the object (:func:`look_pose`, OK-Robot points
-    its head camera); the grasp is checked only by the gripper's own signals (open loop).
+    shared grid plus OK-Robot's point-cloud obstacle map (:class:`OKRobotWorld`); OK-Robot's
+    memory keeps an object's last anchor after the tracker expires it
+    (:meth:`OKRobotWorld.anchor_of`); before the grasp and place images the wrist camera is
+    pointed at the object (:func:`look_pose`, OK-Robot points its head camera); the place point
+    comes from the receptacle as last seen with the hand empty (the carried item blocks the
+    wrist camera's view, not OK-Robot's head camera's); the grasp is checked only by the
+    gripper's own signals (open loop).
 
     Args:
         robot: The robot.

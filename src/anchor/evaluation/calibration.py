@@ -37,13 +37,19 @@ largest deviation 10 pp, at the edge of the band); the chosen one with look-alik
 back on 60 / 57.5 / 20. With 40 trials a rate carries about ±14 pp, so the choice between the
 last candidates is within noise. After two later fixes that apply to every method (raised look
 poses for floor receptacles; displaced objects at most 0.15 m in from an accessible edge) the
-chosen settings measured 70 / 50 / 22.5 % on the calibration seeds. On the evaluation's own
-seeds (base seed 0, 20 trials per level, ``benchmarks/results/paper``) OK-Robot* measured
-45 / 55 / 15 %: Level 1 is 35 pp below the paper there (four of its eleven failures are place
-points out of the arm's reach above a floor receptacle). Two more seed sets of 40 Level-1
-trials gave 55 and 57.5 %; over all 140 Level-1 trials measured with these settings OK-Robot*
-succeeds in 58.6 %, about 20 pp below the paper's 80 %. The band holds at Levels 2 and 3 and on
-the calibration seeds, not at Level 1 in general.
+settings measured 70 / 50 / 22.5 %, but the evaluation's seeds gave 45 / 55 / 15 % and two more
+seed sets 55 and 57.5 % at Level 1: the calibration seeds had been a favourable draw.
+
+The traces of those Level-1 failures showed two more defects of the baseline's adaptation, fixed
+in :mod:`anchor.baselines.okrobot`: its memory lost the receptacle when the tracker expired a
+track that was in view but hidden behind the carried item (OK-Robot's memory does not forget),
+and its place point came from the wrist camera's view past the held item, a sliver of the
+receptacle (OK-Robot's head camera is not blocked; now the receptacle as last seen with the
+hand empty). The calibration was then run on two seed sets, 80 trials per level (base seeds
+1000 and 2000): the previous settings gave 76.25 / 50 / 42.5 %, Level 3 above the band (with
+reachable displacements OK-Robot* re-segments a moved object and often still grasps it), so the
+Level-3 disturbance rates were raised: displacement probability 0.9 and knock probability 0.7
+give **76.25 / 50 / 23.75 %** (paper 80 / 55 / 25 %), the frozen :data:`CALIBRATION`.
 """
 
 from __future__ import annotations
@@ -67,6 +73,8 @@ CALIBRATION: dict[str, Any] = {
     "detect_recall_max": 1.0,
     "confusion": [],
     "slip_rate_per_s": 0.001,
+    "displace_prob": 0.9,
+    "knock_prob": 0.7,
 }
 """Overrides of :class:`anchor.sim.SimSettings` defaults (field -> value), each explained in
 :data:`CALIBRATION_NOTES`."""
@@ -103,6 +111,16 @@ CALIBRATION_NOTES: dict[str, str] = {
         "0.001 /s instead of 0.004: a held item slips about once in 17 minutes of carrying "
         "instead of once in 4 (a firm two-finger grip on a rigid object); at 0.004 /s OK-Robot* "
         "lost 3 of 20 Level-1 items in transport"
+    ),
+    "displace_prob": (
+        "0.9 instead of 0.6 (Level 3 only): nearly every Level-3 episode moves the object after "
+        "the robot arrives; with reachable displacements OK-Robot* re-segments the moved object "
+        "and often still grasps it, and measured 41 % at Level 3 with 0.6 (80 trials)"
+    ),
+    "knock_prob": (
+        "0.7 instead of 0.3 (Level 3 only): the object is knocked from the gripper in transport "
+        "in most Level-3 episodes; with 0.9 / 0.3 OK-Robot* measured 41 %, with 0.9 / 0.5 35 %, "
+        "with 0.9 / 0.7 23.75 % at Level 3 (80 trials each; paper 25 %)"
     ),
 }
 """Why each override has its value."""
@@ -147,11 +165,17 @@ _NOISE_OFF = {
     "localization_noise_rad": 0.0,
 }
 
+_SESSION4 = {
+    **_CLEAN,
+    "grasp_centring_sigma_m": 0.05,
+    "grasp_width_sigma_m": 0.002,
+}
+
 CALIBRATION_LOG: dict[str, Any] = {
     "method": "okrobot",
-    "script": "benchmarks/calibrate_okrobot.py --trials 40 --workers 2 --candidate ...",
-    "trials_per_level": 40,
-    "base_seed": 1000,
+    "script": "benchmarks/calibrate_okrobot.py --trials 40 --seed 1000|2000 --workers 2 --candidate ...",
+    "trials_per_level": 80,
+    "base_seeds": [1000, 2000],
     "target_sr_percent": {"1": 80.0, "2": 55.0, "3": 25.0},
     "tolerance_pp": 10.0,
     "sessions": [
@@ -214,21 +238,21 @@ CALIBRATION_LOG: dict[str, Any] = {
                     "okrobot_sr_percent": {"1": 67.5, "2": 50.0, "3": 25.0},
                 },
                 {
-                    "overrides": {**CALIBRATION, "confusion": "DEFAULT_CONFUSIONS"},
+                    "overrides": {**_SESSION4, "confusion": "DEFAULT_CONFUSIONS"},
                     "okrobot_sr_percent": {"1": 60.0, "2": 57.5, "3": 20.0},
                 },
-                {"overrides": CALIBRATION, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 25.0}},
+                {"overrides": _SESSION4, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 25.0}},
             ],
-            "chosen": CALIBRATION,
+            "chosen": _SESSION4,
         },
         {
             "measured_at_commits": ["a169018"],
             "baseline": "confirmation: shared raised look poses, displacements at most 0.15 m deep",
             "trials_per_level": 40,
             "candidates": [
-                {"overrides": CALIBRATION, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 22.5}},
+                {"overrides": _SESSION4, "okrobot_sr_percent": {"1": 70.0, "2": 50.0, "3": 22.5}},
             ],
-            "chosen": CALIBRATION,
+            "chosen": _SESSION4,
             "evaluation_seeds_okrobot_sr_percent": {"1": 45.0, "2": 55.0, "3": 15.0},
             "other_seed_sets_level1_okrobot_sr_percent": {"2000": 55.0, "3000": 57.5},
             "evaluation_seeds_note": (
@@ -241,13 +265,57 @@ CALIBRATION_LOG: dict[str, Any] = {
                 "the arm's reach from its >= 0.4 m endpoint) and single grasp attempts"
             ),
         },
+        {
+            "measured_at_commits": ["74b98b6 + the baseline changes of this commit"],
+            "baseline": (
+                "OK-Robot* with a memory that outlives expired tracks and its place point from "
+                "the receptacle as last seen with the hand empty"
+            ),
+            "trials_per_level": 80,
+            "base_seeds": [1000, 2000],
+            "candidates": [
+                {
+                    "overrides": _SESSION4,
+                    "okrobot_sr_percent_by_seed": {
+                        "1000": {"1": 75.0, "2": 47.5, "3": 37.5},
+                        "2000": {"1": 77.5, "2": 52.5, "3": 47.5},
+                    },
+                    "okrobot_sr_percent": {"1": 76.25, "2": 50.0, "3": 42.5},
+                },
+                {
+                    "overrides": {**_SESSION4, "displace_prob": 0.9},
+                    "okrobot_sr_percent": {"3": 41.25},
+                },
+                {
+                    "overrides": {**_SESSION4, "displace_prob": 0.9, "knock_prob": 0.5},
+                    "okrobot_sr_percent": {"3": 35.0},
+                },
+                {
+                    "overrides": {
+                        **_SESSION4,
+                        "displace_prob": 1.0,
+                        "knock_prob": 0.7,
+                        "occlude_prob": 0.7,
+                    },
+                    "okrobot_sr_percent": {"3": 22.5},
+                },
+                {
+                    "overrides": CALIBRATION,
+                    "okrobot_sr_percent_by_seed": {
+                        "1000": {"3": 25.0},
+                        "2000": {"3": 22.5},
+                    },
+                    "okrobot_sr_percent": {"1": 76.25, "2": 50.0, "3": 23.75},
+                },
+            ],
+            "chosen": CALIBRATION,
+        },
     ],
     "chosen": CALIBRATION,
     "within_band": True,
     "verdict": (
-        "within the band on the calibration seeds (70 / 50 / 22.5 %, 40 trials per level, about "
-        "+-14 pp each), but not at Level 1 in general: 58.6 % over 140 Level-1 trials on four "
-        "seed sets (evaluation seeds 45 / 55 / 15 %)"
+        "within the band on the calibration seeds (base seeds 1000 and 2000, 80 trials per "
+        "level, about +-10 pp each): 76.25 / 50 / 23.75 %"
     ),
 }
 """What the calibration measured (OK-Robot* success rate per level for each candidate)."""
