@@ -46,8 +46,8 @@ def check_ray(t, o, d, inside, on_surface, max_t=8.0):
 def test_box_hits_are_first_surface_points(cx, cy, cz, hx, hy, hz, yaw, ox, oy, oz, th, ph):
     c, h = np.array([cx, cy, cz]), np.array([hx, hy, hz])
     o, d = np.array([ox, oy, oz]) * 3.0, unit(th, ph)
-    if inside_box(o, c, yaw, h)[0]:
-        return
+    if inside_box(o, c, yaw, h, tol=1e-6)[0]:
+        return  # inside, or on a face (within 1e-6): the box is not seen (ray_boxes' docstring)
     t = float(ray_boxes(o, d[None], c[None], np.array([yaw]), h[None])[0, 0])
 
     def on_surface(p):

@@ -45,7 +45,9 @@ def ray_boxes(
 
     Computed in float32 (the cost is memory traffic over ``(R, P)`` arrays; distances of a few
     metres keep sub-millimetre precision). Per axis the near/far slab distances are
-    ``(-+h sign(d) - o) / d``, which avoids a min/max pair.
+    ``(-+h sign(d) - o) / d``, which avoids a min/max pair. A box is hit only at an entry
+    farther than ``_EPS`` along the ray: from an origin inside a box, or on one of its faces
+    (closer than ``_EPS``), that box is not seen.
     """
     f32 = np.float32
     c = np.cos(yaws).astype(f32)[None, :]
