@@ -62,8 +62,8 @@ def test_box_hits_are_first_surface_points(cx, cy, cz, hx, hy, hz, yaw, ox, oy, 
 def test_sphere_hits_are_first_surface_points(cx, cy, cz, r, ox, oy, oz, th, ph):
     c = np.array([cx, cy, cz])
     o, d = np.array([ox, oy, oz]) * 3.0, unit(th, ph)
-    if np.linalg.norm(o - c) <= r:
-        return
+    if np.linalg.norm(o - c) <= r + 1e-6:
+        return  # inside, or on the surface (within 1e-6): the sphere is not seen
     t = float(ray_spheres(o, d[None], c[None], np.array([r]))[0, 0])
     check_ray(
         t,

@@ -129,7 +129,11 @@ def ray_cylinders(
 def ray_spheres(
     origins: FloatArray, dirs: FloatArray, centers: FloatArray, radii: FloatArray
 ) -> FloatArray:
-    """Spheres: centres ``(P, 3)``, radii ``(P,)``."""
+    """Spheres: centres ``(P, 3)``, radii ``(P,)``.
+
+    A sphere is hit only at an entry farther than ``_EPS`` along the ray, from an origin
+    outside it (``c > 0``): from inside or on its surface it is not seen.
+    """
     ox, oy, oz = _rel(origins, centers)
     b = ox * dirs[:, 0:1] + oy * dirs[:, 1:2] + oz * dirs[:, 2:3]
     c = ox * ox + oy * oy + oz * oz - (radii * radii)[None, :]
