@@ -361,3 +361,55 @@ def test_sr_is_ground_truth_and_recovery_needs_the_methods_own_success() -> None
     cell = build_report([outcome], protocol=PROTO, settings={})["results"][spec.method]["overall"]
     assert cell["sr"]["k"] == 1 and cell["claimed_successes"] == 0
     assert (cell["recovery"]["l1"]["k"], cell["recovery"]["l1"]["n"]) == (0, 1)
+
+
+def _children(pid: int) -> set[int]:
+    kids = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) != pid:
+                continue
+            try:
+                cmdline = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"spawn_main" in cmdline:  # pool workers (not the resource tracker)
+                kids.add(int(entry.name))
+    return kids
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc (Linux)")
+def test_sigterm_to_the_parent_leaves_no_worker_behind() -> None:
+    import signal
+    import subprocess
+    import time
+
+    code = (
+        "import time\n"
+        "from anchor.evaluation.executors import LocalExecutor\n"
+        "LocalExecutor(2).map(time.sleep, [2.0] * 8)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        deadline = time.monotonic() + 60.0
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.2)
+            workers = _children(parent.pid)
+        assert len(workers) >= 2, "the pool's workers did not start"
+        parent.send_signal(signal.SIGTERM)
+        assert parent.wait(timeout=60.0) == 128 + signal.SIGTERM
+        alive = workers
+        for _ in range(50):  # a worker may take a moment to exit
+            alive = {w for w in workers if Path(f"/proc/{w}").exists()}
+            if not alive:
+                break
+            time.sleep(0.1)
+        assert not alive, f"workers left behind: {sorted(alive)}"
+    finally:
+        if parent.poll() is None:
+            parent.kill()

@@ -11,7 +11,11 @@ import abc
 import concurrent.futures as cf
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+import signal
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
 from typing import Any, TypeVar
 
 from anchor.errors import AnchorValueError, require
@@ -55,8 +59,32 @@ class Executor(abc.ABC):
         """A short name for the report (``"local"``, ``"ray"``)."""
 
 
+def _exit_on_sigterm(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
+@contextmanager
+def _sigterm_as_exit() -> Iterator[None]:
+    """Turn SIGTERM into ``SystemExit`` (main thread only), so pools shut their workers down.
+
+    Python's default SIGTERM action ends the process without unwinding, which leaves a process
+    pool's workers running (waiting for work that never comes).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 class LocalExecutor(Executor):
     """A pool of local worker processes (``workers == 1`` runs in this process).
+
+    A SIGTERM to the parent while a pool is running cancels the pending jobs, waits for the
+    running ones and shuts the workers down (the process then exits with status 143).
 
     Args:
         workers: Number of processes (>= 1); defaults to the CPU count.
@@ -82,9 +110,12 @@ class LocalExecutor(Executor):
             return out
         results: dict[int, R] = {}
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(
-            max_workers=min(self.workers, len(jobs)), mp_context=ctx
-        ) as pool:
+        with (
+            _sigterm_as_exit(),
+            cf.ProcessPoolExecutor(
+                max_workers=min(self.workers, len(jobs)), mp_context=ctx
+            ) as pool,
+        ):
             futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
             try:
                 for fut in cf.as_completed(futures):
