@@ -75,6 +75,7 @@ __all__ = [
     "OKRobotPlace",
     "OKRobotWorld",
     "OccupancyArray",
+    "cell_centres",
     "look_pose",
     "obstacle_cells",
     "occupancy_array_from_grid",
@@ -665,6 +666,15 @@ def obstacle_cells(
     return np.unique(np.floor(pts[:, [1, 0]] / cell_m).astype(np.int64), axis=0)
 
 
+def cell_centres(ij: NDArray[np.int64], cell_m: float, z_band_m: tuple[float, float]) -> FloatArray:
+    """World points ``(M, 3)`` at the centres of (row, col) cells (:func:`obstacle_cells`), z mid-band."""
+    rc = ij.astype(np.float64).reshape(-1, 2)
+    z = 0.5 * (z_band_m[0] + z_band_m[1])
+    return np.stack(
+        [(rc[:, 1] + 0.5) * cell_m, (rc[:, 0] + 0.5) * cell_m, np.full(len(rc), z)], axis=1
+    )
+
+
 class OKRobotWorld(WorldModel):
     """The agent's world model plus OK-Robot's own obstacle map from the same sensor stream.
 
@@ -727,10 +737,8 @@ class OKRobotWorld(WorldModel):
         """Centres ``(M, 3)`` of the accumulated obstacle cells (z = mid band) [m]."""
         if not self.obstacle_cells:
             return np.zeros((0, 3))
-        ij = np.array(sorted(self.obstacle_cells), dtype=np.float64)
-        c = self.okrobot.cell_m
-        z = 0.5 * sum(self.okrobot.obstacle_z_band_m)
-        return np.stack([(ij[:, 1] + 0.5) * c, (ij[:, 0] + 0.5) * c, np.full(len(ij), z)], axis=1)
+        ij = np.array(sorted(self.obstacle_cells), dtype=np.int64)
+        return cell_centres(ij, self.okrobot.cell_m, self.okrobot.obstacle_z_band_m)
 
 
 class OKRobotNavigate(Primitive):
@@ -812,11 +820,8 @@ class OKRobotNavigate(Primitive):
                 z_band_m=self.okrobot.obstacle_z_band_m,
                 cell_m=self.okrobot.cell_m,
                 held_aabb=None if held is None else held.aabb,
-            ).astype(np.float64)
-            c, z = self.okrobot.cell_m, 0.5 * sum(self.okrobot.obstacle_z_band_m)
-            centres = np.stack(
-                [(ij[:, 1] + 0.5) * c, (ij[:, 0] + 0.5) * c, np.full(len(ij), z)], axis=1
             )
+            centres = cell_centres(ij, self.okrobot.cell_m, self.okrobot.obstacle_z_band_m)
             cells = with_obstacle_points(cells, centres, self.okrobot.obstacle_z_band_m)
         end = okrobot_endpoint(
             cells, pose.xy, target[:2], inflation_cells=self.okrobot.inflation_cells
