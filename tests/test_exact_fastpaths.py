@@ -311,3 +311,85 @@ def test_arm_clearance_matches_the_all_pairs_test() -> None:
         assert got == plain(T, pts)
         verdicts.append(got)
     assert any(verdicts) and not all(verdicts)
+
+
+def _ray_boxes_plain(origins, dirs, centers, yaws, halves):
+    """ray_boxes as first written: one new array per operation."""
+    f32 = np.float32
+    c = np.cos(yaws).astype(f32)[None, :]
+    s = np.sin(yaws).astype(f32)[None, :]
+    rel = origins.astype(f32).reshape(-1, 1, 3) - centers.astype(f32)[None, :, :]
+    ox, oy, oz = rel[..., 0], rel[..., 1], rel[..., 2]
+    d = dirs.astype(f32, copy=False)
+    dx0, dy0 = d[:, 0:1], d[:, 1:2]
+    axes = (
+        (c * ox + s * oy, c * dx0 + s * dy0, halves[:, 0]),
+        (-s * ox + c * oy, -s * dx0 + c * dy0, halves[:, 1]),
+        (oz, d[:, 2:3], halves[:, 2]),
+    )
+    tnear = tfar = None
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for lo, dd, h in axes:
+            inv = f32(1.0) / np.where(np.abs(dd) < 1e-9, f32(1e-9), dd)
+            h32 = h.astype(f32)[None, :]
+            a, b = (-h32 - lo) * inv, (h32 - lo) * inv
+            near, far = np.minimum(a, b), np.maximum(a, b)
+            tnear = near if tnear is None else np.maximum(tnear, near)
+            tfar = far if tfar is None else np.minimum(tfar, far)
+    return np.where((tfar >= tnear) & (tnear > 1e-9), tnear, f32(np.inf))
+
+
+def _ray_cylinders_plain(origins, dirs, centers, radii, half_heights, capped):
+    """ray_cylinders as first written: one new array per operation."""
+    rel = origins.reshape(-1, 1, 3) - centers[None, :, :]
+    ox, oy, oz = rel[..., 0], rel[..., 1], rel[..., 2]
+    dx, dy, dz = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
+    a = dx * dx + dy * dy
+    b = 2.0 * (ox * dx + oy * dy)
+    cc = ox * ox + oy * oy - (radii * radii)[None, :]
+    disc = b * b - 4.0 * a * cc
+    ok = (disc >= 0.0) & (a > 1e-9)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    inv2a = np.where(a > 1e-9, 0.5 / np.where(a > 1e-9, a, 1.0), 0.0)
+    hh = half_heights[None, :]
+    best = np.full(b.shape, np.inf)
+    inside_radius = cc < 0.0
+    inside = inside_radius & (np.abs(oz) <= hh)
+    for sign, allow in ((-1.0, ~inside_radius | ~capped[None, :]), (1.0, ~capped[None, :])):
+        t = (-b + sign * sq) * inv2a
+        z = oz + t * dz
+        valid = ok & allow & (t > 1e-9) & (np.abs(z) <= hh)
+        best = np.where(valid & (t < best), t, best)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        safe = np.where(np.abs(dz) < 1e-9, 1e-9, dz)
+        for zc in (-hh, hh):
+            t = (zc - oz) / safe
+            px, py = ox + t * dx, oy + t * dy
+            valid = capped[None, :] & (t > 1e-9) & (px * px + py * py <= (radii * radii)[None, :])
+            best = np.where(valid & (t < best), t, best)
+    return np.where(inside & capped[None, :], np.inf, best)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_ray_casters_match_the_plain_expressions(seed: int) -> None:
+    from anchor.sim.raycast import ray_boxes, ray_cylinders
+
+    rng = np.random.default_rng(seed)
+    n_rays, n_shapes = int(rng.integers(1, 3000)), int(rng.integers(1, 30))
+    origins = rng.normal(size=(n_rays, 3)) if seed % 3 == 2 else rng.normal(size=3) * 2.0
+    dirs = rng.normal(size=(n_rays, 3))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    dirs[: n_rays // 4, 0] = 0.0  # axis-parallel rays (the 1/d guards)
+    dirs[n_rays // 4 : n_rays // 3, 2] = 0.0
+    centers = rng.normal(size=(n_shapes, 3)) * 2.0
+    centers[0] = origins.reshape(-1, 3)[0]  # one shape around an origin
+    yaws = rng.uniform(-3.0, 3.0, n_shapes)
+    halves = rng.uniform(0.01, 1.0, (n_shapes, 3))
+    got = ray_boxes(origins, dirs, centers, yaws, halves)
+    want = _ray_boxes_plain(origins, dirs, centers, yaws, halves)
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+    radii, hh = rng.uniform(0.01, 0.5, n_shapes), rng.uniform(0.01, 1.0, n_shapes)
+    capped = rng.random(n_shapes) < 0.5
+    got = ray_cylinders(origins, dirs, centers, radii, hh, capped)
+    want = _ray_cylinders_plain(origins, dirs, centers, radii, hh, capped)
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()

@@ -57,30 +57,45 @@ def ray_boxes(
     ly = -s * ox + c * oy
     d = dirs.astype(f32, copy=False)
     dx0, dy0 = d[:, 0:1], d[:, 1:2]
-    axes = (
-        (lx, c * dx0 + s * dy0, halves[:, 0]),
-        (ly, -s * dx0 + c * dy0, halves[:, 1]),
-        (oz, d[:, 2:3], halves[:, 2]),
+    # the same float32 operations in the same order as the expressions in the comments, with
+    # the (R, P) temporaries reused in place (out=) instead of allocated per operation
+    dx = c * dx0  # c * dx0 + s * dy0
+    dx += s * dy0
+    dy = -s * dx0  # -s * dx0 + c * dy0
+    dy += c * dy0
+    axes: tuple[tuple[Any, Any, Any, bool], ...] = (
+        (lx, dx, halves[:, 0], True),
+        (ly, dy, halves[:, 1], True),
+        (oz, d[:, 2:3], halves[:, 2], False),
     )
     tnear: FloatArray | None = None
     tfar: FloatArray | None = None
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for lo, dd, h in axes:
-            safe = np.where(np.abs(dd) < _EPS, f32(_EPS), dd)
-            inv = f32(1.0) / safe
+        for lo, dd, h, own in axes:
+            if own:  # safe = np.where(np.abs(dd) < _EPS, _EPS, dd); inv = 1 / safe
+                np.copyto(dd, f32(_EPS), where=np.abs(dd) < _EPS)
+                inv = np.divide(f32(1.0), dd, out=dd)
+            else:
+                inv = f32(1.0) / np.where(np.abs(dd) < _EPS, f32(_EPS), dd)
             # the slab ends (-h - lo) and (h - lo) depend on the shape only; scaled by 1/d the
             # smaller is the near distance (rounding is monotonic, so the same bits as picking
             # the end by the sign of d)
             h32 = h.astype(f32)[None, :]
             a = (-h32 - lo) * inv
-            b = (h32 - lo) * inv
+            b = np.multiply(h32 - lo, inv, out=inv if inv.shape == a.shape else None)
             near = np.minimum(a, b)
             far = np.maximum(a, b, out=a)
-            tnear = near if tnear is None else np.maximum(tnear, near, out=near)
-            tfar = far if tfar is None else np.minimum(tfar, far, out=far)
+            if tnear is None or tfar is None:
+                tnear, tfar = near, far
+            else:
+                np.maximum(tnear, near, out=tnear)
+                np.minimum(tfar, far, out=tfar)
     assert tnear is not None and tfar is not None
-    hit = (tfar >= tnear) & (tnear > _EPS)
-    return np.where(hit, tnear, f32(np.inf))
+    # np.where((tfar >= tnear) & (tnear > _EPS), tnear, inf)
+    hit = tfar >= tnear
+    hit &= tnear > _EPS
+    np.copyto(tnear, f32(np.inf), where=~hit)
+    return tnear
 
 
 def ray_cylinders(
@@ -95,35 +110,62 @@ def ray_cylinders(
 
     A tube (``capped[p] = False``) is its lateral surface only, hit from outside or inside.
     """
+    # the same float64 operations in the same order as the expressions in the comments, with
+    # the (R, P) temporaries reused in place (out=) instead of allocated per operation
     ox, oy, oz = _rel(origins, centers)
     dx, dy, dz = dirs[:, 0:1], dirs[:, 1:2], dirs[:, 2:3]
     a = dx * dx + dy * dy
-    b = 2.0 * (ox * dx + oy * dy)
+    b = ox * dx  # 2.0 * (ox * dx + oy * dy)
+    b += oy * dy
+    np.multiply(2.0, b, out=b)
     cc = ox * ox + oy * oy - (radii * radii)[None, :]
-    disc = b * b - 4.0 * a * cc
-    ok = (disc >= 0.0) & (a > _EPS)
-    sq = np.sqrt(np.where(ok, disc, 0.0))
+    disc = b * b  # b * b - 4.0 * a * cc
+    disc -= 4.0 * a * cc
+    ok = disc >= 0.0
+    ok &= a > _EPS
+    np.copyto(disc, 0.0, where=~ok)  # sq = np.sqrt(np.where(ok, disc, 0.0))
+    sq = np.sqrt(disc, out=disc)
     inv2a = np.where(a > _EPS, 0.5 / np.where(a > _EPS, a, 1.0), 0.0)
     hh = half_heights[None, :]
     best = np.full(b.shape, np.inf)
     inside_radius = cc < 0.0
     inside = inside_radius & (np.abs(oz) <= hh)
+    t = np.empty(b.shape)
+    w = np.empty(b.shape)
+    valid = np.empty(b.shape, dtype=bool)
+    cond = np.empty(b.shape, dtype=bool)
     for sign, allow in ((-1.0, ~inside_radius | ~capped[None, :]), (1.0, ~capped[None, :])):
-        t = (-b + sign * sq) * inv2a
-        z = oz + t * dz
-        valid = ok & allow & (t > _EPS) & (np.abs(z) <= hh)
-        best = np.where(valid & (t < best), t, best)
+        np.negative(b, out=t)  # t = (-b + sign * sq) * inv2a
+        t += np.multiply(sign, sq, out=w)
+        t *= inv2a
+        np.multiply(t, dz, out=w)  # z = oz + t * dz
+        z = np.add(oz, w, out=w)
+        # valid = ok & allow & (t > _EPS) & (np.abs(z) <= hh)
+        np.logical_and(ok, allow, out=valid)
+        valid &= np.greater(t, _EPS, out=cond)
+        valid &= np.less_equal(np.abs(z, out=z), hh, out=cond)
+        valid &= np.less(t, best, out=cond)  # best = np.where(valid & (t < best), t, best)
+        np.copyto(best, t, where=valid)
     with np.errstate(divide="ignore", invalid="ignore"):
         safe = np.where(np.abs(dz) < _EPS, _EPS, dz)
+        r2max = (radii * radii)[None, :]
+        px = np.empty(b.shape)
         for zc in (-hh, hh):
-            t = (zc - oz) / safe
-            px = ox + t * dx
-            py = oy + t * dy
-            r2 = px * px + py * py
-            valid = capped[None, :] & (t > _EPS) & (r2 <= (radii * radii)[None, :])
-            best = np.where(valid & (t < best), t, best)
+            np.divide(zc - oz, safe, out=t)  # t = (zc - oz) / safe
+            np.multiply(t, dx, out=px)  # px = ox + t * dx
+            np.add(ox, px, out=px)
+            np.multiply(t, dy, out=w)  # py = oy + t * dy
+            np.add(oy, w, out=w)
+            np.multiply(px, px, out=px)  # r2 = px * px + py * py
+            px += np.multiply(w, w, out=w)
+            # valid = capped & (t > _EPS) & (r2 <= radii**2); best = where(valid & (t < best))
+            np.logical_and(capped[None, :], np.greater(t, _EPS, out=cond), out=valid)
+            valid &= np.less_equal(px, r2max, out=cond)
+            valid &= np.less(t, best, out=cond)
+            np.copyto(best, t, where=valid)
     # a capped cylinder containing the origin is ignored
-    return np.where(inside & capped[None, :], np.inf, best)
+    np.copyto(best, np.inf, where=inside & capped[None, :])
+    return best
 
 
 def ray_spheres(
