@@ -325,12 +325,12 @@ class _VoxelMap:
         codes, first = unique
         if codes.shape[0] == 0:
             return
-        new_pts = pts[first]
+        new_pts = np.take(pts, first, axis=0)  # pts[first] (take: cheaper row gather)
         m = self._codes_sorted.shape[0]
         pos: NDArray[np.int64] = np.searchsorted(self._codes_sorted, codes)
         known: NDArray[np.bool_] = pos < m
         known[known] = self._codes_sorted[pos[known]] == codes[known]
-        self._points[self._slot_of_sorted[pos[known]]] = new_pts[known]
+        self._points[self._slot_of_sorted[pos[known]]] = np.compress(known, new_pts, axis=0)
         fresh = ~known
         k = int(fresh.sum())
         if k == 0:
@@ -340,7 +340,7 @@ class _VoxelMap:
             grown[: self._n] = self._points[: self._n]
             self._points = grown
         slots = np.arange(self._n, self._n + k, dtype=np.int64)
-        self._points[slots] = new_pts[fresh]
+        self._points[slots] = np.compress(fresh, new_pts, axis=0)
         self._codes_sorted = np.insert(self._codes_sorted, pos[fresh], codes[fresh])
         self._slot_of_sorted = np.insert(self._slot_of_sorted, pos[fresh], slots)
         self._n += k
@@ -561,7 +561,7 @@ class WorldModel:
             held = self.anchor_of(self.held) if self.held is not None else None
             if held is not None:
                 keep = ~held.aabb.contains(cloud)
-                cloud = cloud[keep]
+                cloud = np.compress(keep, cloud, axis=0)
             if cloud.shape[0] > 0:
                 # the wrist camera looks down over table tops: its rays mark obstacles and
                 # the floor they end on, but clearing along them would erase the tables below
@@ -583,7 +583,7 @@ class WorldModel:
             if det.points_world.shape[0]:
                 lo = det.points_world.min(axis=0) - 0.01
                 hi = det.points_world.max(axis=0) + 0.01
-                pts = pts[~np.all((pts >= lo) & (pts <= hi), axis=1)]
+                pts = np.compress(~np.all((pts >= lo) & (pts <= hi), axis=1), pts, axis=0)
         self._voxels.insert(pts)
 
     def obstacles_near(self, center_world: FloatArray, radius_m: float) -> FloatArray:

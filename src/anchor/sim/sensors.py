@@ -105,7 +105,7 @@ def _cast_pixels(
     track: tuple[int, ...] = (),
     cone: tuple[FloatArray, float] | None = None,
 ) -> tuple[FloatArray, IntArray, dict[int, IntArray]]:
-    dirs_cam = units_cam[pix]
+    dirs_cam = np.take(units_cam, pix, axis=0)  # units_cam[pix], without fancy indexing's cost
     dirs_world = dirs_cam @ T_world_camera.rotation.T
     max_t = settings.depth_max_m / float(dirs_cam[:, 2].min())
     hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=track, cone=cone)

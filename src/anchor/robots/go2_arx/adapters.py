@@ -541,7 +541,8 @@ class WristPerception(Perception):
         # back-project only the valid pixels
         pix = np.flatnonzero(depth_all > 0.0)
         depth = depth_all[pix]
-        pts_world = T_wc.apply(self._cache.rays_cam[pix] * depth[:, None])
+        # np.take / np.compress: the rows [pix] / [mask] selects, without fancy indexing's cost
+        pts_world = T_wc.apply(np.take(self._cache.rays_cam, pix, axis=0) * depth[:, None])
         valid = (depth >= self.config.cloud_min_range_m) & (depth <= intr.max_range_m)
         detections = []
         for m in masks:
@@ -554,11 +555,14 @@ class WristPerception(Perception):
                 continue
             detections.append(
                 Detection(
-                    m.label, float(np.clip(m.confidence, 0.0, 1.0)), pts_world[sel], m.mask_id
+                    m.label,
+                    float(np.clip(m.confidence, 0.0, 1.0)),
+                    np.compress(sel, pts_world, axis=0),
+                    m.mask_id,
                 )
             )
         idx = np.flatnonzero(valid)[:: self.config.cloud_stride]
-        cloud = pts_world[idx]
+        cloud = np.take(pts_world, idx, axis=0)
         if self.config.cloud_voxel_m > 0.0 and cloud.shape[0]:
             cloud = voxel_downsample(cloud, self.config.cloud_voxel_m)
         near = pts_world
@@ -566,7 +570,7 @@ class WristPerception(Perception):
         lo, hi = np.array(self.config.roi_lo_ee), np.array(self.config.roi_hi_ee)
         if near.shape[0]:
             box = (local >= lo) & (local <= hi)
-            roi = near[box[:, 0] & box[:, 1] & box[:, 2]]
+            roi = np.compress(box[:, 0] & box[:, 1] & box[:, 2], near, axis=0)
         else:
             roi = near
         if scan is not None:
