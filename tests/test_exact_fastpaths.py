@@ -393,3 +393,25 @@ def test_ray_casters_match_the_plain_expressions(seed: int) -> None:
     got = ray_cylinders(origins, dirs, centers, radii, hh, capped)
     want = _ray_cylinders_plain(origins, dirs, centers, radii, hh, capped)
     assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_points_in_box_and_column_bounds_match_the_numpy_forms(seed: int) -> None:
+    from anchor.geometry import column_max, column_min, points_in_box
+
+    rng = np.random.default_rng(seed)
+    for d in (2, 3):
+        pts = rng.uniform(-1.0, 1.0, (500, d))
+        lo, hi = rng.uniform(-0.8, 0.0, d), rng.uniform(0.0, 0.8, d)
+        pts[:20] = lo  # on the boundary, included
+        pts[20:40] = hi
+        pts[40, 0] = np.nan  # NaN is in no box
+        plain = np.all((pts >= lo) & (pts <= hi), axis=1)
+        assert np.array_equal(points_in_box(pts, lo, hi), plain)
+        assert plain[:40].all() and not plain[40]
+        finite = pts[41:]
+        assert np.array_equal(column_min(finite), finite.min(axis=0))
+        assert np.array_equal(column_max(finite), finite.max(axis=0))
+        ints = np.floor(finite * 10).astype(np.int64)
+        assert np.array_equal(column_max(ints), ints.max(axis=0))
+        assert column_max(ints).dtype == np.int64

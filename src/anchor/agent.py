@@ -34,7 +34,7 @@ import numpy as np
 
 from anchor.alignment.refine import BasePoseRefiner, RefinerConfig
 from anchor.errors import AnchorError, AnchorTypeError, AnchorValueError
-from anchor.geometry import Pose3
+from anchor.geometry import Pose3, points_in_box
 from anchor.interfaces import Robot
 from anchor.planning.planner import PlannedAction, Planner
 from anchor.planning.receding import (
@@ -755,11 +755,7 @@ class AnchorAgent:
             # and the least squared distance among them is the same number when one of them does
             lo = links.min(axis=0) - 0.040001
             hi = links.max(axis=0) + 0.040001
-            x, y, z = near[:, 0], near[:, 1], near[:, 2]
-            box = (x >= lo[0]) & (x <= hi[0])
-            box &= (y >= lo[1]) & (y <= hi[1])
-            box &= (z >= lo[2]) & (z <= hi[2])
-            near = near[box]
+            near = near[points_in_box(near, lo, hi)]
             if near.shape[0] == 0:
                 return True
             # min over pairs of |link - obstacle| > 4 cm, by the operations linalg.norm uses

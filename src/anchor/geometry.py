@@ -28,9 +28,12 @@ __all__ = [
     "Pose2",
     "Pose3",
     "as_points",
+    "column_max",
+    "column_min",
     "crop_box",
     "crop_radius",
     "drop_nonfinite",
+    "points_in_box",
     "rotation_about_z",
     "voxel_downsample",
     "wrap_angle",
@@ -54,6 +57,33 @@ def rotation_about_z(theta: float) -> FloatArray:
     """Rotation matrix (3, 3) of ``theta`` [rad] about +z."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def points_in_box(points: FloatArray, lo: ArrayLike, hi: ArrayLike) -> NDArray[np.bool_]:
+    """Which rows of ``points`` ``(N, D)`` lie in the box ``lo <= p <= hi`` (boundary included).
+
+    The same booleans as ``np.all((points >= lo) & (points <= hi), axis=1)``, tested column by
+    column: no ``(N, D)`` temporaries and no short-row reduction (a hot path in the simulator's
+    perception and the agent's clearance checks).
+    """
+    lo_ = np.asarray(lo, dtype=np.float64).reshape(-1)
+    hi_ = np.asarray(hi, dtype=np.float64).reshape(-1)
+    col = points[:, 0]
+    inside: NDArray[np.bool_] = (col >= lo_[0]) & (col <= hi_[0])
+    for k in range(1, points.shape[1]):
+        col = points[:, k]
+        inside &= (col >= lo_[k]) & (col <= hi_[k])
+    return inside
+
+
+def column_min(points: NDArray[Any]) -> NDArray[Any]:
+    """Per-column minimum of ``(N, D)`` rows: ``points.min(axis=0)``, one column at a time."""
+    return np.array([points[:, k].min() for k in range(points.shape[1])])
+
+
+def column_max(points: NDArray[Any]) -> NDArray[Any]:
+    """Per-column maximum of ``(N, D)`` rows: ``points.max(axis=0)``, one column at a time."""
+    return np.array([points[:, k].max() for k in range(points.shape[1])])
 
 
 def _finite_scalar(name: str, value: float) -> float:
@@ -376,7 +406,7 @@ class Box2:
     def contains(self, points_xy: ArrayLike) -> NDArray[np.bool_]:
         """Which of ``(N, 2|3)`` points lie inside (boundary included), ``(N,)`` booleans."""
         pts = np.asarray(points_xy, dtype=np.float64)
-        return np.asarray(np.all((pts[:, :2] >= self.lo) & (pts[:, :2] <= self.hi), axis=1))
+        return points_in_box(pts[:, :2], self.lo, self.hi)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Box2):
@@ -446,7 +476,7 @@ class AABB:
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Which of ``(N, 3)`` points lie inside (boundary included)."""
         pts = np.asarray(points, dtype=np.float64)
-        return np.asarray(np.all((pts >= self.lo) & (pts <= self.hi), axis=1))
+        return points_in_box(pts, self.lo, self.hi)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, AABB):
@@ -564,11 +594,9 @@ def voxel_downsample(
     n = pts.shape[0]
     if n == 0:
         return pts.copy()
-    # per-column min/max: the same values as min(axis=0), without numpy's slow short-row reduce
-    lo = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 2].min()])
-    origin = lo - (0.5 * voxel_size if open3d_grid else 0.0)
+    origin = column_min(pts) - (0.5 * voxel_size if open3d_grid else 0.0)
     idx = np.floor((pts - origin) / voxel_size).astype(np.int64)
-    dims = np.array([idx[:, 0].max(), idx[:, 1].max(), idx[:, 2].max()]) + 1
+    dims = column_max(idx) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) < 2**62:
         keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
         _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anchor.geometry import FloatArray, Pose3
+from anchor.geometry import FloatArray, Pose3, points_in_box
 from anchor.predicates.state import ROBOT
 from anchor.primitives.context import (
     Deadline,
@@ -203,11 +203,7 @@ def gripper_path_clear(
     end = start - length_m * a
     grow = max(radius_m, 0.0) + 1e-6
     lo, hi = np.minimum(start, end) - grow, np.maximum(start, end) + grow
-    x, y, z = obstacles_world[:, 0], obstacles_world[:, 1], obstacles_world[:, 2]
-    near = (x >= lo[0]) & (x <= hi[0])
-    near &= (y >= lo[1]) & (y <= hi[1])
-    near &= (z >= lo[2]) & (z <= hi[2])
-    idx = np.flatnonzero(near)
+    idx = np.flatnonzero(points_in_box(obstacles_world, lo, hi))
     if idx.shape[0] <= max_points:
         return True
     s = np.clip(along[idx], 0.0, length_m)
@@ -296,12 +292,7 @@ def hand_clear(
     # a point inside a grown box is inside their union's bounding box: test that per column
     # over all points, then the boxes on the few points left (the same comparisons, so the same
     # count as testing every point against every box)
-    x, y, z = local[:, 0], local[:, 1], local[:, 2]
-    u_lo, u_hi = lo_g.min(axis=0), hi_g.max(axis=0)
-    near = (x >= u_lo[0]) & (x <= u_hi[0])
-    near &= (y >= u_lo[1]) & (y <= u_hi[1])
-    near &= (z >= u_lo[2]) & (z <= u_hi[2])
-    pts = local[near]
+    pts = local[points_in_box(local, lo_g.min(axis=0), hi_g.max(axis=0))]
     if pts.shape[0] <= config.max_obstacle_points:
         return True
     inside = np.any(

@@ -9,7 +9,7 @@ from types import MappingProxyType
 import numpy as np
 
 from anchor.errors import AnchorValueError
-from anchor.geometry import AABB, Box2, FloatArray, Pose2, Pose3, as_points
+from anchor.geometry import AABB, Box2, FloatArray, Pose2, Pose3, as_points, column_max, column_min
 from anchor.types import GripperReading
 
 __all__ = ["Anchors", "ObjectAnchor", "RobotAnchor"]
@@ -69,9 +69,7 @@ class ObjectAnchor:
         pts = as_points(self.points_world, f"object anchor {self.id!r}", allow_empty=False)
         pts.flags.writeable = False
         object.__setattr__(self, "points_world", pts)
-        lo = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 2].min()])  # = min(axis=0)
-        hi = np.array([pts[:, 0].max(), pts[:, 1].max(), pts[:, 2].max()])
-        object.__setattr__(self, "aabb", AABB(lo, hi))
+        object.__setattr__(self, "aabb", AABB(column_min(pts), column_max(pts)))
         centroid = pts.mean(axis=0)
         centroid.flags.writeable = False
         object.__setattr__(self, "centroid", centroid)

@@ -25,7 +25,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from anchor.errors import AnchorError, AnchorValueError
-from anchor.geometry import Box2, FloatArray, Pose3, as_points
+from anchor.geometry import Box2, FloatArray, Pose3, as_points, column_max, column_min
 
 __all__ = [
     "Frontier",
@@ -271,8 +271,8 @@ class OccupancyGrid:
         if xy.shape[0] == 0:
             return
         res = self.resolution_m
-        lo = np.array([xy[:, 0].min(), xy[:, 1].min()])  # = min(axis=0), minus numpy's overhead
-        hi = np.array([xy[:, 0].max(), xy[:, 1].max()])
+        lo = column_min(xy)
+        hi = column_max(xy)
         bounds = self.bounds
         if np.all(lo >= bounds.lo) and np.all(hi < bounds.hi):
             return

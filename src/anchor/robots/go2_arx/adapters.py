@@ -31,7 +31,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from anchor.errors import AnchorAdapterError, AnchorTypeError, AnchorValueError
-from anchor.geometry import FloatArray, Pose2, Pose3, voxel_downsample, wrap_angle
+from anchor.geometry import (
+    FloatArray,
+    Pose2,
+    Pose3,
+    points_in_box,
+    voxel_downsample,
+    wrap_angle,
+)
 from anchor.interfaces import ArmController, BaseController, Perception
 from anchor.robots.go2_arx.transports import (
     ArmTransport,
@@ -568,11 +575,7 @@ class WristPerception(Perception):
         near = pts_world
         local = T_we.inverse().apply(near) if near.shape[0] else near
         lo, hi = np.array(self.config.roi_lo_ee), np.array(self.config.roi_hi_ee)
-        if near.shape[0]:
-            box = (local >= lo) & (local <= hi)
-            roi = np.compress(box[:, 0] & box[:, 1] & box[:, 2], near, axis=0)
-        else:
-            roi = near
+        roi = np.compress(points_in_box(local, lo, hi), near, axis=0) if near.shape[0] else near
         if scan is not None:
             T_wl = T_wb @ self.lidar_in_base
             scan_world = (
