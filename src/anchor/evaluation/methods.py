@@ -20,6 +20,7 @@ keeps both (``success`` and ``geometry.claimed_success`` = the method's verdict,
 
 from __future__ import annotations
 
+import functools
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -54,7 +55,9 @@ def scene_graph_factory(scenario: Any) -> Callable[[], SceneGraph]:
     return build
 
 
+@functools.cache
 def _endpoint_agent() -> type:
+    """The agent class of the base-alignment ablation (built once; imports deferred)."""
     from anchor.agent import AnchorAgent
     from anchor.baselines.okrobot import EndpointAlign
 
