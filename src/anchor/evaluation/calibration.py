@@ -125,19 +125,23 @@ CALIBRATION_NOTES: dict[str, str] = {
 }
 """Why each override has its value."""
 
-_LENIENT = {
+_NOISE_OFF = {
     "arm_joint_noise_rad": 0.0,
     "base_speed_noise_frac": 0.0,
     "base_speed_noise_mps": 0.0,
     "base_yaw_rate_noise_rps": 0.0,
-    "confusion": [],
     "depth_dropout_prob": 0.0,
+    "localization_noise_m": 0.0,
+    "localization_noise_rad": 0.0,
+}
+
+_LENIENT = {
+    **_NOISE_OFF,
+    "confusion": [],
     "detect_recall_max": 1.0,
     "grasp_centring_sigma_m": 0.03,
     "grasp_success_max": 1.0,
     "grasp_tilt_tolerance_deg": 45.0,
-    "localization_noise_m": 0.0,
-    "localization_noise_rad": 0.0,
     "slip_rate_per_s": 0.0,
 }
 
@@ -153,16 +157,6 @@ _CLEAN = {
     "detect_recall_max": 1.0,
     "grasp_success_max": 1.0,
     "slip_rate_per_s": 0.001,
-}
-
-_NOISE_OFF = {
-    "arm_joint_noise_rad": 0.0,
-    "base_speed_noise_frac": 0.0,
-    "base_speed_noise_mps": 0.0,
-    "base_yaw_rate_noise_rps": 0.0,
-    "depth_dropout_prob": 0.0,
-    "localization_noise_m": 0.0,
-    "localization_noise_rad": 0.0,
 }
 
 _SESSION4 = {
