@@ -787,6 +787,7 @@ class AnchorAgent:
         """The four primitives, configured for this agent (ablations applied)."""
         cfg = self.config
         refiner = fallback = None
+        boxed: tuple[BasePoseRefiner, ...] = ()
         if cfg.base_alignment:
             refiner_cfg = cfg.refiner if cfg.refiner is not None else RefinerConfig(seed=cfg.seed)
             model = self.robot.model
@@ -802,6 +803,17 @@ class AnchorAgent:
                 model.footprint_radius_m,
                 refiner_cfg,
             )
+            if model.footprint_box is not None:
+                boxed = tuple(
+                    BasePoseRefiner(
+                        r.shell,
+                        model.T_base_armbase,
+                        model.footprint_radius_m,
+                        refiner_cfg,
+                        footprint_box=model.footprint_box,
+                    )
+                    for r in (refiner, fallback)
+                )
         ik = self.ik_check()
         return {
             "obj_find": ObjFind(cfg.primitives, ik),
@@ -809,6 +821,7 @@ class AnchorAgent:
                 cfg.primitives,
                 refiner,
                 fallback_refiner=fallback,
+                box_refiners=boxed,
                 use_refiner=cfg.base_alignment,
                 rng=np.random.default_rng(cfg.seed),
             ),

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, as_points
@@ -21,6 +22,7 @@ from anchor.geometry import FloatArray, Pose2, Pose3, as_points
 __all__ = [
     "CameraSpec",
     "Detection",
+    "FootprintBox",
     "GraspCandidates",
     "GripperReading",
     "MotionResult",
@@ -226,6 +228,94 @@ class CameraSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class FootprintBox:
+    """The chassis' floor-plane footprint as a rectangle in the base frame [m].
+
+    A quadruped's body is long and narrow (the reference robot's is 0.72 x 0.33 m), so the
+    circle bounding it (:attr:`RobotModel.footprint_radius_m`) claims up to twice the width it
+    needs: beside a floor basket or between two pieces of furniture, poses the body fits into
+    are rejected. With a box, the base-pose refiner's hard footprint checks (no obstacle point
+    inside the footprint, the footprint on known-free floor) test the rectangle at each pose's
+    heading; J_chassis (Eq. 10) keeps its disc.
+    """
+
+    x_min: float
+    """Rearmost extent along the base's x axis [m] (< ``x_max``)."""
+    x_max: float
+    """Foremost extent [m]."""
+    y_min: float
+    """Rightmost extent along the base's y axis [m] (< ``y_max``)."""
+    y_max: float
+    """Leftmost extent [m]."""
+
+    def __post_init__(self) -> None:
+        values = (self.x_min, self.x_max, self.y_min, self.y_max)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise AnchorValueError(f"FootprintBox extents must be finite numbers, got {values}")
+        if not (self.x_min < self.x_max and self.y_min < self.y_max):
+            raise AnchorValueError(
+                f"FootprintBox needs x_min < x_max and y_min < y_max, got {values}; give the "
+                "extents in the base frame, rear and right first"
+            )
+        if not (self.x_min <= 0.0 <= self.x_max and self.y_min <= 0.0 <= self.y_max):
+            raise AnchorValueError(
+                f"FootprintBox {values} must contain the base origin (0, 0): the footprint is "
+                "the chassis' own outline about its origin"
+            )
+
+    @property
+    def circumradius_m(self) -> float:
+        """Distance from the base origin to the farthest corner [m]."""
+        return math.hypot(max(-self.x_min, self.x_max), max(-self.y_min, self.y_max))
+
+    @property
+    def inradius_m(self) -> float:
+        """Distance from the base origin to the nearest edge [m]."""
+        return min(-self.x_min, self.x_max, -self.y_min, self.y_max)
+
+    def grown(self, margin_m: float) -> FootprintBox:
+        """This rectangle with ``margin_m`` [m] (>= 0) added on every side."""
+        if not (math.isfinite(margin_m) and margin_m >= 0.0):
+            raise AnchorValueError(f"margin_m must be finite and >= 0 [m], got {margin_m!r}")
+        m = float(margin_m)
+        return FootprintBox(self.x_min - m, self.x_max + m, self.y_min - m, self.y_max + m)
+
+    def contains(self, points_local: FloatArray) -> NDArray[np.bool_]:
+        """``(N,)``: which base-frame points ``(N, 2)`` lie strictly inside the rectangle."""
+        p = np.asarray(points_local, dtype=np.float64)
+        x, y = p[..., 0], p[..., 1]
+        return np.asarray(
+            (x > self.x_min) & (x < self.x_max) & (y > self.y_min) & (y < self.y_max),
+            dtype=np.bool_,
+        )
+
+    def covering_discs(self, count: int | None = None) -> tuple[FloatArray, float]:
+        """Equal discs along the long axis whose union covers the rectangle.
+
+        Args:
+            count: Number of discs (default: twice long side / short side, rounded up, so the
+                radius exceeds half the short side by at most 12 %).
+
+        Returns:
+            Their centres ``(K, 2)`` in the base frame [m] and their common radius [m].
+        """
+        length, width = self.x_max - self.x_min, self.y_max - self.y_min
+        along_x = length >= width
+        long_side, short_side = (length, width) if along_x else (width, length)
+        k = max(1, math.ceil(2.0 * long_side / short_side - 1e-9)) if count is None else int(count)
+        if k < 1:
+            raise AnchorValueError(f"covering_discs needs count >= 1, got {count}")
+        seg = long_side / k
+        s = (np.arange(k) + 0.5) * seg
+        cx, cy = 0.5 * (self.x_min + self.x_max), 0.5 * (self.y_min + self.y_max)
+        if along_x:
+            centres = np.column_stack([self.x_min + s, np.full(k, cy)])
+        else:
+            centres = np.column_stack([np.full(k, cx), self.y_min + s])
+        return centres, math.hypot(0.5 * seg, 0.5 * short_side)
+
+
+@dataclass(frozen=True, slots=True)
 class RobotModel:
     """Static description of a mobile manipulator, everything the algorithms need to know."""
 
@@ -247,6 +337,9 @@ class RobotModel:
     """Full gripper stroke [m]."""
     shell_path: Path | None = None
     """Fitted reachability shell JSON (``anchor.shell/1``), or ``None``."""
+    footprint_box: FootprintBox | None = None
+    """The chassis' rectangular footprint, for the base-pose refiner's hard checks; ``None``
+    uses the disc ``footprint_radius_m``."""
 
     def arm_base_in_world(self, base_pose: Pose2) -> Pose3:
         """T_world_armbase for the chassis at ``base_pose``."""

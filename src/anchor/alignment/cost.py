@@ -63,6 +63,7 @@ from scipy.spatial.distance import cdist
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose3, as_points
 from anchor.reachability.shell import DualEllipsoidShell
+from anchor.types import FootprintBox
 
 if TYPE_CHECKING:
     from anchor.alignment.refine import RefinerConfig
@@ -480,6 +481,7 @@ class Objective:
         stats: dict[str, int],
         features64: tuple[FloatArray, FloatArray] | None = None,
         template: Objective | None = None,
+        footprint_box: FootprintBox | None = None,
     ) -> None:
         self._origin = origin_world
         self._target = target_local
@@ -509,6 +511,15 @@ class Objective:
             )[:, :, None]
         self.footprint_radius_m = footprint_radius_m
         """Footprint radius r_b [m]."""
+        self.footprint_box = footprint_box
+        """The chassis rectangle of the hard footprint check (``None``: the disc r_b)."""
+        self._chassis_xy1 = np.vstack(
+            [
+                chassis_points_local[:, 0],
+                chassis_points_local[:, 1],
+                np.ones(len(chassis_points_local)),
+            ]
+        )
         self.weights = weights
         """(w_a, w_s, w_c, w_r)."""
         self.alpha = alpha
@@ -694,6 +705,7 @@ class Objective:
             self.chassis_sharpness,
             self.delta_m,
             crop_epsilon,
+            self.footprint_box,
         )
         stats = dict(self.stats)
         stats["shell"] = int(np.count_nonzero(shell_keep))
@@ -748,6 +760,7 @@ class Objective:
             stats=stats,
             features64=features64,
             template=self,
+            footprint_box=self.footprint_box,
         )
 
     # ------------------------------------------------------------------ kernels
@@ -1009,8 +1022,11 @@ class Objective:
         if (w_c != 0.0 or infeasible_cost > 0.0) and self._chassis_feat.shape[1]:
             kc = self._k_chassis
             q = np.matmul(coef[kc : kc + 4].T.astype(dt), self._chassis_feat, out=chassis_buf)
-            if infeasible_cost > 0.0:  # a point strictly inside r_b: (beta rho)^2 < (beta r_b)^2
+            if infeasible_cost > 0.0 and self.footprint_box is None:
+                # a point strictly inside r_b: (beta rho)^2 < (beta r_b)^2
                 bad |= q.min(axis=1) < self._beta_rb2
+            elif infeasible_cost > 0.0:
+                bad |= self._box_hit(trig3, pos3)
             # Clamping beta rho to <= beta (r_b + delta) + 80 keeps exp() out of the subnormal
             # range (10-60x slower per element in float32); it changes a point's term by < e^-80.
             np.clip(q, 0.0, self._rho_clip, out=q)
@@ -1026,6 +1042,22 @@ class Objective:
             total += infeasible_cost * bad
         return np.asarray(total, dtype=np.float64)
 
+    def _box_hit(self, trig3: FloatArray, pos3: FloatArray) -> NDArray[np.bool_]:
+        """``(P,)``: a J_chassis point lies strictly inside :attr:`footprint_box` (float64).
+
+        With ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]`` (origin-relative), the
+        points' base-frame coordinates are ``u = c (px - bx) + s (py - by)`` and
+        ``v = c (py - by) - s (px - bx)``: two ``(P, 3) @ (3, N)`` products.
+        """
+        box = self.footprint_box
+        assert box is not None
+        c, s, bx, by = trig3[1], trig3[2], pos3[1], pos3[2]
+        xy1 = self._chassis_xy1
+        u = np.column_stack([c, s, -(c * bx + s * by)]) @ xy1
+        v = np.column_stack([-s, c, s * bx - c * by]) @ xy1
+        inside = (u > box.x_min) & (u < box.x_max) & (v > box.y_min) & (v < box.y_max)
+        return np.asarray(inside.any(axis=1), dtype=np.bool_)
+
     # ------------------------------------------------------------------ hard checks
     def target_quadrics(self, X: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(d_out(t), d_in(t)) of the target per pose, ``(P,)`` each (d_in = +inf: no core)."""
@@ -1039,7 +1071,10 @@ class Objective:
         return np.asarray((d_out <= 1.0) & (d_in >= 1.0), dtype=np.bool_)
 
     def footprint_hits(self, X: ArrayLike) -> NDArray[np.int64]:
-        """Number of J_chassis points strictly inside the footprint disc r_b, ``(P,)``."""
+        """Number of J_chassis points strictly inside the footprint, ``(P,)``.
+
+        The footprint is :attr:`footprint_box` at each pose's heading when set, else the disc r_b.
+        """
         return self._footprint_hits(self._poses(X))
 
     def _footprint_hits(self, x: FloatArray) -> NDArray[np.int64]:
@@ -1047,7 +1082,14 @@ class Objective:
             return np.zeros(x.shape[0], dtype=np.int64)
         dx = self._chassis_pts[None, :, 0] - (x[:, 0, None] - self._origin[0])
         dy = self._chassis_pts[None, :, 1] - (x[:, 1, None] - self._origin[1])
-        inside = dx * dx + dy * dy < self.footprint_radius_m**2
+        box = self.footprint_box
+        if box is None:
+            inside = dx * dx + dy * dy < self.footprint_radius_m**2
+        else:
+            c, s = np.cos(x[:, 2, None]), np.sin(x[:, 2, None])
+            u = c * dx + s * dy  # the points in each pose's base frame
+            v = c * dy - s * dx
+            inside = (u > box.x_min) & (u < box.x_max) & (v > box.y_min) & (v < box.y_max)
         return np.asarray(inside.sum(axis=1), dtype=np.int64)
 
 
@@ -1207,6 +1249,7 @@ def _crop_masks(
     chassis_sharpness: float,
     delta_m: float,
     crop_epsilon: float,
+    footprint_box: FootprintBox | None = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Which J_shell / J_chassis points can contribute more than ``crop_epsilon`` in ``region``."""
     cx = float(region.center_xy[0]) - target[0]
@@ -1228,6 +1271,8 @@ def _crop_masks(
     # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
     # rho >= R + ln(1/eps)/beta.
     reach_c = footprint_radius_m + delta_m + log_eps / chassis_sharpness
+    if footprint_box is not None:  # the hard check needs every point the rectangle can cover
+        reach_c = max(reach_c, footprint_box.circumradius_m)
     dx, dy = chassis_local[:, 0] - cx, chassis_local[:, 1] - cy
     chassis_keep = dx * dx + dy * dy < (reach_c + rad) ** 2
     return shell_keep, chassis_keep
@@ -1248,6 +1293,7 @@ def build_objective(
     dtype: type[np.floating[Any]] | str | None = None,
     prepared: PreparedCloud | None = None,
     chassis_pixel_m: float | None = None,
+    footprint_box: FootprintBox | None = None,
 ) -> Objective:
     """Build the batched objective J (module docstring) for one target.
 
@@ -1271,6 +1317,9 @@ def build_objective(
         chassis_pixel_m: Merge the J_chassis points into weighted centroids of floor-plane cells
             of this size [m] instead (J_chassis only sees horizontal distances, so points stacked
             vertically merge exactly); ``None`` follows ``voxel_size_m``.
+        footprint_box: The chassis rectangle for :meth:`Objective.footprint_hits` (the hard
+            check); ``None`` uses the disc ``footprint_radius_m``. J_chassis is Eq. (10) either
+            way.
 
     Returns:
         The :class:`Objective`.
@@ -1318,6 +1367,7 @@ def build_objective(
             config.chassis_sharpness,
             config.delta_m,
             config.crop_epsilon,
+            footprint_box,
         )
         shell_local = shell_local.compress(shell_keep, axis=0)
         chassis_local = chassis_local.compress(chassis_keep, axis=0)
@@ -1353,4 +1403,5 @@ def build_objective(
         region=region,
         dtype=dt.type,
         stats=stats,
+        footprint_box=footprint_box,
     )

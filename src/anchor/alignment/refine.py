@@ -15,8 +15,9 @@ poses failing the hard checks penalised (``infeasible_penalty``). All stages use
 (:mod:`anchor.alignment.cost`, fused kernel, float32 by default); the result is scored in float64.
 
 A pose is *feasible* when the target is inside the shell (``d_out <= 1, d_in >= 1``), no obstacle
-point lies inside the footprint disc ``r_b`` and, with an occupancy grid, the footprint is known
-free. The result reports the lowest-cost feasible candidate the swarms found, else the lowest-cost
+point lies inside the footprint disc ``r_b`` (or, with a :class:`~anchor.types.FootprintBox`, the
+rectangle at the pose's heading) and, with an occupancy grid, the footprint is known free (the
+disc, or the discs covering the rectangle). J_chassis is Eq. (10)'s disc either way. The result reports the lowest-cost feasible candidate the swarms found, else the lowest-cost
 one with the reasons it is infeasible.
 """
 
@@ -46,6 +47,7 @@ from anchor.alignment.pso import ParticleSwarm, PSOResult
 from anchor.errors import AnchorAdapterError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.reachability.shell import DualEllipsoidShell
+from anchor.types import FootprintBox
 
 __all__ = [
     "BasePoseRefiner",
@@ -135,6 +137,9 @@ class RefinerConfig:
     """Softplus sharpness kappa of J_reach (on d_out(t) - 1 and 1 - d_in(t))."""
     delta_m: float = 0.08
     """Footprint safety margin delta of Eq. (10) [m]."""
+    footprint_box_margin_m: float = 0.03
+    """With a footprint box (:class:`~anchor.types.FootprintBox`): the hard checks use it grown
+    by this on every side [m] (base tracking error, the cloud's noise)."""
     ground_clearance_m: float = 0.03
     """Points below this height [m] are floor, not obstacles (the floor is z = 0)."""
     chassis_height_m: float = 1.0
@@ -178,6 +183,7 @@ class RefinerConfig:
             "w_c",
             "w_r",
             "delta_m",
+            "footprint_box_margin_m",
             "ground_clearance_m",
             "occupancy_penalty",
             "infeasible_penalty",
@@ -415,8 +421,12 @@ class BasePoseRefiner:
     Args:
         shell: Reachability shell in the arm-base frame.
         T_base_armbase: Arm base in the floor-level chassis frame (includes the standing height).
-        footprint_radius_m: Chassis footprint radius r_b [m].
+        footprint_radius_m: Chassis footprint radius r_b [m] (J_chassis, Eq. 10).
         config: Weights, term parameters and swarm schedule.
+        footprint_box: The chassis rectangle for the hard footprint checks (obstacle points
+            inside it, known-free floor under it, at each pose's heading); ``None`` checks the
+            disc r_b. A long, narrow body fits poses its bounding disc does not. The checks grow
+            it by ``config.footprint_box_margin_m``.
     """
 
     def __init__(
@@ -425,6 +435,8 @@ class BasePoseRefiner:
         T_base_armbase: Pose3,
         footprint_radius_m: float,
         config: RefinerConfig | None = None,
+        *,
+        footprint_box: FootprintBox | None = None,
     ) -> None:
         if not isinstance(shell, DualEllipsoidShell):
             raise AnchorValueError(
@@ -438,8 +450,23 @@ class BasePoseRefiner:
             raise AnchorValueError(f"footprint_radius_m must be > 0 [m], got {footprint_radius_m}")
         self.shell = shell
         self.T_base_armbase = T_base_armbase
+        if footprint_box is not None and not isinstance(footprint_box, FootprintBox):
+            raise AnchorValueError(
+                f"footprint_box must be a FootprintBox or None, got {type(footprint_box).__name__}"
+            )
         self.footprint_radius_m = float(footprint_radius_m)
+        self.footprint_box = footprint_box
+        """The chassis rectangle as given (``None``: the disc r_b)."""
         self.config = config if config is not None else RefinerConfig()
+        self.checked_box = (
+            None
+            if footprint_box is None
+            else footprint_box.grown(self.config.footprint_box_margin_m)
+        )
+        """:attr:`footprint_box` grown by ``config.footprint_box_margin_m``: what is checked."""
+        self._discs: tuple[FloatArray, float] | None = (
+            None if self.checked_box is None else self.checked_box.covering_discs()
+        )
 
     def build_objective(
         self,
@@ -469,6 +496,7 @@ class BasePoseRefiner:
             dtype=dtype,
             prepared=prepared,
             chassis_pixel_m=chassis_pixel_m,
+            footprint_box=self.checked_box,
         )
 
     def refine(
@@ -547,12 +575,16 @@ class BasePoseRefiner:
                 time_s=time.perf_counter() - t0,
             )
         txy = target[:2]
-        r_b = self.footprint_radius_m
+        footprint = (
+            f"the footprint radius {self.footprint_radius_m:.3f} m"
+            if self.footprint_box is None
+            else "the footprint box"
+        )
 
         def penalised(cost_of: Callable[[FloatArray], FloatArray], X: FloatArray) -> FloatArray:
             cost = cost_of(X)
             if occupancy is not None:
-                cost = cost + cfg.occupancy_penalty * ~self._free(occupancy, X, r_b)
+                cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
             return cost
 
         # ---- stage 1: polar swarm over the reach annulus, voxel-merged cloud
@@ -567,7 +599,7 @@ class BasePoseRefiner:
             cost = coarse_cost(R)
             if occupancy is not None:
                 X = _polar_to_poses(R, txy)
-                cost = cost + cfg.occupancy_penalty * ~self._free(occupancy, X, r_b)
+                cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
             return cost
 
         res1 = self._swarm(s1).minimize(
@@ -650,9 +682,7 @@ class BasePoseRefiner:
         if not d_in[pick] >= 1.0:
             reasons.append(f"target inside the shell's inner core (d_in = {d_in[pick]:.3f} < 1)")
         if hits[pick] > 0:
-            reasons.append(
-                f"{int(hits[pick])} obstacle point(s) inside the footprint radius {r_b:.3f} m"
-            )
+            reasons.append(f"{int(hits[pick])} obstacle point(s) inside {footprint}")
         if not free[pick]:
             reasons.append("footprint not known free in the occupancy grid")
         feasible = not reasons
@@ -698,7 +728,7 @@ class BasePoseRefiner:
         hits = exact._footprint_hits(x)
         free = np.ones(x.shape[0], dtype=bool)
         if occupancy is not None:
-            free = self._free(occupancy, x, self.footprint_radius_m)
+            free = self.footprint_free(occupancy, x)
         ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0) & free
         return costs, d_out, d_in, hits, free, ok, coefs
 
@@ -765,16 +795,49 @@ class BasePoseRefiner:
             time_s=elapsed,
         )
 
+    def footprint_free(self, occupancy: Any, X: FloatArray) -> NDArray[np.bool_]:
+        """``(P,)``: the footprint of each pose ``(P, 3)`` covers known-free cells of ``occupancy``.
+
+        The disc r_b about each position, or, with :attr:`footprint_box`, the discs covering the
+        rectangle at each pose's heading (:meth:`FootprintBox.covering_discs`), all free.
+
+        Raises:
+            AnchorAdapterError: ``occupancy.footprint_free`` raised or returned a bad shape.
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if self._discs is None:
+            return self._free(occupancy, X[:, :2], self.footprint_radius_m)
+        centres, radius = self.footprint_discs(X)
+        free = self._free(occupancy, centres.reshape(-1, 2), radius)
+        return np.asarray(free.reshape(centres.shape[:2]).all(axis=1), dtype=bool)
+
+    def footprint_discs(self, X: ArrayLike) -> tuple[FloatArray, float]:
+        """World-frame discs covering the checked footprint of each pose ``(P, 3)``.
+
+        Returns:
+            Centres ``(P, K, 2)`` [m] and their radius [m]: the disc r_b about each position
+            (K = 1) without a footprint box, else :meth:`FootprintBox.covering_discs` of
+            :attr:`checked_box` at each pose's heading.
+        """
+        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        if self._discs is None:
+            return X[:, None, :2].copy(), self.footprint_radius_m
+        local, radius = self._discs
+        c, s = np.cos(X[:, 2, None]), np.sin(X[:, 2, None])
+        cx = X[:, 0, None] + c * local[None, :, 0] - s * local[None, :, 1]
+        cy = X[:, 1, None] + s * local[None, :, 0] + c * local[None, :, 1]
+        return np.stack([cx, cy], axis=2), radius
+
     @staticmethod
-    def _free(occupancy: Any, X: FloatArray, radius_m: float) -> NDArray[np.bool_]:
+    def _free(occupancy: Any, xy: FloatArray, radius_m: float) -> NDArray[np.bool_]:
         try:
-            free = np.asarray(occupancy.footprint_free(np.ascontiguousarray(X[:, :2]), radius_m))
+            free = np.asarray(occupancy.footprint_free(np.ascontiguousarray(xy), radius_m))
         except Exception as exc:
             raise AnchorAdapterError(
                 f"occupancy.footprint_free raised {type(exc).__name__}: {exc}"
             ) from exc
-        if free.shape != (X.shape[0],):
+        if free.shape != (xy.shape[0],):
             raise AnchorAdapterError(
-                f"occupancy.footprint_free must return ({X.shape[0]},) booleans, got {free.shape}"
+                f"occupancy.footprint_free must return ({xy.shape[0]},) booleans, got {free.shape}"
             )
         return np.asarray(free, dtype=bool)

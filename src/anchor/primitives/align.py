@@ -29,8 +29,9 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
+    motion_failure,
 )
-from anchor.primitives.find import drive_along_grid_path, occupied_within, path_via
+from anchor.primitives.find import drive_along_grid_path, occupied_within, path_via, straight_leg
 from anchor.recovery.failures import Failure, FailureKind
 
 __all__ = ["Align", "naive_endpoint"]
@@ -67,6 +68,7 @@ class Align(Primitive):
         refiner: BasePoseRefiner | None = None,
         *,
         fallback_refiner: BasePoseRefiner | None = None,
+        box_refiners: tuple[BasePoseRefiner, ...] = (),
         use_refiner: bool = True,
         rng: np.random.Generator | None = None,
     ) -> None:
@@ -75,15 +77,19 @@ class Align(Primitive):
             raise AnchorValueError("Align needs a BasePoseRefiner unless use_refiner=False")
         self.refiner = refiner
         self.fallback_refiner = fallback_refiner
+        if any(r.checked_box is None for r in box_refiners):
+            raise AnchorValueError("Align's box_refiners must each have a footprint_box")
+        self.box_refiners = tuple(box_refiners)
         self.use_refiner = use_refiner
         self.rng = np.random.default_rng(0) if rng is None else rng
 
     def _goal(
         self, world: WorldModel, name: str, target: FloatArray, action: str
-    ) -> tuple[Pose2 | None, Failure | None, dict[str, object]]:
+    ) -> tuple[Pose2 | None, Pose2 | None, Failure | None, dict[str, object]]:
+        """(goal, entry pose or ``None``, failure, info) for ``name`` at ``target``."""
         pose = world.robot.pose()
         if not self.use_refiner or self.refiner is None:
-            return naive_endpoint(target[:2], pose.xy, self.config.standoff_m), None, {}
+            return naive_endpoint(target[:2], pose.xy, self.config.standoff_m), None, None, {}
         anchor = world.anchor_of(name)
         d = target[:2] - pose.xy
         approach = np.array([d[0], d[1], 0.0])
@@ -142,9 +148,15 @@ class Align(Primitive):
             "refine_time_s": result.time_s,
         }
         if swept is not None:
-            return swept[0], None, info
+            return swept[0], None, None, info
+        if result.status is not RefinementStatus.UNREACHABLE and not result.feasible:
+            boxed = self._box_goal(world, target, approach, cloud, target_pts)
+            if boxed is not None:
+                goal, entry, box_info = boxed
+                return goal, entry, None, info | box_info
         if result.status is RefinementStatus.UNREACHABLE or not result.feasible:
             return (
+                None,
                 None,
                 Failure(
                     FailureKind.NO_FEASIBLE_BASE_POSE,
@@ -155,7 +167,52 @@ class Align(Primitive):
                 ),
                 info,
             )
-        return result.pose, None, info
+        return result.pose, None, None, info
+
+    def _box_goal(
+        self,
+        world: WorldModel,
+        target: FloatArray,
+        approach: FloatArray,
+        cloud: FloatArray,
+        target_pts: FloatArray | None,
+    ) -> tuple[Pose2, Pose2 | None, dict[str, object]] | None:
+        """A pose for the chassis' footprint box where its bounding disc found none.
+
+        The disc (:attr:`RobotModel.footprint_radius_m`) bounds the long, narrow body with up
+        to twice its width; beside a floor basket or in a gap between two pieces of furniture
+        it rejects every pose. The ``box_refiners`` check the rectangle instead. A pose is
+        taken only when the base can get there: its disc is free (drive there as usual) or an
+        entry pose exists from which it walks straight in without turning
+        (:func:`~anchor.primitives.find.straight_leg`). Returns (goal, entry or ``None``, info).
+        """
+        grid = world.grid
+        if grid is None:
+            return None
+        radius = world.model.footprint_radius_m
+        for k, refiner in enumerate(self.box_refiners):
+            result = refiner.refine(
+                target,
+                approach,
+                cloud,
+                world.robot.pose(),
+                occupancy=grid,
+                target_points_world=target_pts,
+                seed=self.rng,
+            )
+            if not result.feasible:
+                continue
+            info: dict[str, object] = {
+                "box_refiner": k,
+                "box_refined_pose": result.pose.as_array().tolist(),
+            }
+            if bool(grid.footprint_free(result.pose.xy[None], radius)[0]):
+                return result.pose, None, info
+            entry = straight_leg(world, result.pose, refiner.footprint_discs)
+            if entry is not None:
+                info["entry_pose"] = entry.as_array().tolist()
+                return result.pose, entry, info
+        return None
 
     def _sweep_free(
         self,
@@ -184,8 +241,9 @@ class Align(Primitive):
         ann = result.annulus
         if grid is None or ann is None:
             return None
-        radius = world.model.footprint_radius_m
-        r = np.arange(max(ann.r_min_m, radius), ann.r_max_m + 1e-9, 0.05)
+        box = refiner.checked_box
+        inner = world.model.footprint_radius_m if box is None else box.inradius_m
+        r = np.arange(max(ann.r_min_m, inner), ann.r_max_m + 1e-9, 0.05)
         if r.size == 0:
             return None
         phi = np.linspace(-math.pi, math.pi, 72, endpoint=False)
@@ -193,18 +251,30 @@ class Align(Primitive):
         xy = target[None, :2] + np.stack(
             [rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel())], axis=1
         )
-        if known_free:
-            xy = xy[grid.footprint_free(xy, radius)]
-        else:
-            xy = xy[grid.traversable_at(xy, radius, allow_unknown=True)]
-        if xy.shape[0] == 0:
-            return None
+        if box is None:  # the disc does not depend on the heading: filter positions first
+            radius = world.model.footprint_radius_m
+            if known_free:
+                xy = xy[grid.footprint_free(xy, radius)]
+            else:
+                xy = xy[grid.traversable_at(xy, radius, allow_unknown=True)]
+            if xy.shape[0] == 0:
+                return None
         facing = np.arctan2(target[1] - xy[:, 1], target[0] - xy[:, 0])
         if ann.psi_periodic:
             psis = np.linspace(-math.pi, math.pi, 12, endpoint=False)
         else:
             psis = np.linspace(ann.psi_min_rad, ann.psi_max_rad, 9)
         poses = np.concatenate([np.column_stack([xy, facing + psi]) for psi in psis], axis=0)
+        if box is not None:  # the rectangle at each pose's heading
+            if known_free:
+                keep = refiner.footprint_free(grid, poses)
+            else:
+                centres, disc = refiner.footprint_discs(poses)
+                flat = grid.traversable_at(centres.reshape(-1, 2), disc, allow_unknown=True)
+                keep = np.asarray(flat.reshape(centres.shape[:2]).all(axis=1), dtype=bool)
+            poses = poses[keep]
+            if poses.shape[0] == 0:
+                return None
         objective = refiner.build_objective(target, approach, cloud, target_points_world=target_pts)
         costs = np.asarray(objective(poses), dtype=np.float64)
         d_out, d_in = objective.target_quadrics(poses)
@@ -241,7 +311,11 @@ class Align(Primitive):
         )
         radius = world.model.footprint_radius_m
         probe_pose: Pose2 | None = probe.pose if probe.feasible else None
-        if probe_pose is None or occupied_within(grid, probe_pose.xy, radius):
+        overlaps = False
+        if probe_pose is not None:
+            centres, disc = self.refiner.footprint_discs(probe_pose.as_array())
+            overlaps = any(occupied_within(grid, c, disc) for c in centres[0])
+        if probe_pose is None or overlaps:
             # the unconstrained optimum overlaps furniture: the best pose whose footprint is
             # merely not occupied (unknown floor allowed) is the one worth observing
             found = self._sweep_free(
@@ -297,17 +371,18 @@ class Align(Primitive):
                 )
             )
         deadline.check()
-        goal, failure, info = self._goal(world, name, target, action)
+        goal, entry, failure, info = self._goal(world, name, target, action)
         info["target_xyz"] = target.tolist()
         if failure is not None or goal is None:
             assert failure is not None
             return PrimitiveResult.failed(failure, **info)
         info["goal_pose"] = goal.as_array().tolist()
         pose = world.robot.pose()
+        world.slot = None
         drive_failure = drive_along_grid_path(
             world,
             pose,
-            goal,
+            goal if entry is None else entry,
             deadline,
             action,
             timeout_s=self.config.nav_timeout_s,
@@ -315,8 +390,18 @@ class Align(Primitive):
             plan_beyond_m=0.5,
             goal_tolerance=not self.use_refiner,
         )
+        if drive_failure is None and entry is not None:
+            deadline.check()
+            result = world.robot.navigate_to(goal, timeout_s=self.config.nav_timeout_s)
+            if not result.ok:
+                drive_failure = PrimitiveResult.failed(
+                    motion_failure(result, action, arm=False, t=world.t_last), **info
+                )
         if drive_failure is not None:
             return drive_failure
+        if "box_refined_pose" in info and world.grid is not None:
+            free = world.grid.footprint_free(goal.xy[None], world.model.footprint_radius_m)
+            world.slot = None if bool(free[0]) else goal
         state = world.refresh(self.config.confirm_frames)
         info["base_pose_after"] = world.robot.pose().as_array().tolist()
         predicate = "aligned" if self.use_refiner else "near"

@@ -95,6 +95,13 @@ class PrimitiveConfig:
     """align: times the base drives to observe an unknown footprint before giving up."""
     observe_footprint_m: float = 1.2
     """align: such a viewpoint stops this far from the pose to observe [m]."""
+    final_approach_m: tuple[float, ...] = (0.3, 0.45, 0.6, 0.8, 1.0, 1.2)
+    """align, with a footprint box: lengths [m] of the straight last leg into a refined pose
+    whose bounding disc is not free (the base turns where its disc is free, then walks in along
+    its heading), shortest first."""
+    final_reverse_max_m: float = 0.5
+    """align: the last leg may also be walked backwards when no longer than this [m] (a base
+    controller faces its travel direction on longer legs)."""
     standoff_m: float = 0.55
     """Base-alignment ablation: distance from the target of the naive endpoint [m]."""
     displaced_m: float = 0.3
@@ -204,10 +211,18 @@ class PrimitiveConfig:
             "path_clearance_m",
             "replan_ahead_m",
             "observe_footprint_m",
+            "final_reverse_max_m",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise AnchorValueError(f"PrimitiveConfig.{name} must be >= 0, got {value!r}")
+        if not all(
+            isinstance(v, int | float) and math.isfinite(v) and v > 0 for v in self.final_approach_m
+        ):
+            raise AnchorValueError(
+                f"PrimitiveConfig.final_approach_m must hold lengths > 0 [m], got "
+                f"{self.final_approach_m!r}"
+            )
         if not (isinstance(self.look_overlap, int | float) and 0.0 <= self.look_overlap < 1.0):
             raise AnchorValueError(
                 f"PrimitiveConfig.look_overlap must be in [0, 1), got {self.look_overlap!r}"
@@ -380,6 +395,9 @@ class WorldModel:
         self.grid = grid
         self.expected: dict[str, FloatArray] = {}
         """x̂_o: expected arrival anchor (world xyz [m]) per PDDL object name."""
+        self.slot: Pose2 | None = None
+        """A pose ``align`` walked straight into because its bounding disc is not free (a
+        footprint-box pose); the next drive from there walks straight out first."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self._held: str | None = None

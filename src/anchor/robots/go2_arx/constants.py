@@ -163,6 +163,9 @@ class Go2Constants:
     footprint_radius_m: float = 0.40
     """Circle about the base origin bounding the body and legs [m] (derived: x -0.38 ... +0.34,
     y +-0.165; FACTS section 2)."""
+    footprint_box_m: tuple[float, float, float, float] = (-0.38, 0.34, -0.165, 0.165)
+    """The body and legs' floor-plane rectangle (x_min, x_max, y_min, y_max) in the base frame
+    [m] (FACTS section 2; the simulator's chassis collision box)."""
 
     @property
     def standing_height_m(self) -> float:

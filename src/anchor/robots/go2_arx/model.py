@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 from anchor.geometry import Pose3
 from anchor.reachability.shell import DualEllipsoidShell
 from anchor.robots.go2_arx.constants import ARM, CAMERA, GO2, MOUNT
-from anchor.types import CameraSpec, RobotModel
+from anchor.types import CameraSpec, FootprintBox, RobotModel
 
 if TYPE_CHECKING:
     from anchor.reachability.kinematics import ArmModel
@@ -411,6 +411,7 @@ def robot_model() -> RobotModel:
         camera=camera_spec(),
         gripper_max_width_m=ARM.gripper_stroke_m,
         shell_path=SHELL_PATH,
+        footprint_box=FootprintBox(*GO2.footprint_box_m),
     )
 
 
