@@ -513,13 +513,7 @@ class Objective:
         """Footprint radius r_b [m]."""
         self.footprint_box = footprint_box
         """The chassis rectangle of the hard footprint check (``None``: the disc r_b)."""
-        self._chassis_xy1 = np.vstack(
-            [
-                chassis_points_local[:, 0],
-                chassis_points_local[:, 1],
-                np.ones(len(chassis_points_local)),
-            ]
-        )
+        self._chassis_xy1: FloatArray | None = None  # [x; y; 1] of the J_chassis points, lazily
         self.weights = weights
         """(w_a, w_s, w_c, w_r)."""
         self.alpha = alpha
@@ -1053,6 +1047,9 @@ class Objective:
         assert box is not None
         c, s, bx, by = trig3[1], trig3[2], pos3[1], pos3[2]
         xy1 = self._chassis_xy1
+        if xy1 is None:
+            pts = self._chassis_pts
+            xy1 = self._chassis_xy1 = np.vstack([pts[:, 0], pts[:, 1], np.ones(pts.shape[0])])
         u = np.column_stack([c, s, -(c * bx + s * by)]) @ xy1
         v = np.column_stack([-s, c, s * bx - c * by]) @ xy1
         inside = (u > box.x_min) & (u < box.x_max) & (v > box.y_min) & (v < box.y_max)
