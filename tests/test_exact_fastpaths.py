@@ -415,3 +415,56 @@ def test_points_in_box_and_column_bounds_match_the_numpy_forms(seed: int) -> Non
         ints = np.floor(finite * 10).astype(np.int64)
         assert np.array_equal(column_max(ints), ints.max(axis=0))
         assert column_max(ints).dtype == np.int64
+
+
+def _voxel_downsample_plain(points, voxel_size, open3d_grid=False):
+    """voxel_downsample as first written: np.unique over the voxel keys."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        return pts.copy()
+    origin = pts.min(axis=0) - (0.5 * voxel_size if open3d_grid else 0.0)
+    idx = np.floor((pts - origin) / voxel_size).astype(np.int64)
+    dims = idx.max(axis=0) + 1
+    keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    out = np.empty((counts.shape[0], 3))
+    for axis in range(3):
+        out[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=counts.shape[0])
+    return out / counts[:, None]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_dense_rank_is_unique_inverse_and_counts(seed: int) -> None:
+    from anchor.geometry import _dense_rank
+
+    rng = np.random.default_rng(seed)
+    for n, size in ((0, 1), (1, 1), (1, 7), (50, 1), (300, 40), (300, 5000), (2000, 2000)):
+        keys = rng.integers(0, size, n).astype(np.int64)
+        if n > 2:
+            keys[:2] = (0, size - 1)  # the range's ends
+        _, inv, counts = np.unique(keys, return_inverse=True, return_counts=True)
+        got_inv, got_counts = _dense_rank(keys, size)
+        assert got_inv.dtype == inv.dtype and np.array_equal(got_inv, inv.reshape(-1))
+        assert got_counts.dtype == counts.dtype and np.array_equal(got_counts, counts)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_voxel_downsample_matches_the_unique_form(seed: int) -> None:
+    from anchor.geometry import voxel_downsample
+
+    rng = np.random.default_rng(seed)
+    clouds = [
+        np.zeros((0, 3)),
+        rng.uniform(-1.0, 1.0, (1, 3)),
+        np.full((20, 3), 0.3),  # one voxel
+        rng.uniform(-1.0, 1.0, (4000, 3)),  # dense key range: the table
+        rng.uniform(-1.0, 1.0, (40, 3)) * [30.0, 30.0, 3.0],  # sparse range: np.unique
+        np.floor(rng.uniform(0.0, 5.0, (500, 3))) * 0.05,  # points on voxel faces
+    ]
+    for pts in clouds:
+        for size in (0.005, 0.03, 0.05):
+            for o3d in (False, True):
+                got = voxel_downsample(pts, size, open3d_grid=o3d)
+                want = _voxel_downsample_plain(pts, size, o3d)
+                assert got.shape == want.shape and got.tobytes() == want.tobytes()

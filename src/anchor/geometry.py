@@ -569,6 +569,26 @@ def crop_radius(
     return np.ascontiguousarray(pts[d2 <= radius * radius])
 
 
+_DENSE_RANK_FACTOR = 96
+"""voxel_downsample ranks keys with a table when the key range is at most this many times N."""
+
+
+def _dense_rank(keys: NDArray[np.int64], size: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``np.unique(keys, return_inverse=True, return_counts=True)[1:]`` for keys in [0, size).
+
+    The inverse is each key's rank among the distinct keys in increasing order, read from a
+    table of the occupied keys instead of sorting (faster while ``size`` is a small multiple of
+    the number of keys); the counts are the bincount of the ranks. The same integers.
+    """
+    occupied = np.zeros(size, dtype=bool)
+    occupied[keys] = True
+    distinct = np.flatnonzero(occupied)
+    rank = np.empty(size, dtype=np.intp)
+    rank[distinct] = np.arange(distinct.shape[0])
+    inverse = rank[keys]
+    return inverse, np.bincount(inverse, minlength=distinct.shape[0])
+
+
 def voxel_downsample(
     points: ArrayLike, voxel_size: float, *, open3d_grid: bool = False
 ) -> FloatArray:
@@ -599,7 +619,11 @@ def voxel_downsample(
     dims = column_max(idx) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) < 2**62:
         keys = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
-        _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+        size = int(dims[0]) * int(dims[1]) * int(dims[2])
+        if size <= _DENSE_RANK_FACTOR * n:
+            inverse, counts = _dense_rank(keys, size)
+        else:
+            _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     else:
         _, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
