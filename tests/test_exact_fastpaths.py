@@ -468,3 +468,34 @@ def test_voxel_downsample_matches_the_unique_form(seed: int) -> None:
                 got = voxel_downsample(pts, size, open3d_grid=o3d)
                 want = _voxel_downsample_plain(pts, size, o3d)
                 assert got.shape == want.shape and got.tobytes() == want.tobytes()
+
+
+def _same_float(a: float, b: float) -> bool:
+    return (np.isnan(a) and np.isnan(b)) or float(a).hex() == float(b).hex()
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_percentile_span_is_numpys_percentile(seed: int) -> None:
+    from anchor.primitives.grasp import percentile_span
+
+    rng = np.random.default_rng(seed)
+    for n in (1, 2, 3, 7, 100, 101, 749, 2000):
+        cases = [
+            rng.standard_normal(n),
+            np.round(rng.standard_normal(n), 1),  # ties
+            rng.choice([-0.0, 0.0, 1.0], n),  # signed zeros
+            rng.standard_normal((n, 3))[:, 1],  # a strided column
+        ]
+        with_inf = rng.standard_normal(n)
+        with_inf[rng.integers(0, n)] = np.inf
+        with_nan = rng.standard_normal(n)
+        with_nan[rng.integers(0, n)] = np.nan
+        cases += [with_inf, with_nan, np.full(n, -np.inf)]
+        for values in cases:
+            with np.errstate(invalid="ignore"):
+                lo, hi = np.percentile(values, [1.0, 99.0])
+            assert _same_float(percentile_span(values), float(hi - lo))
+    with pytest.raises(IndexError):
+        percentile_span(np.zeros(0))
+    with pytest.raises(IndexError):
+        np.percentile(np.zeros(0), [1.0, 99.0])

@@ -314,14 +314,43 @@ def span_across(points_world: FloatArray, closing_world: FloatArray) -> float:
     u = np.asarray(closing_world, dtype=np.float64)
     u = u / max(float(np.linalg.norm(u)), 1e-12)
 
-    def span(values: FloatArray) -> float:
+    along = percentile_span(pts @ u)
+    horizontal = float(np.hypot(u[0], u[1]))
+    w = percentile_span(pts[:, :2] @ (u[:2] / horizontal)) if horizontal > 1e-9 else 0.0
+    return max(along, horizontal * w + abs(float(u[2])) * percentile_span(pts[:, 2]))
+
+
+def percentile_span(values: FloatArray) -> float:
+    """``hi - lo`` of ``lo, hi = np.percentile(values, [1.0, 99.0])`` for 1-D ``values``.
+
+    numpy's own steps for its default (linear) method, without its per-call set-up: the same
+    virtual indices, the same partition (a copy partitioned at the same sorted indices), the same
+    interpolation formula and the same NaN rule, so the same bits.
+    """
+    n = values.shape[0]
+    if n == 0:  # numpy's error
         lo, hi = np.percentile(values, [1.0, 99.0])
         return float(hi - lo)
-
-    along = span(pts @ u)
-    horizontal = float(np.hypot(u[0], u[1]))
-    w = span(pts[:, :2] @ (u[:2] / horizontal)) if horizontal > 1e-9 else 0.0
-    return max(along, horizontal * w + abs(float(u[2])) * span(pts[:, 2]))
+    picks: list[tuple[float, int, int]] = []
+    for q in (0.01, 0.99):  # np.true_divide([1.0, 99.0], 100)
+        virtual = (n - 1) * q
+        if virtual >= n - 1:
+            prev = nxt = -1
+        else:
+            prev = math.floor(virtual)
+            nxt = prev + 1
+        picks.append((virtual, prev, nxt))
+    arr = np.array(values, dtype=np.float64)
+    arr.partition(sorted({0, -1, *(i for _, a, b in picks for i in (a, b))}))
+    if math.isnan(arr[-1]):
+        return math.nan
+    ends: list[float] = []
+    for virtual, prev, nxt in picks:
+        a, b = float(arr[prev]), float(arr[nxt])
+        t = virtual - prev
+        diff = b - a
+        ends.append(b - diff * (1 - t) if t >= 0.5 else a + diff * t)
+    return ends[1] - ends[0]
 
 
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:
