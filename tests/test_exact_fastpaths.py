@@ -499,3 +499,84 @@ def test_percentile_span_is_numpys_percentile(seed: int) -> None:
         percentile_span(np.zeros(0))
     with pytest.raises(IndexError):
         np.percentile(np.zeros(0), [1.0, 99.0])
+
+
+def _ik_batch_plain(
+    arm,
+    R_target,
+    p_target,
+    Q0,
+    *,
+    max_iterations=60,
+    tol_position_m=1e-5,
+    tol_rotation_rad=1e-4,
+    rotation_weight_m=0.25,
+    stall_iterations=10,
+    damping=0.1,
+    max_step_rad=1.0,
+):
+    """ArmModel.ik_batch as first written: gathers from and scatters to the (B,) state."""
+    from anchor.reachability.kinematics import rotation_log_batch
+
+    Q = np.clip(np.array(Q0, dtype=np.float64), arm.lower, arm.upper)
+    B = Q.shape[0]
+    pos_only = R_target is None
+    m = 3 if pos_only else 6
+    weights = np.ones(m)
+    if not pos_only:
+        weights[3:] = rotation_weight_m**2
+    err_p, err_r = np.full(B, np.inf), np.zeros(B)
+    converged, iters = np.zeros(B, dtype=bool), np.zeros(B, dtype=np.int64)
+    best, since = np.full(B, np.inf), np.zeros(B, dtype=np.int64)
+    active = np.arange(B)
+    eye = np.eye(arm.nq)
+    for it in range(max_iterations + 1):
+        if active.size == 0:
+            break
+        q = Q[active]
+        R, p, J = arm._fk_arrays(q, with_jacobian=True)
+        e = np.empty((active.size, m))
+        e[:, :3] = p_target[active] - p
+        if not pos_only:
+            e[:, 3:] = rotation_log_batch(R_target[active] @ R.transpose(0, 2, 1))
+        else:
+            J = J[:, :3, :]
+        ep = np.linalg.norm(e[:, :3], axis=1)
+        er = np.zeros(active.size) if pos_only else np.linalg.norm(e[:, 3:], axis=1)
+        err_p[active], err_r[active] = ep, er
+        done = (ep <= tol_position_m) & (er <= tol_rotation_rad)
+        converged[active[done]] = True
+        cost = 0.5 * np.einsum("bi,i,bi->b", e, weights, e)
+        improved = cost < 0.99 * best[active]
+        best[active] = np.where(improved, cost, best[active])
+        since[active] = np.where(improved, 0, since[active] + 1)
+        keep = ~(done | (since[active] >= stall_iterations))
+        if it == max_iterations or not np.any(keep):
+            break
+        active, q, J, e, cost = active[keep], q[keep], J[keep], e[keep], cost[keep]
+        JtW = J.transpose(0, 2, 1) * weights[None, None, :]
+        H = JtW @ J + (damping * cost + 1e-6)[:, None, None] * eye
+        g = np.einsum("bij,bj->bi", JtW, e)
+        dq = np.linalg.solve(H, g[:, :, None])[:, :, 0]
+        step = np.abs(dq).max(axis=1, keepdims=True)
+        dq = dq * np.minimum(1.0, max_step_rad / np.maximum(step, 1e-300))
+        Q[active] = np.clip(q + dq, arm.lower, arm.upper)
+        iters[active] += 1
+    return Q, converged, err_p, err_r, iters
+
+
+@pytest.mark.parametrize("batch", [0, 1, 3, 8, 40])
+def test_ik_batch_matches_the_gather_scatter_loop(x5_arm, batch: int) -> None:
+    rng = np.random.default_rng(100 + batch)
+    # reachable targets (FK of random configurations) and some out of reach
+    Q_goal = x5_arm.random_configurations(batch, rng)
+    R_t, p_t, _ = x5_arm._fk_arrays(Q_goal)
+    p_t = p_t + (rng.random((batch, 1)) < 0.3) * rng.uniform(-0.6, 0.6, (batch, 3))
+    Q0 = x5_arm.random_configurations(batch, rng)
+    Q0[: batch // 2] = x5_arm.home_q
+    for kwargs in ({}, {"max_iterations": 0}, {"max_iterations": 3}, {"stall_iterations": 2}):
+        for R in (np.ascontiguousarray(R_t), None):
+            got = x5_arm.ik_batch(R, p_t, Q0, **kwargs)
+            want = _ik_batch_plain(x5_arm, R, p_t, Q0, **kwargs)
+            for g, w in zip(got, want, strict=True):
+                assert g.dtype == w.dtype and g.tobytes() == w.tobytes()

@@ -641,46 +641,65 @@ class ArmModel:
         err_r = np.zeros(B)
         converged = np.zeros(B, dtype=bool)
         iters = np.zeros(B, dtype=np.int64)
+        eye = np.eye(self.nq)
+        # The active rows' state is carried compacted (configurations, targets, best cost, stall
+        # count) and a row's outputs are written once, when it stops: the values the per-
+        # iteration gathers from and scatters to the (B,) arrays gave, with fewer operations.
+        active = np.arange(B)
+        q = Q[active]
+        p_t = p_target[active]
+        R_t = None if R_target is None else R_target[active]
         best = np.full(B, np.inf)
         since = np.zeros(B, dtype=np.int64)
-        active = np.arange(B)
-        eye = np.eye(self.nq)
-        for _ in range(max_iterations + 1):
+        for it in range(max_iterations + 1):
             if active.size == 0:
                 break
-            q = Q[active]
             R, p, J_full = self._fk_arrays(q, with_jacobian=True)
             assert J_full is not None
             J = J_full
             e = np.empty((active.size, m))
-            e[:, :3] = p_target[active] - p
-            if not pos_only:
-                assert R_target is not None
-                e[:, 3:] = rotation_log_batch(R_target[active] @ R.transpose(0, 2, 1))
+            e[:, :3] = p_t - p
+            if R_t is not None:
+                e[:, 3:] = rotation_log_batch(R_t @ R.transpose(0, 2, 1))
             else:
-                J = J[:, :3, :]
-            ep = np.linalg.norm(e[:, :3], axis=1)
-            er = np.zeros(active.size) if pos_only else np.linalg.norm(e[:, 3:], axis=1)
-            err_p[active], err_r[active] = ep, er
+                J = np.ascontiguousarray(J[:, :3, :])  # the layout J[keep] gives
+            # np.linalg.norm(x, axis=1) is sqrt(add.reduce(x * x, axis=1)) for real x
+            e_p = e[:, :3]
+            ep = np.sqrt(np.add.reduce(e_p * e_p, axis=1))
+            if pos_only:
+                er = np.zeros(active.size)
+            else:
+                e_r = e[:, 3:]
+                er = np.sqrt(np.add.reduce(e_r * e_r, axis=1))
             done = (ep <= tol_position_m) & (er <= tol_rotation_rad)
-            converged[active[done]] = True
             cost = 0.5 * np.einsum("bi,i,bi->b", e, weights, e)
-            improved = cost < 0.99 * best[active]
-            best[active] = np.where(improved, cost, best[active])
-            since[active] = np.where(improved, 0, since[active] + 1)
-            stalled = since[active] >= stall_iterations
+            improved = cost < 0.99 * best
+            best = np.where(improved, cost, best)
+            since = np.where(improved, 0, since + 1)
+            stalled = since >= stall_iterations
             keep = ~(done | stalled)
-            if _ == max_iterations or not np.any(keep):
-                break
-            active, q, J, e, cost = active[keep], q[keep], J[keep], e[keep], cost[keep]
+            last = it == max_iterations or not np.any(keep)
+            if last or not keep.all():
+                out = slice(None) if last else ~keep
+                rows = active[out]
+                err_p[rows] = ep[out]
+                err_r[rows] = er[out]
+                converged[active[done]] = True
+                Q[rows] = q[out]
+                iters[rows] = it
+                if last:
+                    break
+                active, q, J, e, cost = active[keep], q[keep], J[keep], e[keep], cost[keep]
+                p_t, best, since = p_t[keep], best[keep], since[keep]
+                if R_t is not None:
+                    R_t = R_t[keep]
             JtW = J.transpose(0, 2, 1) * weights[None, None, :]
             H = JtW @ J + (damping * cost + 1e-6)[:, None, None] * eye
             g = np.einsum("bij,bj->bi", JtW, e)
             dq = np.linalg.solve(H, g[:, :, None])[:, :, 0]
             step = np.abs(dq).max(axis=1, keepdims=True)
             dq = dq * np.minimum(1.0, max_step_rad / np.maximum(step, 1e-300))
-            Q[active] = np.clip(q + dq, self.lower, self.upper)
-            iters[active] += 1
+            q = np.clip(q + dq, self.lower, self.upper)
         return Q, converged, err_p, err_r, iters
 
     def ik(
