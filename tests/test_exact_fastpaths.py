@@ -580,3 +580,15 @@ def test_ik_batch_matches_the_gather_scatter_loop(x5_arm, batch: int) -> None:
             want = _ik_batch_plain(x5_arm, R, p_t, Q0, **kwargs)
             for g, w in zip(got, want, strict=True):
                 assert g.dtype == w.dtype and g.tobytes() == w.tobytes()
+
+
+def test_scalar_min_max_is_np_clip() -> None:
+    """The simulator's gripper step clips a float by min(max(...)): the bits of np.clip."""
+    import itertools
+
+    values = [-0.0, 0.0, 1.0, -1.0, 0.5, 2.0, -2.0, np.nan, np.inf, -np.inf, 1e-300, -1e-300]
+    bounds = [v for v in values if not np.isnan(v)]
+    for x, lo, hi in itertools.product(values, bounds, bounds):
+        want = float(np.clip(x, lo, hi))
+        got = min(max(x, lo), hi)
+        assert _same_float(got, want), (x, lo, hi)

@@ -404,7 +404,9 @@ class HouseholdSim:
     def _step_gripper(self, h: float) -> None:
         target = max(self._grip_cmd, self._grip_stop)
         speed = ARM.finger_velocity_m_s * h
-        self._grip_width += float(np.clip(target - self._grip_width, -speed, speed))
+        # min(max(d, -speed), speed) is float(np.clip(d, -speed, speed)) for a float d (ties
+        # keep d, NaN stays NaN), without the array round trip: this runs every physics step
+        self._grip_width += min(max(target - self._grip_width, -speed), speed)
 
     def _arm_geometries(self) -> list[tuple[int, Any]]:
         am = self.arm_model
