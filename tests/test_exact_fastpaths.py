@@ -592,3 +592,45 @@ def test_scalar_min_max_is_np_clip() -> None:
         want = float(np.clip(x, lo, hi))
         got = min(max(x, lo), hi)
         assert _same_float(got, want), (x, lo, hi)
+
+
+@pytest.mark.parametrize("scenario", ["home_office", "lab"])
+def test_render_finiteness_flag_is_that_of_the_frame(scenario: str) -> None:
+    """render_depth's finiteness flag, known from the values it writes, against the frame."""
+    from anchor.geometry import Pose2
+    from anchor.sim import load_scenario
+    from anchor.sim.levels import episode
+
+    sim = episode(load_scenario(scenario), 2, 0).make_sim()
+    rng = np.random.default_rng(7)
+    start = sim.true_base_pose
+    lower, upper = sim.arm_model.lower, sim.arm_model.upper
+    for _ in range(12):
+        sim.true_base_pose = Pose2(
+            start.x + rng.uniform(-1.0, 1.0), start.y + rng.uniform(-1.0, 1.0), rng.uniform(-3, 3)
+        )
+        sim._q = np.clip(sim.arm_model.home_q + rng.uniform(-0.6, 0.6, 6), lower, upper)
+        r = sim.render()
+        assert r.depth_finite and np.isfinite(r.depth_m).all()
+        assert np.count_nonzero(r.depth_m) > 0
+
+
+def test_prechecked_frames_are_constructed_frames_and_bad_depth_still_raises() -> None:
+    from anchor.errors import AnchorValueError
+    from anchor.robots.go2_arx.transports import RGBDFrame
+    from anchor.sim import SimSettings, load_scenario
+    from anchor.sim.levels import episode
+
+    depth = np.random.default_rng(0).uniform(0.0, 3.0, (4, 5))
+    a, b = RGBDFrame._prechecked(depth, 1.5, 7), RGBDFrame(depth, 1.5, 7)
+    for f in ("depth_m", "timestamp", "frame_id", "rgb"):
+        assert getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f)
+    assert a.depth_m is depth
+    # a renderer whose noise model overflows writes non-finite depth: the check still applies
+    setup = episode(load_scenario("home_office"), 2, 0)
+    sim = setup.make_sim(SimSettings(depth_focal_px=0.0))
+    with (
+        np.errstate(divide="ignore", invalid="ignore"),
+        pytest.raises(AnchorValueError, match="finite"),
+    ):
+        sim.robot().perception.observe(["mug"])

@@ -719,6 +719,8 @@ class SimCameraTransport(CameraTransport):
         """Wait ``perception_latency_s`` (capture + segmentation), then render a depth frame."""
         self.sim.advance(self.sim.settings.perception_latency_s)
         r = self.sim.render()
+        if r.depth_finite:  # the renderer's own check of the values it wrote
+            return RGBDFrame._prechecked(r.depth_m, self.sim.time_s, r.frame_id)
         return RGBDFrame(r.depth_m, self.sim.time_s, r.frame_id)
 
 

@@ -92,6 +92,9 @@ class DepthRender:
     """Per object owner: rays of its region of interest that would hit it with nothing in front."""
     T_world_camera: Pose3
     """The true camera pose."""
+    depth_finite: bool = False
+    """Every pixel of ``depth_m`` is finite (known from the values written while rendering;
+    ``False``: not known)."""
 
 
 def _cast_pixels(
@@ -160,6 +163,8 @@ def render_depth(
         world, T_world_camera, units_cam, coarse, settings, rng, cone=(z_axis, half_fov + 1e-3)
     )
     depth[coarse], owner[coarse] = d, o
+    # the frame is 0 but where written: it is finite when the written values are
+    finite = bool(np.isfinite(d).all())
     T_cw = T_world_camera.inverse()
     visible: dict[int, int] = {}
     unoccluded: dict[int, int] = {}
@@ -192,7 +197,10 @@ def render_depth(
             world, T_world_camera, units_cam, pix, settings, rng, track=(obj.index,), cone=cone
         )
         keep = d > 0.0
-        depth[pix[keep]], owner[pix[keep]] = d[keep], o[keep]
+        written = pix[keep]
+        d_kept = d[keep]
+        depth[written], owner[written] = d_kept, o[keep]
+        finite = finite and bool(np.isfinite(d_kept).all())
         visible[obj.index] = int(np.count_nonzero(o == obj.index))
         unoccluded[obj.index] = int(free.get(obj.index, np.zeros(0)).size)
     return DepthRender(
@@ -202,6 +210,7 @@ def render_depth(
         visible,
         unoccluded,
         T_world_camera,
+        finite,
     )
 
 

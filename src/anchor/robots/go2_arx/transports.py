@@ -212,6 +212,22 @@ class RGBDFrame:
             raise AnchorValueError("RGBDFrame.depth_m must be finite (use 0 for invalid pixels)")
         object.__setattr__(self, "depth_m", depth)
 
+    @classmethod
+    def _prechecked(cls, depth_m: FloatArray, timestamp: float, frame_id: int = 0) -> RGBDFrame:
+        """The frame of a float64 ``(H, W)`` depth image its producer knows to be finite.
+
+        For the simulator's renderer, which knows it from the values it wrote: the same frame
+        without the per-pixel finiteness pass (transports of real sensors use the constructor).
+        """
+        if depth_m.ndim != 2 or depth_m.dtype != np.float64:
+            return cls(depth_m, timestamp, frame_id)
+        frame = object.__new__(cls)
+        object.__setattr__(frame, "depth_m", depth_m)
+        object.__setattr__(frame, "timestamp", timestamp)
+        object.__setattr__(frame, "frame_id", frame_id)
+        object.__setattr__(frame, "rgb", None)
+        return frame
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class LidarScan:
