@@ -634,3 +634,47 @@ def test_prechecked_frames_are_constructed_frames_and_bad_depth_still_raises() -
         pytest.raises(AnchorValueError, match="finite"),
     ):
         sim.robot().perception.observe(["mug"])
+
+
+def test_tracker_anchors_reusing_geometry_are_the_constructed_anchors() -> None:
+    """Anchors of tracks whose points did not change share the validated geometry: every field
+    equals a freshly constructed ObjectAnchor's."""
+    from anchor.errors import AnchorValueError
+    from anchor.types import Detection
+    from anchor.world import ObjectTracker
+    from anchor.world.anchors import ObjectAnchor
+
+    rng = np.random.default_rng(5)
+    tr = ObjectTracker()
+    fields = ("id", "label", "confidence", "last_seen", "stability", "stable", "displaced")
+    reused = 0
+    for k in range(30):
+        dets = []
+        for label, c in (("mug", [1.0, 0.5, 0.4]), ("bowl", [2.0, -0.5, 0.7])):
+            if rng.random() < 0.5:  # detected this frame (new points) or not (kept points)
+                pts = np.asarray(c) + 0.3 * (k > 20) + rng.uniform(-0.03, 0.03, (60, 3))
+                dets.append(Detection(label, float(rng.uniform(0.3, 1.0)), pts))
+        before = dict(tr.anchors())
+        got = tr.update(dets, t=0.1 * k)
+        again = tr.anchors()
+        for tid, a in got.items():
+            want = ObjectAnchor(
+                a.id,
+                a.label,
+                a.confidence,
+                a.points_world.copy(),
+                a.last_seen,
+                a.stability,
+                a.stable,
+                a.displaced,
+            )
+            for b in (a, again[tid]):
+                assert all(getattr(b, f) == getattr(want, f) for f in fields)
+                assert b.points_world.tobytes() == want.points_world.tobytes()
+                assert b.centroid.tobytes() == want.centroid.tobytes()
+                assert b.aabb.lo.tobytes() == want.aabb.lo.tobytes()
+                assert b.aabb.hi.tobytes() == want.aabb.hi.tobytes()
+            reused += tid in before and before[tid].aabb is a.aabb
+    assert reused > 0
+    with pytest.raises(AnchorValueError):
+        next(iter(got.values()))._updated(1.5, 0.0, 1.0, True, False)

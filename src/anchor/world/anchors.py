@@ -78,6 +78,40 @@ class ObjectAnchor:
                 f"object anchor {self.id!r}: confidence {self.confidence} not in [0, 1]"
             )
 
+    def _updated(
+        self,
+        confidence: float,
+        last_seen: float,
+        stability: float,
+        stable: bool,
+        displaced: bool,
+    ) -> ObjectAnchor:
+        """This anchor with new bookkeeping and the same points.
+
+        The anchor the constructor gives for them: the validated points, box and centroid
+        (immutable) are shared instead of computed again.
+        """
+        if not 0.0 <= confidence <= 1.0:
+            raise AnchorValueError(
+                f"object anchor {self.id!r}: confidence {confidence} not in [0, 1]"
+            )
+        cls = type(self)
+        anchor = cls.__new__(cls)
+        for name, value in (
+            ("id", self.id),
+            ("label", self.label),
+            ("confidence", confidence),
+            ("points_world", self.points_world),
+            ("last_seen", last_seen),
+            ("stability", stability),
+            ("stable", stable),
+            ("displaced", displaced),
+            ("aabb", self.aabb),
+            ("centroid", self.centroid),
+        ):
+            object.__setattr__(anchor, name, value)
+        return anchor
+
     @property
     def box_xy(self) -> Box2:
         """The xy-projected bounding box B^xy used by ``in`` (Eq. 2)."""

@@ -111,6 +111,8 @@ class _Track:
     window: deque[bool]
     missed_in_view: int = 0
     last_jump_t: float = -math.inf
+    anchor: ObjectAnchor | None = None
+    """The anchor last built from this track (its points' geometry is reused while they last)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,16 +362,26 @@ class ObjectTracker:
         out: dict[str, ObjectAnchor] = {}
         for tid, tr in self._tracks.items():
             hits = sum(tr.window)
-            out[tid] = ObjectAnchor(
-                id=tid,
-                label=tr.label,
-                confidence=tr.confidence,
-                points_world=tr.points,
-                last_seen=tr.last_seen,
-                stability=hits / cfg.stability_m,
-                stable=hits >= cfg.stability_k,
-                displaced=self._t - tr.last_jump_t <= cfg.displaced_hold_s,
-            )
+            stability = hits / cfg.stability_m
+            stable = hits >= cfg.stability_k
+            displaced = self._t - tr.last_jump_t <= cfg.displaced_hold_s
+            last = tr.anchor
+            # a track's points array is replaced, never written, when it changes: while it is the
+            # same array the previous anchor's validated points, box and centroid still hold
+            if last is not None and last.points_world is tr.points and last.label == tr.label:
+                out[tid] = last._updated(tr.confidence, tr.last_seen, stability, stable, displaced)
+            else:
+                out[tid] = ObjectAnchor(
+                    id=tid,
+                    label=tr.label,
+                    confidence=tr.confidence,
+                    points_world=tr.points,
+                    last_seen=tr.last_seen,
+                    stability=stability,
+                    stable=stable,
+                    displaced=displaced,
+                )
+            tr.anchor = out[tid]
         return MappingProxyType(out)
 
     def snapshot(self, robot: RobotAnchor, t: float | None = None) -> Anchors:
