@@ -287,3 +287,56 @@ def test_voxel_map_keeps_the_latest_frames_point_per_voxel_in_first_seen_order()
         assert np.array_equal(vm.points(), want)
     vm.insert(np.array([[1e6, 0.0, 0.0]]))  # beyond the packed key range: ignored
     assert len(vm) == len(ref)
+
+
+def _room_with_orange(misses):
+    from anchor.testing import MISS
+
+    s = ScriptedScene(view_range_m=2.0)
+    for lo, hi in (
+        ((-2, -2), (2, -1.9)),
+        ((-2, 1.9), (2, 2)),
+        ((-2, -2), (-1.9, 2)),
+        ((1.9, -2), (2, 2)),
+    ):
+        s.add_wall(lo, hi)
+    s.add_object("orange", "orange", (1.2, 1.2, 0.35), (0.07, 0.07, 0.07))
+    s.perception.frames.extend([MISS] * misses)
+    w = world_for(s, SPEC)
+    # a detector that misses half the time: the misses leave the regions some belief
+    graph = SceneGraph(detection_probability=0.5)
+    graph.add_room("room")
+    graph.add_region("room", "corner", Box2(np.array([0.6, 0.6]), np.array([1.9, 1.9])))
+    graph.add_region("room", "rest", Box2(np.array([-1.9, -1.9]), np.array([0.6, 0.6])))
+    w.scene_graph = graph
+    return s, w
+
+
+def test_find_takes_a_second_look_before_confirming_the_target_missing():
+    """A target missed in every frame of the first pass (occluded, detector misses) is found by
+    the second look at its region; without second looks it is wrongly confirmed missing."""
+    off = dataclasses.replace(CFG, second_look_belief=2.0)
+    s, w = _room_with_orange(10_000)
+    first = ObjFind(off).run(w, ("orange",), 60.0)
+    assert not first.ok and first.failure.kind.value == "target_missing"
+    assert first.failure.evidence["second_looks"] == 0
+    n_first = len(s.perception.calls)
+    assert n_first > 4
+    # the same first pass, then the detector works again
+    s, w = _room_with_orange(n_first)
+    again = ObjFind(off).run(w, ("orange",), 60.0)
+    assert not again.ok and again.failure.kind.value == "target_missing"
+    s, w = _room_with_orange(n_first)
+    found = ObjFind(CFG).run(w, ("orange",), 60.0)
+    assert found.ok, found
+    assert np.linalg.norm(np.asarray(found.geometry["target_xyz"])[:2] - (1.2, 1.2)) < 0.05
+    # a target that stays unseen is confirmed missing after the second looks
+    s, w = _room_with_orange(10_000)
+    missing = ObjFind(CFG).run(w, ("orange",), 60.0)
+    assert not missing.ok and missing.failure.kind.value == "target_missing"
+    assert missing.failure.evidence["second_looks"] >= 1
+
+
+def test_second_look_belief_must_be_non_negative():
+    with pytest.raises(AnchorValueError):
+        PrimitiveConfig(second_look_belief=-0.1)

@@ -178,6 +178,12 @@ class PrimitiveConfig:
     """obj_find: distance of the close viewpoint from a detected but unstable target [m]."""
     backoff_m: float = 0.25
     """obj_find: back-off distance after the base was stopped by contact [m]."""
+    second_look_belief: float = 0.1
+    """obj_find: when every frontier is explored, each region whose target-existence belief is
+    still at least this gets a second look (a viewpoint ``approach_view_m`` from its centre,
+    facing it, ``confirm_frames`` frames there, then a look-around) before the target is confirmed
+    missing, >= 0 (above 1: no second look). One pass can miss a target that was occluded,
+    or not detected, in the few frames that covered its region."""
 
     def __post_init__(self) -> None:
         if not (
@@ -222,6 +228,14 @@ class PrimitiveConfig:
             raise AnchorValueError(
                 f"PrimitiveConfig.final_approach_m must hold lengths > 0 [m], got "
                 f"{self.final_approach_m!r}"
+            )
+        if not (
+            isinstance(self.second_look_belief, int | float)
+            and math.isfinite(self.second_look_belief)
+            and self.second_look_belief >= 0.0
+        ):
+            raise AnchorValueError(
+                f"PrimitiveConfig.second_look_belief must be >= 0, got {self.second_look_belief!r}"
             )
         if not (isinstance(self.look_overlap, int | float) and 0.0 <= self.look_overlap < 1.0):
             raise AnchorValueError(

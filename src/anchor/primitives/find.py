@@ -19,9 +19,15 @@ The primitive repeats perceive -> update -> navigate until the target's anchor i
    viewpoint or unreachable are skipped.
 3. **Navigate** to the best candidate along the grid path and repeat.
 
-No candidate left means every frontier has been explored: the target is confirmed missing
-(``TARGET_MISSING``, which terminates the episode). An unstable track of the target seen earlier
-is approached first (a viewpoint facing it).
+No candidate left means every frontier has been explored. Before the target is confirmed
+missing, every region whose target-existence belief is still at least ``second_look_belief`` gets
+a **second look** (:meth:`ObjFind.second_look`): a viewpoint ``approach_view_m`` from the region's
+centre, facing it, ``confirm_frames`` frames there, then a look-around. A single pass can miss a
+target: coverage and the belief's negative evidence are counted over the camera's FOV wedge, so
+a region seen only while something stood in front of the target, or in a frame where the
+detector missed it, counts as looked at. Nothing left after the second looks confirms the target
+missing (``TARGET_MISSING``, which terminates the episode). An unstable track of the target seen
+earlier is approached first (a viewpoint facing it).
 """
 
 from __future__ import annotations
@@ -399,22 +405,30 @@ class ObjFind(Primitive):
                 return anchor
         return None
 
-    def _look(self, world: WorldModel, name: str, deadline: Deadline) -> ObjectAnchor | None:
-        """Perceive here; if the target shows up, stabilise it."""
-        world.perceive()
-        anchor = self._stable_target(world, name)
-        if anchor is not None:
-            return anchor
-        seen = world.anchor_of(name)
-        if seen is not None and world.seen_now(seen):
-            return self._confirm(world, name, deadline)
+    def _look(
+        self, world: WorldModel, name: str, deadline: Deadline, frames: int = 1
+    ) -> ObjectAnchor | None:
+        """Perceive here (up to ``frames`` frames until the target shows up); stabilise it."""
+        for k in range(frames):
+            if k:
+                deadline.check()
+            world.perceive()
+            anchor = self._stable_target(world, name)
+            if anchor is not None:
+                return anchor
+            seen = world.anchor_of(name)
+            if seen is not None and world.seen_now(seen):
+                return self._confirm(world, name, deadline)
         return None
 
     def _look_around(
-        self, world: WorldModel, name: str, deadline: Deadline, action: str
+        self, world: WorldModel, name: str, deadline: Deadline, action: str, dwell: int = 1
     ) -> ObjectAnchor | Failure | None:
-        """Look at ``look_headings`` headings; a failed turn backs off and ends the look-around."""
-        anchor = self._look(world, name, deadline)
+        """Look at ``look_headings`` headings; a failed turn backs off and ends the look-around.
+
+        The first heading is observed for up to ``dwell`` frames (a second look).
+        """
+        anchor = self._look(world, name, deadline, dwell)
         if anchor is not None:
             return anchor
         n = self.headings(world.model.camera.hfov_rad)
@@ -499,6 +513,49 @@ class ObjFind(Primitive):
         d = np.linalg.norm(centres - robot_xy, axis=1)
         k = int(np.argmin(d))
         return np.asarray(centres[k], dtype=np.float64) if d[k] <= search_m else robot_xy
+
+    def second_look(
+        self, world: WorldModel, phrase: str, looked: set[str]
+    ) -> tuple[str, FloatArray, FloatArray] | None:
+        """The next second look before the target is confirmed missing: ``(region, goal, face)``.
+
+        Among the scene graph's regions not yet in ``looked`` whose belief for ``phrase`` is
+        still at least ``second_look_belief``, the one of best utility (belief / (travel +
+        0.5 m)) with a reachable viewpoint :meth:`approach_point` from its centre; ``face`` is
+        the centre. ``None`` when there is none (the target is then confirmed missing).
+        """
+        grid = world.grid
+        graph = world.scene_graph
+        if grid is None or not graph.regions:
+            return None
+        pose = world.robot.pose()
+        start = self.start_xy(world, pose.xy)
+        dist = grid.distance_field(start, world.model.footprint_radius_m) + float(
+            np.linalg.norm(start - pose.xy)
+        )
+        best: tuple[float, str, FloatArray, FloatArray] | None = None
+        for name in sorted(graph.regions):
+            if name in looked:
+                continue
+            belief = graph.belief(name, phrase)
+            if belief < self.config.second_look_belief or belief <= 0.0:
+                continue
+            box = graph.regions[name].box
+            centre = 0.5 * (np.asarray(box.lo, dtype=np.float64) + np.asarray(box.hi))
+            goal = self.approach_point(world, centre)
+            if goal is None:
+                continue
+            cell = grid.world_to_cell(goal)
+            r, c = int(cell[0, 0]), int(cell[0, 1])
+            if not (0 <= r < grid.shape[0] and 0 <= c < grid.shape[1]):
+                continue
+            travel = float(dist[r, c])
+            if not math.isfinite(travel):
+                continue
+            utility = belief / (travel + _REGULARISER_M)
+            if best is None or utility > best[0]:
+                best = (utility, name, goal, centre)
+        return None if best is None else (best[1], best[2], best[3])
 
     def candidates(
         self, world: WorldModel, phrase: str, visited: list[FloatArray]
@@ -591,11 +648,14 @@ class ObjFind(Primitive):
         viewpoints = 0
         motion_failures = 0
         paths: list[list[list[float]]] = []
+        looked: set[str] = set()
+        dwell = 1
         recalled = self._recall(world, name, deadline)
         while True:
             deadline.check()
-            found = recalled or self._look_around(world, name, deadline, action)
+            found = recalled or self._look_around(world, name, deadline, action, dwell)
             recalled = None
+            dwell = 1
             if isinstance(found, Failure):
                 motion_failures += 1
                 if motion_failures >= 3:
@@ -625,18 +685,28 @@ class ObjFind(Primitive):
                     face = None
             if goal is None:
                 ranked = self.candidates(world, phrase, visited)
-                if not ranked:
-                    return PrimitiveResult.failed(
-                        Failure(
-                            FailureKind.TARGET_MISSING,
-                            action,
-                            {"viewpoints": viewpoints, "covered_cells": len(world.covered)},
-                            f"every frontier explored; {phrase!r} was never stably detected",
-                            world.t_last,
-                        ),
-                        paths=paths,
-                    )
-                goal = ranked[0][1]
+                if ranked:
+                    goal = ranked[0][1]
+                else:
+                    again = self.second_look(world, phrase, looked)
+                    if again is None:
+                        return PrimitiveResult.failed(
+                            Failure(
+                                FailureKind.TARGET_MISSING,
+                                action,
+                                {
+                                    "viewpoints": viewpoints,
+                                    "covered_cells": len(world.covered),
+                                    "second_looks": len(looked),
+                                },
+                                f"every frontier explored; {phrase!r} was never stably detected",
+                                world.t_last,
+                            ),
+                            paths=paths,
+                        )
+                    region, goal, face = again
+                    looked.add(region)
+                    dwell = self.config.confirm_frames
             viewpoints += 1
             if viewpoints > self.config.max_viewpoints:
                 return PrimitiveResult.failed(
