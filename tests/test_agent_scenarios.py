@@ -1,7 +1,9 @@
 """Scripted scenarios with known answers for the closed loop (issue 5's Tests section)."""
 
+import math
 import time
 
+import numpy as np
 import pytest
 
 from anchor.agent import AgentConfig, AgentEventKind, AnchorAgent, EpisodeStatus
@@ -387,3 +389,19 @@ def test_grasp_uses_the_other_wrist_roll_when_the_proposed_one_is_out_of_reach(s
     # the scripted proposer's frames all close along one arm-base y sign: the other sign is
     # only reachable through the pi-roll
     assert any(sign * c > 0 for c in closings)
+
+
+def test_a_retry_after_an_empty_grasp_tries_another_grasp_first():
+    """The grasp that closed on nothing goes behind the other candidates on the L1 retry."""
+    s = room()
+    s.arm.close.extend([EMPTY])
+    result = agent_for(s).run("put the orange in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    grasps = [r for r in result.trace if r.action == "(grasp orange)"]
+    assert [g.outcome for g in grasps] == ["failed", "succeeded"]
+    assert grasps[0].failure.kind is FailureKind.EMPTY_GRASP
+    first, second = (np.array(g.geometry["grasp_rotation"])[:, 0] for g in grasps)
+    assert first @ second < math.cos(math.radians(20.0))  # another approach
+    # the scripted proposer's four top-down grasps at the centroid repeat the failed one
+    assert "repeats_empty_grasp" not in grasps[0].geometry
+    assert grasps[1].geometry["repeats_empty_grasp"] == 4

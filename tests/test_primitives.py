@@ -15,7 +15,7 @@ from anchor.predicates.state import Atom
 from anchor.primitives import GuardedRobot, PrimitiveConfig, WorldModel, score_grasps, tilt_penalty
 from anchor.primitives.align import naive_endpoint
 from anchor.primitives.find import ObjFind, path_via
-from anchor.primitives.grasp import _rotation_angles
+from anchor.primitives.grasp import _rotation_angles, repeats_empty_grasp
 from anchor.primitives.place import drop_position, top_down_rotation
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 from anchor.testing import BreadthFirstPlanner, ScriptedScene, scripted_shell
@@ -340,3 +340,20 @@ def test_find_takes_a_second_look_before_confirming_the_target_missing():
 def test_second_look_belief_must_be_non_negative():
     with pytest.raises(AnchorValueError):
         PrimitiveConfig(second_look_belief=-0.1)
+
+
+def test_repeats_empty_grasp_matches_offset_and_approach_not_roll():
+    centroid = np.array([1.0, 2.0, 0.5])
+    c = cands(
+        [top_down(0.0), top_down(1.2), tilted(40), top_down(0.0)],
+        [[1.0, 2.0, 0.55], [1.01, 2.0, 0.56], [1.0, 2.0, 0.55], [1.0, 2.0, 0.50]],
+        [0.9, 0.8, 0.7, 0.6],
+    )
+    failed = [(np.array([0.0, 0.0, 0.05]), np.array([0.0, 0.0, -1.0]))]
+    got = repeats_empty_grasp(c, centroid, failed, CFG)
+    # same offset and approach (any roll) repeat it; another approach or 5 cm deeper does not
+    assert got.tolist() == [True, True, False, False]
+    # offsets are relative to the (re-anchored) centroid: the object moved, the grasp with it
+    moved = repeats_empty_grasp(c, centroid + np.array([0.3, 0.0, 0.0]), failed, CFG)
+    assert not moved.any()
+    assert not repeats_empty_grasp(c, centroid, [], CFG).any()

@@ -28,7 +28,10 @@ frame - the two fingers at the open stroke and the gripper housing behind them
 support surface (:func:`hand_clear`). A grasp whose closing axis tilts towards the table, for
 example, would drive the lower finger into it. Closing on nothing (width / current below the loaded-grasp thresholds)
 is an ``EMPTY_GRASP``; losing the load while lifting a ``SLIP``; success requires ``holding`` to be
-re-anchored (loaded gripper and the object in the wrist ROI).
+re-anchored (loaded gripper and the object in the wrist ROI). A grasp that closed on nothing is
+remembered for the object (the TCP's offset from its anchor centroid and the approach axis,
+:attr:`WorldModel.empty_grasps`); later attempts rank the candidates that repeat it
+(:func:`repeats_empty_grasp`) behind every other one, so a retry tries another grasp first.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from anchor.geometry import FloatArray, Pose3, points_in_box
 from anchor.predicates.state import ROBOT
@@ -64,6 +68,7 @@ __all__ = [
     "gripper_path_clear",
     "hand_boxes",
     "hand_clear",
+    "repeats_empty_grasp",
     "score_grasps",
     "span_across",
     "support_height",
@@ -351,6 +356,37 @@ def percentile_span(values: FloatArray) -> float:
         diff = b - a
         ends.append(b - diff * (1 - t) if t >= 0.5 else a + diff * t)
     return ends[1] - ends[0]
+
+
+def repeats_empty_grasp(
+    candidates: GraspCandidates,
+    centroid_world: FloatArray,
+    failed: Sequence[tuple[FloatArray, FloatArray]],
+    config: PrimitiveConfig,
+) -> NDArray[np.bool_]:
+    """Which candidates ``(K,)`` repeat a grasp that closed on nothing.
+
+    ``failed`` holds ``(offset, approach)`` of such grasps: the TCP's offset from the target's
+    anchor centroid and its approach axis, world frame. A candidate repeats one when its offset
+    from ``centroid_world`` is within ``match_translation_m`` of it and its approach within
+    ``match_rotation_rad`` (the two-frame match's tolerances: the same grasp). The roll about the
+    approach is not compared: fingers that closed to nothing at that depth along that approach
+    had nothing between them, and turning them about the approach axis does not change that for
+    an object centred on it.
+    """
+    k = len(candidates)
+    out = np.zeros(k, dtype=bool)
+    if k == 0 or not failed:
+        return out
+    offsets = candidates.translations - np.asarray(centroid_world, dtype=np.float64)[None]
+    approach = candidates.rotations[:, :, 0]
+    for off, a in failed:
+        close = (
+            np.linalg.norm(offsets - np.asarray(off)[None], axis=1) <= config.match_translation_m
+        )
+        cos = np.clip(approach @ np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        out |= close & (np.arccos(cos) <= config.match_rotation_rad)
+    return out
 
 
 def _offset(T: Pose3, along_approach_m: float) -> Pose3:
@@ -670,6 +706,13 @@ class Grasp(Primitive):
                 ),
                 **info,
             )
+        # a grasp that closed on nothing here before goes behind every other candidate: a
+        # retry tries something else first (not forbidden: a miss can be bad luck)
+        failed = world.empty_grasps.get(name, [])
+        if failed:
+            repeat = repeats_empty_grasp(second, anchor2.centroid, failed, cfg)
+            info["repeats_empty_grasp"] = int(np.count_nonzero(repeat[order]))
+            order = [k for k in order if not repeat[k]] + [k for k in order if repeat[k]]
         choice = choose_executable(
             world, anchor2, second, order, self.ik_check, cfg, arm_clear=self.arm_clear
         )
@@ -698,11 +741,15 @@ class Grasp(Primitive):
             grasp_score=float(scores.score[k]),
             grasp_tilt_factor=float(scores.tilt_factor[k]),
         )
-        failed = execute_grasp(
+        outcome = execute_grasp(
             world, name, choice.T_grasp, choice.T_pre, self.ik_check, cfg, deadline, action, info
         )
-        if failed is not None:
-            return failed
+        if outcome is not None:
+            if outcome.failure is not None and outcome.failure.kind is FailureKind.EMPTY_GRASP:
+                world.empty_grasps.setdefault(name, []).append(
+                    (world_grasp.translation - anchor2.centroid, world_grasp.rotation[:, 0].copy())
+                )
+            return outcome
         world.held = name
         state = world.refresh(1)
         if state.holds("holding", ROBOT, name):
