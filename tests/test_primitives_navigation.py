@@ -113,3 +113,60 @@ def test_traversable_at_matches_the_traversable_mask():
     expected = [bool(mask[r, c]) for r, c in cells] + [False]  # outside the grid
     assert g.traversable_at(pts, 0.4, allow_unknown=True).tolist() == expected
     assert expected[:3] == [True, False, False]
+
+
+def test_operable_goal_moves_to_a_lattice_pose_from_which_a_grasp_is_executable():
+    """Lab workbench orange: with an IK check that only accepts grasps left of the arm base, a
+    base pose holding the orange straight ahead is replaced by a lattice pose with the orange on
+    the left; an IK check that accepts everything keeps the pose, one that accepts nothing too."""
+    import dataclasses
+    import math
+
+    from anchor.agent import AnchorAgent
+    from anchor.planning import TaskObject, TaskSpec
+    from anchor.predicates.evaluator import PredicateEvaluator
+    from anchor.predicates.state import Atom
+    from anchor.primitives import GuardedRobot, WorldModel
+
+    scenario = sim.load_scenario("lab")
+    start = Pose2(1.6, 4.5, math.pi / 2)
+    world_sim = sim.HouseholdSim(scenario.with_start(start), seed=0)
+    agent = AnchorAgent(world_sim.robot())
+    align = agent.build_primitives()["align"]
+    spec = TaskSpec(
+        (TaskObject("orange", "item", "orange"),), frozenset({Atom("found", ("orange",))})
+    )
+    world = WorldModel(GuardedRobot(world_sim.robot()), spec, PredicateEvaluator(shell=agent.shell))
+    world.perceive()
+    grid = OccupancyGrid(0.05, (0.0, 3.0), (60, 80), grow=False)
+    grid.mark_free_disc((1.6, 4.4), 0.7)
+    world.grid = grid
+    target = world.anchor_of("orange").centroid
+    approach = np.array([0.0, 1.0, 0.0])
+    cloud = world.observation.cloud_world
+    result = align.refiner.refine(target, approach, cloud, start, occupancy=grid, seed=0)
+    align._refined = (align.refiner, result, approach, cloud)
+    here = world.anchors.robot.base_pose
+    align.arm_clear = None  # the IK checks below decide alone
+
+    def left_of_arm(T):
+        return float(T.translation[1]) > 0.1
+
+    info = {}
+    align.grasp_ik = left_of_arm
+    moved = align.operable_goal(world, "orange", here, target, info)
+    assert moved is not here and "lattice pose" in info["grasp_check"]
+    local = world.model.arm_base_in_world(moved).inverse().apply(target[None])[0]
+    assert local[1] > 0.05  # the orange now lies left of the arm base
+    assert bool(grid.footprint_free(moved.xy[None], world.model.footprint_radius_m)[0])
+    info = {}
+    align.grasp_ik = lambda T: True
+    assert align.operable_goal(world, "orange", here, target, info) is here
+    assert info["grasp_check"] == "operable"
+    info = {}
+    align.grasp_ik = lambda T: False
+    assert align.operable_goal(world, "orange", here, target, info) is here
+    assert info["grasp_check"].startswith("no operable pose")
+    align.config = dataclasses.replace(align.config, operable_poses=0)
+    info = {}
+    assert align.operable_goal(world, "orange", here, target, info) is here and not info

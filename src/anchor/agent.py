@@ -824,6 +824,8 @@ class AnchorAgent:
                 box_refiners=boxed,
                 use_refiner=cfg.base_alignment,
                 rng=np.random.default_rng(cfg.seed),
+                grasp_ik=ik,
+                arm_clear=self.arm_clearance(),
             ),
             "grasp": Grasp(cfg.primitives, ik, arm_clear=self.arm_clearance()),
             "place": Place(cfg.primitives, ik),

@@ -5,6 +5,10 @@ The target is the latest anchor of the object in A_t, or x̂_o when it is moment
 approach alignment, shell intrusion, chassis footprint, target in the shell); the base drives
 there along the occupancy grid's path (a short SE(2) motion when already close), then the
 primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when ``aligned`` holds.
+Aligning for a grasp (nothing held), ``aligned`` is also checked against the grasps proposed on
+the target (:meth:`Align.operable_goal`): when none passes the hand and IK checks from where the
+base stands, the base moves on to the cheapest pose of the refiner's reach-annulus lattice from
+which one does, and re-anchors there.
 When every candidate is rejected only because its footprint has not been observed yet (unknown
 cells, nothing occupied), the base first drives to where the range scan can sweep it and the
 refinement runs again (up to ``observe_footprint_attempts`` times).
@@ -16,12 +20,14 @@ from the detection on the line towards the robot, facing it; success then only n
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from anchor.alignment.refine import BasePoseRefiner, RefinementResult, RefinementStatus
 from anchor.errors import AnchorValueError
-from anchor.geometry import FloatArray, Pose2
+from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.predicates.state import ROBOT
 from anchor.primitives.context import (
     Deadline,
@@ -32,6 +38,7 @@ from anchor.primitives.context import (
     motion_failure,
 )
 from anchor.primitives.find import drive_along_grid_path, occupied_within, path_via, straight_leg
+from anchor.primitives.grasp import choose_executable
 from anchor.recovery.failures import Failure, FailureKind
 
 __all__ = ["Align", "naive_endpoint"]
@@ -56,6 +63,10 @@ class Align(Primitive):
             less shrunk shell: less margin, but feasible in tighter spots).
         use_refiner: ``False`` runs the base-alignment ablation (naive endpoint).
         rng: Generator for the refiner's swarms (deterministic per seed).
+        grasp_ik: ``f(T_armbase_ee) -> bool``, the grasp primitive's IK check. With it, a pose
+            for grasping (nothing held) must also be operable for the grasps proposed on the
+            target (:meth:`operable_goal`); ``None``: the shell alone decides.
+        arm_clear: The grasp primitive's arm-clearance check (used with ``grasp_ik``).
     """
 
     name = "align"
@@ -71,6 +82,8 @@ class Align(Primitive):
         box_refiners: tuple[BasePoseRefiner, ...] = (),
         use_refiner: bool = True,
         rng: np.random.Generator | None = None,
+        grasp_ik: Callable[[Pose3], bool] | None = None,
+        arm_clear: Callable[[Pose3, FloatArray], bool] | None = None,
     ) -> None:
         super().__init__(config)
         if use_refiner and refiner is None:
@@ -82,6 +95,11 @@ class Align(Primitive):
         self.box_refiners = tuple(box_refiners)
         self.use_refiner = use_refiner
         self.rng = np.random.default_rng(0) if rng is None else rng
+        self.grasp_ik = grasp_ik
+        self.arm_clear = arm_clear
+        self._refined: tuple[BasePoseRefiner, RefinementResult, FloatArray, FloatArray] | None = (
+            None
+        )
 
     def _goal(
         self, world: WorldModel, name: str, target: FloatArray, action: str
@@ -140,6 +158,7 @@ class Align(Primitive):
             if swept is not None:
                 info["free_sweep_pose"] = swept[0].as_array().tolist()
                 info["free_sweep_cost"] = swept[1]
+        self._refined = (refiner, result, approach, cloud)
         info |= {
             "refiner": refiners.index(refiner),
             "refined_pose": result.pose.as_array().tolist(),
@@ -237,6 +256,33 @@ class Align(Primitive):
         With ``known_free=False`` positions only need no occupied cell within the footprint
         (unknown floor allowed): a pose worth driving over to observe.
         """
+        lattice = self._lattice(
+            world, refiner, result, target, approach, cloud, target_pts, known_free=known_free
+        )
+        if lattice is None:
+            return None
+        poses, costs, ok = lattice
+        if not np.any(ok):
+            return None
+        best = int(np.argmin(np.where(ok, costs, np.inf)))
+        return Pose2.from_array(poses[best]), float(costs[best])
+
+    def _lattice(
+        self,
+        world: WorldModel,
+        refiner: BasePoseRefiner,
+        result: RefinementResult,
+        target: FloatArray,
+        approach: FloatArray,
+        cloud: FloatArray,
+        target_pts: FloatArray | None,
+        *,
+        known_free: bool = True,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None:
+        """The reach annulus' lattice poses ``(P, 3)``, their costs and hard-check verdicts.
+
+        See :meth:`_sweep_free`; ``None`` when there is no grid, no annulus or no position.
+        """
         grid = world.grid
         ann = result.annulus
         if grid is None or ann is None:
@@ -280,10 +326,73 @@ class Align(Primitive):
         d_out, d_in = objective.target_quadrics(poses)
         hits = objective.footprint_hits(poses)
         ok = (np.asarray(d_out) <= 1.0) & (np.asarray(d_in) >= 1.0) & (np.asarray(hits) == 0)
-        if not np.any(ok):
-            return None
-        best = int(np.argmin(np.where(ok, costs, np.inf)))
-        return Pose2.from_array(poses[best]), float(costs[best])
+        return poses, costs, np.asarray(ok, dtype=bool)
+
+    def operable_goal(
+        self, world: WorldModel, name: str, goal: Pose2, target: FloatArray, info: dict[str, object]
+    ) -> Pose2:
+        """``goal`` (the base pose now), or a pose from which a proposed grasp is executable.
+
+        The dual-ellipsoid shell is a surrogate of where the arm can operate, fitted over
+        orientations; it cannot tell whether the grasps this object offers - their approach
+        axes and the pre-grasp behind them - are kinematically feasible from a given base pose,
+        and near its boundary they often are not (an upright bottle close to the arm base at
+        30 degrees to the side: no proposed grasp has IK for grasp and pre-grasp). So the grasps
+        proposed on the target's cloud are checked from the current arm-base pose
+        (:func:`~anchor.primitives.grasp.choose_executable`: hand clearance, fit, IK of grasp
+        and pre-grasp, arm clearance; the best ``operable_candidates`` by proposer score). When
+        none is executable, the refiner's reach-annulus lattice (:meth:`_lattice`: known-free
+        footprint, target inside the shell) is tried in order of cost, up to ``operable_poses``
+        poses, and the first with an executable grasp replaces ``goal``. ``goal`` is kept when
+        nothing can be told (no grasp check, no candidates) or no lattice pose does better.
+        ``info["grasp_check"]`` records the verdict.
+        """
+        cfg = self.config
+        anchor = world.anchor_of(name)
+        if self.grasp_ik is None or cfg.operable_poses <= 0 or anchor is None:
+            return goal
+        candidates = world.robot.propose(anchor.points_world)
+        if len(candidates) == 0:
+            info["grasp_check"] = "no grasp candidates"
+            return goal
+        order = [int(k) for k in np.argsort(-candidates.scores, kind="stable")]
+        order = order[: cfg.operable_candidates]
+        ik = self.grasp_ik
+
+        def executable(pose: Pose2 | None) -> bool:
+            choice = choose_executable(
+                world,
+                anchor,
+                candidates,
+                order,
+                ik,
+                cfg,
+                arm_clear=self.arm_clear,
+                T_world_armbase=None if pose is None else world.model.arm_base_in_world(pose),
+            )
+            return choice.index is not None
+
+        if executable(None):
+            info["grasp_check"] = "operable"
+            return goal
+        lattice = None
+        if self._refined is not None and world.grid is not None:
+            refiner, result, approach, cloud = self._refined
+            lattice = self._lattice(
+                world, refiner, result, target, approach, cloud, anchor.points_world
+            )
+        if lattice is not None:
+            poses, costs, ok = lattice
+            ranked = np.argsort(np.where(ok, costs, np.inf), kind="stable")
+            ranked = ranked[ok[ranked]][: cfg.operable_poses]
+            for tried, i in enumerate(ranked, start=1):
+                pose = Pose2.from_array(poses[int(i)])
+                if executable(pose):
+                    info["grasp_check"] = f"goal not operable; lattice pose {tried} is"
+                    info["operable_goal_cost"] = float(costs[int(i)])
+                    return pose
+        info["grasp_check"] = "no operable pose found; goal kept"
+        return goal
 
     def _observe_footprint(
         self,
@@ -403,8 +512,28 @@ class Align(Primitive):
             free = world.grid.footprint_free(goal.xy[None], world.model.footprint_radius_m)
             world.slot = None if bool(free[0]) else goal
         state = world.refresh(self.config.confirm_frames)
-        info["base_pose_after"] = world.robot.pose().as_array().tolist()
+        here = world.robot.pose()
+        info["base_pose_after"] = here.as_array().tolist()
         predicate = "aligned" if self.use_refiner else "near"
+        if self.use_refiner and world.held is None and state.holds(predicate, ROBOT, name):
+            better = self.operable_goal(world, name, here, target, info)
+            if better is not here:
+                info["operable_pose"] = better.as_array().tolist()
+                drive_failure = drive_along_grid_path(
+                    world,
+                    here,
+                    better,
+                    deadline,
+                    action,
+                    timeout_s=self.config.nav_timeout_s,
+                    info=info,
+                    plan_beyond_m=0.5,
+                    goal_tolerance=False,
+                )
+                if drive_failure is not None:
+                    return drive_failure
+                state = world.refresh(self.config.confirm_frames)
+                info["base_pose_after"] = world.robot.pose().as_array().tolist()
         if state.holds(predicate, ROBOT, name):
             return PrimitiveResult.success(f"{predicate} {name} confirmed", **info)
         evidence = state.why("aligned", ROBOT, name)

@@ -178,6 +178,12 @@ class PrimitiveConfig:
     """obj_find: distance of the close viewpoint from a detected but unstable target [m]."""
     backoff_m: float = 0.25
     """obj_find: back-off distance after the base was stopped by contact [m]."""
+    operable_poses: int = 24
+    """align: when no grasp proposed on the target is executable from where the aligned base
+    stands, this many of the reach annulus' lattice poses are tried, cheapest first, for one
+    from which a grasp is (0: no grasp check; see ``Align.operable_goal``)."""
+    operable_candidates: int = 16
+    """align: the best grasp candidates (by proposer score) checked per pose."""
     second_look_belief: float = 0.1
     """obj_find: when every frontier is explored, each region whose target-existence belief is
     still at least this gets a second look (a viewpoint ``approach_view_m`` from its centre,
@@ -251,6 +257,12 @@ class PrimitiveConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise AnchorValueError(f"PrimitiveConfig.{name} must be an int >= 1, got {value!r}")
+        for name, least in (("operable_poses", 0), ("operable_candidates", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < least:
+                raise AnchorValueError(
+                    f"PrimitiveConfig.{name} must be an int >= {least}, got {value!r}"
+                )
         if (
             not isinstance(self.observe_footprint_attempts, int)
             or self.observe_footprint_attempts < 0

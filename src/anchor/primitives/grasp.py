@@ -440,6 +440,7 @@ def choose_executable(
     config: PrimitiveConfig,
     *,
     arm_clear: Callable[[Pose3, FloatArray], bool] | None = None,
+    T_world_armbase: Pose3 | None = None,
 ) -> GraspChoice:
     """The first candidate in ``order`` the hand can execute on ``target``.
 
@@ -450,9 +451,11 @@ def choose_executable(
     by pi about the approach axis: a parallel jaw is symmetric, and the X5's joint6 spans only
     +-1.57 rad), and, with ``arm_clear``, the arm reaching both keeps clear. These are the
     checks a grasp detector such as AnyGrasp makes against the scene cloud plus the arm's own
-    kinematics; the ranking (``order``) is the caller's policy.
+    kinematics; the ranking (``order``) is the caller's policy. ``T_world_armbase`` asks the
+    question for another arm-base pose than the current one (a base pose not yet driven to).
     """
-    T_world_armbase = world.arm_base()
+    if T_world_armbase is None:
+        T_world_armbase = world.arm_base()
     T_armbase_world = T_world_armbase.inverse()
     cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
     if world.observation is not None and world.observation.cloud_world.shape[0] > 0:
