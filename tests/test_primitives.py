@@ -357,3 +357,55 @@ def test_repeats_empty_grasp_matches_offset_and_approach_not_roll():
     moved = repeats_empty_grasp(c, centroid + np.array([0.3, 0.0, 0.0]), failed, CFG)
     assert not moved.any()
     assert not repeats_empty_grasp(c, centroid, [], CFG).any()
+
+
+class _Evidence:
+    def __init__(self, note):
+        self.note = note
+
+
+class _State:
+    def __init__(self, holds, note=""):
+        self._holds, self._note = holds, note
+
+    def holds(self, *atom):
+        return self._holds
+
+    def why(self, *atom):
+        return _Evidence(self._note)
+
+
+class _StabiliseWorld:
+    def __init__(self, states, seen=True):
+        self.states, self.seen, self.refreshes = list(states), seen, 0
+
+    def anchor_of(self, name):
+        return object()
+
+    def seen_now(self, anchor):
+        return self.seen
+
+    def refresh(self, frames=1):
+        self.refreshes += 1
+        return self.states.pop(0)
+
+
+def test_align_observes_more_frames_only_while_stability_alone_fails():
+    from anchor.primitives.align import Align
+
+    align = Align(CFG, use_refiner=False)
+    unstable = _State(False, "target not stably segmented")
+    # stabilises on the second extra frame
+    w = _StabiliseWorld([unstable, _State(True)])
+    assert align._stabilise(w, "bowl", unstable, "aligned").holds()
+    assert w.refreshes == 2
+    # never stabilises: at most confirm_frames extra frames
+    w = _StabiliseWorld([unstable] * 10)
+    assert not align._stabilise(w, "bowl", unstable, "aligned").holds()
+    assert w.refreshes == CFG.confirm_frames
+    # another reason (outside the shell), or the target not seen now: no extra frames
+    w = _StabiliseWorld([_State(True)])
+    outside = _State(False, "target outside the reachability shell")
+    assert align._stabilise(w, "bowl", outside, "aligned") is outside and w.refreshes == 0
+    w = _StabiliseWorld([_State(True)], seen=False)
+    assert align._stabilise(w, "bowl", unstable, "aligned") is unstable and w.refreshes == 0

@@ -4,7 +4,9 @@ The target is the latest anchor of the object in A_t, or x̂_o when it is moment
 :class:`~anchor.alignment.BasePoseRefiner` turns it into an operable chassis pose (Eqs. 7-10:
 approach alignment, shell intrusion, chassis footprint, target in the shell); the base drives
 there along the occupancy grid's path (a short SE(2) motion when already close), then the
-primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when ``aligned`` holds.
+primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when ``aligned`` holds
+(when only the target's segmentation stability is missing and the latest frame does show it, up
+to ``confirm_frames`` more frames are observed first).
 Aligning for a grasp (nothing held), ``aligned`` is also checked against the grasps proposed on
 the target (:meth:`Align.operable_goal`): when none passes the hand and IK checks from where the
 base stands, the base moves on to the cheapest pose of the refiner's reach-annulus lattice from
@@ -28,7 +30,7 @@ from numpy.typing import NDArray
 from anchor.alignment.refine import BasePoseRefiner, RefinementResult, RefinementStatus
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3
-from anchor.predicates.state import ROBOT
+from anchor.predicates.state import ROBOT, SymbolicState
 from anchor.primitives.context import (
     Deadline,
     Primitive,
@@ -328,6 +330,27 @@ class Align(Primitive):
         ok = (np.asarray(d_out) <= 1.0) & (np.asarray(d_in) >= 1.0) & (np.asarray(hits) == 0)
         return poses, costs, np.asarray(ok, dtype=bool)
 
+    def _stabilise(
+        self, world: WorldModel, name: str, state: SymbolicState, predicate: str
+    ) -> SymbolicState:
+        """Observe up to ``confirm_frames`` more frames while only segmentation stability fails.
+
+        A target the camera has only just picked up again (it was behind the carried item, say)
+        is detected in the latest frame but not yet in k of the last m: its track is not stable
+        after the usual confirmation frames although nothing else is wrong. Re-anchoring over a
+        few more frames (as ``obj_find`` does for a partly occluded target) decides.
+        """
+        for _ in range(self.config.confirm_frames):
+            evidence = state.why("aligned", ROBOT, name)
+            note = evidence.note if evidence is not None else ""
+            anchor = world.anchor_of(name)
+            if "stabl" not in note or anchor is None or not world.seen_now(anchor):
+                break
+            state = world.refresh(1)
+            if state.holds(predicate, ROBOT, name):
+                break
+        return state
+
     def operable_goal(
         self, world: WorldModel, name: str, goal: Pose2, target: FloatArray, info: dict[str, object]
     ) -> Pose2:
@@ -515,6 +538,8 @@ class Align(Primitive):
         here = world.robot.pose()
         info["base_pose_after"] = here.as_array().tolist()
         predicate = "aligned" if self.use_refiner else "near"
+        if not state.holds(predicate, ROBOT, name):
+            state = self._stabilise(world, name, state, predicate)
         if self.use_refiner and world.held is None and state.holds(predicate, ROBOT, name):
             better = self.operable_goal(world, name, here, target, info)
             if better is not here:
