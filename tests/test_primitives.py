@@ -409,3 +409,24 @@ def test_align_observes_more_frames_only_while_stability_alone_fails():
     assert align._stabilise(w, "bowl", outside, "aligned") is outside and w.refreshes == 0
     w = _StabiliseWorld([_State(True)], seen=False)
     assert align._stabilise(w, "bowl", unstable, "aligned") is unstable and w.refreshes == 0
+
+
+def test_grasp_second_frame_waits_out_a_single_frame_miss():
+    from anchor.primitives.grasp import Grasp
+    from anchor.testing import AUTO, MISS
+
+    def run(frames, cfg=CFG):
+        s = ScriptedScene()
+        s.add_object("orange", "orange", (0.6, 0.0, 0.35), (0.07, 0.07, 0.07))
+        s.perception.frames.extend(frames)
+        return Grasp(cfg, s.ik_check).run(world_for(s, SPEC), ("orange",), 30.0)
+
+    # the frame after the first proposal misses the orange, the next one shows it again
+    result = run([AUTO, MISS, AUTO])
+    assert result.ok, result
+    # missing in every frame the primitive waits for: the segmentation is lost
+    lost = run([AUTO] + [MISS] * CFG.confirm_frames)
+    assert not lost.ok and lost.failure.kind.value == "unstable_segmentation"
+    # with one frame only (confirm_frames=1) a single miss already counts as lost
+    one = run([AUTO, MISS, AUTO], dataclasses.replace(CFG, confirm_frames=1))
+    assert not one.ok and one.failure.kind.value == "unstable_segmentation"

@@ -1,6 +1,8 @@
 """``grasp``: two-frame temporally consistent 6-DoF grasping (§III-D.3, Eq. 11).
 
-Candidates are proposed on the target's segmented cloud in two consecutive frames. Each current
+Candidates are proposed on the target's segmented cloud in two consecutive frames (a second
+frame in which the segmenter drops the target is followed by up to ``confirm_frames - 1`` more
+before the segmentation counts as lost: ``UNSTABLE_SEGMENTATION``). Each current
 candidate g^(t) is matched to its nearest previous candidate g^(t-1) by the pose distance
 ``|dt| / tol_t + dtheta / tol_r`` (dtheta the rotation angle between them, with the parallel
 gripper's 180-degree symmetry about the approach axis); pairs beyond either tolerance are dropped.
@@ -677,9 +679,14 @@ class Grasp(Primitive):
                     target_xyz=anchor.centroid.tolist(),
                 )
         first = world.robot.propose(anchor.points_world)
-        deadline.check()
-        world.perceive()
-        anchor2 = world.anchor_of(name)
+        # the second frame: one in which the segmenter drops the target (a single-frame miss)
+        # is followed by up to confirm_frames - 1 more before the segmentation counts as lost
+        for _ in range(max(1, cfg.confirm_frames)):
+            deadline.check()
+            world.perceive()
+            anchor2 = world.anchor_of(name)
+            if anchor2 is not None and world.seen_now(anchor2):
+                break
         if anchor2 is None or not world.seen_now(anchor2):
             return PrimitiveResult.failed(
                 Failure(
