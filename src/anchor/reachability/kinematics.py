@@ -530,8 +530,12 @@ class ArmModel:
         """
         B = Q.shape[0]
         nq = self.nq
-        R = np.broadcast_to(self._T_base_univ.rotation, (B, 3, 3)).copy()
-        p = np.broadcast_to(self._T_base_univ.translation, (B, 3)).copy()
+        # the base rotation / translation repeated B times (np.broadcast_to(...).copy(): the same
+        # C-contiguous array, without broadcast_to's Python-level set-up)
+        R = np.empty((B, 3, 3))
+        R[...] = self._T_base_univ.rotation
+        p = np.empty((B, 3))
+        p[...] = self._T_base_univ.translation
         J = O = None
         if with_jacobian:
             J = np.empty((B, 6, nq))
