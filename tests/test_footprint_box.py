@@ -10,19 +10,14 @@ from hypothesis import strategies as st
 
 from anchor.alignment import BasePoseRefiner, RefinementStatus, RefinerConfig
 from anchor.errors import AnchorValueError
-from anchor.geometry import Pose2, Pose3
+from anchor.geometry import Pose2
 from anchor.primitives.context import PrimitiveConfig
-from anchor.primitives.find import box_discs, straight_leg
-from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
+from anchor.primitives.find import occupied_within, straight_leg
 from anchor.robots.go2_arx.model import robot_model
 from anchor.types import FootprintBox
 from anchor.world.occupancy import OccupancyGrid
+from test_alignment_refine import MOUNT, R_B, SHELL, box_surface
 
-MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
-R_B = 0.40
-SHELL = DualEllipsoidShell(
-    Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
-)
 BODY = FootprintBox(-0.38, 0.34, -0.165, 0.165)
 
 
@@ -80,29 +75,18 @@ def test_reference_robot_has_the_published_body_rectangle():
 
 
 # ---------------------------------------------------------------- the refiner's hard checks
-def _surface(rng, lo, hi, n):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    ext = hi - lo
-    areas = np.array([ext[1] * ext[2]] * 2 + [ext[0] * ext[2]] * 2 + [ext[0] * ext[1]] * 2)
-    face = rng.choice(6, size=n, p=areas / areas.sum())
-    p = lo + rng.random((n, 3)) * ext
-    axis, side = face // 2, face % 2
-    p[np.arange(n), axis] = np.where(side == 1, hi[axis], lo[axis])
-    return p
-
-
 def corridor_scene(seed=0, n=6000, half_gap=0.33):
     """A table x in [0, 0.8] |y| <= 0.6, top 0.72 m, target 0.1 m from its front edge; cabinets
     on both sides (|y| in [half_gap, 1.2], x in [-1.6, 0.8]) leave a corridor of 2 half_gap in
     front of it; a wall behind. A 0.8 m disc does not fit the corridor, the 0.33 m body does."""
     rng = np.random.default_rng(seed)
-    target_pts = _surface(rng, [0.07, -0.03, 0.72], [0.13, 0.03, 0.82], n // 16)
+    target_pts = box_surface(rng, [0.07, -0.03, 0.72], [0.13, 0.03, 0.82], n // 16)
     cloud = np.vstack(
         [
-            _surface(rng, [0.0, -0.6, 0.70], [0.8, 0.6, 0.72], n // 3),
-            _surface(rng, [-1.6, half_gap, 0.0], [0.8, 1.2, 0.9], n // 4),
-            _surface(rng, [-1.6, -1.2, 0.0], [0.8, -half_gap, 0.9], n // 4),
-            _surface(rng, [1.3, -2.0, 0.0], [1.35, 2.0, 1.5], n // 8),
+            box_surface(rng, [0.0, -0.6, 0.70], [0.8, 0.6, 0.72], n // 3),
+            box_surface(rng, [-1.6, half_gap, 0.0], [0.8, 1.2, 0.9], n // 4),
+            box_surface(rng, [-1.6, -1.2, 0.0], [0.8, -half_gap, 0.9], n // 4),
+            box_surface(rng, [1.3, -2.0, 0.0], [1.35, 2.0, 1.5], n // 8),
             np.column_stack(
                 [rng.uniform(-2, 2, n // 8), rng.uniform(-2, 2, n // 8), np.zeros(n // 8)]
             ),
@@ -221,11 +205,10 @@ def slot_world():
 
 def test_straight_leg_enters_a_slot_from_where_the_disc_is_free():
     world = slot_world()
-    discs = box_discs(world)
-    assert discs is not None
+    box = world.model.footprint_box.grown(0.03)
     goal = Pose2(2.4, 2.0, 0.0)  # in the slot, facing along it
     assert not world.grid.footprint_free(goal.xy[None], R_B)[0]
-    entry = straight_leg(world, goal, discs)
+    entry = straight_leg(world, goal, box)
     assert entry is not None and entry.theta == goal.theta and abs(entry.y - 2.0) < 1e-9
     assert entry.x < goal.x and world.grid.footprint_free(entry.xy[None], R_B)[0]
     # the shortest such leg: one step shorter would leave the disc over a cabinet
@@ -238,14 +221,14 @@ def test_straight_leg_enters_a_slot_from_where_the_disc_is_free():
 
 def test_straight_leg_refuses_a_pose_across_the_slot():
     world = slot_world()
-    discs = box_discs(world)
+    box = world.model.footprint_box.grown(0.03)
     # facing across the slot, the box overlaps a cabinet along the way out
-    assert straight_leg(world, Pose2(2.4, 2.0, math.pi / 2), discs) is None
+    assert straight_leg(world, Pose2(2.4, 2.0, math.pi / 2), box) is None
     # a blocked way back: a wall behind the slot's mouth
     hits = np.column_stack([np.full(41, 1.2), np.linspace(1.0, 3.0, 41), np.full(41, 0.3)])
     for _ in range(5):
         world.grid.update(np.array([1.0, 2.0, 0.3]), hits)
-    assert straight_leg(world, Pose2(2.4, 2.0, 0.0), discs) is None
+    assert straight_leg(world, Pose2(2.4, 2.0, 0.0), box) is None
 
 
 def test_final_approach_lengths_are_validated():
@@ -253,3 +236,27 @@ def test_final_approach_lengths_are_validated():
         PrimitiveConfig(final_approach_m=(0.3, -0.1))
     with pytest.raises(AnchorValueError, match="final_reverse_max_m"):
         PrimitiveConfig(final_reverse_max_m=-1.0)
+
+
+def test_discs_at_places_the_covering_discs_and_the_refiner_uses_them():
+    centres, radius = BODY.discs_at(np.array([[1.0, 2.0, math.pi / 2]]))
+    local, r = BODY.covering_discs()
+    assert radius == r
+    # heading pi/2: base x is world +y, base y is world -x
+    assert np.allclose(centres[0], np.column_stack([1.0 - local[:, 1], 2.0 + local[:, 0]]))
+    ref = BasePoseRefiner(SHELL, MOUNT, R_B, footprint_box=BODY)
+    X = np.array([[0.3, -0.2, 0.7], [1.0, 1.0, -2.0]])
+    got, got_r = ref.footprint_discs(X)
+    want, want_r = BODY.grown(0.03).discs_at(X)
+    assert got_r == want_r and np.array_equal(got, want)
+
+
+def test_occupied_within_takes_one_centre_or_many():
+    world = slot_world()
+    grid = world.grid
+    assert occupied_within(grid, np.array([2.5, 2.0]), 0.2) is False
+    assert occupied_within(grid, np.array([2.5, 2.0]), 0.35) is True
+    many = np.array([[0.5, 0.5], [2.5, 2.0]])
+    assert occupied_within(grid, many, 0.35) is True
+    assert occupied_within(grid, many[:1], 0.35) is False
+    assert occupied_within(grid, np.zeros((0, 2)), 1.0) is False

@@ -8,6 +8,7 @@ approach direction. Units: metres, radians, amperes, seconds.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -283,9 +284,12 @@ class FootprintBox:
     def contains(self, points_local: FloatArray) -> NDArray[np.bool_]:
         """``(N,)``: which base-frame points ``(N, 2)`` lie strictly inside the rectangle."""
         p = np.asarray(points_local, dtype=np.float64)
-        x, y = p[..., 0], p[..., 1]
+        return self.contains_uv(p[..., 0], p[..., 1])
+
+    def contains_uv(self, u: FloatArray, v: FloatArray) -> NDArray[np.bool_]:
+        """:meth:`contains` for base-frame coordinates given as separate arrays ``u``, ``v``."""
         return np.asarray(
-            (x > self.x_min) & (x < self.x_max) & (y > self.y_min) & (y < self.y_max),
+            (u > self.x_min) & (u < self.x_max) & (v > self.y_min) & (v < self.y_max),
             dtype=np.bool_,
         )
 
@@ -313,6 +317,27 @@ class FootprintBox:
         else:
             centres = np.column_stack([np.full(k, cx), self.y_min + s])
         return centres, math.hypot(0.5 * seg, 0.5 * short_side)
+
+    def discs_at(self, poses: FloatArray) -> tuple[FloatArray, float]:
+        """The default :meth:`covering_discs` placed at each world pose ``(P, 3)``.
+
+        Returns:
+            World-frame centres ``(P, K, 2)`` [m] and their radius [m].
+        """
+        local, radius = _covering_discs(self)
+        X = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        c, s = np.cos(X[:, 2, None]), np.sin(X[:, 2, None])
+        cx = X[:, 0, None] + c * local[None, :, 0] - s * local[None, :, 1]
+        cy = X[:, 1, None] + s * local[None, :, 0] + c * local[None, :, 1]
+        return np.stack([cx, cy], axis=2), radius
+
+
+@functools.lru_cache(maxsize=64)
+def _covering_discs(box: FootprintBox) -> tuple[FloatArray, float]:
+    """:meth:`FootprintBox.covering_discs` with the default count, read-only, once per box."""
+    local, radius = box.covering_discs()
+    local.setflags(write=False)
+    return local, radius
 
 
 @dataclass(frozen=True, slots=True)

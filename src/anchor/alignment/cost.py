@@ -1037,23 +1037,29 @@ class Objective:
         return np.asarray(total, dtype=np.float64)
 
     def _box_hit(self, trig3: FloatArray, pos3: FloatArray) -> NDArray[np.bool_]:
-        """``(P,)``: a J_chassis point lies strictly inside :attr:`footprint_box` (float64).
+        """``(P,)``: a J_chassis point lies strictly inside :attr:`footprint_box` (float64)."""
+        inside = self._box_inside(trig3[1], trig3[2], pos3[1], pos3[2])
+        return np.asarray(inside.any(axis=1), dtype=np.bool_)
 
-        With ``trig3 = [1, cos t, sin t]`` and ``pos3 = [1, bx, by]`` (origin-relative), the
-        points' base-frame coordinates are ``u = c (px - bx) + s (py - by)`` and
-        ``v = c (py - by) - s (px - bx)``: two ``(P, 3) @ (3, N)`` products.
+    def _box_inside(
+        self, c: FloatArray, s: FloatArray, bx: FloatArray, by: FloatArray
+    ) -> NDArray[np.bool_]:
+        """``(P, N)``: which J_chassis points lie strictly inside :attr:`footprint_box`.
+
+        For poses with heading cosines ``c``, sines ``s`` and origin-relative positions
+        ``(bx, by)``, each ``(P,)``: the points' base-frame coordinates are
+        ``u = c (px - bx) + s (py - by)`` and ``v = c (py - by) - s (px - bx)``, two
+        ``(P, 3) @ (3, N)`` products.
         """
         box = self.footprint_box
         assert box is not None
-        c, s, bx, by = trig3[1], trig3[2], pos3[1], pos3[2]
         xy1 = self._chassis_xy1
         if xy1 is None:
             pts = self._chassis_pts
             xy1 = self._chassis_xy1 = np.vstack([pts[:, 0], pts[:, 1], np.ones(pts.shape[0])])
         u = np.column_stack([c, s, -(c * bx + s * by)]) @ xy1
         v = np.column_stack([-s, c, s * bx - c * by]) @ xy1
-        inside = (u > box.x_min) & (u < box.x_max) & (v > box.y_min) & (v < box.y_max)
-        return np.asarray(inside.any(axis=1), dtype=np.bool_)
+        return box.contains_uv(u, v)
 
     # ------------------------------------------------------------------ hard checks
     def target_quadrics(self, X: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -1077,16 +1083,14 @@ class Objective:
     def _footprint_hits(self, x: FloatArray) -> NDArray[np.int64]:
         if self._chassis_pts.shape[0] == 0:
             return np.zeros(x.shape[0], dtype=np.int64)
-        dx = self._chassis_pts[None, :, 0] - (x[:, 0, None] - self._origin[0])
-        dy = self._chassis_pts[None, :, 1] - (x[:, 1, None] - self._origin[1])
-        box = self.footprint_box
-        if box is None:
-            inside = dx * dx + dy * dy < self.footprint_radius_m**2
+        bx = x[:, 0] - self._origin[0]
+        by = x[:, 1] - self._origin[1]
+        if self.footprint_box is not None:  # the swarm penalty's own test (_box_hit)
+            inside = self._box_inside(np.cos(x[:, 2]), np.sin(x[:, 2]), bx, by)
         else:
-            c, s = np.cos(x[:, 2, None]), np.sin(x[:, 2, None])
-            u = c * dx + s * dy  # the points in each pose's base frame
-            v = c * dy - s * dx
-            inside = (u > box.x_min) & (u < box.x_max) & (v > box.y_min) & (v < box.y_max)
+            dx = self._chassis_pts[None, :, 0] - bx[:, None]
+            dy = self._chassis_pts[None, :, 1] - by[:, None]
+            inside = dx * dx + dy * dy < self.footprint_radius_m**2
         return np.asarray(inside.sum(axis=1), dtype=np.int64)
 
 

@@ -464,9 +464,6 @@ class BasePoseRefiner:
             else footprint_box.grown(self.config.footprint_box_margin_m)
         )
         """:attr:`footprint_box` grown by ``config.footprint_box_margin_m``: what is checked."""
-        self._discs: tuple[FloatArray, float] | None = (
-            None if self.checked_box is None else self.checked_box.covering_discs()
-        )
 
     def build_objective(
         self,
@@ -805,7 +802,7 @@ class BasePoseRefiner:
             AnchorAdapterError: ``occupancy.footprint_free`` raised or returned a bad shape.
         """
         X = np.asarray(X, dtype=np.float64)
-        if self._discs is None:
+        if self.checked_box is None:
             return self._free(occupancy, X[:, :2], self.footprint_radius_m)
         centres, radius = self.footprint_discs(X)
         free = self._free(occupancy, centres.reshape(-1, 2), radius)
@@ -816,17 +813,13 @@ class BasePoseRefiner:
 
         Returns:
             Centres ``(P, K, 2)`` [m] and their radius [m]: the disc r_b about each position
-            (K = 1) without a footprint box, else :meth:`FootprintBox.covering_discs` of
-            :attr:`checked_box` at each pose's heading.
+            (K = 1) without a footprint box, else :meth:`FootprintBox.discs_at` of
+            :attr:`checked_box`.
         """
-        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
-        if self._discs is None:
+        if self.checked_box is None:
+            X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
             return X[:, None, :2].copy(), self.footprint_radius_m
-        local, radius = self._discs
-        c, s = np.cos(X[:, 2, None]), np.sin(X[:, 2, None])
-        cx = X[:, 0, None] + c * local[None, :, 0] - s * local[None, :, 1]
-        cy = X[:, 1, None] + s * local[None, :, 0] + c * local[None, :, 1]
-        return np.stack([cx, cy], axis=2), radius
+        return self.checked_box.discs_at(np.asarray(X, dtype=np.float64))
 
     @staticmethod
     def _free(occupancy: Any, xy: FloatArray, radius_m: float) -> NDArray[np.bool_]:

@@ -42,6 +42,7 @@ from anchor.primitives.context import (
 from anchor.primitives.find import drive_along_grid_path, occupied_within, path_via, straight_leg
 from anchor.primitives.grasp import choose_executable
 from anchor.recovery.failures import Failure, FailureKind
+from anchor.types import FootprintBox
 
 __all__ = ["Align", "naive_endpoint"]
 
@@ -92,9 +93,15 @@ class Align(Primitive):
             raise AnchorValueError("Align needs a BasePoseRefiner unless use_refiner=False")
         self.refiner = refiner
         self.fallback_refiner = fallback_refiner
-        if any(r.checked_box is None for r in box_refiners):
-            raise AnchorValueError("Align's box_refiners must each have a footprint_box")
+        boxes = {r.checked_box for r in box_refiners}
+        if None in boxes or len(boxes) > 1:
+            raise AnchorValueError(
+                "Align's box_refiners must all check the same footprint_box (one robot body), "
+                f"got {sorted(map(str, boxes))}"
+            )
         self.box_refiners = tuple(box_refiners)
+        self.slot_box: FootprintBox | None = box_refiners[0].checked_box if box_refiners else None
+        """The footprint the box refiners check, used to walk into and out of their poses."""
         self.use_refiner = use_refiner
         self.rng = np.random.default_rng(0) if rng is None else rng
         self.grasp_ik = grasp_ik
@@ -229,7 +236,8 @@ class Align(Primitive):
             }
             if bool(grid.footprint_free(result.pose.xy[None], radius)[0]):
                 return result.pose, None, info
-            entry = straight_leg(world, result.pose, refiner.footprint_discs)
+            assert self.slot_box is not None
+            entry = straight_leg(world, result.pose, self.slot_box)
             if entry is not None:
                 info["entry_pose"] = entry.as_array().tolist()
                 return result.pose, entry, info
@@ -446,7 +454,7 @@ class Align(Primitive):
         overlaps = False
         if probe_pose is not None:
             centres, disc = self.refiner.footprint_discs(probe_pose.as_array())
-            overlaps = any(occupied_within(grid, c, disc) for c in centres[0])
+            overlaps = occupied_within(grid, centres[0], disc)
         if probe_pose is None or overlaps:
             # the unconstrained optimum overlaps furniture: the best pose whose footprint is
             # merely not occupied (unknown floor allowed) is the one worth observing
@@ -531,9 +539,9 @@ class Align(Primitive):
                 )
         if drive_failure is not None:
             return drive_failure
-        if "box_refined_pose" in info and world.grid is not None:
+        if "box_refined_pose" in info and world.grid is not None and self.slot_box is not None:
             free = world.grid.footprint_free(goal.xy[None], world.model.footprint_radius_m)
-            world.slot = None if bool(free[0]) else goal
+            world.slot = None if bool(free[0]) else (goal, self.slot_box)
         state = world.refresh(self.config.confirm_frames)
         here = world.robot.pose()
         info["base_pose_after"] = here.as_array().tolist()

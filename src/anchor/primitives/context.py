@@ -36,7 +36,7 @@ from anchor.predicates.grounding import Grounding
 from anchor.predicates.state import ROBOT, SymbolicState
 from anchor.primitives.guard import GuardedRobot
 from anchor.recovery.failures import Failure, FailureKind
-from anchor.types import MotionResult, MotionStatus, Observation
+from anchor.types import FootprintBox, MotionResult, MotionStatus, Observation
 from anchor.world.anchors import Anchors, ObjectAnchor, RobotAnchor
 from anchor.world.occupancy import OccupancyGrid
 from anchor.world.scene_graph import SceneGraph
@@ -421,9 +421,9 @@ class WorldModel:
         self.grid = grid
         self.expected: dict[str, FloatArray] = {}
         """x̂_o: expected arrival anchor (world xyz [m]) per PDDL object name."""
-        self.slot: Pose2 | None = None
-        """A pose ``align`` walked straight into because its bounding disc is not free (a
-        footprint-box pose); the next drive from there walks straight out first."""
+        self.slot: tuple[Pose2, FootprintBox] | None = None
+        """A pose ``align`` walked straight into because its bounding disc is not free, and the
+        footprint box checked there; the next drive from there walks straight out first."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self.empty_grasps: dict[str, list[tuple[FloatArray, FloatArray]]] = {}

@@ -48,6 +48,7 @@ from anchor.primitives.context import (
 )
 from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
+from anchor.types import FootprintBox
 from anchor.world.anchors import ObjectAnchor
 from anchor.world.occupancy import OccupancyGrid
 
@@ -82,52 +83,15 @@ def path_via(waypoints_xy: FloatArray, spacing_m: float = 0.5) -> tuple[Pose2, .
     return tuple(out)
 
 
-def _any_within(points: FloatArray, centres: FloatArray, radius_m: float) -> bool:
-    """Whether any of ``points (N, 2)`` lies within ``radius_m`` of one of ``centres (M, 2)``."""
-    if points.shape[0] == 0 or centres.shape[0] == 0:
-        return False
-    lo = centres.min(axis=0) - radius_m
-    hi = centres.max(axis=0) + radius_m
-    near = points[np.all((points >= lo) & (points <= hi), axis=1)]
-    if near.shape[0] == 0:
-        return False
-    d2 = ((near[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
-    return bool(np.any(d2 <= radius_m * radius_m))
-
-
-def box_discs(world: WorldModel) -> Callable[[FloatArray], tuple[FloatArray, float]] | None:
-    """The covering discs of the robot's footprint box (grown by 3 cm) at poses ``(P, 3)``.
-
-    ``None`` when the robot model has no :class:`~anchor.types.FootprintBox`.
-    """
-    box = world.model.footprint_box
-    if box is None:
-        return None
-    local, radius = box.grown(0.03).covering_discs()
-
-    def discs(X: FloatArray) -> tuple[FloatArray, float]:
-        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
-        c, s = np.cos(X[:, 2, None]), np.sin(X[:, 2, None])
-        cx = X[:, 0, None] + c * local[None, :, 0] - s * local[None, :, 1]
-        cy = X[:, 1, None] + s * local[None, :, 0] + c * local[None, :, 1]
-        return np.stack([cx, cy], axis=2), radius
-
-    return discs
-
-
-def straight_leg(
-    world: WorldModel,
-    pose: Pose2,
-    discs: Callable[[FloatArray], tuple[FloatArray, float]],
-) -> Pose2 | None:
+def straight_leg(world: WorldModel, pose: Pose2, box: FootprintBox) -> Pose2 | None:
     """The nearest pose along ``pose``'s heading where the base can turn, reached without turning.
 
     A chassis standing where its bounding disc (``footprint_radius_m``) is not free (beside a
     table, between two pieces of furniture: poses a footprint box allows) must not turn there.
     This looks ``final_approach_m`` behind ``pose`` along its heading (and ahead, up to
     ``final_reverse_max_m``) for a position whose disc is known free and from which the straight
-    walk to ``pose`` at constant heading (5 cm steps) keeps every occupied cell out of the
-    footprint, whose covering ``discs`` of a pose batch are given. ``None`` when there is none.
+    walk to ``pose`` at constant heading (5 cm steps) keeps every occupied cell out of the discs
+    covering ``box`` (:meth:`~anchor.types.FootprintBox.discs_at`). ``None`` when there is none.
     """
     grid = world.grid
     if grid is None:
@@ -135,7 +99,6 @@ def straight_leg(
     cfg = world.config
     radius = world.model.footprint_radius_m
     u = np.array([math.cos(pose.theta), math.sin(pose.theta)])
-    occupied = grid.cell_to_world(np.argwhere(grid.occupied_mask()))
     for length in cfg.final_approach_m:
         for sign in (-1.0, 1.0):  # behind the pose (walked forwards into it), then ahead
             if sign > 0.0 and length > cfg.final_reverse_max_m:
@@ -147,8 +110,8 @@ def straight_leg(
             leg = np.column_stack(
                 [pose.x + sign * s * u[0], pose.y + sign * s * u[1], np.full(s.size, pose.theta)]
             )
-            centres, r = discs(leg)
-            if not _any_within(occupied, centres.reshape(-1, 2), r):
+            centres, r = box.discs_at(leg)
+            if not occupied_within(grid, centres.reshape(-1, 2), r):
                 return Pose2(float(xy[0]), float(xy[1]), pose.theta)
     return None
 
@@ -191,7 +154,6 @@ def drive_along_grid_path(
     far = plan_beyond_m is None or start.distance_to(goal) > plan_beyond_m
     radius = world.model.footprint_radius_m
     here = start
-    discs = box_discs(world)
     # standing where the chassis cannot turn (a slot a footprint box allowed): walk out along
     # the heading first
     out = None
@@ -199,12 +161,11 @@ def drive_along_grid_path(
     if (
         grid is not None
         and far
-        and discs is not None
         and slot is not None
-        and start.distance_to(slot) < 0.15
+        and start.distance_to(slot[0]) < 0.15
         and not bool(grid.footprint_free(start.xy[None], radius)[0])
     ):
-        out = straight_leg(world, start, discs)
+        out = straight_leg(world, start, slot[1])
     if out is not None:
         info["exit_pose"] = out.as_array().tolist()
         deadline.check()
@@ -297,13 +258,23 @@ def _replan_cut(
     return cut if cut >= 1 else None
 
 
-def occupied_within(grid: OccupancyGrid, center_xy: FloatArray, radius_m: float) -> bool:
-    """Whether any occupied cell centre of ``grid`` lies within ``radius_m`` of ``center_xy``."""
+def occupied_within(grid: OccupancyGrid, centers_xy: FloatArray, radius_m: float) -> bool:
+    """Whether any occupied cell centre of ``grid`` lies within ``radius_m`` of a centre.
+
+    ``centers_xy`` is one ``(2,)`` point or ``(M, 2)`` points [m].
+    """
     occupied = np.argwhere(grid.occupied_mask())
-    if occupied.shape[0] == 0:
+    centres = np.asarray(centers_xy, dtype=np.float64).reshape(-1, 2)
+    if occupied.shape[0] == 0 or centres.shape[0] == 0:
         return False
-    centres = grid.cell_to_world(occupied)
-    return bool(np.any(np.linalg.norm(centres - np.asarray(center_xy)[None], axis=1) <= radius_m))
+    cells = grid.cell_to_world(occupied)
+    lo = centres.min(axis=0) - radius_m
+    hi = centres.max(axis=0) + radius_m
+    near = cells[np.all((cells >= lo) & (cells <= hi), axis=1)]
+    if near.shape[0] == 0:
+        return False
+    d = np.sqrt(((near[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2))
+    return bool(np.any(d <= radius_m))
 
 
 def clear_goal(
