@@ -61,21 +61,17 @@ def test_replan_cut_stops_short_of_unknown_space_far_ahead():
 sim = pytest.importorskip("anchor.sim")
 
 
-def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
-    """Lab workbench orange (1.6, 5.21): with only a strip in front of the bench known free, the
-    sweep returns a pose on it whose footprint is free and which holds the target in the shell."""
-    import math
-
+def lab_bench_world(start):
+    """The agent's align primitive and a world model at ``start`` facing the lab workbench
+    orange (1.6, 5.21), with a fixed grid whose only known-free floor is a 0.7 m disc about
+    (1.6, 4.4), up to y = 5.1 (the bench starts at 5.15). Returns (align, world, grid, target)."""
     from anchor.agent import AnchorAgent
-    from anchor.alignment.refine import RefinementResult
     from anchor.planning import TaskObject, TaskSpec
     from anchor.predicates.evaluator import PredicateEvaluator
     from anchor.predicates.state import Atom
     from anchor.primitives import GuardedRobot, WorldModel
 
-    scenario = sim.load_scenario("lab")
-    start = Pose2(1.6, 4.3, math.pi / 2)
-    world_sim = sim.HouseholdSim(scenario.with_start(start), seed=0)
+    world_sim = sim.HouseholdSim(sim.load_scenario("lab").with_start(start), seed=0)
     agent = AnchorAgent(world_sim.robot())
     align = agent.build_primitives()["align"]
     spec = TaskSpec(
@@ -84,9 +80,20 @@ def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
     world = WorldModel(GuardedRobot(world_sim.robot()), spec, PredicateEvaluator(shell=agent.shell))
     world.perceive()
     grid = OccupancyGrid(0.05, (0.0, 3.0), (60, 80), grow=False)
-    grid.mark_free_disc((1.6, 4.4), 0.7)  # free floor up to y = 5.1; the bench starts at 5.15
+    grid.mark_free_disc((1.6, 4.4), 0.7)
     world.grid = grid
-    target = world.anchor_of("orange").centroid
+    return align, world, grid, world.anchor_of("orange").centroid
+
+
+def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
+    """Lab workbench orange (1.6, 5.21): with only a strip in front of the bench known free, the
+    sweep returns a pose on it whose footprint is free and which holds the target in the shell."""
+    import math
+
+    from anchor.alignment.refine import RefinementResult
+
+    start = Pose2(1.6, 4.3, math.pi / 2)
+    align, world, grid, target = lab_bench_world(start)
     obs = world.observation
     refiner = align.refiner
     result = refiner.refine(
@@ -122,26 +129,8 @@ def test_operable_goal_moves_to_a_lattice_pose_from_which_a_grasp_is_executable(
     import dataclasses
     import math
 
-    from anchor.agent import AnchorAgent
-    from anchor.planning import TaskObject, TaskSpec
-    from anchor.predicates.evaluator import PredicateEvaluator
-    from anchor.predicates.state import Atom
-    from anchor.primitives import GuardedRobot, WorldModel
-
-    scenario = sim.load_scenario("lab")
     start = Pose2(1.6, 4.5, math.pi / 2)
-    world_sim = sim.HouseholdSim(scenario.with_start(start), seed=0)
-    agent = AnchorAgent(world_sim.robot())
-    align = agent.build_primitives()["align"]
-    spec = TaskSpec(
-        (TaskObject("orange", "item", "orange"),), frozenset({Atom("found", ("orange",))})
-    )
-    world = WorldModel(GuardedRobot(world_sim.robot()), spec, PredicateEvaluator(shell=agent.shell))
-    world.perceive()
-    grid = OccupancyGrid(0.05, (0.0, 3.0), (60, 80), grow=False)
-    grid.mark_free_disc((1.6, 4.4), 0.7)
-    world.grid = grid
-    target = world.anchor_of("orange").centroid
+    align, world, grid, target = lab_bench_world(start)
     approach = np.array([0.0, 1.0, 0.0])
     cloud = world.observation.cloud_world
     result = align.refiner.refine(target, approach, cloud, start, occupancy=grid, seed=0)
