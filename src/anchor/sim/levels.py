@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -28,7 +28,11 @@ from anchor.sim.settings import SimSettings
 if TYPE_CHECKING:
     from anchor.sim.core import HouseholdSim
 
-__all__ = ["EpisodeSetup", "episode", "target_pixels_from"]
+__all__ = ["BACKENDS", "EpisodeSetup", "episode", "target_pixels_from"]
+
+BACKENDS: tuple[str, ...] = ("mujoco", "kinematic")
+"""Simulator backends: MuJoCo physics (the default of ``anchor demo`` and ``anchor bench``) and
+the kinematic simulator (rule-based outcomes; fast, for unit tests and sweeps)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,17 +60,42 @@ class EpisodeSetup:
     disturbances: tuple[Disturbance, ...] = ()
     """Disturbances of a Level-3 episode."""
 
-    def make_sim(self, settings: SimSettings | None = None) -> HouseholdSim:
-        """A :class:`~anchor.sim.HouseholdSim` for this episode (seeded with :attr:`seed`)."""
-        from anchor.sim.core import HouseholdSim
+    def make_sim(
+        self, settings: SimSettings | None = None, backend: str = "kinematic"
+    ) -> HouseholdSim:
+        """The simulator for this episode (seeded with :attr:`seed`).
 
-        return HouseholdSim(
-            self.scenario,
-            settings,
-            seed=self.seed,
-            disturbances=self.disturbances,
-            start=self.start,
-        )
+        Args:
+            settings: Sensor, noise and disturbance settings (defaults: :class:`SimSettings`).
+            backend: ``"kinematic"`` (:class:`~anchor.sim.HouseholdSim`) or ``"mujoco"``
+                (:class:`~anchor.sim.mujoco.MujocoSim`: physics decides every outcome). Both
+                expose the same robot, ground truth and event log.
+
+        Raises:
+            AnchorValueError: An unknown backend.
+        """
+        if backend == "kinematic":
+            from anchor.sim.core import HouseholdSim
+
+            return HouseholdSim(
+                self.scenario,
+                settings,
+                seed=self.seed,
+                disturbances=self.disturbances,
+                start=self.start,
+            )
+        if backend == "mujoco":
+            from anchor.sim.mujoco import MujocoSim
+
+            sim: Any = MujocoSim(
+                self.scenario,
+                settings,
+                seed=self.seed,
+                disturbances=self.disturbances,
+                start=self.start,
+            )
+            return cast("HouseholdSim", sim)
+        raise AnchorValueError(f"unknown simulator backend {backend!r}; choose from {BACKENDS}")
 
 
 class _Probe:

@@ -18,8 +18,9 @@ from __future__ import annotations
 import functools
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,7 +34,9 @@ from anchor.sim.world import SimWorld
 
 __all__ = [
     "DepthRender",
+    "DetectableWorld",
     "QueryMatch",
+    "depth_noise",
     "lidar_directions",
     "match_query",
     "render_depth",
@@ -114,13 +117,24 @@ def _cast_pixels(
     hits = world.shapes.cast(T_world_camera.translation, dirs_world, max_t, track=track, cone=cone)
     z = hits.distance_m * dirs_cam[:, 2]
     valid = np.isfinite(z) & (z <= settings.depth_max_m)
-    z = np.where(valid, z, 0.0)
+    noisy = depth_noise(z, valid, settings, rng)
+    return noisy, np.where(valid, hits.owner, -1), hits.unoccluded
+
+
+def depth_noise(
+    z_m: FloatArray, valid: NDArray[np.bool_], settings: SimSettings, rng: np.random.Generator
+) -> FloatArray:
+    """The D435i's depth reading of true depths ``z_m`` ``(R,)`` [m] (0 = invalid).
+
+    Intel BKM noise sigma_z = Z^2 s / (f B) and dropout with ``depth_dropout_prob``; ``valid``
+    (rays that hit something within range) is updated in place with the dropped pixels.
+    """
+    z = np.where(valid, z_m, 0.0)
     sigma = z * z * settings.depth_subpixel / (settings.depth_focal_px * settings.depth_baseline_m)
     noisy = z + sigma * rng.standard_normal(z.shape[0])
     if settings.depth_dropout_prob > 0.0:
         valid &= rng.random(z.shape[0]) >= settings.depth_dropout_prob
-    noisy = np.where(valid, np.maximum(noisy, 1e-3), 0.0)
-    return noisy, np.where(valid, hits.owner, -1), hits.unoccluded
+    return np.asarray(np.where(valid, np.maximum(noisy, 1e-3), 0.0), dtype=np.float64)
 
 
 def render_depth(
@@ -214,8 +228,20 @@ def render_depth(
     )
 
 
+class DetectableWorld(Protocol):
+    """What the simulated segmenter reads of a world (either simulator backend's)."""
+
+    @property
+    def objects(self) -> Mapping[str, Any]:
+        """Items and containers by id (``.index``, ``.spec``, ``.center``)."""
+
+    @property
+    def owner_names(self) -> Mapping[int, str]:
+        """Name per owner index."""
+
+
 def simulate_detections(
-    world: SimWorld,
+    world: DetectableWorld,
     render: DepthRender,
     queries: Sequence[str],
     settings: SimSettings,

@@ -202,7 +202,7 @@ def _arm_links() -> list[str]:
             _inertial(m[6] - 2 * ARM.finger_mass_kg, (0.084, 0.174, 0.06), (0.042, 0, 0)),
         ),
     ]
-    finger = (ARM.finger_length_m, 0.012, 0.03)
+    finger = (ARM.finger_length_m, 0.012, ARM.finger_height_m)
     for side, sign in (("left", 1.0), ("right", -1.0)):
         xyz = (ARM.finger_length_m / 2, sign * 0.006, 0.0)
         out.append(
