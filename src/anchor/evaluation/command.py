@@ -1,7 +1,7 @@
 """``anchor bench``: reproduce the paper's evaluation (§IV) in simulation.
 
 ``anchor bench paper [--trials N] [--levels 1,2,3] [--methods ...] [--seed S] [--workers K]
-[--executor local|ray] [--out DIR]`` runs every (method, level, trial) episode, in parallel
+[--executor local|ray] [--backend mujoco|kinematic] [--out DIR]`` runs every (method, level, trial) episode, in parallel
 processes or on a Ray cluster, and writes ``report.json``, ``report.md`` (Tables II-V beside the
 paper's numbers), bar charts and one trace per trial to ``DIR``.
 ``anchor bench report DIR`` recomputes the report of a finished run from its stored traces.
@@ -24,6 +24,7 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register ``paper`` and ``report`` under ``anchor bench``."""
     from anchor.evaluation.protocol import DEFAULT_TRIALS, Method
+    from anchor.sim.levels import BACKENDS
 
     sub = parser.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
     paper = sub.add_parser(
@@ -60,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=Path("bench-paper"),
         help="output directory (default ./bench-paper)",
+    )
+    paper.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=BACKENDS[0],
+        help="simulator: mujoco (physics decides every outcome; default) or kinematic (fast)",
     )
     paper.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
     paper.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -105,12 +112,13 @@ def _paper(args: argparse.Namespace) -> int:
     methods = parse_methods(args.methods)
     specs = trial_specs(methods, levels, args.trials, args.seed)
     settings = settings_mapping()
-    jobs = [TrialJob(spec, settings) for spec in specs]
+    jobs = [TrialJob(spec, settings, args.backend) for spec in specs]
     workers = args.workers or os.cpu_count() or 1
     executor = make_executor(args.executor, workers)
     print(
         f"anchor bench paper: {len(jobs)} trials ({len(methods)} methods x {len(levels)} levels "
-        f"x {args.trials}), executor {executor.name}, {workers} worker(s)",
+        f"x {args.trials}), {args.backend} simulator, executor {executor.name}, "
+        f"{workers} worker(s)",
         file=sys.stderr,
     )
     start = time.perf_counter()
@@ -122,6 +130,7 @@ def _paper(args: argparse.Namespace) -> int:
         "levels": list(levels),
         "methods": [m.value for m in methods],
         "base_seed": args.seed,
+        "backend": args.backend,
         "scenarios": list(SCENARIOS),
         "categories": list(CATEGORIES),
         "calibration": {

@@ -72,8 +72,10 @@ def _endpoint_agent() -> type:
     return _EndpointAgent
 
 
-def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dict[str, Any]]:
-    """Build the episode of ``spec`` with ``settings`` and run ``method`` on it.
+def run_method(
+    method: Method, spec: TrialSpec, settings: Any, backend: str = "kinematic"
+) -> tuple[Any, dict[str, Any]]:
+    """Build the episode of ``spec`` with ``settings`` on ``backend`` and run ``method`` on it.
 
     Returns:
         The episode result (an :class:`anchor.agent.EpisodeResult`: ``success``, ``status``,
@@ -88,7 +90,7 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
 
     scenario = load_scenario(spec.scenario)
     setup = episode(scenario, spec.level, spec.seed, spec.category, settings=settings)
-    sim = setup.make_sim(settings)
+    sim = setup.make_sim(settings, backend)
     robot = sim.robot()
     graphs = scene_graph_factory(setup.scenario)
     timeouts = AdapterTimeouts(*(BENCH_HOST_TIMEOUT_S,) * 4)
@@ -109,6 +111,11 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
         agent_cls = AnchorAgent if method is not Method.ANCHOR_NO_ALIGN else _endpoint_agent()
         agent = agent_cls(robot, config=config, scene_graph_factory=graphs)
         result = agent.run(setup.instruction)
+    unstable = getattr(sim, "unstable", "")
+    if unstable:  # the physics went unstable: the trial is void, not a failure of the method
+        from anchor.sim.mujoco import AnchorSimulationError
+
+        raise AnchorSimulationError(unstable)
     state = sim.state()
     truth: dict[str, Any] = {
         "target_id": setup.target_id,
@@ -131,20 +138,20 @@ def run_trial(job: TrialJob) -> TrialOutcome:
     spec = job.spec
     start = time.perf_counter()
     try:
-        records, success, status = _run(spec, job.settings)
+        records, success, status = _run(spec, job.settings, job.backend)
     except Exception:
         return error_outcome(spec, traceback.format_exc(), time.perf_counter() - start)
     return TrialOutcome(spec, success, status, records, time.perf_counter() - start)
 
 
 def _run(
-    spec: TrialSpec, settings_map: Mapping[str, Any]
+    spec: TrialSpec, settings_map: Mapping[str, Any], backend: str
 ) -> tuple[tuple[dict[str, Any], ...], bool, str]:
     from anchor.config import load_config
     from anchor.sim.settings import SimSettings
 
     settings = load_config(SimSettings, dict(settings_map))
-    result, truth = run_method(Method(spec.method), spec, settings)
+    result, truth = run_method(Method(spec.method), spec, settings, backend)
     records = tuple(rec.to_dict() for rec in result.trace)
     for rec in records:
         rec["episode"] = spec.key

@@ -23,6 +23,8 @@ class TrialJob:
     """The episode."""
     settings: Mapping[str, Any] = field(default_factory=dict)
     """:class:`anchor.sim.SimSettings` fields as a mapping (the calibrated settings)."""
+    backend: str = "kinematic"
+    """Simulator backend (:data:`anchor.sim.levels.BACKENDS`)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,7 +1,7 @@
 """``anchor demo``: one full ANCHOR episode in the built-in household simulator.
 
     anchor demo ["put the orange in the bowl"] [--scenario home_office] [--seed 0] [--level 2]
-                [--out anchor-demo]
+                [--backend mujoco|kinematic] [--out anchor-demo]
 
 Prints live progress (cycle, dispatched action, predicates that changed, failures and recovery
 decisions), a summary, and writes the trace (``trace.jsonl``), the simulator's event log
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from anchor.errors import AnchorParseError
-from anchor.sim.levels import EpisodeSetup, episode
+from anchor.sim.levels import BACKENDS, EpisodeSetup, episode
 from anchor.sim.scenario import Scenario, builtin_scenarios, load_scenario
 from anchor.sim.sensors import match_query
 
@@ -82,6 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2,
         help="1: target in view, 2: out of sight, 3: with disturbances (default 2)",
     )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=BACKENDS[0],
+        help="simulator: mujoco (physics decides every outcome; default) or kinematic (fast)",
+    )
     parser.add_argument("--out", default="anchor-demo", help="output directory")
     parser.add_argument("--quiet", action="store_true", help="only print the summary")
 
@@ -126,10 +132,11 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     setup = _setup(args)
-    sim = setup.make_sim()
+    sim = setup.make_sim(backend=args.backend)
     stream = sys.stdout
     print(
-        f"anchor demo: {setup.scenario.name}, level {setup.level}, seed {setup.seed}: "
+        f"anchor demo ({args.backend}): {setup.scenario.name}, level {setup.level}, "
+        f"seed {setup.seed}: "
         f"{args.instruction!r} (target {setup.target_id}, container {setup.container_id}, "
         f"{len(setup.disturbances)} disturbance(s))",
         file=stream,
