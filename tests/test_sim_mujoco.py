@@ -67,7 +67,9 @@ def grasp_and_carry(category, mode, offset_y=0.0):
     robot = sim.robot()
     closed = robot.arm.close_gripper()
     T_wa = sim.model.arm_base_in_world(sim.true_base_pose)
-    lift = robot.arm.move_to(T_wa.inverse() @ Pose3(R, goal + [0.0, 0.0, 0.10]), timeout_s=20.0)
+    lift = robot.arm.move_to(
+        T_wa.inverse() @ Pose3(R, goal + np.array([0.0, 0.0, 0.10])), timeout_s=20.0
+    )
     held_after_lift = sim.held_object
     p = sim.true_base_pose
     drive = robot.base.navigate_to(Pose2(p.x - 1.0, p.y, p.theta), timeout_s=30.0)

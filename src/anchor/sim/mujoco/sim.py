@@ -344,6 +344,12 @@ class MujocoSim(SurfaceSpots):
         self.disturbances = tuple(disturbances)
         for d in self.disturbances:
             self.world.object(d.object_id)
+            if type(d).__name__ == "KnockFromGripper":
+                raise AnchorValueError(
+                    "KnockFromGripper is a scheduled release; the MuJoCo backend has none: a held "
+                    "object is lost only by physics (a slip, a collision). Use DisplaceObject or "
+                    "OccludeTarget"
+                )
         self._fired: set[int] = set()
         self._armed_at: dict[int, float] = {}
         self._occluder_until: float | None = None
