@@ -33,6 +33,7 @@ nav:
   - Quickstart: quickstart.md
   - Bring your own robot: byo-robot.md
   - Configuration reference: configuration.md
+  - Simulator backends: simulator.md
   - Benchmarks: benchmarks.md
   - Limitations: limitations.md
   - API reference:
