@@ -259,3 +259,15 @@ def test_unstable_physics_is_a_clear_error():
 def test_physics_params_are_validated():
     with pytest.raises(AnchorValueError, match="grip_force_n"):
         PhysicsParams(grip_force_n=-1.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_procedural_scenarios_build_and_settle(seed):
+    from anchor.sim.scenario import generate_scenario
+
+    scenario = generate_scenario(seed)
+    sim = MujocoSim(scenario, seed=seed)
+    sim.advance(0.5)
+    state = sim.state()
+    for obj in scenario.objects:
+        assert np.linalg.norm(state.object_positions[obj.id] - obj.position) < 0.03
