@@ -14,14 +14,18 @@ from anchor.errors import AnchorValueError
 from anchor.evaluation.executors import LocalExecutor, make_executor
 from anchor.evaluation.protocol import (
     CATEGORIES,
+    SEED_SETS,
     Method,
     TrialSpec,
     parse_levels,
     parse_methods,
+    protocol_settings,
+    seed_set_base,
     trial_specs,
 )
 from anchor.evaluation.report import build_report, load_outcomes, render_markdown, write_report
-from anchor.evaluation.stats import mean_interval, wilson_interval
+from anchor.evaluation.stages import disagreements, episode_truth
+from anchor.evaluation.stats import mcnemar_exact, mean_interval, wilson_interval
 from anchor.evaluation.trial import TrialJob, TrialOutcome, error_outcome
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.recovery.policy import RecoveryDecision, RecoveryLayer, TerminationCause
@@ -90,6 +94,58 @@ def test_same_episodes_for_every_method() -> None:
     assert trial_specs([Method.ANCHOR], (2,), 3, 7)[1].seed == next(
         s.seed for s in specs if s.level == 2 and s.index == 1
     )
+
+
+def test_seed_sets_are_named_and_the_test_set_is_untraced() -> None:
+    import argparse
+
+    from anchor.evaluation import command
+
+    assert set(SEED_SETS) == {"calibration", "dev", "test"}
+    assert len(set(SEED_SETS.values())) == 3
+    # the seeds of earlier reports, traces and calibrations are not the test set
+    assert SEED_SETS["test"] not in (0, 777, 9001, 1000, 2000, 3000)
+    assert seed_set_base("dev") == SEED_SETS["dev"]
+    with pytest.raises(AnchorValueError, match="choose from"):
+        seed_set_base("holdout")
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(["paper"])
+    assert command.seed_of(args) == ("test", SEED_SETS["test"])
+    sweep = parser.parse_args(["sweep"])
+    assert command.seed_of(sweep) == ("calibration", SEED_SETS["calibration"])
+    test = {s.seed for s in trial_specs([Method.ANCHOR], base_seed=SEED_SETS["test"])}
+    dev = {s.seed for s in trial_specs([Method.ANCHOR], base_seed=SEED_SETS["dev"])}
+    assert not test & dev
+
+
+def test_protocol_settings_are_the_documented_defaults() -> None:
+    import dataclasses
+
+    from anchor.sim.settings import DEFAULT_CONFUSIONS, SimSettings
+
+    settings = protocol_settings()
+    assert settings == json.loads(json.dumps(dataclasses.asdict(SimSettings())))
+    assert settings["confusion"] == [list(c) for c in DEFAULT_CONFUSIONS]  # look-alikes on
+    assert "knock_prob" not in settings
+    # every setting carries its docstring (its reason and source) right below it
+    import ast
+    import inspect
+    import itertools
+
+    body = ast.parse(inspect.getsource(SimSettings)).body[0].body  # type: ignore[attr-defined]
+    documented = {
+        stmt.target.id
+        for stmt, nxt in itertools.pairwise(body)
+        if isinstance(stmt, ast.AnnAssign)
+        and isinstance(nxt, ast.Expr)
+        and isinstance(nxt.value, ast.Constant)
+        and len(str(nxt.value.value)) > 20
+    }
+    assert documented == {f.name for f in dataclasses.fields(SimSettings)}
+    assert protocol_settings(displace_prob=1.0)["displace_prob"] == 1.0
+    with pytest.raises(AnchorValueError, match="unknown SimSettings field"):
+        protocol_settings(knock_prob=0.7)
 
 
 def test_parsers_reject_bad_input() -> None:
@@ -271,6 +327,153 @@ def test_ray_report_identical_to_local(tmp_path: Path) -> None:
     assert json.dumps(local, sort_keys=True) == json.dumps(ray_report, sort_keys=True)
 
 
+def test_wilson_matches_scipy_and_mcnemar_is_exact() -> None:
+    from scipy.stats import binomtest
+
+    ci = binomtest(7, 13).proportion_ci(method="wilson")
+    p = wilson_interval(7, 13)
+    assert (p.low, p.high) == pytest.approx((ci.low, ci.high))
+    # b = 10, c = 2 discordant pairs: p = 2 * P(X <= 2 | n = 12, 1/2) = 2 * 79 / 4096
+    a = [True] * 10 + [False] * 2 + [True] * 5 + [False] * 3
+    b = [False] * 10 + [True] * 2 + [True] * 5 + [False] * 3
+    c = mcnemar_exact(a, b)
+    assert (c.pairs, c.both, c.only_a, c.only_b, c.neither) == (20, 5, 10, 2, 3)
+    assert c.p_value == pytest.approx(2 * 79 / 4096)
+    assert mcnemar_exact([True, False], [True, False]).p_value is None
+    with pytest.raises(AnchorValueError, match="equal lengths"):
+        mcnemar_exact([True], [True, False])
+
+
+def _truth_trace(events, in_container, claimed, failures=()):
+    recs = [
+        {"kind": "cycle", "action": action, "outcome": outcome, "failure": failure}
+        for action, outcome, failure in failures
+    ]
+    truth = {"target_id": "orange_1", "in_container": in_container, "events": events}
+    recs.append({"kind": "end", "geometry": {"ground_truth": truth, "claimed_success": claimed}})
+    return recs
+
+
+def test_ground_truth_stages_from_the_event_log() -> None:
+    held = {"event": "grasp", "detail": "orange_1: p=0.9 (...) -> held"}
+    missed = {"event": "grasp", "detail": "orange_1: p=0.4 (...) -> missed"}
+    nothing = {"event": "grasp", "detail": "closed on nothing"}
+    released = {"event": "released", "detail": "orange_1 released; landed on bowl_1"}
+    slipped = {"event": "slipped", "detail": "orange_1 slipped; landed on the floor"}
+    shove = {"event": "disturbance", "detail": "displaced orange_1 by 0.4 m"}
+    ok = episode_truth(
+        _truth_trace([shove, missed, held, released], True, True)[-1]["geometry"]["ground_truth"]
+    )
+    assert ok is not None and all(ok.succeeded.values()) and ok.success
+    assert ok.anomalies == {"disturbance": 1, "grasp_missed": 1}
+    lost = episode_truth(
+        {"target_id": "orange_1", "in_container": False, "events": [nothing, held, slipped]}
+    )
+    assert lost is not None
+    assert lost.attempted == {"find": True, "align": True, "grasp": True, "place": False}
+    assert lost.succeeded["grasp"] and not lost.succeeded["place"]
+    assert lost.anomalies == {"slipped": 1}
+    never = episode_truth({"target_id": "orange_1", "in_container": False, "events": [nothing]})
+    assert never is not None and not never.succeeded["find"] and never.attempted["align"]
+    assert not never.attempted["grasp"]
+    dropped = episode_truth(
+        {"target_id": "orange_1", "in_container": False, "events": [held, released]}
+    )
+    assert dropped is not None and dropped.attempted["place"] and not dropped.succeeded["place"]
+    assert dropped.anomalies == {"release_outside": 1}
+    assert episode_truth({"target_id": "orange_1"}) is None
+
+
+def test_disagreements_flag_a_claimed_miss_that_ground_truth_scored_as_success() -> None:
+    miss = {"kind": "placement_miss"}
+    trace = _truth_trace(
+        [
+            {"event": "grasp", "detail": "orange_1: p=0.9 -> held"},
+            {"event": "released", "detail": "orange_1 released; landed on bowl_1"},
+        ],
+        True,
+        False,
+        [
+            ("(grasp robot orange)", "succeeded", None),
+            ("(place robot orange bowl)", "failed", miss),
+        ],
+    )
+    assert disagreements(trace) == [
+        "claimed failure, ground truth success",
+        "claimed placement_miss, target in container",
+    ]
+    phantom = _truth_trace(
+        [{"event": "grasp", "detail": "closed on nothing"}],
+        False,
+        True,
+        [("(grasp robot orange)", "succeeded", None)],
+    )
+    assert disagreements(phantom) == [
+        "claimed success, ground truth failure",
+        "claimed grasp, target never held",
+    ]
+
+
+def test_charts_leave_global_matplotlib_state_alone(tmp_path: Path) -> None:
+    import matplotlib
+
+    from anchor.evaluation.report import write_charts
+
+    report = build_report(synthetic_outcomes(), protocol=PROTO, settings={})
+    backend = matplotlib.get_backend()
+    rc = dict(matplotlib.rcParams)
+    paths = write_charts(report, tmp_path)
+    assert matplotlib.get_backend() == backend and dict(matplotlib.rcParams) == rc
+    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+
+
+def test_paired_comparison_in_the_report() -> None:
+    report = build_report(synthetic_outcomes(), protocol=PROTO, settings={})
+    paired = report["paired"]
+    assert paired["a"] == "anchor" and paired["b"] == "okrobot"
+    both = [t for t in report["trials"] if t["method"] in ("anchor", "okrobot")]
+    a = {(t["level"], t["index"]): t["success"] for t in both if t["method"] == "anchor"}
+    b = {(t["level"], t["index"]): t["success"] for t in both if t["method"] == "okrobot"}
+    keys = sorted(a)
+    expected = mcnemar_exact([a[k] for k in keys], [b[k] for k in keys]).to_dict()
+    assert paired["overall"] == expected
+    assert sum(c["pairs"] for c in paired["levels"].values()) == 12
+    assert "exact McNemar" in render_markdown(report)
+
+
+def test_sweep_shares_default_episodes_and_orders_methods(tmp_path: Path) -> None:
+    from anchor.evaluation.sweep import SWEEP_AXES, sweep_jobs, sweep_results, write_sweep
+
+    axes = [SWEEP_AXES["disturbance"], SWEEP_AXES["recall"]]
+    methods = [Method.OKROBOT, Method.ANCHOR]
+    jobs, uses = sweep_jobs(axes, methods, 3, base_seed=5)
+    # disturbance: 3 values x L3 x 3 trials; recall: 3 values x 3 levels x 1 trial; the
+    # default-valued L3 trial 0 is shared
+    assert len(uses) == 2 * (9 + 9)
+    assert len(jobs) == len(uses) - 2
+    assert {j.settings["detect_recall_max"] for j in jobs} == {0.7, 0.85, 0.97}
+    outcomes = [synthetic_trial(j) for j in jobs]
+    sweep = {
+        "format": "anchor.bench-sweep/1",
+        "seed_set": "custom",
+        "base_seed": 5,
+        "trials": 3,
+        "axes": sweep_results(axes, jobs, uses, outcomes),
+    }
+    cell = sweep["axes"]["recall"]["results"]["anchor"][0]
+    assert cell["value"] == 0.7 and cell["n"] == 3
+    for entry in sweep["axes"]["disturbance"]["order"]:
+        ranked = entry["methods_by_sr"]
+        k = sweep["axes"]["disturbance"]["values"].index(entry["value"])
+        rates = [sweep["axes"]["disturbance"]["results"][m][k]["rate"] for m in ranked]
+        assert rates == sorted(rates, reverse=True)
+    write_sweep(sweep, tmp_path)
+    assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert "Order by SR" in (tmp_path / "sweep.md").read_text()
+    with pytest.raises(AnchorValueError, match="at least 3"):
+        sweep_jobs([SWEEP_AXES["recall"]], methods, 2, base_seed=5)
+
+
 def test_mean_interval_lower_bound() -> None:
     m = mean_interval([0.0, 0.0, 9.0], lower_bound=0.0)
     assert m.low == 0.0 and m.high > 9.0
@@ -310,6 +513,8 @@ def test_bench_paper_command_writes_report(tmp_path: Path, monkeypatch: pytest.M
     assert report["protocol"]["methods"] == ["okrobot", "anchor"]
     assert len(report["trials"]) == 12
     assert report["run"]["executor"] == "local"
+    assert report["protocol"]["seed_set"] == "custom" and report["protocol"]["base_seed"] == 5
+    assert "seed set **custom** (base seed 5)" in (tmp_path / "report.md").read_text()
     again = parser.parse_args(["report", str(tmp_path), "--no-charts"])
     assert command.run(again) == 0
     assert json.loads((tmp_path / "report.json").read_text())["results"] == report["results"]
@@ -319,11 +524,10 @@ def test_bench_paper_command_writes_report(tmp_path: Path, monkeypatch: pytest.M
 
 @pytest.mark.slow
 def test_real_trial_is_deterministic_and_judged_by_ground_truth() -> None:
-    from anchor.evaluation.calibration import settings_mapping
     from anchor.evaluation.methods import run_trial
 
-    spec = trial_specs([Method.OKROBOT], (1,), 1, base_seed=0)[0]
-    job = TrialJob(spec, settings_mapping())
+    spec = trial_specs([Method.OKROBOT], (1,), 1, base_seed=SEED_SETS["dev"])[0]
+    job = TrialJob(spec, protocol_settings())
     first, second = run_trial(job), run_trial(job)
     assert first.status != "error", first.error
     end = first.trace[-1]

@@ -241,6 +241,38 @@ def test_levels_visibility_contract(office):
         episode(office, 4, 0)
 
 
+def test_level1_target_in_view_and_reach_from_the_start_pose(office):
+    """Level 1 (§IV-A): no base motion is needed to grasp; the arm model confirms the reach."""
+    from anchor.robots.go2_arx.model import load_shell
+    from anchor.sim.levels import episode, target_pixels_from
+
+    shell = load_shell()
+    sim = HouseholdSim(office, seed=0)
+    for seed in range(4):
+        e = episode(office, 1, seed)
+        center = sim.world.object(e.target_id).center
+        local = sim.model.arm_base_in_world(e.start).inverse().apply(center[None, :])
+        assert shell.contains(local)[0]
+        ik = sim.arm_model.ik(Pose3.from_translation(local[0]), position_only=True, rng=1)
+        assert ik.success
+        vis, frac = target_pixels_from(e.scenario, e.start, e.target_id)
+        assert vis >= 40 and frac >= 0.5
+
+
+def test_level3_draws_only_the_papers_two_disturbances(office):
+    from anchor.sim import DisplaceObject, OccludeTarget
+    from anchor.sim.levels import episode
+
+    kinds: set[type] = set()
+    for seed in range(12):
+        e = episode(office, 3, seed)
+        assert 1 <= len(e.disturbances) <= 2
+        kinds |= {type(d) for d in e.disturbances}
+    assert kinds == {DisplaceObject, OccludeTarget}
+    never = episode(office, 3, 0, settings=SimSettings(displace_prob=0.0, occlude_prob=0.0))
+    assert len(never.disturbances) == 1  # Level 3 is disturbed by definition
+
+
 def test_time_advances_per_observation(office):
     sim = HouseholdSim(office, SimSettings(perception_latency_s=0.1), seed=0)
     p = sim.robot().perception
@@ -264,7 +296,7 @@ def test_grasp_probability_depends_on_alignment(office):
     good = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c)  # horizontal approach, closing horizontal
     g = _grasp_at(sim, "orange_1", good)
     assert g.candidate and g.probability > 0.8
-    off = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c + np.array([0.0, 0.0, 0.02]))
+    off = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c + np.array([0.0, 0.0, 0.04]))  # beyond sigma
     assert _grasp_at(sim, "orange_1", off).probability < 0.5 * g.probability
     tilted = Pose3.from_rpy(0.0, math.radians(60), -math.pi / 2, c)
     assert _grasp_at(sim, "orange_1", tilted).probability < g.probability

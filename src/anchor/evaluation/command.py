@@ -1,10 +1,12 @@
 """``anchor bench``: reproduce the paper's evaluation (§IV) in simulation.
 
-``anchor bench paper [--trials N] [--levels 1,2,3] [--methods ...] [--seed S] [--workers K]
-[--executor local|ray] [--out DIR]`` runs every (method, level, trial) episode, in parallel
-processes or on a Ray cluster, and writes ``report.json``, ``report.md`` (Tables II-V beside the
-paper's numbers), bar charts and one trace per trial to ``DIR``.
+``anchor bench paper [--trials N] [--levels 1,2,3] [--methods ...] [--seed-set test|dev|calibration]
+[--seed S] [--workers K] [--executor local|ray] [--out DIR]`` runs every (method, level, trial)
+episode of a seed set (default ``test``), in parallel processes or on a Ray cluster, and writes
+``report.json``, ``report.md`` (Tables II-V beside the paper's numbers, ground-truth stages,
+paired comparisons), bar charts and one trace per trial to ``DIR``.
 ``anchor bench report DIR`` recomputes the report of a finished run from its stored traces.
+``anchor bench sweep`` runs the sensitivity study (:mod:`anchor.evaluation.sweep`).
 """
 
 from __future__ import annotations
@@ -18,12 +20,12 @@ from typing import Any
 
 from anchor.errors import AnchorValueError
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "run", "run_info", "seed_of"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Register ``paper`` and ``report`` under ``anchor bench``."""
-    from anchor.evaluation.protocol import DEFAULT_TRIALS, Method
+    """Register ``paper``, ``report`` and ``sweep`` under ``anchor bench``."""
+    from anchor.evaluation.protocol import DEFAULT_SEED_SET, DEFAULT_TRIALS, SEED_SETS, Method
 
     sub = parser.add_subparsers(dest="bench_command", required=True, metavar="BENCH")
     paper = sub.add_parser(
@@ -42,19 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="METHOD",
         help=f"methods to compare (default all): {', '.join(m.value for m in Method)}",
     )
-    paper.add_argument("--seed", type=int, default=0, help="base seed of the trial grid")
-    paper.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="parallel worker processes / Ray CPUs (default: the CPU count)",
-    )
-    paper.add_argument(
-        "--executor",
-        choices=("local", "ray"),
-        default="local",
-        help="local process pool, or Ray (address from RAY_ADDRESS; extra 'ray')",
-    )
+    _add_seed_arguments(paper, SEED_SETS, DEFAULT_SEED_SET)
+    _add_executor_arguments(paper)
     paper.add_argument(
         "--out",
         type=Path,
@@ -70,6 +61,101 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     report.add_argument("dir", type=Path, help="directory written by 'anchor bench paper'")
     report.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
+    from anchor.evaluation.sweep import add_sweep_arguments
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="sensitivity study: SR of every method across disturbance, perception and depth noise",
+        description=(
+            "Run every method across a grid of Level-3 disturbance rates, detector recall, "
+            "look-alike confusion and depth noise; write sweep.json, sweep.md and sweep.png."
+        ),
+    )
+    add_sweep_arguments(sweep)
+    _add_seed_arguments(sweep, SEED_SETS, "calibration")
+    _add_executor_arguments(sweep)
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_seed_arguments(
+    parser: argparse.ArgumentParser, sets: dict[str, int], default: str
+) -> None:
+    parser.add_argument(
+        "--seed-set",
+        choices=sorted(sets),
+        default=default,
+        help=f"named seed set (default {default}): "
+        + ", ".join(f"{k} = base seed {v}" for k, v in sets.items()),
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="explicit base seed of the trial grid (overrides --seed-set; reported as 'custom')",
+    )
+
+
+def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel worker processes / Ray CPUs (default: the CPU count)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local process pool, or Ray (address from RAY_ADDRESS; extra 'ray')",
+    )
+
+
+def seed_of(args: argparse.Namespace) -> tuple[str, int]:
+    """(seed-set name, base seed) from ``--seed-set`` / ``--seed``."""
+    from anchor.evaluation.protocol import seed_set_base
+
+    if args.seed is not None:
+        return "custom", int(args.seed)
+    return str(args.seed_set), seed_set_base(args.seed_set)
+
+
+def run_info(executor: str, workers: int | None, wall_s: float, trials: int) -> dict[str, Any]:
+    """Where and how a run was made: executor, wall time, commit, machine, date (UTC)."""
+    import datetime
+    import platform
+    import subprocess
+
+    commit = None
+    try:
+        here = Path(__file__).resolve().parent
+        out = subprocess.run(
+            ["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=7"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+        commit = out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "executor": executor,
+        "workers": workers,
+        "wall_time_s": wall_s,
+        "trials": trials,
+        "commit": commit,
+        "machine": f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}",
+        "python": platform.python_version(),
+        "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M"),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,13 +164,18 @@ def run(args: argparse.Namespace) -> int:
         return _paper(args)
     if args.bench_command == "report":
         return _report(args)
-    raise AnchorValueError(f"unknown bench command {args.bench_command!r}; use 'paper' or 'report'")
+    if args.bench_command == "sweep":
+        from anchor.evaluation.sweep import run_sweep_command
+
+        return run_sweep_command(args)
+    raise AnchorValueError(
+        f"unknown bench command {args.bench_command!r}; use 'paper', 'report' or 'sweep'"
+    )
 
 
 def _paper(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from anchor.evaluation.calibration import CALIBRATION, CALIBRATION_LOG, settings_mapping
     from anchor.evaluation.executors import make_executor
     from anchor.evaluation.methods import run_trial
     from anchor.evaluation.protocol import (
@@ -92,6 +183,7 @@ def _paper(args: argparse.Namespace) -> int:
         SCENARIOS,
         parse_levels,
         parse_methods,
+        protocol_settings,
         trial_specs,
     )
     from anchor.evaluation.report import build_report, write_report
@@ -103,14 +195,16 @@ def _paper(args: argparse.Namespace) -> int:
         raise AnchorValueError(f"--workers must be >= 1, got {args.workers}")
     levels = parse_levels(args.levels)
     methods = parse_methods(args.methods)
-    specs = trial_specs(methods, levels, args.trials, args.seed)
-    settings = settings_mapping()
+    seed_set, base_seed = seed_of(args)
+    specs = trial_specs(methods, levels, args.trials, base_seed)
+    settings = protocol_settings()
     jobs = [TrialJob(spec, settings) for spec in specs]
     workers = args.workers or os.cpu_count() or 1
     executor = make_executor(args.executor, workers)
     print(
         f"anchor bench paper: {len(jobs)} trials ({len(methods)} methods x {len(levels)} levels "
-        f"x {args.trials}), executor {executor.name}, {workers} worker(s)",
+        f"x {args.trials}), seed set {seed_set} (base seed {base_seed}), executor "
+        f"{executor.name}, {workers} worker(s)",
         file=sys.stderr,
     )
     start = time.perf_counter()
@@ -121,17 +215,14 @@ def _paper(args: argparse.Namespace) -> int:
         "trials": args.trials,
         "levels": list(levels),
         "methods": [m.value for m in methods],
-        "base_seed": args.seed,
+        "seed_set": seed_set,
+        "base_seed": base_seed,
         "scenarios": list(SCENARIOS),
         "categories": list(CATEGORIES),
-        "calibration": {
-            "overrides": dict(CALIBRATION),
-            "within_band": CALIBRATION_LOG.get("within_band"),
-            "verdict": CALIBRATION_LOG.get("verdict", ""),
-        },
+        "settings_source": "anchor.sim.SimSettings defaults (each justified in its docstring)",
     }
-    run_info = {"executor": executor.name, "workers": workers, "wall_time_s": wall}
-    report = build_report(outcomes, protocol=protocol, settings=settings, run=run_info)
+    info = run_info(executor.name, workers, wall, len(jobs))
+    report = build_report(outcomes, protocol=protocol, settings=settings, run=info)
     path = write_report(report, outcomes, args.out, charts=not args.no_charts)
     _print_summary(report)
     errors = sum(1 for o in outcomes if o.status == "error")

@@ -1,8 +1,9 @@
 """Run one method on one episode of the simulator: the trial function the executors map.
 
 Every method gets the same simulator episode for the same :class:`TrialSpec` (scenario, level,
-seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
-:class:`~anchor.sim.SimSettings`; only the robot's software differs:
+seed, category: :func:`anchor.sim.levels.episode`) and the same
+:class:`~anchor.sim.SimSettings` (the protocol's, :func:`anchor.evaluation.protocol.protocol_settings`);
+only the robot's software differs:
 
 * ``okrobot`` — :class:`anchor.baselines.okrobot.OKRobotBaseline`;
 * ``anchor`` — :class:`anchor.agent.AnchorAgent` with base alignment and hierarchical recovery;
@@ -15,7 +16,8 @@ seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
 Success is judged by the simulator's ground truth when the episode ends (the target lies in the
 instructed container and is not held), not by the method's own verdict; the trace's end record
 keeps both (``success`` and ``geometry.claimed_success`` = the method's verdict,
-``geometry.ground_truth`` = the ids, the container the target is in, ``in_container``).
+``geometry.ground_truth`` = :func:`ground_truth`: the ids, the container the target is in,
+``in_container`` and the simulator's event log).
 """
 
 from __future__ import annotations
@@ -30,7 +32,13 @@ from anchor.evaluation.protocol import Method, TrialSpec
 from anchor.evaluation.trial import TrialJob, TrialOutcome, error_outcome
 from anchor.world.scene_graph import SceneGraph
 
-__all__ = ["BENCH_HOST_TIMEOUT_S", "run_method", "run_trial", "scene_graph_factory"]
+__all__ = [
+    "BENCH_HOST_TIMEOUT_S",
+    "ground_truth",
+    "run_method",
+    "run_trial",
+    "scene_graph_factory",
+]
 
 BENCH_HOST_TIMEOUT_S = 300.0
 """Host-side adapter timeouts in the benchmark [s]: the simulator cannot hang, so the guards are
@@ -109,17 +117,35 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
         agent_cls = AnchorAgent if method is not Method.ANCHOR_NO_ALIGN else _endpoint_agent()
         agent = agent_cls(robot, config=config, scene_graph_factory=graphs)
         result = agent.run(setup.instruction)
+    truth = ground_truth(sim, setup)
+    return result, truth
+
+
+def ground_truth(sim: Any, setup: Any) -> dict[str, Any]:
+    """What really happened in an episode, from the simulator alone (stored in the end record).
+
+    Needs only what every backend provides: ``sim.state()`` (a :class:`anchor.sim.SimState`)
+    and ``sim.step_log`` (records with ``t``, ``event``, ``detail``). Keys: ``target_id``,
+    ``container_id``, ``container_of_target``, ``held``, ``in_container`` (the target lies in
+    the instructed container and is not held: the task's success), and ``events``: every
+    logged event in order as ``{"t", "event", "detail"}`` (path samples without an event are
+    left out), from which :mod:`anchor.evaluation.stages` derives the ground-truth stages.
+    """
     state = sim.state()
+    target, container = setup.target_id, setup.container_id
     truth: dict[str, Any] = {
-        "target_id": setup.target_id,
-        "container_id": setup.container_id,
-        "container_of_target": state.container_of.get(setup.target_id),
+        "target_id": target,
+        "container_id": container,
+        "container_of_target": state.container_of.get(target),
         "held": state.held,
     }
-    truth["in_container"] = (
-        truth["container_of_target"] == setup.container_id and state.held != setup.target_id
-    )
-    return result, truth
+    truth["in_container"] = truth["container_of_target"] == container and state.held != target
+    truth["events"] = [
+        {"t": float(r.t), "event": str(r.event), "detail": str(r.detail)}
+        for r in sim.step_log
+        if r.event
+    ]
+    return truth
 
 
 def run_trial(job: TrialJob) -> TrialOutcome:

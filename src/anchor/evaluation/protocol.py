@@ -6,15 +6,22 @@ method meets exactly the same episodes: trial ``i`` of level ``L`` alternates th
 environments (``lab``, ``home_office``) and cycles through the five object categories, and its
 seed is derived from ``(base_seed, L, i)`` by :class:`numpy.random.SeedSequence`.
 
-The simulator's difficulty settings used for every method are in
-:mod:`anchor.evaluation.calibration`.
+Seeds come in named sets (:data:`SEED_SETS`), each a base seed of that grid: ``calibration``
+(studies of the simulator itself, e.g. the sensitivity sweep), ``dev`` (tracing and debugging
+a method) and ``test`` (the reported numbers; the default of ``anchor bench paper``; never
+traced while a method is being changed). Every method runs with the same simulator settings,
+:class:`anchor.sim.SimSettings`' defaults (:func:`protocol_settings`), each justified in its
+docstring; nothing in the protocol fits them to a method's results.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -22,14 +29,18 @@ from anchor.errors import AnchorValueError
 
 __all__ = [
     "CATEGORIES",
+    "DEFAULT_SEED_SET",
     "DEFAULT_TRIALS",
     "LEVELS",
     "PAPER",
     "SCENARIOS",
+    "SEED_SETS",
     "Method",
     "TrialSpec",
     "parse_levels",
     "parse_methods",
+    "protocol_settings",
+    "seed_set_base",
     "trial_seed",
     "trial_specs",
 ]
@@ -46,6 +57,58 @@ CATEGORIES: tuple[str, ...] = ("orange", "apple", "mug", "bottle", "block")
 
 DEFAULT_TRIALS = 20
 """Trials per level (§IV-A)."""
+
+SEED_SETS: dict[str, int] = {
+    "calibration": 1000,
+    "dev": 0,
+    "test": 730_861,
+}
+"""Named seed sets: set name -> base seed of the trial grid (:func:`trial_seed`).
+
+* ``calibration`` (1000): studies of the simulator (the sensitivity sweep's default). The
+  simulator's settings are not fitted on it or on any other set.
+* ``dev`` (0): where methods are traced and debugged (the seed of the earlier committed reports,
+  whose failing trials were traced while the agent was being changed).
+* ``test`` (730861): the reported numbers. Drawn once and not traced while a method is being
+  changed; a trial of this set that is looked into is a reason to draw a new test set.
+"""
+
+DEFAULT_SEED_SET = "test"
+"""The seed set ``anchor bench paper`` runs by default."""
+
+
+def seed_set_base(name: str) -> int:
+    """The base seed of the seed set ``name``.
+
+    Raises:
+        AnchorValueError: An unknown set name.
+    """
+    try:
+        return SEED_SETS[name]
+    except KeyError:
+        raise AnchorValueError(
+            f"unknown seed set {name!r}; choose from {sorted(SEED_SETS)}"
+        ) from None
+
+
+def protocol_settings(**overrides: Any) -> dict[str, Any]:
+    """The simulator settings of the protocol as a JSON-ready mapping (stored in reports).
+
+    Args:
+        overrides: :class:`anchor.sim.SimSettings` fields to change (the sensitivity sweep's
+            grid points); none for the protocol itself.
+
+    Raises:
+        AnchorValueError: An unknown field or an invalid value.
+    """
+    from anchor.sim.settings import SimSettings
+
+    names = {f.name for f in dataclasses.fields(SimSettings)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise AnchorValueError(f"unknown SimSettings field(s) {unknown}; valid: {sorted(names)}")
+    data = dataclasses.asdict(dataclasses.replace(SimSettings(), **overrides))
+    return dict(json.loads(json.dumps(data)))
 
 
 class Method(enum.Enum):

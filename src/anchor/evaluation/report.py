@@ -5,12 +5,15 @@ counting rules define SSR, RR, steps and time); SR is the simulator's ground tru
 end record (:func:`ground_truth_success`), and the method's own verdict is what
 :func:`~anchor.trace.metrics` sees (so an anomaly counts as recovered only if the method itself
 completed the task); this module adds the intervals
-(:mod:`anchor.evaluation.stats`), the per-stage failure reasons, and the paper's Tables II-V
-layout with the paper's numbers beside ours.
+(:mod:`anchor.evaluation.stats`), the per-stage failure reasons, the paper's Tables II-V
+layout with the paper's numbers beside ours, the ground-truth stages and anomalies of every
+method beside its own view (:mod:`anchor.evaluation.stages`) with the episodes where the two
+disagree, and a paired exact McNemar comparison of ANCHOR and OK-Robot* on the same episodes.
 
-``report.json`` has ``results`` (per method: per level and overall), ``failures``, ``trials``,
-``protocol``, ``settings``, ``paper`` — all a pure function of the traces and the protocol — and
-``run`` (executor, workers, wall time), which is not.
+``report.json`` has ``results`` (per method: per level and overall), ``failures``,
+``paired``, ``trials``, ``protocol``, ``settings``, ``paper`` — all a pure function of the
+traces and the protocol — and ``run`` (executor, workers, wall time, commit, machine), which
+is not.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from typing import Any
 
 from anchor.errors import AnchorParseError
 from anchor.evaluation.protocol import PAPER, Method, TrialSpec
-from anchor.evaluation.stats import mean_interval, wilson_interval
+from anchor.evaluation.stages import ANOMALY_EVENTS, disagreements, episode_truth, truth_of
+from anchor.evaluation.stats import mcnemar_exact, mean_interval, wilson_interval
 from anchor.evaluation.trial import TrialOutcome
 from anchor.trace import STAGES, TraceRecord, metrics, read_jsonl, write_jsonl
 
@@ -98,6 +102,21 @@ def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dic
     }
     total_rec = m.l1_recovered + m.l2_recovered
     total = m.l1_total + m.l2_total
+    truths = [t for t in (_truth(o) for o in outcomes) if t is not None]
+    gt_ssr = {
+        stage: wilson_interval(
+            sum(t.succeeded[stage] for t in truths),
+            sum(t.attempted[stage] for t in truths),
+            confidence,
+        ).to_dict()
+        for stage in STAGES
+    }
+    gt_anomalies = {k: sum(t.anomalies.get(k, 0) for t in truths) for k in ANOMALY_EVENTS}
+    gt_total = sum(t.anomaly_total for t in truths)
+    gt_recovered = sum(t.anomaly_total for t in truths if t.success)
+    flags: Counter[str] = Counter()
+    for o in outcomes:
+        flags.update(disagreements(o.trace))
     return {
         "episodes": m.episodes,
         "sr": wilson_interval(successes, m.episodes, confidence).to_dict(),
@@ -110,9 +129,52 @@ def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dic
         },
         "steps": mean_interval(per_steps, confidence, lower_bound=0.0).to_dict(),
         "time_s": mean_interval(per_time, confidence, lower_bound=0.0).to_dict(),
+        "ground_truth": {
+            "episodes": len(truths),
+            "ssr": gt_ssr,
+            "anomalies": gt_anomalies,
+            "rr": wilson_interval(gt_recovered, gt_total, confidence).to_dict(),
+        },
+        "disagreements": dict(sorted(flags.items())),
         "errors": sum(1 for o in outcomes if o.status == "error"),
         "seeds": [o.spec.seed for o in outcomes],
     }
+
+
+def _truth(outcome: TrialOutcome) -> Any:
+    truth = truth_of(outcome.trace)
+    return None if truth is None else episode_truth(truth)
+
+
+def paired_comparison(
+    outcomes: Sequence[TrialOutcome], a: str = "anchor", b: str = "okrobot"
+) -> dict[str, Any]:
+    """Exact McNemar of methods ``a`` vs ``b`` on the episodes both ran, per level and overall.
+
+    Episodes are paired by (level, trial index), i.e. by the same seed, scenario and category.
+    Empty when either method is missing.
+    """
+    ok = {
+        (o.spec.level, o.spec.index): ground_truth_success(o.trace)
+        for o in outcomes
+        if o.spec.method == b
+    }
+    mine = {
+        (o.spec.level, o.spec.index): ground_truth_success(o.trace)
+        for o in outcomes
+        if o.spec.method == a
+    }
+    keys = sorted(set(ok) & set(mine))
+    if not keys:
+        return {}
+    out: dict[str, Any] = {"a": a, "b": b, "levels": {}}
+    for level in sorted({k[0] for k in keys}):
+        ks = [k for k in keys if k[0] == level]
+        out["levels"][str(level)] = mcnemar_exact(
+            [mine[k] for k in ks], [ok[k] for k in ks]
+        ).to_dict()
+    out["overall"] = mcnemar_exact([mine[k] for k in keys], [ok[k] for k in keys]).to_dict()
+    return out
 
 
 def failure_reasons(outcome: TrialOutcome) -> str | None:
@@ -194,6 +256,7 @@ def build_report(
             "success": ground_truth_success(o.trace),
             "status": o.status,
             "reason": failure_reasons(o),
+            "disagreements": disagreements(o.trace),
             "trace": f"traces/{o.spec.key}.jsonl",
         }
         for o in outcomes
@@ -210,6 +273,7 @@ def build_report(
         "settings": dict(settings),
         "results": results,
         "failures": failures,
+        "paired": paired_comparison(outcomes),
         "trials": trials,
         "paper": PAPER,
         "run": dict(run or {}),
@@ -253,26 +317,23 @@ def render_markdown(report: Mapping[str, Any]) -> str:
     paper = report["paper"]
     proto = report["protocol"]
     conf = round(100 * report["confidence"])
+    run = report.get("run") or {}
     lines = [
         "# ANCHOR evaluation (simulation)",
         "",
-        f"anchor {report['package_version']}; {proto.get('trials')} trials per level, levels "
-        f"{proto.get('levels')}, base seed {proto.get('base_seed')}, environments "
-        f"{', '.join(proto.get('scenarios', []))}; categories "
-        f"{', '.join(proto.get('categories', []))}.",
+        f"anchor {report['package_version']}; seed set **{proto.get('seed_set', 'custom')}** "
+        f"(base seed {proto.get('base_seed')}); {proto.get('trials')} trials per level, levels "
+        f"{proto.get('levels')}, environments {', '.join(proto.get('scenarios', []))}; "
+        f"categories {', '.join(proto.get('categories', []))}.",
+        f"Commit {run.get('commit', '?')}, machine: {run.get('machine', '?')}, "
+        f"{run.get('date_utc', '?')} UTC.",
         f"Cells: ours with a {conf} % interval (Wilson for rates, Student t for means), then the "
         "paper's number in parentheses (real robot, 20 trials per level). Same seeds for every "
-        "method. Success is the simulator's ground truth at the end of each episode.",
+        "method. Success is the simulator's ground truth at the end of each episode. Simulator "
+        "settings: `anchor.sim.SimSettings` defaults, each with its physical reason (no "
+        "setting was fitted to a method's results).",
         "",
     ]
-    calib = proto.get("calibration")
-    if calib:
-        lines += [
-            f"Simulator calibration (OK-Robot* only, `anchor.evaluation.calibration`): overrides "
-            f"{calib.get('overrides')}; within the ±10 pp band: {calib.get('within_band')}; "
-            f"{calib.get('verdict', '')}.",
-            "",
-        ]
     levels = sorted({lv for r in results.values() for lv in r["levels"]})
 
     lines += ["## Table II: success rate by level", ""]
@@ -327,6 +388,60 @@ def render_markdown(report: Mapping[str, Any]) -> str:
             f"({_paper(ref.get('total'))}) | {_pct(rec['rr'])} ({_paper(ref.get('rr'))}) |"
         )
 
+    lines += [
+        "",
+        "## Stages and anomalies from ground truth (the simulator's event log)",
+        "",
+        "What happened in the world (`anchor.evaluation.stages`), beside each method's own view "
+        "(Table IV / V above, from its trace). Find: the fingers closed around the real target; "
+        "Align: a closure had the target between the fingers, of episodes with a closure; "
+        "Grasp: the target was held, of those; Place: the target ended in the container, of "
+        "episodes where the gripper opened on it. GT RR: anomalies in episodes that still "
+        "succeeded / all anomalies.",
+        "",
+        "| Method | Find | Align | Grasp | Place | GT anomalies | GT RR |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in results.values():
+        gt = r["overall"].get("ground_truth")
+        if not gt or not gt.get("episodes"):
+            continue
+        cells = [f"{_pct(gt['ssr'][st])} ({_frac(gt['ssr'][st])})" for st in STAGES]
+        kinds = ", ".join(f"{k} {v}" for k, v in gt["anomalies"].items() if v) or "none"
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + f" | {kinds} | {_pct(gt['rr'])} |")
+    lines += ["", "### Where a method's own view disagrees with ground truth", ""]
+    any_flag = False
+    for method, r in results.items():
+        flags = r["overall"].get("disagreements") or {}
+        if flags:
+            any_flag = True
+            text = ", ".join(f"{k} × {v}" for k, v in flags.items())
+            keys = [
+                t["key"]
+                for t in report["trials"]
+                if t["method"] == method and t.get("disagreements")
+            ]
+            lines.append(f"- {r['label']}: {text} (episodes {', '.join(keys)})")
+    if not any_flag:
+        lines.append("- none")
+    paired = report.get("paired") or {}
+    if paired:
+        a, b = Method(paired["a"]).label, Method(paired["b"]).label
+        lines += [
+            "",
+            f"## Paired comparison: {a} vs {b} on the same episodes (exact McNemar)",
+            "",
+            f"| Level | Pairs | Both | Only {a} | Only {b} | Neither | p (two-sided) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        rows = [*paired["levels"].items(), ("overall", paired["overall"])]
+        for lv, c in rows:
+            p = "–" if c["p_value"] is None else f"{c['p_value']:.3g}"
+            lines.append(
+                f"| {lv} | {c['pairs']} | {c['both']} | {c['only_a']} | {c['only_b']} | "
+                f"{c['neither']} | {p} |"
+            )
+
     lines += ["", "## Why failed episodes ended (last failure in the trace: stage: kind)", ""]
     for method, by_level in report["failures"].items():
         label = results[method]["label"]
@@ -345,7 +460,6 @@ def render_markdown(report: Mapping[str, Any]) -> str:
     errors = sum(r["overall"]["errors"] for r in results.values())
     if errors:
         lines += ["", f"**{errors} trial(s) raised an exception** (status `error`, see traces)."]
-    run = report.get("run") or {}
     if run:
         lines += [
             "",
@@ -359,12 +473,13 @@ def render_markdown(report: Mapping[str, Any]) -> str:
 
 
 def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
-    """Bar charts (PNG, matplotlib's Agg backend): SR by level, SSR by stage, RR by method."""
-    import matplotlib
+    """Bar charts (PNG): SR by level, SSR by stage, RR by method.
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    Drawn on :class:`matplotlib.figure.Figure` objects (no pyplot, no backend switch), so the
+    caller's matplotlib state is left as it was.
+    """
     import numpy as np
+    from matplotlib.figure import Figure
 
     results = report["results"]
     methods = list(results)
@@ -419,13 +534,13 @@ def write_charts(report: Mapping[str, Any], out_dir: Path) -> list[Path]:
         ),
     ]
     for filename, groups, ours, paper, title in charts:
-        fig, ax = plt.subplots(figsize=(8.5, 4))
+        fig = Figure(figsize=(8.5, 4))
+        ax = fig.subplots()
         bars(ax, groups, ours, paper)
         ax.set_title(title)
         path = out_dir / filename
         fig.tight_layout()
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         paths.append(path)
     return paths
 

@@ -1,12 +1,15 @@
-"""Confidence intervals for the report: Wilson for proportions, Student t for means.
+"""Intervals and tests for the report, from :mod:`scipy.stats`: Wilson, Student t, exact McNemar.
 
-Both are closed-form, so a report is a pure function of its traces (no resampling seed).
+All are closed-form, so a report is a pure function of its traces (no resampling seed).
 
-* Proportions (SR, SSR, RR): the Wilson score interval,
-  ``(p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)``, which stays inside [0, 1] and behaves at
-  p = 0 or 1 and small n, where the normal (Wald) interval collapses.
+* Proportions (SR, SSR, RR): the Wilson score interval
+  (``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``), which stays inside [0, 1]
+  and behaves at p = 0 or 1 and small n, where the normal (Wald) interval collapses.
 * Means (steps, time): ``mean ± t_{n-1, 1-α/2} s / sqrt(n)`` with the sample standard deviation s;
   undefined (nan bounds) for n < 2; the report clips the lower end at 0 (counts and durations).
+* Paired success/failure of two methods on the same episodes: the exact McNemar test, a
+  two-sided binomial test of the discordant pairs against p = 1/2
+  (``scipy.stats.binomtest(b, b + c, 0.5)``).
 """
 
 from __future__ import annotations
@@ -21,7 +24,14 @@ from scipy import stats as _scipy_stats
 
 from anchor.errors import AnchorValueError
 
-__all__ = ["MeanEstimate", "Proportion", "mean_interval", "wilson_interval"]
+__all__ = [
+    "MeanEstimate",
+    "PairedComparison",
+    "Proportion",
+    "mcnemar_exact",
+    "mean_interval",
+    "wilson_interval",
+]
 
 
 def _check_confidence(confidence: float) -> float:
@@ -71,13 +81,10 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> Pr
     confidence = _check_confidence(confidence)
     if n == 0:
         return Proportion(0, 0, None, 0.0, 1.0, confidence)
-    z = float(_scipy_stats.norm.ppf(0.5 + confidence / 2.0))
+    ci = _scipy_stats.binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
     p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denom
-    low = 0.0 if k == 0 else max(0.0, centre - half)
-    high = 1.0 if k == n else min(1.0, centre + half)
+    low = 0.0 if k == 0 else max(0.0, float(ci.low))
+    high = 1.0 if k == n else min(1.0, float(ci.high))
     return Proportion(k, n, p, low, high, confidence)
 
 
@@ -143,3 +150,52 @@ def mean_interval(
     half = t * std / math.sqrt(n)
     low = mean - half if lower_bound is None else max(lower_bound, mean - half)
     return MeanEstimate(n, mean, std, low, mean + half, confidence)
+
+
+@dataclass(frozen=True, slots=True)
+class PairedComparison:
+    """Two methods' success on the same episodes, with the exact McNemar test."""
+
+    pairs: int
+    """Episodes both methods ran."""
+    both: int
+    """Pairs both succeeded in."""
+    only_a: int
+    """Discordant pairs: only method A succeeded (b)."""
+    only_b: int
+    """Discordant pairs: only method B succeeded (c)."""
+    neither: int
+    """Pairs neither succeeded in."""
+    p_value: float | None
+    """Two-sided exact McNemar p-value; ``None`` without discordant pairs (nothing to test)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping."""
+        return {
+            "pairs": self.pairs,
+            "both": self.both,
+            "only_a": self.only_a,
+            "only_b": self.only_b,
+            "neither": self.neither,
+            "p_value": self.p_value,
+            "test": "exact McNemar (two-sided binomial test of discordant pairs, p = 1/2)",
+        }
+
+
+def mcnemar_exact(a: Sequence[bool], b: Sequence[bool]) -> PairedComparison:
+    """Exact McNemar test of paired outcomes ``a[i]``, ``b[i]`` (same episode ``i``).
+
+    Raises:
+        AnchorValueError: Sequences of different lengths.
+    """
+    if len(a) != len(b):
+        raise AnchorValueError(f"paired outcomes need equal lengths, got {len(a)} and {len(b)}")
+    pairs = list(zip((bool(x) for x in a), (bool(y) for y in b), strict=True))
+    only_a = sum(1 for x, y in pairs if x and not y)
+    only_b = sum(1 for x, y in pairs if y and not x)
+    both = sum(1 for x, y in pairs if x and y)
+    discordant = only_a + only_b
+    p = None
+    if discordant:
+        p = float(_scipy_stats.binomtest(only_a, discordant, 0.5).pvalue)
+    return PairedComparison(len(pairs), both, only_a, only_b, len(pairs) - both - discordant, p)

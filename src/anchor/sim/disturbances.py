@@ -1,4 +1,9 @@
-"""Disturbances for Level 3: displace the object, occlude it, knock it from the gripper.
+"""Disturbances: the paper's two Level-3 perturbations and a scripted knock from the gripper.
+
+The paper's Level 3 displaces the object after the robot arrives and occludes it during the
+approach (§IV-A). The protocol (:mod:`anchor.sim.levels`) schedules only the paper's two; a knock is a physical
+event that a physics backend produces by contact, so :class:`KnockFromGripper` is for scripted
+tests and demos, never drawn at random.
 
 Each disturbance fires once, when its :class:`Trigger` first holds (plus an optional delay):
 at a simulated time, when the robot's base comes within a distance of the object, or while the
@@ -77,7 +82,9 @@ class DisplaceObject(Disturbance):
     """Move the object to another spot on a support surface (not while it is held)."""
 
     trigger: Trigger = Trigger(near_m=1.2, delay_s=1.0)
-    """Default: one second after the base arrives within 1.2 m."""
+    """Default: one second after the base arrives within 1.2 m (within reach of the target's
+    surface: "after the robot arrives", §IV-A), about the time a person nearby needs to reach
+    for an object and set it down elsewhere on the same surface."""
     distance_m: float | None = None
     """Displacement [m]; ``None`` draws from ``SimSettings.displace_distance_m``."""
     to_xy: tuple[float, float] | None = None
@@ -107,7 +114,8 @@ class OccludeTarget(Disturbance):
     """Stand an opaque panel between the robot and the object for a while."""
 
     trigger: Trigger = Trigger(near_m=2.5)
-    """Default: as the base approaches within 2.5 m."""
+    """Default: as the base approaches within 2.5 m ("during the approach", §IV-A: the target
+    is then in the wrist camera's range, 0.3-3 m)."""
     duration_s: float | None = None
     """How long the panel stays [s]; ``None`` uses ``SimSettings.occlusion_duration_s``."""
 

@@ -1,14 +1,20 @@
 """The paper's difficulty levels (§IV-A) as seeded episode setups.
 
-* **Level 1 (Direct)**: the robot starts facing the target's furniture, 0.7-1.2 m from the
-  target, with the target visible in the initial wrist-camera frame (checked by rendering it from
-  the start pose with the arm at home) - no exploration, only the short alignment motion.
+* **Level 1 (Direct)**: "the target is within the initial field of view and reachable without
+  navigation" (§IV-A). The robot starts facing the target's furniture with the target visible in
+  the initial wrist-camera frame (checked by rendering it from the start pose with the arm at
+  home) and the target's centre inside the arm's reachability shell (the shipped
+  :class:`~anchor.reachability.DualEllipsoidShell` at the start pose) and reachable by the arm
+  model (an inverse-kinematics solution to a pre-grasp above it): a correct method needs no base
+  motion to pick it.
 * **Level 2 (Navigation)**: the robot starts at least 2.5 m from the target (in another room when
   the scenario has several) and the target is not in the initial frame: the robot must explore
   and navigate.
 * **Level 3 (Disturbed)**: Level 2 plus unannounced disturbances drawn per seed with the
-  probabilities in :class:`~anchor.sim.SimSettings` (at least one): the target displaced after the
-  robot arrives, occluded during the approach, or knocked from the gripper in transport.
+  probabilities in :class:`~anchor.sim.SimSettings` (at least one): the paper's two
+  perturbations, the target displaced after the robot arrives and occluded during the approach.
+  A knock from the gripper is not scheduled: it is a physical event, which a physics backend
+  produces by contact (the kinematic simulator models transport losses by its slip rate).
 """
 
 from __future__ import annotations
@@ -20,8 +26,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from anchor.errors import AnchorValueError
-from anchor.geometry import FloatArray, Pose2
-from anchor.sim.disturbances import DisplaceObject, Disturbance, KnockFromGripper, OccludeTarget
+from anchor.geometry import FloatArray, Pose2, Pose3
+from anchor.sim.disturbances import DisplaceObject, Disturbance, OccludeTarget
 from anchor.sim.scenario import Scenario, SceneObject
 from anchor.sim.settings import SimSettings
 
@@ -69,27 +75,57 @@ class EpisodeSetup:
         )
 
 
+LEVEL1_DISTANCE_M = (0.35, 0.8)
+"""Range of Level-1 start distances from the target along its furniture's front normal [m]
+(candidates are kept only if the target is in view and within reach; the Go2's body reaches
+0.34 m forward of the base origin and the X5 about 0.6 m, FACTS §1-2)."""
+
+
+_TURN_STEP_RAD = math.radians(5.0)
+
+
 class _Probe:
     """One simulator reused to test candidate start poses (collision and visibility)."""
 
     def __init__(self, scenario: Scenario, settings: SimSettings | None = None) -> None:
+        from anchor.robots.go2_arx.model import load_shell
         from anchor.sim.core import HouseholdSim
 
         self.scenario = scenario
         self.sim = HouseholdSim(scenario, settings or SimSettings(depth_dropout_prob=0.0), seed=0)
+        self.shell = load_shell()
 
     def free(self, pose: Pose2) -> bool:
         from anchor.sim.core import BODY_OFFSET_M, BODY_SIZE_M
 
         if self.scenario.room_of(pose.xy) is None:
             return False
-        # free at eight headings: the robot can turn in place where it starts
+        # free at every 5 degrees of heading: the robot can turn in place where it starts (the
+        # body's far corners move 3.6 cm between two checked headings; eight headings, 45 deg
+        # apart, let a turn from a start close to furniture sweep a corner into it)
         return not any(
             self.sim.world.base_in_collision(
-                Pose2(pose.x, pose.y, pose.theta + k * math.pi / 4), BODY_SIZE_M, BODY_OFFSET_M
+                Pose2(pose.x, pose.y, pose.theta + k * _TURN_STEP_RAD), BODY_SIZE_M, BODY_OFFSET_M
             )
-            for k in range(8)
+            for k in range(round(2 * math.pi / _TURN_STEP_RAD))
         )
+
+    def reachable(self, pose: Pose2, point_world: FloatArray) -> bool:
+        """Whether the arm reaches ``point_world`` ``(3,)`` from the base at ``pose``.
+
+        Inside the robot's reachability shell and solved by the arm model's inverse kinematics
+        (position only, collision-free arm configuration), the base standing still.
+        """
+        T_world_armbase = self.sim.model.arm_base_in_world(pose)
+        local = T_world_armbase.inverse().apply(np.asarray(point_world, dtype=np.float64)[None, :])[
+            0
+        ]
+        if not bool(self.shell.contains(local[None, :])[0]):
+            return False
+        ik = self.sim.arm_model.ik(
+            Pose3.from_translation(local), position_only=True, restarts=8, rng=0
+        )
+        return ik.success
 
     def pixels(self, pose: Pose2, target_id: str) -> tuple[int, float]:
         self.sim.true_base_pose = pose
@@ -121,14 +157,15 @@ def _front_normal(scenario: Scenario, obj: SceneObject) -> FloatArray:
 def _level1_start(probe: _Probe, target: SceneObject, rng: np.random.Generator) -> Pose2 | None:
     normal = _front_normal(probe.scenario, target)
     lateral = np.array([-normal[1], normal[0]])
-    for _ in range(60):
-        d = float(rng.uniform(0.7, 1.2))
-        off = float(rng.uniform(-0.3, 0.3))
+    center = probe.sim.world.object(target.id).center
+    for _ in range(80):
+        d = float(rng.uniform(*LEVEL1_DISTANCE_M))
+        off = float(rng.uniform(-0.2, 0.2))
         xy = target.position[:2] + d * normal + off * lateral
         to_target = target.position[:2] - xy
         heading = math.atan2(to_target[1], to_target[0]) + float(rng.normal(0.0, 0.08))
         pose = Pose2(float(xy[0]), float(xy[1]), heading)
-        if not probe.free(pose):
+        if not probe.reachable(pose, center) or not probe.free(pose):
             continue
         vis, fraction = probe.pixels(pose, target.id)
         if vis >= 40 and fraction >= 0.5:
@@ -219,10 +256,9 @@ def episode(
             disturbances.append(DisplaceObject(target.id))
         if rng.random() < settings.occlude_prob:
             disturbances.append(OccludeTarget(target.id))
-        if rng.random() < settings.knock_prob:
-            disturbances.append(KnockFromGripper(target.id))
         if not disturbances:
-            disturbances.append(DisplaceObject(target.id))
+            kind = DisplaceObject if rng.random() < 0.5 else OccludeTarget
+            disturbances.append(kind(target.id))
     instruction = f"put the {target.category} in the {container.category}"
     return EpisodeSetup(
         scenario.with_start(start),

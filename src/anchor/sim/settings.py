@@ -1,7 +1,13 @@
 """Every difficulty knob of the household simulator, with units, in one frozen dataclass.
 
-The defaults model the paper's platform (Go2 + ARX X5 + wrist D435i + Mid-360, numbers from
-FACTS.md) with mild noise. The evaluation calibrates them by loading a YAML/JSON file through
+The defaults are the settings of the paper protocol (``anchor bench paper``), chosen once from the
+platform's published numbers and from physical arguments, never from a method's score. Each
+field's docstring gives its reason and source; "FACTS" is the project's robot fact sheet
+(Go2 + ARX X5 + wrist D435i + Mid-360, with its sources), "assumed" marks a value no datasheet
+gives. How much the compared methods depend on the assumed ones is measured, not tuned:
+``anchor bench sweep`` (:mod:`anchor.evaluation.sweep`) varies the Level-3 disturbance rates,
+the detector's recall and look-alike confusion and the depth noise and plots every method's
+success rate against each. Other values load from YAML/JSON through
 :func:`anchor.config.load_config` (``load_config(SimSettings, "settings.yaml")``).
 """
 
@@ -25,30 +31,50 @@ DEFAULT_CONFUSIONS: tuple[tuple[str, str, float], ...] = (
     ("box", "basket", 0.10),
 )
 """(queried category, look-alike category, probability per frame that a visible look-alike is
-reported as the queried category): the paper's perceptual ambiguity (§IV-E, failure mode i)."""
+reported as the queried category): the paper's perceptual ambiguity (§IV-E, failure mode i).
+
+Assumed rates (no detector publishes per-frame confusions for these pairs): a look-alike is
+reported as the queried category in at most one frame in five, so a method that confirms a
+detection over several frames (or checks it from closer) usually rejects it, while a method
+that trusts one frame is misled now and then. Pairs of the same shape class and size (two
+round fruits; two handled drinking vessels) get the higher rates, pairs that differ in aspect
+ratio (bottle vs can, basket vs box) the lower. The sensitivity sweep scales all of them by
+0, 1 and 2."""
 
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Difficulty parameters of :class:`anchor.sim.HouseholdSim` (all noise is 1-sigma)."""
+    """Difficulty parameters of :class:`anchor.sim.HouseholdSim` (all noise is 1-sigma).
+
+    The defaults are the paper protocol's settings; every field says why it has its value.
+    """
 
     # --- simulation -----------------------------------------------------------------------
     physics_dt_s: float = 0.05
-    """Integration step of the base and arm [s]."""
+    """Integration step of the base and arm [s]. At the navigation's 0.5 m/s a step moves the
+    base 2.5 cm, half a 5 cm occupancy cell, so contacts are not stepped over."""
 
     # --- base -----------------------------------------------------------------------------
     base_speed_noise_frac: float = 0.05
-    """Multiplicative noise on executed body velocities (vx, vy, wz) [fraction of command]."""
+    """Multiplicative noise on executed body velocities (vx, vy, wz) [fraction of command].
+    Assumed: the Go2's velocity tracking has no published accuracy; 5 % models the foot-slip
+    and gait-phase error of a trotting quadruped on a hard floor. The closed loops re-read the
+    pose, so it costs time, not success."""
     base_speed_noise_mps: float = 0.01
-    """Additive noise on executed linear velocities [m/s]."""
+    """Additive noise on executed linear velocities [m/s] (assumed, as above)."""
     base_yaw_rate_noise_rps: float = 0.01
-    """Additive noise on the executed yaw rate [rad/s]."""
+    """Additive noise on the executed yaw rate [rad/s] (assumed, as above)."""
     localization_noise_m: float = 0.005
-    """Noise of the pose the base reports (lidar SLAM estimate) about the true pose [m]."""
+    """Noise of the pose the base reports (lidar SLAM estimate) about the true pose [m]. The
+    Mid-360 measures each point to <= 2 cm (1 sigma at 10 m) and returns about 20 000 points
+    per 10 Hz scan (FACTS §4); scan-to-map matching averages them, so the pose is good to a
+    few millimetres in a mapped room."""
     localization_noise_rad: float = 0.003
-    """Heading noise of the reported pose [rad]."""
+    """Heading noise of the reported pose [rad]: 5 mm over a 2 m lever arm of matched
+    structure (see ``localization_noise_m``)."""
     base_accel_mps2: float = 1.5
-    """Linear acceleration limit of the executed velocity [m/s^2] (tracking lag)."""
+    """Linear acceleration limit of the executed velocity [m/s^2] (tracking lag); assumed, a
+    fraction of g a 15 kg trotting robot reaches without toppling its arm (FACTS §2)."""
 
     # --- wrist D435i depth (FACTS.md §3) --------------------------------------------------
     depth_width_px: int = 640
@@ -60,55 +86,68 @@ class SimSettings:
     depth_roi_max_rays: int = 2500
     """... and each object's projected box at full resolution, at most this many rays [-]."""
     depth_hfov_deg: float = 87.0
-    """Horizontal depth field of view [deg]."""
+    """Horizontal depth field of view [deg] (D435i datasheet, FACTS §3)."""
     depth_vfov_deg: float = 58.0
-    """Vertical depth field of view [deg]."""
+    """Vertical depth field of view [deg] (D435i datasheet, FACTS §3)."""
     depth_min_m: float = 0.28
-    """Minimum valid depth (min-Z) [m]."""
+    """Minimum valid depth (min-Z) [m] (D435i at 1280x720, FACTS §3)."""
     depth_max_m: float = 3.0
-    """Maximum depth used [m]."""
+    """Maximum depth used [m] (the D435i's ideal range 0.3-3 m, FACTS §3)."""
     depth_subpixel: float = 0.08
-    """Stereo subpixel disparity RMS s in sigma_z = Z^2 s / (f B) (Intel BKM) [px]."""
+    """Stereo subpixel disparity RMS s in sigma_z = Z^2 s / (f B) (Intel BKM; FACTS §3: 0.05-0.1)
+    [px]: 4.2 mm at 1 m, 16.7 mm at 2 m. The sensitivity sweep varies it."""
     depth_baseline_m: float = 0.05
-    """Stereo baseline B [m]."""
+    """Stereo baseline B [m] (FACTS §3)."""
     depth_focal_px: float = 383.0
-    """Focal length f of the modelled 640x480 depth stream, used by the noise model [px]."""
+    """Focal length f of the modelled 640x480 depth stream, used by the noise model [px]
+    (measured intrinsics fx = 382.6, FACTS §3)."""
     perception_latency_s: float = 0.1
-    """Simulated time one ``observe`` takes (capture, detection, segmentation) [s]."""
+    """Simulated time one ``observe`` takes (capture, detection, segmentation) [s]: one frame at
+    the D435i's 30 fps (33 ms) plus an open-vocabulary detector and segmenter pass on the
+    robot's computer (assumed, about 70 ms)."""
     depth_dropout_prob: float = 0.01
-    """Probability that a valid pixel reads 0 (holes) [-]."""
+    """Probability that a valid pixel reads 0 (holes) [-]. Assumed: within the ideal range the
+    D435i's invalid pixels are mostly at depth edges and on specular patches, which the ray
+    caster does not model, so a small uniform rate stands in for them."""
 
     # --- Mid-360 lidar (FACTS.md §4) ------------------------------------------------------
     lidar_azimuth_bins: int = 180
-    """Rays per elevation ring over 360 degrees [-]."""
+    """Rays per elevation ring over 360 degrees [-] (2 deg, coarser than the sensor's 0.15 deg
+    angular precision: enough for a 5 cm grid within 1.4 m)."""
     lidar_elevations_deg: tuple[float, ...] = (-7.0, -3.0, 0.0, 4.0, 10.0, 25.0, 52.0)
-    """Elevation of each simulated ring [deg] (the sensor covers -7 ... +52)."""
+    """Elevation of each simulated ring [deg] (the sensor covers -7 ... +52, FACTS §4)."""
     lidar_height_m: float = 0.40
-    """Lidar origin above the floor [m]."""
+    """Lidar origin above the floor [m] (on the Go2's trunk top, 0.33-0.39 m, FACTS §2)."""
     lidar_max_range_m: float = 15.0
     """Range cut-off [m] (40 m on the sensor; rooms are smaller)."""
     lidar_min_range_m: float = 0.1
-    """Blind zone [m]."""
+    """Blind zone [m] (FACTS §4)."""
     lidar_range_noise_m: float = 0.02
-    """Range noise [m]."""
+    """Range noise [m] (range precision <= 2 cm 1 sigma, FACTS §4)."""
 
     # --- detection and segmentation -------------------------------------------------------
     detect_recall_max: float = 0.97
-    """Probability of detecting a fully visible, close object per frame [-]."""
+    """Probability of detecting a fully visible, close object per frame [-]. Assumed: an
+    open-vocabulary detector finds a common household category (all five are COCO/LVIS
+    classes) seen whole from under a metre in nearly every frame; occlusion, range and pixel
+    count lower it below. The sensitivity sweep varies it."""
     detect_half_range_m: float = 3.5
-    """Distance at which recall has dropped to half of ``detect_recall_max`` [m]."""
+    """Distance at which recall has dropped to half of ``detect_recall_max`` [m]: beyond the
+    D435i's 3 m ideal range an object of 7-10 cm covers fewer than 20 x 20 pixels."""
     detect_min_pixels: int = 20
-    """Fewer visible pixels than this are never detected [px]."""
+    """Fewer visible pixels than this are never detected [px] (a 4 x 5 pixel blob carries no
+    category evidence)."""
     detect_max_occlusion: float = 0.85
     """Objects with a larger occluded fraction of their pixels are never detected [-]."""
     detect_occlusion_exponent: float = 1.0
-    """Recall is multiplied by (1 - occluded fraction) ** this [-]."""
+    """Recall is multiplied by (1 - occluded fraction) ** this [-] (linear in the visible part)."""
     detect_confidence_mean: float = 0.85
     """Mean confidence of a true detection of a fully visible object [-]."""
     detect_confidence_sd: float = 0.05
     """Confidence spread [-]."""
     confusion: tuple[tuple[str, str, float], ...] = DEFAULT_CONFUSIONS
-    """Look-alike confusions (queried, look-alike, probability per frame); see DEFAULT_CONFUSIONS."""
+    """Look-alike confusions (queried, look-alike, probability per frame); on in the protocol,
+    rates and reasons in :data:`DEFAULT_CONFUSIONS`."""
     confusion_confidence_factor: float = 0.85
     """Confidence of a confused detection relative to a true one [-]."""
     mask_erosion_px: int = 0
@@ -116,45 +155,68 @@ class SimSettings:
 
     # --- arm ------------------------------------------------------------------------------
     arm_max_joint_speed_rps: float = 1.5
-    """Joint speed of the simulated position controller [rad/s]."""
+    """Joint speed of the simulated position controller [rad/s] (below the SDK's 5 rad/s
+    limit, FACTS §1, as a trajectory controller carrying a payload runs)."""
     arm_joint_noise_rad: float = 0.002
-    """Static joint tracking error after each motion (TCP jitter) [rad]."""
+    """Static joint tracking error after each motion (TCP jitter) [rad]: about 1 mm at the
+    TCP for the X5's 0.6 m working reach; assumed for its geared 4310 motors (FACTS §1)."""
 
     # --- grasp outcome --------------------------------------------------------------------
-    grasp_success_max: float = 0.97
-    """Success probability of a perfectly placed grasp [-]."""
-    grasp_tilt_tolerance_deg: float = 20.0
-    """Approach tilt from vertical (top-down) or horizontal (side) tolerated for free [deg]."""
+    grasp_success_max: float = 1.0
+    """Success probability of a perfectly placed grasp [-]: 1, every failure of the model has a
+    cause in the executed pose (tilt, centring, clearance); no unexplained term is added."""
+    grasp_tilt_tolerance_deg: float = 27.0
+    """Approach tilt from vertical (top-down) or horizontal (side) tolerated for free [deg]: the
+    half-angle of the friction cone, atan(mu) with mu = 0.5 for a plastic finger pad on fruit,
+    glazed ceramic or plastic (dry friction 0.3-0.6); within it the squeeze does not push the
+    object out of the jaws."""
     grasp_tilt_scale_deg: float = 20.0
-    """Beyond the tolerance, success falls as exp(-(excess / scale)^2) [deg]."""
-    grasp_centring_sigma_m: float = 0.015
-    """Success falls as exp(-0.5 (d / sigma)^2) with the object's offset d from the finger pads [m]."""
+    """Beyond the tolerance, success falls as exp(-(excess / scale)^2) [deg] (a smooth fall to
+    1/e 20 deg outside the cone)."""
+    grasp_centring_sigma_m: float = 0.03
+    """Success falls as exp(-0.5 (d / sigma)^2) with the object's offset d from the finger pads
+    [m]: half the height of the X5's finger pads (z extent 0.061 m, FACTS §1), so an object
+    gripped at a pad's edge succeeds about 60 % of the time."""
     grasp_capture_depth_m: float = 0.045
-    """Object centre must lie within this distance of the TCP along the approach axis [m]."""
+    """Object centre must lie within this distance of the TCP along the approach axis [m] (half
+    the 9 cm finger length, FACTS §1 finger AABB)."""
     grasp_width_margin_m: float = 0.004
-    """The opening must exceed the object's width across the fingers by this much [m]."""
-    grasp_width_sigma_m: float = 0.006
-    """Tight openings (little clearance) cost success as 1 - exp(-clearance / sigma) [m]."""
+    """The opening must exceed the object's width across the fingers by this much [m] (2 mm per
+    finger of pad compliance and position error)."""
+    grasp_width_sigma_m: float = 0.002
+    """Tight openings (little clearance) cost success as 1 - exp(-clearance / sigma) [m]: the
+    TCP's lateral uncertainty relative to the object, about 1 mm of joint jitter
+    (``arm_joint_noise_rad``) and 1 mm of depth noise at the 0.5 m grasp range
+    (``depth_subpixel``) combined."""
     gripper_hold_current_a: float = 1.1
-    """Motor current when squeezing an object [A]."""
+    """Motor current when squeezing an object [A] (the DM-J4310 gripper motor; assumed)."""
     gripper_free_current_a: float = 0.12
-    """Motor current when closed on nothing / idle [A]."""
+    """Motor current when closed on nothing / idle [A] (assumed)."""
     gripper_current_noise_a: float = 0.03
-    """Current measurement noise [A]."""
+    """Current measurement noise [A] (assumed)."""
     slip_rate_per_s: float = 0.004
-    """Rate of a held object slipping out while the robot moves [1/s] (Poisson)."""
+    """Rate of a held object slipping out while the robot moves [1/s] (Poisson). Assumed, no
+    published figure: about one slip per four minutes of carrying, the order of the paper's
+    regrasp-after-slip anomalies (§IV-E, 17 L1 anomalies over 60 real trials)."""
 
     # --- disturbances drawn at random for Level 3 (anchor.sim.levels) ---------------------
-    displace_prob: float = 0.6
-    """Probability that a Level-3 episode displaces the target after the robot arrives [-]."""
-    occlude_prob: float = 0.4
-    """Probability that a Level-3 episode occludes the target during the approach [-]."""
-    knock_prob: float = 0.3
-    """Probability that a Level-3 episode knocks the object from the gripper in transport [-]."""
+    displace_prob: float = 0.5
+    """Probability that a Level-3 episode displaces the target after the robot arrives [-].
+    The paper names two Level-3 perturbations (§IV-A: displacing the object after the robot
+    arrives, temporarily occluding the target during the approach) and gives no split, so
+    each is drawn with probability 1/2, independently; an episode that draws neither gets one
+    of the two at random (Level 3 is disturbed by definition). Each occurs in 5/8 of the
+    episodes, both in 1/4. The sensitivity sweep varies both rates."""
+    occlude_prob: float = 0.5
+    """Probability that a Level-3 episode occludes the target during the approach [-] (see
+    ``displace_prob``)."""
     occlusion_duration_s: float = 6.0
-    """How long a temporary occluder stays [s]."""
+    """How long a temporary occluder stays [s]: a person who steps between robot and table and
+    stays a few seconds (a walker crossing at 1.4 m/s would block a 0.4 m panel for 0.3 s,
+    which no method notices). Assumed."""
     displace_distance_m: tuple[float, float] = (0.25, 0.6)
-    """Range of the displacement of a displaced object [m]."""
+    """Range of the displacement of a displaced object [m]: a person moving an item aside on
+    the same surface, one arm's reach (0.25-0.6 m), not carrying it away."""
     displace_max_depth_m: float = 0.15
     """A displaced object lands at most this far in from an edge of its surface that a robot can
     stand at (free floor in front of it) [m]: a person moving an object leaves it where it can
@@ -177,7 +239,6 @@ class SimSettings:
             "depth_dropout_prob",
             "displace_prob",
             "occlude_prob",
-            "knock_prob",
             "detect_max_occlusion",
         ):
             if getattr(self, name) > 1.0:
