@@ -617,3 +617,30 @@ def test_sigterm_to_the_parent_leaves_no_worker_behind() -> None:
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_bench_sweep_command_writes_json_markdown_and_chart(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import argparse
+
+    import anchor.evaluation.methods as methods
+    from anchor.evaluation import command
+
+    monkeypatch.setattr(methods, "run_trial", synthetic_trial)
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(
+        [
+            *("sweep", "--trials", "3", "--axes", "confusion", "--methods", "okrobot", "anchor"),
+            *("--seed-set", "dev", "--workers", "1", "--out", str(tmp_path), "--quiet"),
+        ]
+    )
+    assert command.run(args) == 0
+    sweep = json.loads((tmp_path / "sweep.json").read_text())
+    assert sweep["seed_set"] == "dev" and sweep["base_seed"] == SEED_SETS["dev"]
+    assert list(sweep["axes"]) == ["confusion"]
+    assert [e["value"] for e in sweep["axes"]["confusion"]["results"]["anchor"]] == [0.0, 1.0, 2.0]
+    assert (tmp_path / "sweep.png").exists() and (tmp_path / "sweep.md").exists()
+    with pytest.raises(AnchorValueError, match="unknown sweep axis"):
+        command.run(parser.parse_args(["sweep", "--axes", "gravity", "--out", str(tmp_path)]))

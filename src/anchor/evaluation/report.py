@@ -392,23 +392,33 @@ def render_markdown(report: Mapping[str, Any]) -> str:
         "",
         "## Stages and anomalies from ground truth (the simulator's event log)",
         "",
-        "What happened in the world (`anchor.evaluation.stages`), beside each method's own view "
-        "(Table IV / V above, from its trace). Find: the fingers closed around the real target; "
-        "Align: a closure had the target between the fingers, of episodes with a closure; "
-        "Grasp: the target was held, of those; Place: the target ended in the container, of "
-        "episodes where the gripper opened on it. GT RR: anomalies in episodes that still "
-        "succeeded / all anomalies.",
+        "What happened in the world (`anchor.evaluation.stages`); in parentheses each "
+        "method's own view from its trace (Tables IV and V). Find: the fingers closed around "
+        "the real target; Align: a closure had the target between the fingers, of episodes "
+        "with a closure; Grasp: the target was held, of those; Place: the target ended in the "
+        "container, of episodes where the gripper opened on it. GT RR: anomalies in episodes "
+        "that still succeeded / all anomalies (claimed: the method's recovered / detected).",
         "",
         "| Method | Find | Align | Grasp | Place | GT anomalies | GT RR |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in results.values():
-        gt = r["overall"].get("ground_truth")
+        o = r["overall"]
+        gt = o.get("ground_truth")
         if not gt or not gt.get("episodes"):
             continue
-        cells = [f"{_pct(gt['ssr'][st])} ({_frac(gt['ssr'][st])})" for st in STAGES]
+        cells = [
+            f"{_pct(gt['ssr'][st], False)} {_frac(gt['ssr'][st])} ({_pct(o['ssr'].get(st), False)})"
+            for st in STAGES
+        ]
         kinds = ", ".join(f"{k} {v}" for k, v in gt["anomalies"].items() if v) or "none"
-        lines.append(f"| {r['label']} | " + " | ".join(cells) + f" | {kinds} | {_pct(gt['rr'])} |")
+        rr = o["recovery"]["rr"]
+        lines.append(
+            f"| {r['label']} | "
+            + " | ".join(cells)
+            + f" | {kinds} | {_pct(gt['rr'], False)} {_frac(gt['rr'])} "
+            f"({_pct(rr, False)} {_frac(rr)}) |"
+        )
     lines += ["", "### Where a method's own view disagrees with ground truth", ""]
     any_flag = False
     for method, r in results.items():
