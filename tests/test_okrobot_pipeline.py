@@ -1,12 +1,15 @@
-"""The OK-Robot* pipeline on the scripted doubles: open loop, one grasp, no recovery."""
+"""The OK-Robot* pipeline on the scripted doubles: open loop, OK-Robot's retries, no recovery."""
 
 from __future__ import annotations
 
 import math
 
+import pytest
+
 from anchor.agent import EpisodeStatus
 from anchor.baselines.okrobot import OKRobotBaseline
-from anchor.recovery import FailureKind, RecoveryLayer
+from anchor.geometry import Pose2
+from anchor.recovery import FailureKind
 from anchor.testing import EMPTY, ScriptedScene
 from anchor.trace import metrics
 
@@ -56,18 +59,51 @@ def test_nominal_script_succeeds_without_align() -> None:
     assert m.sr == 1.0 and m.mean_steps == 6.0
 
 
-def test_first_anomaly_terminates_with_a_single_grasp_attempt() -> None:
+def test_open_loop_an_empty_grasp_and_its_place_go_unnoticed() -> None:
     s = room()
     s.arm.close.extend([EMPTY])
     result = run(s)
-    assert result.status is EpisodeStatus.TERMINATED_ON_FAILURE
-    grasps = [r for r in result.trace if r.action == "(grasp orange)"]
-    assert len(grasps) == 1
-    assert grasps[0].failure is not None and grasps[0].failure.kind is FailureKind.EMPTY_GRASP
-    assert grasps[0].decision is not None
-    assert grasps[0].decision.layer is RecoveryLayer.TERMINATE
-    m = metrics([result])
-    assert (m.l1_recovered, m.l1_total, m.sr) == (0, 1, 0.0)
+    # OK-Robot reads neither the gripper nor the scene after acting: the script runs to the end
+    # and claims success; the ground truth (the orange still on the table) says otherwise
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    grasp = next(r for r in result.trace if r.action == "(grasp orange)")
+    assert grasp.outcome == "succeeded"
+    assert grasp.geometry["gripper_signal"] == FailureKind.EMPTY_GRASP.value
+    assert sum(1 for name, _ in s.arm.calls if name == "close_gripper") == 1
+    place = next(r for r in result.trace if r.action == "(place orange bowl)")
+    assert place.outcome == "succeeded" and place.failure is None
+    bowl = s.objects["bowl"].aabb()
+    assert not bowl.lo[0] <= s.objects["orange"].center[0] <= bowl.hi[0]
+    assert s.objects["orange"].center[0] > 1.2  # still on the table
+    assert metrics([result]).l1_total == 0  # no anomaly detected: nothing is checked
+
+
+def test_no_pose_retries_follow_okrobots_schedule_and_bring_the_base_back(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from anchor.baselines.okrobot import OKRobotConfig, OKRobotGrasp, view_schedule
+
+    monkeypatch.setattr(OKRobotGrasp, "_try", lambda self, *args: None)  # never a pose
+    s = room()
+    result = run(s)
+    grasp = next(r for r in result.trace if r.action == "(grasp orange)")
+    assert grasp.failure is not None
+    assert grasp.failure.kind is FailureKind.NO_GRASP_CANDIDATE
+    log = grasp.geometry["try_log"]
+    assert grasp.geometry["tries"] == len(log) == 11  # the centring image + 10 tries
+    assert "centre_shift_m" in log[0]
+    views = [(e["base_offset_m"], e["tilt_rad"]) for e in log[1:]]
+    assert views == [(v.base_offset_m, v.tilt_rad) for v in view_schedule(OKRobotConfig())]
+    assert all(e["detected"] == "fresh" for e in log)
+    # lateral steps to +0.1, -0.1 and 0 m about the endpoint (here already centred on the
+    # orange), heading kept: the base ends where the step began
+    nav = next(r for r in result.trace if r.action == "(navigate orange)")
+    x, y, theta = nav.geometry["base_pose_after"]
+    moves = s.base.navigation_commands[-3:]
+    lateral = [-math.sin(theta) * (g.x - x) + math.cos(theta) * (g.y - y) for g in moves]
+    assert lateral == pytest.approx([0.1, -0.1, 0.0], abs=1e-9)
+    assert all(g.theta == theta for g in moves)
+    assert s.base_pose.distance_to(Pose2(x, y, theta)) < 1e-9
     assert not any(r.action.startswith("(place") for r in result.trace)
 
 

@@ -48,15 +48,15 @@ def test_table_with_inflation_pushes_endpoint_out() -> None:
     cells[6:9, 6:9] = OCCUPIED  # a table, the target on it at (7, 7)
     grid = OccupancyArray(cells, (0.0, 0.0))
     result = okrobot_endpoint(grid, centre(0, 0), centre(7, 7))
-    # Inflation by 2 blocks row 4 cols 6-8, so (3, 7) (d = 4) has s3 = 8 -> 12; the best cells are
-    # at d = 5 with no blocked neighbour: (2, 7) and (3, 4), both 5; (2, 7) comes first.
+    # OK-Robot's square inflation by 2 blocks rows and cols 4-10, so (3, 7) (d = 4) has s3 = 8 ->
+    # 12; (3, 4) (d = 5) touches (4, 4): 13; the best is (2, 7) at d = 5 with no blocked neighbour.
     assert result.cell == (2, 7)
     assert result.score == pytest.approx(5.0)
     assert result.s3_clearance == 0.0
     assert result.pose is not None
     assert result.pose.theta == pytest.approx(math.pi / 2)
-    # Blocked: 9 table + 3+5+7+7+7+5+3 - 9 inflated ring = 37 cells; 225 - 37 reachable.
-    assert result.n_reachable == 225 - 37
+    # Blocked: the table dilated by the 5 x 5 square, 7 x 7 = 49 cells; 225 - 49 reachable.
+    assert result.n_reachable == 225 - 49
 
 
 def test_wall_limits_candidates_to_the_robots_side() -> None:
@@ -142,7 +142,7 @@ def brute_force_endpoint(cells: np.ndarray, start: tuple[int, int], target: tupl
                 blocked[r, c] = True
             for rr in range(h):
                 for cc in range(w):
-                    if cells[rr, cc] == OCCUPIED and (rr - r) ** 2 + (cc - c) ** 2 <= 4:
+                    if cells[rr, cc] == OCCUPIED and max(abs(rr - r), abs(cc - c)) <= 2:
                         blocked[r, c] = True
     escape = {
         (r, c) for r in range(h) for c in range(w) if (r - start[0]) ** 2 + (c - start[1]) ** 2 <= 4
@@ -246,6 +246,76 @@ def test_grasp_ranking_keeps_mask_and_penalises_angle() -> None:
     assert ranking.best == 0
     empty = okrobot_grasp_ranking(GraspCandidates.empty(), target, CAM_POSE, CAMERA)
     assert empty.best is None
+
+
+def test_grasp_ranking_score_guard_and_last_try_crop() -> None:
+    rng = np.random.default_rng(1)
+    target = np.array([1.0, 0.0, 0.0]) + rng.uniform(-0.03, 0.03, size=(300, 3))
+    rows = [
+        grasp([1.0, 0.0, 0.0], [0, 0, -1], 0.6),  # top-down, rescored to 0.6 - 0.61 < 0
+        grasp([1.0, 0.0, 0.0], [0, 0, -1], 0.09),  # top-down below the guard: keeps 0.09
+        grasp([1.0, 0.5, 0.0], [1, 0, 0], 1.0),  # centre off the target mask
+    ]
+    cands = GraspCandidates(
+        np.array([r[2] for r in rows]),
+        np.full(3, 0.05),
+        np.full(3, 0.02),
+        np.full(3, 0.02),
+        np.stack([r[0] for r in rows]),
+        np.stack([r[1] for r in rows]),
+    )
+    ranking = okrobot_grasp_ranking(cands, target, CAM_POSE, CAMERA)
+    assert ranking.scores[:2] == pytest.approx([0.6 - 0.1 * (math.pi / 2) ** 4, 0.09])
+    assert ranking.order.tolist() == [1, 0]  # the guarded low score now ranks first
+    unguarded = okrobot_grasp_ranking(cands, target, CAM_POSE, CAMERA, rescore_min_score=0.0)
+    assert unguarded.order.tolist() == [0, 1]
+    # the last try (crop_flag): no mask filter, no penalty, raw scores
+    crop = okrobot_grasp_ranking(cands, target, CAM_POSE, CAMERA, crop=True)
+    assert crop.order.tolist() == [2, 0, 1]
+    assert crop.scores.tolist() == [0.6, 0.09, 1.0]
+
+
+def test_inflation_from_the_footprint_and_the_clearance_window() -> None:
+    from anchor.baselines.okrobot import clearance_window_for, inflation_cells_for
+    from anchor.robots.go2_arx import constants
+
+    # OK-Robot's Stretch: occ_avoid_radius 0.2 m -> 2 cells, s3 over the 3 x 3 square
+    assert inflation_cells_for(0.2, 0.1) == 2
+    assert clearance_window_for(0.2, 0.1) == 1
+    # the Go2's bounding circle (FACTS section 2): 4 cells; 0.3 m is then kept by the inflation
+    radius = constants.Go2Constants().footprint_radius_m
+    assert radius == pytest.approx(0.40)
+    assert inflation_cells_for(radius, 0.1) == 4
+    assert clearance_window_for(radius, 0.1) == 0
+    assert inflation_cells_for(0.41, 0.1) == 5
+    with pytest.raises(AnchorValueError, match="inflation radius"):
+        inflation_cells_for(-0.1, 0.1)
+
+
+def test_view_schedule_is_okrobots_sequence_of_tilts_and_base_shifts() -> None:
+    from anchor.baselines.okrobot import OKRobotConfig, view_schedule
+
+    views = [(v.base_offset_m, v.tilt_rad) for v in view_schedule(OKRobotConfig())]
+    assert np.array(views) == pytest.approx(
+        np.array(
+            [
+                (0.0, 0.0),
+                (0.0, -0.1),
+                (0.0, 0.1),
+                (0.1, 0.0),
+                (0.1, -0.1),
+                (0.1, 0.1),
+                (-0.1, 0.0),
+                (-0.1, -0.1),
+                (-0.1, 0.1),
+                (0.0, 0.0),
+            ]
+        )
+    )
+    # with the centring image, OK-Robot's 11 images per step
+    assert len(views) + 1 == OKRobotConfig().max_tries
+    with pytest.raises(AnchorValueError, match="max_tries"):
+        OKRobotConfig(max_tries=1)
 
 
 def test_place_point_uses_near_half_top() -> None:
@@ -367,25 +437,10 @@ def test_look_candidates_reach_a_floor_receptacle() -> None:
         assert feasible(raised)
 
 
-def test_okrobot_memory_outlives_tracks_and_keeps_the_hand_empty_view(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_okrobot_world_grounds_objects_as_the_agent_does() -> None:
     from anchor.baselines.okrobot import OKRobotWorld
     from anchor.primitives.context import WorldModel
 
-    first, second = object(), object()
-    tracked: dict[str, object] = {"bowl": first}
-    monkeypatch.setattr(
-        WorldModel, "anchor_of", lambda self, name, *, stable_only=False: tracked.get(name)
-    )
-    world = OKRobotWorld.__new__(OKRobotWorld)  # only the memory is exercised here
-    world.memory, world.hand_empty_views, world.held = {}, {}, None
-    assert world.anchor_of("bowl") is first
-    tracked.clear()  # the tracker expired the track: OK-Robot's memory still has it
-    assert world.anchor_of("bowl") is first
-    assert world.anchor_of("bowl", stable_only=True) is None
-    assert world.anchor_of("mug") is None
-    world.held = "orange"  # seen again while carrying: the current view, the empty-hand one kept
-    tracked["bowl"] = second
-    assert world.anchor_of("bowl") is second
-    assert world.hand_empty_views["bowl"] is first
+    # the same memory as ANCHOR: no grounding of its own, only the obstacle map on top
+    assert OKRobotWorld.anchor_of is WorldModel.anchor_of
+    assert OKRobotWorld.target_xyz is WorldModel.target_xyz
