@@ -124,21 +124,26 @@ def _aim(world: WorldModel, centre: FloatArray, tilt_rad: float) -> FloatArray:
     return np.asarray(centre + np.array([0.0, 0.0, r * math.tan(tilt_rad)]), dtype=np.float64)
 
 
+def _standable(world: WorldModel, goal: Pose2, config: OKRobotConfig) -> bool:
+    """Whether ``goal``'s cell is free in OK-Robot's inflated navigation map (or there is none)."""
+    cells = navigation_array(world, world.robot.pose(), config)
+    if cells is None:
+        return True
+    radius = inflation_radius(world, config)
+    blocked = blocked_cells(cells, inflation_cells_for(radius, cells.resolution_m))
+    row, col = (math.floor(v + 0.5) for v in cells.cell_of(goal.xy))
+    h, w = cells.shape
+    return 0 <= row < h and 0 <= col < w and not bool(blocked[row, col])
+
+
 def _move_base(
     world: WorldModel, goal: Pose2, config: OKRobotConfig, action: str
 ) -> tuple[PrimitiveResult | None, str]:
     """Stow the arm and step the base to ``goal``; ``(failure or None, what happened)``."""
-    here = world.robot.pose()
-    if here.distance_to(goal) < 0.01:
+    if world.robot.pose().distance_to(goal) < 0.01:
         return None, "in place"
-    cells = navigation_array(world, here, config)
-    if cells is not None:
-        radius = inflation_radius(world, config)
-        blocked = blocked_cells(cells, inflation_cells_for(radius, cells.resolution_m))
-        row, col = (math.floor(v + 0.5) for v in cells.cell_of(goal.xy))
-        h, w = cells.shape
-        if not (0 <= row < h and 0 <= col < w) or bool(blocked[row, col]):
-            return None, "blocked"
+    if not _standable(world, goal, config):
+        return None, "blocked"
     world.robot.home(timeout_s=world.config.arm_timeout_s)
     result = world.robot.navigate_to(goal, timeout_s=world.config.nav_timeout_s)
     if not result.ok:
@@ -208,8 +213,10 @@ def manipulation_tries(
             )
             here = world.robot.pose()
             origin_xy = here.xy + lateral * _left(here)
-            origin = Pose2(float(origin_xy[0]), float(origin_xy[1]), here.theta)
-            entry["centre_shift_m"] = lateral
+            centred = Pose2(float(origin_xy[0]), float(origin_xy[1]), here.theta)
+            # a centred pose the inflated map blocks is not taken: the tries start from here
+            origin = centred if _standable(world, centred, config) else here
+            entry["centre_shift_m"] = lateral if origin is centred else 0.0
             out.log.append(entry)
             continue
         result = attempt(anchor, out.images == config.max_tries)
