@@ -35,6 +35,7 @@ nav:
   - Configuration reference: configuration.md
   - Simulator backends: simulator.md
   - Benchmarks: benchmarks.md
+  - The OK-Robot* baseline: okrobot.md
   - Limitations: limitations.md
   - API reference:
       - Geometry and errors: api/core.md
