@@ -129,6 +129,14 @@ class _Probe:
 
         if self.scenario.room_of(pose.xy) is None:
             return False
+        # clear of objects standing on the floor (a box, a basket) at every heading: the body's
+        # corners reach 0.414 m from its centre; 5 cm to spare
+        reach = float(np.hypot(*(0.5 * BODY_SIZE_M[:2] + np.abs(BODY_OFFSET_M[:2]))))
+        for obj in (*self.scenario.objects, *self.scenario.containers):
+            if obj.support is None:
+                gap = float(np.hypot(*(obj.position[:2] - pose.xy)))
+                if gap < reach + 0.5 * float(max(obj.size[:2])) + 0.05:
+                    return False
         # free at every 5 degrees of heading: the robot can turn in place where it starts (the
         # body's far corners move 3.6 cm between two checked headings; eight headings, 45 deg
         # apart, let a turn from a start close to furniture sweep a corner into it)
