@@ -200,7 +200,8 @@ def test_base_alignment_ablation_uses_the_naive_endpoint():
 
 def test_raising_adapter_becomes_a_typed_failure_and_is_recovered():
     s = room()
-    s.arm.move.extend([RuntimeError("CAN frame lost")])
+    # one more than the guard's transient retries: the error reaches the primitive
+    s.arm.move.extend([RuntimeError("CAN frame lost")] * (AdapterTimeouts().retries + 1))
     result = agent_for(s).run("put the orange in the bowl")
     failures = [r.failure for r in result.trace if r.failure is not None]
     assert failures[0].kind is FailureKind.ADAPTER_ERROR and "CAN frame lost" in failures[0].message
@@ -209,15 +210,19 @@ def test_raising_adapter_becomes_a_typed_failure_and_is_recovered():
 
 def test_hanging_adapter_times_out_into_a_typed_failure():
     s = room()
-    hang = Hang(60.0)
+    hang = Hang(60.0, stoppable=True)
     s.arm.move.extend([hang])
-    timeouts = AdapterTimeouts(query_s=1.0, observe_s=1.0, propose_s=1.0, motion_grace_s=0.2)
+    timeouts = AdapterTimeouts(
+        query_s=1.0, observe_s=1.0, propose_s=1.0, motion_grace_s=0.2, retries=0
+    )
     cfg = dict(adapter_timeouts=timeouts, primitives=PrimitiveConfig(arm_timeout_s=0.2))
     t0 = time.monotonic()
     result = agent_for(s, **cfg).run("put the orange in the bowl")
     hang.release()
     failures = [r.failure for r in result.trace if r.failure is not None]
     assert failures[0].kind is FailureKind.TIMEOUT
+    assert "arm.stop() commanded" in failures[0].message
+    assert ("stop", None) in s.arm.calls and hang.stopped
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
     assert time.monotonic() - t0 < 20.0
 
@@ -366,7 +371,9 @@ def test_coordination_failure_is_re_aligned_locally_then_retried():
 
 def test_flaky_perception_is_retried_and_noted_in_the_trace():
     s = room()
-    s.perception.frames.extend([RuntimeError("USB hiccup")])
+    # the guard retries a transient fault; one more than its retries reaches the agent, whose
+    # observation retry notes it
+    s.perception.frames.extend([RuntimeError("USB hiccup")] * (AdapterTimeouts().retries + 1))
     result = agent_for(s).run("put the orange in the bowl")
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
     assert "USB hiccup" in result.trace[0].note

@@ -84,7 +84,7 @@ def test_guard_wraps_raise_and_hang():
     h = Hang(30.0)
     s.base.navigate.extend([RuntimeError("CAN bus down"), h])
     s.perception.frames.extend([h])
-    g = GuardedRobot(s.robot(), AdapterTimeouts(motion_grace_s=0.1))
+    g = GuardedRobot(s.robot(), AdapterTimeouts(motion_grace_s=0.1, stop_grace_s=0.1, retries=0))
     with pytest.raises(AnchorAdapterError, match="CAN bus down"):
         g.navigate_to(Pose2(1, 0, 0), timeout_s=0.1)
     t0 = time.monotonic()
@@ -109,7 +109,7 @@ def test_inline_adapters_run_in_the_calling_thread_and_keep_the_wrapping():
     robot.base.pose = spy  # type: ignore[method-assign]
     GuardedRobot(robot).pose()
     mark_inline(robot.base)
-    g = GuardedRobot(robot)
+    g = GuardedRobot(robot, AdapterTimeouts(retries=0))
     g.pose()
     assert seen[0].startswith("anchor-guard") and seen[1] == threading.current_thread().name
     # still wrapped: a raising inline adapter gives AnchorAdapterError, a wrong type too

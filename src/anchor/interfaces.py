@@ -50,7 +50,12 @@ class BaseController(abc.ABC):
 
     @abc.abstractmethod
     def stop(self) -> None:
-        """Stop the base immediately (zero velocity)."""
+        """Stop the base immediately (zero velocity); end a running ``navigate_to``.
+
+        anchor calls it from another thread when ``navigate_to`` misses its host timeout, while
+        that call may still be running: it must return promptly and make the call end
+        (``MotionStatus.ABORTED``).
+        """
 
 
 class ArmController(abc.ABC):
@@ -80,6 +85,17 @@ class ArmController(abc.ABC):
     @abc.abstractmethod
     def gripper(self) -> GripperReading:
         """The gripper's current state, without commanding it."""
+
+    def stop(self) -> None:
+        """Halt the arm where it is now (hold the measured joints); end a running ``move_to``.
+
+        anchor calls it from another thread when a motion misses its host timeout, while the
+        motion call may still be running: it must return promptly and make that call end
+        (``MotionStatus.ABORTED``). The default does nothing, so adapters written before it
+        existed keep working; an adapter whose motions can outlive the host timeout should
+        override it (the guard's timeout message says when it was left at the default).
+        """
+        return None
 
 
 class Perception(abc.ABC):

@@ -62,6 +62,7 @@ __all__ = [
     "AUTO",
     "EMPTY",
     "MISS",
+    "STOPPED",
     "Hang",
     "OutcomeQueue",
     "ScriptExhaustedError",
@@ -99,10 +100,20 @@ class ScriptExhaustedError(AnchorValueError):
 
 
 class Hang:
-    """Outcome: the call blocks until :meth:`release` or for ``seconds``, then continues."""
+    """Outcome: the call blocks until :meth:`release` or for ``seconds``, then continues.
 
-    def __init__(self, seconds: float = 3600.0) -> None:
+    Args:
+        seconds: Longest block [s].
+        stoppable: Whether the double's ``stop()`` ends the block (a controller that still
+            honours stop: the motion then returns ``ABORTED`` without moving); ``False`` is a
+            dead controller that ignores it.
+    """
+
+    def __init__(self, seconds: float = 3600.0, *, stoppable: bool = False) -> None:
         self.seconds = float(seconds)
+        self.stoppable = bool(stoppable)
+        self.stopped = False
+        """Whether a ``stop()`` ended the block."""
         self._event = threading.Event()
 
     def wait(self) -> None:
@@ -112,6 +123,16 @@ class Hang:
     def release(self) -> None:
         """Unblock every call waiting on this hang."""
         self._event.set()
+
+    def stop(self) -> None:
+        """The double's ``stop()`` was commanded: unblock if :attr:`stoppable`."""
+        if self.stoppable:
+            self.stopped = True
+            self._event.set()
+
+
+STOPPED: Any = _Token("STOPPED")
+"""What :meth:`OutcomeQueue.next` returns when a stoppable :class:`Hang` was ended by stop."""
 
 
 _NOTHING: Any = _Token("NOTHING")
@@ -134,6 +155,7 @@ class OutcomeQueue(Generic[T]):
         self.name = name
         self.consumed = 0
         self._lock = threading.Lock()
+        self._waiting: Hang | None = None
 
     def extend(self, outcomes: Iterable[Any]) -> None:
         """Append outcomes."""
@@ -143,8 +165,16 @@ class OutcomeQueue(Generic[T]):
     def __len__(self) -> int:
         return len(self._items)
 
+    def interrupt(self) -> None:
+        """Pass a ``stop()`` to the :class:`Hang` a call is blocked on (if any)."""
+        hang = self._waiting
+        if hang is not None:
+            hang.stop()
+
     def next(self) -> Any:
         """The next outcome: raises scripted exceptions, blocks on hangs.
+
+        Returns :data:`STOPPED` when the call blocked on a stoppable hang that a stop ended.
 
         Raises:
             ScriptExhaustedError: Empty queue and no ``eventually``.
@@ -162,7 +192,11 @@ class OutcomeQueue(Generic[T]):
                         "add outcomes or pass eventually="
                     )
             if isinstance(item, Hang):
+                self._waiting = item
                 item.wait()
+                self._waiting = None
+                if item.stopped:
+                    return STOPPED
                 continue
             if isinstance(item, BaseException):
                 raise item
@@ -505,6 +539,8 @@ class ScriptedBase(BaseController):
         outcome = self.navigate.next()
         scene = self.scene
         start = scene.base_pose
+        if outcome is STOPPED:
+            return MotionResult(MotionStatus.ABORTED, "stopped by stop()")
         target = goal if outcome is AUTO else outcome if isinstance(outcome, Pose2) else None
         if target is not None:
             legs = (start, *via, target)
@@ -521,8 +557,9 @@ class ScriptedBase(BaseController):
         return result
 
     def stop(self) -> None:
-        """Record a stop."""
+        """Record a stop; it ends a stoppable :class:`Hang` a ``navigate_to`` is blocked on."""
         self.calls.append(("stop", None))
+        self.navigate.interrupt()
 
 
 class ScriptedArm(ArmController):
@@ -549,6 +586,8 @@ class ScriptedArm(ArmController):
         """Move the TCP per the script."""
         self.calls.append(("move_to", T_armbase_ee))
         outcome = self.move.next()
+        if outcome is STOPPED:
+            return MotionResult(MotionStatus.ABORTED, "stopped by stop()")
         scene = self.scene
         scene.time += 1.5
         if outcome is AUTO:
@@ -619,6 +658,11 @@ class ScriptedArm(ArmController):
                 self._reading = GripperReading(0.0, 0.05, True)
         scene._tick("close_gripper")
         return self._reading
+
+    def stop(self) -> None:
+        """Record a stop; it ends a stoppable :class:`Hang` a ``move_to`` is blocked on."""
+        self.calls.append(("stop", None))
+        self.move.interrupt()
 
     def gripper(self) -> GripperReading:
         """The gripper state (empty after a slip)."""

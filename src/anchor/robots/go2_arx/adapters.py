@@ -23,6 +23,7 @@ from __future__ import annotations
 import abc
 import contextlib
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -130,6 +131,7 @@ class Go2BaseController(BaseController):
         self.transport = transport
         self.clock = clock
         self.config = config or BaseControllerConfig()
+        self._halt = threading.Event()
 
     def _state(self) -> BaseState:
         return self.transport.state()
@@ -143,7 +145,8 @@ class Go2BaseController(BaseController):
         return Pose2(s.x, s.y, s.yaw)
 
     def stop(self) -> None:
-        """Zero velocity."""
+        """Zero velocity; a running ``navigate_to`` returns ``ABORTED`` at its next control step."""
+        self._halt.set()
         try:
             self.transport.stop()
         except Exception as exc:
@@ -158,6 +161,7 @@ class Go2BaseController(BaseController):
         _positive("timeout_s", timeout_s)
         cfg = self.config
         waypoints = [*via, goal]
+        self._halt.clear()
         try:
             return self._follow(waypoints, timeout_s, cfg)
         except Exception as exc:  # the SDK's errors become results
@@ -177,6 +181,9 @@ class Go2BaseController(BaseController):
         commanded = False
         while True:
             now = self.clock.now()
+            if self._halt.is_set():
+                self.transport.stop()
+                return MotionResult(MotionStatus.ABORTED, "stopped by stop()", now - t0, travelled)
             if s.fault and commanded:
                 self.transport.stop()
                 status = MotionStatus.COLLISION if "collision" in s.fault else MotionStatus.ERROR
@@ -293,6 +300,7 @@ class ArxArmController(ArmController):
         self.clock = clock
         self.config = config or ArmControllerConfig()
         self._closed = False
+        self._halt = threading.Event()
 
     def joint_positions(self) -> FloatArray:
         """The measured joint angles ``(nq,)`` [rad]."""
@@ -310,6 +318,7 @@ class ArxArmController(ArmController):
         if not isinstance(T_armbase_ee, Pose3):
             raise AnchorTypeError(f"move_to expects a Pose3, got {type(T_armbase_ee).__name__}")
         _positive("timeout_s", timeout_s)
+        self._halt.clear()
         try:
             q0 = np.array(self.transport.joint_state().q)
         except Exception as exc:
@@ -331,6 +340,7 @@ class ArxArmController(ArmController):
     def home(self, *, timeout_s: float = 10.0) -> MotionResult:
         """Move to the stowed configuration ``kinematics.home_q``."""
         _positive("timeout_s", timeout_s)
+        self._halt.clear()
         try:
             q0 = np.array(self.transport.joint_state().q)
         except Exception as exc:
@@ -345,6 +355,8 @@ class ArxArmController(ArmController):
         n = max(1, math.ceil(span / (cfg.max_joint_speed_rps * cfg.control_period_s)))
         try:
             for i in range(1, n + 1):
+                if self._halt.is_set():
+                    return self._halted(t0)
                 self.transport.command_joints(q0 + (q1 - q0) * (i / n))
                 self.clock.sleep(cfg.control_period_s)
                 js = self.transport.joint_state()
@@ -372,6 +384,8 @@ class ArxArmController(ArmController):
                         self.clock.now() - t0,
                         float(np.linalg.norm(p1 - p0)),
                     )
+                if self._halt.is_set():
+                    return self._halted(t0)
                 if js.fault or self.clock.now() > deadline:
                     status = (
                         MotionStatus.COLLISION if "collision" in js.fault else MotionStatus.TIMEOUT
@@ -386,6 +400,21 @@ class ArxArmController(ArmController):
             return MotionResult(
                 MotionStatus.ERROR, f"arm transport error: {exc}", self.clock.now() - t0
             )
+
+    def _halted(self, t0: float) -> MotionResult:
+        return MotionResult(MotionStatus.ABORTED, "stopped by stop()", self.clock.now() - t0)
+
+    def stop(self) -> None:
+        """Hold the measured joints (command them as the target).
+
+        A running motion returns ``ABORTED`` at its next control step.
+        """
+        self._halt.set()
+        try:
+            q = np.array(self.transport.joint_state().q)
+            self.transport.command_joints(q)
+        except Exception as exc:
+            raise AnchorAdapterError(f"ARX transport failed to stop the arm: {exc}") from exc
 
     def _reading(self) -> GripperReading:
         try:
