@@ -2,6 +2,8 @@
 
 * :mod:`anchor.testing.scripted`: scripted doubles of every interface (queues of outcomes, in the
   style of py_trees' ``StatusQueue``) and the small kinematic :class:`ScriptedScene` they share.
+* :mod:`anchor.testing.faults`: :class:`FaultInjector` wraps any robot so its adapter calls
+  raise, hang or return corrupted readings at seeded per-method rates.
 * :mod:`anchor.testing.planner`: :class:`BreadthFirstPlanner`, an exact in-process planner for
   the fixed domain (fast, dependency-free; for tests and property checks).
 * :mod:`anchor.testing.checks`: :func:`run_conformance` checks adapters against the contracts of
@@ -12,10 +14,15 @@
 from anchor.testing.checks import ConformanceCheck as ConformanceCheck
 from anchor.testing.checks import ConformanceReport as ConformanceReport
 from anchor.testing.checks import run_conformance as run_conformance
+from anchor.testing.faults import FaultInjector as FaultInjector
+from anchor.testing.faults import FaultKind as FaultKind
+from anchor.testing.faults import InjectedFaultError as InjectedFaultError
+from anchor.testing.faults import InjectedFaultRecord as InjectedFaultRecord
 from anchor.testing.planner import BreadthFirstPlanner as BreadthFirstPlanner
 from anchor.testing.scripted import AUTO as AUTO
 from anchor.testing.scripted import EMPTY as EMPTY
 from anchor.testing.scripted import MISS as MISS
+from anchor.testing.scripted import STOPPED as STOPPED
 from anchor.testing.scripted import Hang as Hang
 from anchor.testing.scripted import OutcomeQueue as OutcomeQueue
 from anchor.testing.scripted import ScriptedArm as ScriptedArm
@@ -32,10 +39,15 @@ __all__ = [
     "AUTO",
     "EMPTY",
     "MISS",
+    "STOPPED",
     "BreadthFirstPlanner",
     "ConformanceCheck",
     "ConformanceReport",
+    "FaultInjector",
+    "FaultKind",
     "Hang",
+    "InjectedFaultError",
+    "InjectedFaultRecord",
     "OutcomeQueue",
     "ScriptExhaustedError",
     "ScriptedArm",
