@@ -36,7 +36,7 @@ from anchor.alignment.refine import BasePoseRefiner, RefinerConfig
 from anchor.errors import AnchorError, AnchorTypeError, AnchorValueError
 from anchor.geometry import Pose3, points_in_box
 from anchor.interfaces import Robot
-from anchor.planning.planner import PlannedAction, Planner
+from anchor.planning.planner import PlannedAction, Planner, PlanResult, PlanStatus
 from anchor.planning.receding import (
     ActionExecutor,
     ActionOutcome,
@@ -125,6 +125,10 @@ class AgentConfig:
     """Seed of every stochastic step (the refiner's swarms)."""
     observe_retries: int = 1
     """Extra attempts at the cycle's observation when the perception adapter fails."""
+    unsolvable_reobservations: int = 2
+    """Re-observations per episode when the planner proves S_t unsolvable right after a cycle
+    whose S_t it solved (the contradiction is taken for a corrupted reading; the next cycle
+    observes afresh, and an S_t still unsolvable then ends the episode)."""
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     """Settings of the four primitives."""
     adapter_timeouts: AdapterTimeouts = field(default_factory=AdapterTimeouts)
@@ -135,7 +139,13 @@ class AgentConfig:
     """IK-check grasp and drop poses with the URDF's arm model when it loads (else the shell)."""
 
     def __post_init__(self) -> None:
-        for name in ("max_cycles", "retry_budget", "max_l2_replans", "observe_retries"):
+        for name in (
+            "max_cycles",
+            "retry_budget",
+            "max_l2_replans",
+            "observe_retries",
+            "unsolvable_reobservations",
+        ):
             value = getattr(self, name)
             low = 1 if name == "max_cycles" else 0
             if not isinstance(value, int) or value < low:
@@ -484,6 +494,50 @@ class _Episode(ActionExecutor, RecoveryHook):
                 [*info.notes, *([rec.plan_result.message] if rec.plan_result is not None else [])]
             ).strip("; "),
         )
+
+
+class _ReobservingPlanner(Planner):
+    """The agent's planner as the driver sees it: a contradicting unsolvable S_t is re-observed.
+
+    When the inner planner proves S_t unsolvable although it solved the S_t of an earlier cycle,
+    one of the two states is wrong: the world did not become impossible in one action, a reading
+    did (a corrupted observation the guards did not catch). The result is then an ``ERROR``
+    (the driver's transient planner failure: it observes again next cycle) naming the atoms that
+    changed, at most once in a row and ``budget`` times per episode; an S_t still unsolvable after
+    the re-observation is reported as it is.
+    """
+
+    def __init__(self, inner: Planner, budget: int) -> None:
+        super().__init__(cache_size=0, validate=False)
+        self.inner = inner
+        self.left = budget
+        self._solved: frozenset[Atom] | None = None
+        self._reobserved = False
+
+    def plan(self, spec: TaskSpec, state: SymbolicState) -> PlanResult:
+        result = self.inner.plan(spec, state)
+        if result.status is not PlanStatus.UNSOLVABLE:
+            if result.status is PlanStatus.SOLVED:
+                self._solved, self._reobserved = frozenset(state.atoms), False
+            return result
+        before = self._solved
+        if before is None or self._reobserved or self.left <= 0:
+            return result
+        self.left -= 1
+        self._reobserved = True
+        gained = sorted(str(a) for a in state.atoms - before)
+        lost = sorted(str(a) for a in before - state.atoms)
+        return dataclasses.replace(
+            result,
+            status=PlanStatus.ERROR,
+            message=(
+                f"S_t proved unsolvable ({result.message}) after a solvable S_t "
+                f"(gained {gained}, lost {lost}): re-observing before ending the episode"
+            ),
+        )
+
+    def _solve(self, problem: Any) -> Any:  # pragma: no cover - plan() never calls it
+        raise AnchorValueError("_ReobservingPlanner delegates plan() and never solves itself")
 
 
 def _aligned_is_near(state: SymbolicState) -> SymbolicState:
@@ -866,7 +920,7 @@ class AnchorAgent:
             records.append(glue.record(rec, time.monotonic() - start))
 
         driver = RecedingHorizonDriver(
-            self.planner,
+            _ReobservingPlanner(self.planner, self.config.unsolvable_reobservations),
             glue.state,
             glue,
             recovery=glue,
