@@ -324,3 +324,40 @@ def test_arx5_transport_against_fakes():
         t.command_joints(np.zeros(5))
     t.home()
     assert ctrl.homed
+
+
+def test_base_stop_ends_a_running_navigation_as_aborted():
+    base = KinematicBase()
+    sleeps = []
+
+    def step(dt):
+        base.step(dt)
+        sleeps.append(dt)
+        if len(sleeps) == 5:
+            ctrl.stop()  # what the guard does from its thread when the call times out
+
+    ctrl = Go2BaseController(base, FakeClock(step))
+    result = ctrl.navigate_to(Pose2(5.0, 0.0, 0.0), timeout_s=60.0)
+    assert result.status is MotionStatus.ABORTED
+    assert len(sleeps) == 5 and base.v == (0.0, 0.0, 0.0) and 0.0 < base.x < 1.0
+    # the stop does not outlive the call: the next navigation runs to its goal
+    assert ctrl.navigate_to(Pose2(0.5, 0.0, 0.0), timeout_s=60.0).ok
+
+
+def test_arm_stop_holds_the_measured_joints_and_ends_the_motion(arm_model):
+    arm = FakeArm(arm_model)
+    sleeps = []
+
+    def step(dt):
+        arm.step(dt)
+        sleeps.append(dt)
+        if len(sleeps) == 2:
+            ctrl.stop()
+
+    ctrl = ArxArmController(arm, arm_model, FakeClock(step))
+    target = Pose3.from_rpy(0.0, 0.3, 0.0, (0.4, 0.0, 0.3))
+    result = ctrl.move_to(target, timeout_s=30.0)
+    assert result.status is MotionStatus.ABORTED
+    np.testing.assert_allclose(arm.cmd, arm.q)  # holds where it is
+    assert len(sleeps) == 2
+    assert ctrl.move_to(target, timeout_s=30.0).ok
