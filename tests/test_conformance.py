@@ -130,3 +130,24 @@ def test_simulator_adapters_conform():
     world = sim.HouseholdSim(sim.load_scenario("lab"), seed=0)
     report = run_conformance(world.robot(), queries=("apple", "bowl"))
     assert report.passed, report.summary()
+
+
+def test_an_arm_stop_that_outlives_its_motion_fails_its_check():
+    from anchor.types import MotionResult, MotionStatus
+
+    s = ScriptedScene()
+
+    class StickyStop(type(s.arm)):
+        halted = False
+
+        def stop(self):
+            self.halted = True  # never cleared: every later motion is aborted
+
+        def home(self, *, timeout_s=10.0):
+            if self.halted:
+                return MotionResult(MotionStatus.ABORTED, "halted")
+            return super().home(timeout_s=timeout_s)
+
+    report = run_conformance({"arm": StickyStop(s)}, timeout_s=0.5)
+    assert "arm.stop" in {c.name for c in report.failures}
+    assert "arm.stop" not in {c.name for c in run_conformance({"arm": s.arm}).failures}

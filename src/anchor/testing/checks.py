@@ -39,7 +39,14 @@ from anchor.interfaces import (
 )
 from anchor.primitives.guard import call_with_timeout
 from anchor.reachability.shell import DualEllipsoidShell
-from anchor.types import GraspCandidates, GripperReading, MotionResult, Observation, RobotModel
+from anchor.types import (
+    GraspCandidates,
+    GripperReading,
+    MotionResult,
+    MotionStatus,
+    Observation,
+    RobotModel,
+)
 
 __all__ = ["CHECKS", "ConformanceCheck", "ConformanceReport", "run_conformance"]
 
@@ -192,6 +199,18 @@ def _arm_home(a: _Adapters) -> str:
     return f"home() -> {result.status.value}"
 
 
+def _arm_stop(a: _Adapters) -> str:
+    assert a.arm is not None
+    a.call(a.arm.stop)
+    result = a.call(a.arm.home, timeout_s=min(10.0, a.timeout_s))
+    _expect(
+        result.status is not MotionStatus.ABORTED,
+        "home() after stop() was ABORTED: a stop must end the running motion, not later ones",
+    )
+    default = type(a.arm).stop is ArmController.stop
+    return "stop() returned" + (" (the interface's no-op default)" if default else "")
+
+
 def _arm_unreachable(a: _Adapters) -> str:
     assert a.arm is not None
     far = Pose3.from_translation((10.0, 0.0, 0.0))
@@ -296,6 +315,7 @@ CHECKS: tuple[tuple[str, str, Callable[[_Adapters], str]], ...] = (
     ("arm.gripper", "arm", _arm_gripper),
     ("arm.open_close", "arm", _arm_open_close),
     ("arm.home", "arm", _arm_home),
+    ("arm.stop", "arm", _arm_stop),
     ("arm.unreachable_is_a_status", "arm", _arm_unreachable),
     ("perception.observe_types", "perception", _perception_types),
     ("perception.labels_subset", "perception", _perception_labels),
