@@ -32,6 +32,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import dataclasses
 import json
 import statistics
 import subprocess
@@ -60,7 +61,9 @@ HANG_S = 4 * HOST_S
 """An injected hang blocks its worker this long [s] (a hung motion: until stopped)."""
 
 
-def run_one(method: str, scenario_name: str, level: int, seed: int, rate: float) -> dict[str, Any]:
+def run_one(
+    method: str, scenario_name: str, level: int, seed: int, rate: float, retries: int = 2
+) -> dict[str, Any]:
     """One episode of ``method`` with ``rate`` of its adapter calls faulty."""
     scenario = load_scenario(scenario_name)
     setup = episode(scenario, level, seed)
@@ -68,7 +71,8 @@ def run_one(method: str, scenario_name: str, level: int, seed: int, rate: float)
     injector = FaultInjector(sim.robot(), rate, seed=seed, hang_s=HANG_S)
     robot = injector.robot()
     graphs = scene_graph_factory(setup.scenario)
-    config = AgentConfig(seed=seed, adapter_timeouts=TIMEOUTS)
+    timeouts = dataclasses.replace(TIMEOUTS, retries=retries)
+    config = AgentConfig(seed=seed, adapter_timeouts=timeouts)
     t0 = time.perf_counter()
     clean, status, claimed, note = True, "", False, ""
     try:
@@ -205,6 +209,9 @@ def main() -> None:
     parser.add_argument("--level", type=int, default=2)
     parser.add_argument("--seed-base", type=int, default=7000)
     parser.add_argument("--methods", default="anchor", help="anchor and/or okrobot")
+    parser.add_argument(
+        "--retries", type=int, default=2, help="AdapterTimeouts.retries (0: no transient retry)"
+    )
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reliability"))
     args = parser.parse_args()
     rates = [float(r) / 100.0 for r in args.rates.split(",")]
@@ -218,7 +225,7 @@ def main() -> None:
         for rate in rates:
             for scenario in SCENARIOS:
                 for seed in seeds:
-                    row = run_one(method, scenario, args.level, seed, rate)
+                    row = run_one(method, scenario, args.level, seed, rate, args.retries)
                     rows.append(row)
                     print(
                         f"{method} {rate * 100:g}% {scenario} seed {seed}: "
@@ -231,13 +238,18 @@ def main() -> None:
     table = summarise(rows, methods, rates)
     try:
         commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
+        commit = os.environ.get("ANCHOR_COMMIT", "unknown")
     header = (
         f"Reliability: level {args.level}, scenarios {', '.join(SCENARIOS)}, seeds "
-        f"{seeds.start}-{seeds.stop - 1} (test set), commit {commit}, "
+        f"{seeds.start}-{seeds.stop - 1} (test set), adapter retries {args.retries}, "
+        f"commit {commit}, "
         f"{time.perf_counter() - start:.0f} s wall"
     )
     text = markdown(table, header)
