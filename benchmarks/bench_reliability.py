@@ -37,6 +37,7 @@ import json
 import statistics
 import subprocess
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -122,10 +123,17 @@ def run_one(
     }
 
 
-def summarise(rows: list[dict[str, Any]], methods: list[str], rates: list[float]) -> list[dict]:
+def summarise(
+    rows: list[dict[str, Any]],
+    methods: list[str],
+    rates: list[float],
+    baseline: Sequence[dict[str, Any]] = (),
+) -> list[dict]:
     table = []
     for method in methods:
-        base_rows = [r for r in rows if r["method"] == method and r["rate"] == 0.0]
+        base_rows = [r for r in rows if r["method"] == method and r["rate"] == 0.0] or [
+            r for r in baseline if r["method"] == method and r["rate"] == 0.0
+        ]
         base_sr = sum(r["success"] for r in base_rows) / max(1, len(base_rows))
         for rate in rates:
             sel = [r for r in rows if r["method"] == method and r["rate"] == rate]
@@ -212,11 +220,15 @@ def main() -> None:
     parser.add_argument(
         "--retries", type=int, default=2, help="AdapterTimeouts.retries (0: no transient retry)"
     )
+    parser.add_argument(
+        "--baseline-json",
+        type=Path,
+        default=None,
+        help="a report.json of the same seeds whose rate-0 episodes give SR(0) when --rates has no 0",
+    )
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/reliability"))
     args = parser.parse_args()
     rates = [float(r) / 100.0 for r in args.rates.split(",")]
-    if 0.0 not in rates:
-        rates.insert(0, 0.0)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     seeds = range(args.seed_base, args.seed_base + args.episodes)
     rows: list[dict[str, Any]] = []
@@ -235,7 +247,15 @@ def main() -> None:
                         f"{row['wall_s']:.1f} s {'' if row['clean'] else 'UNCLEAN'}",
                         flush=True,
                     )
-    table = summarise(rows, methods, rates)
+    baseline = []
+    if args.baseline_json is not None:
+        seen = {(r["method"], r["scenario"], r["seed"]) for r in rows}
+        baseline = [
+            r
+            for r in json.loads(args.baseline_json.read_text(encoding="utf-8"))["episodes"]
+            if (r["method"], r["scenario"], r["seed"]) in seen
+        ]
+    table = summarise(rows, methods, rates, baseline)
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"],
