@@ -331,3 +331,22 @@ def test_an_unsolvable_state_after_a_solvable_one_is_re_observed():
 
     state = SymbolicState(0.0, frozenset({Atom("found", ("orange",))}), {})
     assert planner.plan(SPEC, state).status is PlanStatus.UNSOLVABLE
+
+
+def test_a_corrupted_reading_never_reaches_the_world_model():
+    from anchor.predicates.evaluator import PredicateEvaluator
+    from anchor.primitives import WorldModel
+    from anchor.testing import scripted_shell
+
+    scene = ScriptedScene()
+    scene.add_object("orange", "orange", (1.0, 0.0, 0.45), (0.07, 0.07, 0.07))
+    injector = FaultInjector(scene.robot(), rates={"perception.observe": 1.0}, kinds=("corrupt",))
+    guard = GuardedRobot(injector.robot(), AdapterTimeouts(retries=1))
+    world = WorldModel(guard, SPEC, PredicateEvaluator(shell=scripted_shell()))
+    with pytest.raises(AnchorAdapterError, match="failed 2 attempts"):
+        world.perceive()
+    assert world.anchors is None and world.observations == 0 and not world.tracker.anchors()
+    # the same frames uncorrupted: the orange is found
+    injector.rates["perception.observe"] = 0.0
+    world.refresh(3)
+    assert world.holds("found", "orange")
