@@ -23,6 +23,7 @@ from anchor.testing import (
     FaultInjector,
     FaultKind,
     Hang,
+    InjectedFaultRecord,
     ScriptedScene,
 )
 from anchor.testing.scripted import ScriptedArm, ScriptedBase
@@ -265,6 +266,14 @@ def test_an_injected_hang_on_an_inline_adapter_runs_in_a_worker_and_is_stopped()
     assert seen == [threading.current_thread().name]
 
 
+# inline adapters have no wall-clock limit: only injected hangs wait these out (short, so the
+# episodes stay fast); the stop grace stays long enough for a stopped hang's worker to return
+EPISODE_TIMEOUTS = AdapterTimeouts(
+    query_s=0.1, observe_s=0.1, propose_s=0.1, motion_grace_s=0.1, motion_limit_s=0.1,
+    stop_grace_s=0.3, retries=2,
+)  # fmt: skip
+
+
 def room() -> ScriptedScene:
     s = ScriptedScene()
     for lo, hi in (
@@ -286,7 +295,7 @@ def test_episodes_with_faulty_adapters_end_with_a_result_and_a_complete_trace(se
     scene = room()
     mark_inline(scene.base, scene.arm, scene.perception, scene.grasps)
     injector = FaultInjector(scene.robot(), 0.08, seed=seed, hang_s=1.0)
-    timeouts = dataclasses.replace(FAST, motion_limit_s=0.2, retries=2)
+    timeouts = EPISODE_TIMEOUTS
     agent = AnchorAgent(
         injector.robot(),
         planner=BreadthFirstPlanner(),
@@ -350,3 +359,21 @@ def test_a_corrupted_reading_never_reaches_the_world_model():
     injector.rates["perception.observe"] = 0.0
     world.refresh(3)
     assert world.holds("found", "orange")
+
+
+def test_a_faulty_episode_on_inline_adapters_is_deterministic_per_seed():
+    def run() -> tuple[list[tuple[str, str, tuple[str, ...]]], list[InjectedFaultRecord]]:
+        scene = room()
+        mark_inline(scene.base, scene.arm, scene.perception, scene.grasps)
+        injector = FaultInjector(scene.robot(), 0.08, seed=5, hang_s=1.0)
+        timeouts = EPISODE_TIMEOUTS
+        agent = AnchorAgent(
+            injector.robot(),
+            planner=BreadthFirstPlanner(),
+            config=AgentConfig(adapter_timeouts=timeouts),
+        )
+        result = agent.run("put the orange in the bowl")
+        return [(r.action, r.outcome, r.atoms) for r in result.trace], injector.faults
+
+    first, second = run(), run()
+    assert first == second and any(f.kind is FaultKind.HANG for f in first[1])
