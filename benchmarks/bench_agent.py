@@ -5,7 +5,7 @@ Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_agent.py [--episodes 10] [-
 1. **Adapter guard**: ``call_with_timeout`` (a daemon worker thread per call, so a hanging adapter
    cannot block the loop) against calling the adapter directly, on a cheap adapter method
    (``ScriptedBase.pose``). Reports the median per call and the ratio.
-2. **Planner per cycle**: ``anchor.testing.BreadthFirstPlanner`` (in-process uniform-cost search
+2. **Planner per cycle**: ``anchor.planning.ReferencePlanner`` (in-process uniform-cost search
    over the fixed domain) against ``FastDownwardPlanner`` (the planner of record, LAMA 2011,
    ``anytime=False`` first plan, and the default anytime budget of 1 s), on the states an episode
    visits, with the plan cache disabled. Same plans' costs are checked equal.
@@ -27,11 +27,11 @@ import statistics
 import time
 
 from anchor.agent import AgentConfig, AnchorAgent
-from anchor.planning import TaskObject, TaskSpec
+from anchor.planning import ReferencePlanner, TaskObject, TaskSpec
 from anchor.planning.fast_downward import FastDownwardPlanner
 from anchor.predicates.state import Atom, SymbolicState
 from anchor.primitives.guard import call_with_timeout
-from anchor.testing import BreadthFirstPlanner, ScriptedScene
+from anchor.testing import ScriptedScene
 
 
 def room() -> ScriptedScene:
@@ -81,7 +81,7 @@ STATES = [
 
 def bench_planners(reps: int) -> None:
     planners = {
-        "bfs": BreadthFirstPlanner(cache_size=0),
+        "bfs": ReferencePlanner(cache_size=0),
         "fd-first": FastDownwardPlanner(anytime=False, cache_size=0, validate=False),
         "fd-anytime-1s": FastDownwardPlanner(cache_size=0, validate=False),
     }
@@ -107,7 +107,7 @@ def bench_planners(reps: int) -> None:
 
 def bench_episodes(episodes: int) -> None:
     for label, make in (
-        ("bfs", lambda: BreadthFirstPlanner()),
+        ("bfs", lambda: ReferencePlanner()),
         ("fd-first", lambda: FastDownwardPlanner(anytime=False)),
     ):
         per_cycle, phases = [], {"perceive_s": [], "plan_s": [], "execute_s": []}

@@ -22,12 +22,11 @@ import sys
 from pathlib import Path
 
 from anchor.agent import AgentConfig, AgentEvent, AnchorAgent, EpisodeResult
-from anchor.planning import FastDownwardPlanner, Planner
+from anchor.planning import FastDownwardPlanner, Planner, ReferencePlanner
 from anchor.predicates import Thresholds
 from anchor.sim import load_scenario
 from anchor.sim.command import scene_graph_factory
 from anchor.sim.levels import episode
-from anchor.testing import BreadthFirstPlanner
 from anchor.trace import metrics, read_jsonl, write_jsonl
 
 
@@ -48,7 +47,7 @@ def main(fast: bool = False, trace_path: str | Path = "05_trace.jsonl") -> Episo
     setup = episode(load_scenario("home_office"), level, 0, "orange", container_category="bowl")
     print(f"level {level}: {setup.instruction!r}, {len(setup.disturbances)} disturbance(s)")
     sim = setup.make_sim()
-    planner: Planner = BreadthFirstPlanner() if fast else FastDownwardPlanner(time_budget_s=1.0)
+    planner: Planner = ReferencePlanner() if fast else FastDownwardPlanner(time_budget_s=1.0)
     agent = AnchorAgent(
         sim.robot(),
         planner=planner,

@@ -6,9 +6,9 @@ from hypothesis import strategies as st
 
 from anchor.agent import AgentConfig, AgentEventKind, AnchorAgent, EpisodeStatus
 from anchor.geometry import Pose3
+from anchor.planning import ReferencePlanner
 from anchor.recovery import RecoveryLayer
 from anchor.testing import AUTO, EMPTY, MISS
-from anchor.testing.planner import BreadthFirstPlanner
 from anchor.trace import metrics
 from anchor.types import MotionStatus
 from test_agent_scenarios import room
@@ -51,7 +51,7 @@ def test_random_scripts(
     cfg = AgentConfig(retry_budget=n, max_cycles=max_cycles, hierarchical_recovery=hierarchical)
     agent = AnchorAgent(
         s.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=cfg,
         ik_check=s.ik_check,
         on_event=events.append,

@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 
 from anchor.agent import AgentConfig, AgentEventKind, AnchorAgent, EpisodeStatus
-from anchor.planning import TaskObject, TaskSpec
+from anchor.planning import ReferencePlanner, TaskObject, TaskSpec
 from anchor.predicates.state import Atom
 from anchor.primitives.context import PrimitiveConfig
 from anchor.primitives.guard import AdapterTimeouts
 from anchor.recovery import FailureKind, RecoveryLayer
 from anchor.testing import EMPTY, Hang, ScriptedScene
-from anchor.testing.planner import BreadthFirstPlanner
 from anchor.trace import metrics
 from anchor.types import MotionStatus
 
@@ -39,7 +38,7 @@ def agent_for(scene, events=None, **config):
     cfg = AgentConfig(retry_budget=N, **config)
     return AnchorAgent(
         scene.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=cfg,
         ik_check=scene.ik_check,
         on_event=None if events is None else events.append,
@@ -84,7 +83,7 @@ def test_empty_grasp_is_recovered_by_l1_without_navigation():
 
     agent = AnchorAgent(
         s.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=AgentConfig(retry_budget=N),
         ik_check=s.ik_check,
         on_event=on_event,
@@ -140,7 +139,7 @@ def test_object_displaced_after_arrival_replans_from_obj_find():
 
     agent = AnchorAgent(
         s.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=AgentConfig(retry_budget=N),
         ik_check=s.ik_check,
         on_event=on_event,
@@ -245,9 +244,7 @@ def test_callback_errors_do_not_break_the_loop():
     def boom(e):
         raise ValueError("bad callback")
 
-    agent = AnchorAgent(
-        s.robot(), planner=BreadthFirstPlanner(), ik_check=s.ik_check, on_event=boom
-    )
+    agent = AnchorAgent(s.robot(), planner=ReferencePlanner(), ik_check=s.ik_check, on_event=boom)
     assert agent.run("put the orange in the bowl").success
     assert agent.callback_errors and "bad callback" in agent.callback_errors[0]
 
@@ -277,7 +274,7 @@ def test_slip_in_transport_is_detected_and_replanned():
 
     agent = AnchorAgent(
         s.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=AgentConfig(retry_budget=N),
         ik_check=s.ik_check,
         on_event=on_event,
@@ -346,7 +343,7 @@ def test_coordination_failure_is_re_aligned_locally_then_retried():
 
     agent = AnchorAgent(
         s.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=AgentConfig(retry_budget=N),
         ik_check=ik,
         on_event=on_event,
@@ -383,7 +380,7 @@ def test_grasp_uses_the_other_wrist_roll_when_the_proposed_one_is_out_of_reach(s
         closings.append(float(T.rotation[1, 1]))
         return sign * T.rotation[1, 1] > 0.0 and s.ik_check(T)
 
-    agent = AnchorAgent(s.robot(), planner=BreadthFirstPlanner(), ik_check=ik)
+    agent = AnchorAgent(s.robot(), planner=ReferencePlanner(), ik_check=ik)
     result = agent.run("put the orange in the bowl")
     assert result.status is EpisodeStatus.SUCCEEDED, result.reason
     # the scripted proposer's frames all close along one arm-base y sign: the other sign is

@@ -3,8 +3,8 @@
 import pytest
 
 from anchor.agent import AgentConfig, AnchorAgent, EpisodeStatus
+from anchor.planning import ReferencePlanner
 from anchor.predicates.thresholds import Thresholds
-from anchor.testing.planner import BreadthFirstPlanner
 from anchor.trace import metrics
 
 sim = pytest.importorskip("anchor.sim")
@@ -16,7 +16,7 @@ def run(scenario, level, seed, **config):
     world = setup.make_sim()
     agent = AnchorAgent(
         world.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         # the simulator's 128x76 depth image gives ~10-60 points per object
         thresholds=Thresholds(stability_min_points=8),
         config=AgentConfig(max_cycles=25, **config),

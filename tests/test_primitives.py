@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from anchor.agent import shrunk_shell
 from anchor.errors import AnchorValueError
 from anchor.geometry import Box2, Pose2, Pose3
-from anchor.planning import TaskObject, TaskSpec
+from anchor.planning import ReferencePlanner, TaskObject, TaskSpec
 from anchor.predicates.evaluator import PredicateEvaluator
 from anchor.predicates.state import Atom
 from anchor.primitives import GuardedRobot, PrimitiveConfig, WorldModel, score_grasps, tilt_penalty
@@ -18,7 +18,7 @@ from anchor.primitives.find import ObjFind, path_via
 from anchor.primitives.grasp import _rotation_angles, repeats_empty_grasp
 from anchor.primitives.place import drop_position, top_down_rotation
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
-from anchor.testing import BreadthFirstPlanner, ScriptedScene, scripted_shell
+from anchor.testing import ScriptedScene, scripted_shell
 from anchor.types import GraspCandidates
 from anchor.world.scene_graph import SceneGraph
 
@@ -255,7 +255,7 @@ def test_arm_clearance_from_the_reference_arm_model():
     from anchor.agent import AnchorAgent
 
     world = sim.HouseholdSim(sim.load_scenario("lab"), seed=0)
-    agent = AnchorAgent(world.robot(), planner=BreadthFirstPlanner())
+    agent = AnchorAgent(world.robot(), planner=ReferencePlanner())
     clear = agent.arm_clearance()
     assert clear is not None
     T = Pose3(top_down(0.0), np.array([0.45, 0.0, 0.05]))

@@ -40,10 +40,10 @@ from anchor.errors import (
     AnchorValueError,
 )
 from anchor.planning.domain import domain_text
-from anchor.planning.planner import (
+from anchor.planning.planner import Planner
+from anchor.planning.plans import (
     CandidatePlan,
     PlannedAction,
-    Planner,
     PlanStatus,
     PlanValidator,
     SearchOutcome,

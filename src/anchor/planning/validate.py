@@ -28,7 +28,7 @@ from anchor.planning.domain import (
     domain_text,
     is_subtype,
 )
-from anchor.planning.planner import PlanCheck, PlannedAction
+from anchor.planning.plans import PlanCheck, PlannedAction
 from anchor.planning.render import ProblemText
 from anchor.planning.spec import TaskObject, TaskSpec, atom_error
 from anchor.predicates.state import Atom

@@ -2,8 +2,8 @@
 
 * :mod:`anchor.testing.scripted`: scripted doubles of every interface (queues of outcomes, in the
   style of py_trees' ``StatusQueue``) and the small kinematic :class:`ScriptedScene` they share.
-* :mod:`anchor.testing.planner`: :class:`BreadthFirstPlanner`, an exact in-process planner for
-  the fixed domain (fast, dependency-free; for tests and property checks).
+* The exact in-process planner for tests is :class:`anchor.planning.ReferencePlanner`
+  (uniform-cost search over the fixed domain; no binary needed).
 * :mod:`anchor.testing.checks`: :func:`run_conformance` checks adapters against the contracts of
   :mod:`anchor.interfaces`; ``pytest --pyargs anchor.testing.conformance`` runs the same checks as
   tests, against the factory named by ``ANCHOR_CONFORMANCE_FACTORY=module:function``.
@@ -12,7 +12,6 @@
 from anchor.testing.checks import ConformanceCheck as ConformanceCheck
 from anchor.testing.checks import ConformanceReport as ConformanceReport
 from anchor.testing.checks import run_conformance as run_conformance
-from anchor.testing.planner import BreadthFirstPlanner as BreadthFirstPlanner
 from anchor.testing.scripted import AUTO as AUTO
 from anchor.testing.scripted import EMPTY as EMPTY
 from anchor.testing.scripted import MISS as MISS
@@ -32,7 +31,6 @@ __all__ = [
     "AUTO",
     "EMPTY",
     "MISS",
-    "BreadthFirstPlanner",
     "ConformanceCheck",
     "ConformanceReport",
     "Hang",
