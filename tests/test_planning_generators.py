@@ -1,4 +1,5 @@
-"""Instruction -> TaskSpec: the template generator, strict reply validation, the LLM generator."""
+"""Instruction -> TaskSpec: the template generator (refusals: test_planning_grammar.py), strict
+reply validation, the LLM generator."""
 
 from __future__ import annotations
 
@@ -52,27 +53,6 @@ PHRASINGS = [
     ("put the orange in the bowl for me", {"(in orange bowl)"}),
 ]  # fmt: skip
 
-UNPARSEABLE = [
-    ("", "empty"),
-    ("   ", "empty"),
-    ("dance", "verb 'dance'"),
-    ("go to the kitchen", "verb 'go'"),
-    ("put the apple", "no destination"),
-    ("put in the bowl", "no object"),
-    ("pick up", "no object"),
-    ("pick up the apple and the orange", "one gripper"),
-    ("make me a sandwich", "verb 'make'"),
-    ("put everything in the bowl", "'everything' is not an object"),
-    ("put two apples in the bowl", "'two apples' is not an object"),
-    ("put the bowl in the bowl", "into itself"),
-    ("put the apple in the bowl in the box", "more than one preposition"),
-    ("放苹果到碗里", "non-ASCII"),
-    ("put the robot in the box", "robot itself"),
-    ("put the cup in the bowl and the bowl in the sink", "both as an item and as a container"),
-    ("put the apple in the " + "very " * 80 + "big bowl", "characters"),
-    ("put the " + "a" * 30 + " " + "b" * 30 + " in the bowl", "PDDL-safe"),
-]
-
 
 @pytest.mark.parametrize(("instruction", "goal"), PHRASINGS, ids=[p[0] for p in PHRASINGS])
 def test_template_phrasings(instruction: str, goal: set[str]) -> None:
@@ -97,16 +77,6 @@ def test_template_keeps_adjectives_in_phrases_and_order() -> None:
     assert TemplateProblemGenerator().generate(
         "put the red mug in the box"
     ) == TemplateProblemGenerator().generate("put the red mug in the box")
-
-
-@pytest.mark.parametrize(
-    ("instruction", "why"), UNPARSEABLE, ids=[u[0][:30] or "empty" for u in UNPARSEABLE]
-)
-def test_template_unparseable_fails_clearly(instruction: str, why: str) -> None:
-    with pytest.raises(AnchorParseError, match=why) as info:
-        TemplateProblemGenerator().generate(instruction)
-    if instruction.strip() and len(instruction) < 300:
-        assert "LLMProblemGenerator" in str(info.value)
 
 
 def test_template_rejects_non_text() -> None:

@@ -107,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
                 {
                     "instruction": args.instruction,
                     "objects": [
-                        {"name": o.name, "kind": o.kind, "phrase": o.phrase} for o in spec.objects
+                        {"name": o.name, "kind": o.kind, "phrase": o.phrase, "region": o.region}
+                        for o in spec.objects
                     ],
                     "goal": [str(a) for a in spec.goal_sorted()],
                     "problem": problem.text,
@@ -124,7 +125,12 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         print(
-            "; objects: " + ", ".join(f"{o.name} = {o.phrase!r} ({o.kind})" for o in spec.objects)
+            "; objects: "
+            + ", ".join(
+                f"{o.name} = {o.phrase!r} ({o.kind}"
+                + (f", from {o.region!r})" if o.region else ")")
+                for o in spec.objects
+            )
         )
         print(problem.text)
         print(

@@ -34,6 +34,9 @@ class TaskObject:
     """``"item"`` (graspable) or ``"container"`` (a place target)."""
     phrase: str
     """Open-vocabulary phrase the detector is queried with (``"red mug"``)."""
+    region: str = ""
+    """Where the instruction says the object is (``"kitchen"``, ``"table"``): a hint that
+    ``obj_find`` searches matching scene-graph regions first; ``""`` = no hint."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not _NAME.match(self.name):
@@ -59,6 +62,15 @@ class TaskObject:
             raise AnchorValueError(
                 f"task object {self.name!r}: phrase {self.phrase!r} must be a non-empty printable "
                 f"string of at most {_PHRASE_MAX} characters"
+            )
+        if (
+            not isinstance(self.region, str)
+            or len(self.region) > _PHRASE_MAX
+            or not self.region.isprintable()
+        ):
+            raise AnchorValueError(
+                f"task object {self.name!r}: region hint {self.region!r} must be a printable "
+                f"string of at most {_PHRASE_MAX} characters ('' for none)"
             )
 
 
