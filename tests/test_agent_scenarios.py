@@ -402,3 +402,14 @@ def test_a_retry_after_an_empty_grasp_tries_another_grasp_first():
     # the scripted proposer's four top-down grasps at the centroid repeat the failed one
     assert "repeats_empty_grasp" not in grasps[0].geometry
     assert grasps[1].geometry["repeats_empty_grasp"] == 4
+
+
+def test_both_oranges_ground_on_two_anchors_and_both_end_in_the_bowl():
+    s = room()
+    s.add_object("orange_b", "orange", (1.6, 0.1, 0.435), (0.07, 0.07, 0.07))
+    result = agent_for(s).run("put both oranges in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    assert {"(in orange_1 bowl)", "(in orange_2 bowl)"} <= set(result.final_atoms)
+    bowl = s.objects["bowl"].center
+    for name in ("orange", "orange_b"):  # ground truth: both physical oranges were moved
+        assert np.linalg.norm(s.objects[name].center[:2] - bowl[:2]) < 0.15

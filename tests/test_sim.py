@@ -399,6 +399,13 @@ def test_parse_instruction():
         parse_instruction("dance")
     with pytest.raises(AnchorParseError):
         parse_instruction("put the teapot in the bowl")
+    # the demo reads instructions with the grammar, not a regex of its own
+    assert parse_instruction("move the mug from the desk into the basket") == ("mug", "basket")
+    assert parse_instruction("pick up the cup and put it in the box") == ("cup", "box")
+    with pytest.raises(AnchorParseError, match="spatial relations"):
+        parse_instruction("put the orange next to the bowl")
+    with pytest.raises(AnchorParseError, match="one 'put the <object> in the <container>' task"):
+        parse_instruction("put the orange in the bowl and the apple in the basket")
 
 
 def test_plot_episode_writes_png(office, tmp_path):

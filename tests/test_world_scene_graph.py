@@ -119,3 +119,22 @@ def test_points_in_polygon_square_and_triangle():
     ]
     tri = [[0, 0], [2, 0], [0, 2]]
     assert points_in_polygon([[0.5, 0.5], [1.2, 1.2]], tri).tolist() == [True, False]
+
+
+def test_region_hint_raises_unobserved_matching_regions_only():
+    g = SceneGraph()
+    g.add_room("kitchen", Box2((0.0, 0.0), (4.0, 4.0)))
+    g.add_room("office", Box2((4.0, 0.0), (8.0, 4.0)))
+    g.add_region("kitchen", "counter_area", Box2((0.0, 0.0), (1.0, 1.0)), prior=0.5)
+    g.add_region("office", "side_table_area", Box2((4.0, 0.0), (5.0, 1.0)), prior=0.5)
+    g.add_region("office", "desk_area", Box2((6.0, 0.0), (7.0, 1.0)), prior=0.5)
+    assert g.hinted_regions("kitchen") == ["counter_area"]
+    assert g.hinted_regions("table") == ["side_table_area"]
+    assert g.hinted_regions("garage") == []
+    g.observe("mug", viewed_polygon_xy=[(5.9, -0.1), (7.1, -0.1), (7.1, 1.1), (5.9, 1.1)])
+    observed = g.belief("desk_area", "mug")
+    assert observed < 0.5
+    assert g.apply_hint("mug", "office desk") == ["side_table_area"]
+    assert g.belief("side_table_area", "mug") == pytest.approx(0.9)
+    assert g.belief("desk_area", "mug") == observed  # evidence wins over the hint
+    assert g.belief("counter_area", "mug") == 0.5

@@ -718,6 +718,14 @@ class WorldModel:
             return None
         label = self.phrase(name)
         candidates = self.anchors.with_label(label)
+        # "both apples": an anchor grounding one task object cannot ground another of the phrase
+        taken = {
+            tid
+            for other, tid in self.grounded.items()
+            if other != name and self.phrase(other) == label
+        }
+        if taken:
+            candidates = [a for a in candidates if a.id not in taken]
         if stable_only:
             candidates = [a for a in candidates if a.stable]
         if not candidates:

@@ -612,6 +612,9 @@ class ObjFind(Primitive):
         """Search until the target's anchor is stable; x̂_o goes to ``world.expected``."""
         (name,) = args
         phrase = world.phrase(name)
+        hint = world.spec.object(name).region
+        if hint:  # "get the mug from the kitchen": search the kitchen's regions first
+            world.scene_graph.apply_hint(phrase, hint)
         world.covered.clear()
         world.robot.home(timeout_s=self.config.arm_timeout_s)
         visited: list[FloatArray] = [world.robot.pose().xy]

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import time
 from pathlib import Path
@@ -34,29 +33,33 @@ __all__ = [
 
 DEFAULT_INSTRUCTION = "put the orange in the bowl"
 
-_INSTRUCTION = re.compile(
-    r"^\s*(?:please\s+)?(?:put|place|move|drop|bring)\s+(?:the\s+|a\s+|an\s+)?(?P<item>.+?)\s+"
-    r"(?:in|into|inside|to)\s+(?:the\s+|a\s+|an\s+)?(?P<container>.+?)\s*[.!]?\s*$",
-    re.IGNORECASE,
-)
-
 
 def parse_instruction(text: str) -> tuple[str, str]:
-    """The item and container categories of ``"put the <item> in the <container>"``.
+    """The item and container categories of a one-object place instruction.
+
+    Parsed with the instruction grammar (:mod:`anchor.planning.grammar`): "put the orange in
+    the bowl", "move the mug from the desk into the basket", "pick up the cup and put it in the
+    box", ...
 
     Raises:
-        AnchorParseError: The text does not have that shape or names an unknown category.
+        AnchorParseError: The grammar refuses the text, it is not one item into one container,
+            or it names a category the simulator does not have.
     """
-    m = _INSTRUCTION.match(text)
-    if m is None:
+    from anchor.planning.grammar import parse
+
+    spec = parse(text)
+    goal = sorted(spec.goal)
+    if len(goal) != 1 or goal[0].predicate != "in":
         raise AnchorParseError(
-            f"cannot read {text!r}; the demo understands 'put the <object> in the <container>'"
+            f"{text!r} asks for {', '.join(str(a) for a in goal)}; the demo runs one "
+            "'put the <object> in the <container>' task"
         )
-    item = match_query(m.group("item")).category
-    container = match_query(m.group("container")).category
+    item_phrase, container_phrase = (spec.phrase_of(n) for n in goal[0].args)
+    item = match_query(item_phrase).category
+    container = match_query(container_phrase).category
     if item is None or container is None:
         raise AnchorParseError(
-            f"{text!r}: unknown object or container ({m.group('item')!r}, {m.group('container')!r})"
+            f"{text!r}: unknown object or container ({item_phrase!r}, {container_phrase!r})"
         )
     return item, container
 

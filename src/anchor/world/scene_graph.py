@@ -17,6 +17,7 @@ containing region answers point queries.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -294,6 +295,35 @@ class SceneGraph:
         """Overwrite a belief (e.g. from a language model's prior); value in [0, 1]."""
         self._check_region(region)
         self._belief.values[(region, _norm_query(query))] = _prob("belief", value)
+
+    def hinted_regions(self, hint: str) -> list[str]:
+        """Regions whose name or room name shares a word with ``hint``, in insertion order.
+
+        ``"table"`` matches ``side_table_area``, ``"kitchen"`` matches ``kitchen_area``.
+        """
+        words = set(re.findall(r"[a-z0-9]+", hint.lower())) - {"area", "room", "the"}
+        out = []
+        for name, region in self._regions.items():
+            names = set(re.findall(r"[a-z0-9]+", f"{name} {region.room}".lower()))
+            if words & names:
+                out.append(name)
+        return out
+
+    def apply_hint(self, query: str, hint: str, belief: float = 0.9) -> list[str]:
+        """Raise the belief for ``query`` to ``belief`` in the regions the hint names.
+
+        Only regions not yet observed for ``query`` are raised (evidence always wins over the
+        instruction's "from the kitchen"). Returns the regions raised.
+        """
+        value = _prob("hint belief", belief)
+        q = _norm_query(query)
+        raised = []
+        for name in self.hinted_regions(hint):
+            key = (name, q)
+            if key not in self._belief.values:
+                self._belief.values[key] = max(value, self._regions[name].prior)
+                raised.append(name)
+        return raised
 
     def reset_beliefs(self, query: str | None = None) -> None:
         """Forget observations for ``query`` (all queries when ``None``)."""
