@@ -764,6 +764,9 @@ class WorldModel:
             anchor = self.anchor_of(obj.name)
             if anchor is not None:
                 self.grounded[obj.name] = anchor.id
+                if obj.kind == "container" and anchor.stable and obj.name not in self.expected:
+                    # x̂ of a container anchored without obj_find: what SCENE_CHANGED compares to
+                    self.expected[obj.name] = np.asarray(anchor.centroid, dtype=np.float64).copy()
             out.append(Grounding(obj.name, obj.kind, None if anchor is None else anchor.id))
         return out
 

@@ -56,6 +56,7 @@ from anchor.primitives.context import (
     move_arm_through,
 )
 from anchor.primitives.look import point_camera_at
+from anchor.primitives.verify import VerifyConfig, disambiguate, rivals, scene_change
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import GraspCandidates, GripperReading
 from anchor.world.anchors import ObjectAnchor
@@ -634,6 +635,10 @@ class Grasp(Primitive):
         super().__init__(config)
         self.ik_check = ik_check if ik_check is not None else (lambda T: True)
         self.arm_clear = arm_clear
+        self.verify = VerifyConfig()
+        """Thresholds of the scene-change and look-alike checks."""
+        self._ambiguous: set[str] = set()
+        """Objects whose last grasp stopped at AMBIGUOUS_TARGET (disambiguated on the retry)."""
 
     def execute(
         self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
@@ -654,6 +659,19 @@ class Grasp(Primitive):
             anchor = world.anchor_of(name)
         t = world.t_last
         if anchor is None or not world.seen_now(anchor):
+            change = scene_change(world, name, self.verify, container=False)
+            if change is not None:  # looked at x̂ and the region's belief collapsed: gone
+                return PrimitiveResult.failed(
+                    Failure(
+                        FailureKind.SCENE_CHANGED,
+                        action,
+                        {"object": name, **change.to_dict()},
+                        f"{name!r} is gone from {change.region or 'its anchor'} (belief "
+                        f"{change.belief:.2f})",
+                        t,
+                        escalate=True,
+                    )
+                )
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.TARGET_NOT_DETECTED,
@@ -677,6 +695,39 @@ class Grasp(Primitive):
                         escalate=True,
                     ),
                     target_xyz=anchor.centroid.tolist(),
+                )
+        if name in self._ambiguous:  # L1 after AMBIGUOUS_TARGET: a closer look, more frames
+            self._ambiguous.discard(name)
+            winner, hits = disambiguate(world, name, anchor, self.verify, deadline, self.ik_check)
+            if winner is None:
+                return PrimitiveResult.failed(
+                    Failure(
+                        FailureKind.AMBIGUOUS_TARGET,
+                        action,
+                        {"object": name, "hits": hits, "frames": self.verify.frames},
+                        f"{name!r} is still ambiguous after {self.verify.frames} frames: {hits}",
+                        world.t_last,
+                        escalate=True,
+                    )
+                )
+            anchor = winner
+        else:
+            close = rivals(world, name, anchor, self.verify)
+            if close:
+                self._ambiguous.add(name)
+                return PrimitiveResult.failed(
+                    Failure(
+                        FailureKind.AMBIGUOUS_TARGET,
+                        action,
+                        {
+                            "target": anchor.id,
+                            "confidence": anchor.confidence,
+                            "rivals": {a.id: a.confidence for a in close},
+                        },
+                        f"{len(close) + 1} tracks answer {world.phrase(name)!r} with close "
+                        "confidence",
+                        t,
+                    )
                 )
         first = world.robot.propose(anchor.points_world)
         # the second frame: one in which the segmenter drops the target (a single-frame miss)

@@ -31,6 +31,7 @@ from anchor.primitives.context import (
     move_arm_through,
 )
 from anchor.primitives.look import point_camera_at
+from anchor.primitives.verify import VerifyConfig, scene_change
 from anchor.recovery.failures import Failure, FailureKind
 
 __all__ = [
@@ -152,6 +153,8 @@ class Place(Primitive):
     ) -> None:
         super().__init__(config)
         self.ik_check = ik_check if ik_check is not None else (lambda T: True)
+        self.verify = VerifyConfig()
+        """Thresholds of the scene-change check on the container."""
 
     def execute(
         self, world: WorldModel, args: tuple[str, ...], deadline: Deadline, action: str
@@ -170,6 +173,19 @@ class Place(Primitive):
                     {"width_m": reading.width_m, "current_a": reading.current_a},
                     f"{item!r} is no longer in the gripper",
                     world.t_last,
+                )
+            )
+        change = scene_change(world, container, self.verify, container=True)
+        if change is not None:
+            where = f"moved {change.distance_m:.2f} m" if change.kind == "moved" else "is gone"
+            return PrimitiveResult.failed(
+                Failure(
+                    FailureKind.SCENE_CHANGED,
+                    action,
+                    {"object": container, **change.to_dict()},
+                    f"container {container!r} {where} since it was anchored",
+                    world.t_last,
+                    escalate=True,
                 )
             )
         box = world.anchor_of(container)

@@ -13,9 +13,9 @@ Detected signal                                         FailureKind             
 ======================================================  =======================  ============  =====
 no detection of the target at the expected anchor x̂_o   TARGET_NOT_DETECTED      perception    L1
 target track unstable (seen in < k of m frames)         UNSTABLE_SEGMENTATION    perception    L1
-several tracks answer the phrase with close confidence  AMBIGUOUS_TARGET         perception    L1
+a second track answers the phrase, close confidence     AMBIGUOUS_TARGET         perception    L1
 target re-anchored far from x̂_o (beyond the workspace)   TARGET_DISPLACED         perception    L2
-scene graph changed (region emptied, new object)        SCENE_CHANGED            perception    L2
+container moved, or object gone from an emptied region  SCENE_CHANGED            perception    L2
 every frontier explored, target never stable            TARGET_MISSING           perception    stop
 base refiner found no feasible pose                     NO_FEASIBLE_BASE_POSE    coordination  L1
 target outside the shell after the align motion         TARGET_OUTSIDE_SHELL     coordination  L1
@@ -31,7 +31,8 @@ adapter raised an exception                             ADAPTER_ERROR           
 ======================================================  =======================  ============  =====
 
 L1 (manipulation level) re-perceives locally, re-aligns when the coordination layer is
-responsible, and retries the same action without re-navigating; L2 (task level) refreshes A_t and
+responsible (disambiguates with a closer look and more frames after AMBIGUOUS_TARGET; a second
+ambiguous verdict escalates), and retries the same action without re-navigating; L2 (task level) refreshes A_t and
 replans; "stop" terminates the episode (the target is confirmed missing).
 """
 
@@ -139,13 +140,17 @@ ATTRIBUTION: Mapping[FailureKind, Attribution] = MappingProxyType(
             Layer.PERCEPTION, RecoveryLayer.L1, "target track seen in too few recent frames"
         ),
         FailureKind.AMBIGUOUS_TARGET: Attribution(
-            Layer.PERCEPTION, RecoveryLayer.L1, "several tracks answer the phrase"
+            Layer.PERCEPTION,
+            RecoveryLayer.L1,
+            "a second track answers the phrase, close confidence",
         ),
         FailureKind.TARGET_DISPLACED: Attribution(
             Layer.PERCEPTION, RecoveryLayer.L2, "target re-anchored far from its expected anchor"
         ),
         FailureKind.SCENE_CHANGED: Attribution(
-            Layer.PERCEPTION, RecoveryLayer.L2, "scene graph changed"
+            Layer.PERCEPTION,
+            RecoveryLayer.L2,
+            "scene graph changed: container moved, or object gone from an emptied region",
         ),
         FailureKind.TARGET_MISSING: Attribution(
             Layer.PERCEPTION, RecoveryLayer.TERMINATE, "every frontier explored, target not found"

@@ -82,7 +82,7 @@ class RecoveryDecision:
     failure_kind: FailureKind | None = None
     """The failure decided on (``None`` for a forced escalation without a new failure)."""
     steps: tuple[str, ...] = ()
-    """What the layer does, in order: ``reperceive``, ``realign``, ``retry`` (L1);
+    """What the layer does, in order: ``reperceive``, ``realign`` or ``disambiguate``, ``retry`` (L1);
     ``refresh_anchors``, ``replan`` (L2)."""
     cause: TerminationCause | None = None
     """Set when ``layer`` is TERMINATE."""
@@ -127,8 +127,10 @@ class RecoveryDecision:
 _L2_STEPS = ("refresh_anchors", "replan")
 
 
-def _l1_steps(layer: Layer) -> tuple[str, ...]:
-    if layer is Layer.COORDINATION:
+def _l1_steps(failure: Failure) -> tuple[str, ...]:
+    if failure.kind is FailureKind.AMBIGUOUS_TARGET:
+        return ("reperceive", "disambiguate", "retry")  # a closer look and more frames
+    if failure.responsible_layer is Layer.COORDINATION:
         return ("reperceive", "realign", "retry")
     return ("reperceive", "retry")
 
@@ -237,7 +239,7 @@ class RecoveryPolicy:
                     f"local retry {used + 1}/{self.config.max_l1_attempts}",
                     action,
                     failure.kind,
-                    _l1_steps(failure.responsible_layer),
+                    _l1_steps(failure),
                 )
             )
         if failure.minimum_recovery is RecoveryLayer.L2:

@@ -27,7 +27,15 @@ from numpy.typing import ArrayLike, NDArray
 from anchor.errors import AnchorValueError
 from anchor.geometry import Box2, FloatArray
 
-__all__ = ["ObjectNode", "Region", "Room", "SceneGraph", "points_in_polygon"]
+__all__ = [
+    "ObjectNode",
+    "Region",
+    "Room",
+    "SceneChange",
+    "SceneGraph",
+    "diff_nodes",
+    "points_in_polygon",
+]
 
 _LATTICE_STEP_M = 0.05
 """Sample spacing [m] used to measure the viewed fraction of a region under a polygon."""
@@ -122,6 +130,67 @@ class ObjectNode:
     """Planar position ``(2,)`` [m], world frame."""
     region: str | None
     """Region containing ``xy`` (``None`` when outside every region)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SceneChange:
+    """One difference between two scene-graph nodes of an object (:func:`diff_nodes`)."""
+
+    kind: str
+    """``"moved"`` (farther than the threshold), ``"gone"`` (no node now) or ``"appeared"``."""
+    anchor_id: str
+    """The object's anchor id (before, or now when it appeared)."""
+    label: str
+    """Its label (the detector phrase)."""
+    distance_m: float = 0.0
+    """How far it moved [m] (``"moved"`` only)."""
+    region: str | None = None
+    """The region it was in before (``None``: outside every region)."""
+    belief: float | None = None
+    """The belief that the label is still in that region, when known."""
+
+    def to_dict(self) -> dict[str, object]:
+        """A JSON-ready mapping (failure evidence)."""
+        return {
+            "change": self.kind,
+            "anchor_id": self.anchor_id,
+            "label": self.label,
+            "distance_m": self.distance_m,
+            "region": self.region,
+            "belief": self.belief,
+        }
+
+
+def diff_nodes(
+    before: ObjectNode | None,
+    after: ObjectNode | None,
+    *,
+    moved_m: float,
+    belief: float | None = None,
+) -> tuple[SceneChange, ...]:
+    """The changes from node ``before`` to node ``after`` of one object (``None``: absent).
+
+    Args:
+        before: The node the plan was made with.
+        after: The node now.
+        moved_m: Displacements up to this are noise, not a move [m].
+        belief: The current belief for the label in ``before``'s region, recorded in the change.
+    """
+    if not (math.isfinite(moved_m) and moved_m >= 0.0):
+        raise AnchorValueError(f"moved_m must be a finite distance >= 0 [m], got {moved_m!r}")
+    if before is None and after is None:
+        return ()
+    if before is None:
+        assert after is not None
+        return (SceneChange("appeared", after.anchor_id, after.label, region=after.region),)
+    if after is None:
+        return (SceneChange("gone", before.anchor_id, before.label, 0.0, before.region, belief),)
+    distance = float(np.linalg.norm(after.xy - before.xy))
+    if distance > moved_m:
+        return (
+            SceneChange("moved", before.anchor_id, before.label, distance, before.region, belief),
+        )
+    return ()
 
 
 @dataclass(slots=True)
