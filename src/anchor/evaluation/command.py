@@ -61,6 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=Path("bench-paper"),
         help="output directory (default ./bench-paper)",
     )
+    paper.add_argument(
+        "--settings",
+        type=Path,
+        default=None,
+        help="YAML/JSON mapping of SimSettings fields overriding the protocol's settings "
+        "(e.g. 'confusion: [[mug, cup, 0.2]]'); recorded in report.json",
+    )
     paper.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
     paper.add_argument("--quiet", action="store_true", help="no progress bar")
     report = sub.add_parser(
@@ -105,6 +112,17 @@ def _paper(args: argparse.Namespace) -> int:
     methods = parse_methods(args.methods)
     specs = trial_specs(methods, levels, args.trials, args.seed)
     settings = settings_mapping()
+    overrides: dict[str, object] = {}
+    if args.settings is not None:
+        import json
+
+        from anchor.config import load_config, read_mapping
+        from anchor.sim.settings import SimSettings
+
+        overrides = read_mapping(args.settings)
+        # validated as SimSettings (unknown fields and bad values named), stored JSON-ready
+        load_config(SimSettings, {**settings, **overrides})
+        settings = json.loads(json.dumps({**settings, **overrides}))
     jobs = [TrialJob(spec, settings) for spec in specs]
     workers = args.workers or os.cpu_count() or 1
     executor = make_executor(args.executor, workers)
@@ -124,6 +142,7 @@ def _paper(args: argparse.Namespace) -> int:
         "base_seed": args.seed,
         "scenarios": list(SCENARIOS),
         "categories": list(CATEGORIES),
+        "settings_overrides": overrides,
         "calibration": {
             "overrides": dict(CALIBRATION),
             "within_band": CALIBRATION_LOG.get("within_band"),
