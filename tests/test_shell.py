@@ -199,7 +199,7 @@ def test_invalid_shell_dict_raises(mutate, match):
 
 
 def test_invalid_json_text_and_points():
-    with pytest.raises(AnchorValueError, match="malformed"):
+    with pytest.raises(AnchorValueError, match="not valid JSON"):
         DualEllipsoidShell.from_json('{"format": ')
     with pytest.raises(AnchorValueError, match="must be an object"):
         DualEllipsoidShell.from_dict([1, 2, 3])

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import expit
 
+from anchor.config import clip, parse_text, read_text, short
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose3, as_points
 
@@ -140,10 +141,12 @@ class Ellipsoid:
                 np.asarray(data["center"], dtype=np.float64),
                 np.asarray(data["matrix"], dtype=np.float64),
             )
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             if isinstance(exc, AnchorValueError):
-                raise AnchorValueError(f"{where}: {exc}") from exc
-            raise AnchorValueError(f"{where}: center/matrix must be numeric arrays: {exc}") from exc
+                raise AnchorValueError(f"{where}: {clip(str(exc), 400)}") from exc
+            raise AnchorValueError(
+                f"{where}: center/matrix must be numeric arrays: {clip(str(exc), 200)}"
+            ) from exc
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -302,7 +305,7 @@ class DualEllipsoidShell:
             raise AnchorValueError(f"shell JSON must be an object, got {type(data).__name__}")
         if data.get("format") != SHELL_FORMAT:
             raise AnchorValueError(
-                f"shell JSON 'format' must be {SHELL_FORMAT!r}, got {data.get('format')!r}"
+                f"shell JSON 'format' must be {SHELL_FORMAT!r}, got {short(data.get('format'))}"
             )
         if "outer" not in data:
             raise AnchorValueError("shell JSON has no 'outer' ellipsoid")
@@ -311,10 +314,12 @@ class DualEllipsoidShell:
         inner = None if inner_data is None else Ellipsoid.from_dict(inner_data, "shell.inner")
         mu = data.get("mu_threshold", 0.0)
         if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0.0 <= float(mu) <= 1.0:
-            raise AnchorValueError(f"shell.mu_threshold must be a number in [0, 1], got {mu!r}")
+            raise AnchorValueError(
+                f"shell.mu_threshold must be a number in [0, 1], got {short(mu)}"
+            )
         for key in ("fit", "sampling"):
             if not isinstance(data.get(key, {}), Mapping):
-                raise AnchorValueError(f"shell.{key} must be an object, got {data.get(key)!r}")
+                raise AnchorValueError(f"shell.{key} must be an object, got {short(data.get(key))}")
         return cls(
             outer,
             inner,
@@ -335,15 +340,14 @@ class DualEllipsoidShell:
 
     @classmethod
     def from_json(cls, path_or_text: str | Path) -> DualEllipsoidShell:
-        """Load from a file path or a JSON string."""
+        """Load from a file path or a JSON string (bounded: :func:`anchor.config.parse_text`).
+
+        Raises:
+            AnchorValueError: Unreadable, malformed, too large or too deep, or not a valid shell.
+        """
         text = str(path_or_text)
+        source = "shell JSON"
         if isinstance(path_or_text, Path) or not text.lstrip().startswith("{"):
-            try:
-                text = Path(path_or_text).read_text(encoding="utf-8")
-            except OSError as exc:
-                raise AnchorValueError(f"cannot read shell file {path_or_text}: {exc}") from exc
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise AnchorValueError(f"shell JSON is malformed: {exc}") from exc
-        return cls.from_dict(data)
+            source = f"shell file {clip(text, 200)}"
+            text = read_text(Path(path_or_text), "shell file")
+        return cls.from_dict(parse_text(text, json_format=True, source=source))

@@ -47,7 +47,12 @@ def parse_instruction(text: str) -> tuple[str, str]:
     """
     from anchor.planning.grammar import parse
 
-    spec = parse(text)
+    try:
+        spec = parse(text)
+    except AnchorParseError as exc:
+        raise AnchorParseError(
+            f"{exc} The demo runs one 'put the <object> in the <container>' task."
+        ) from None
     goal = sorted(spec.goal)
     if len(goal) != 1 or goal[0].predicate != "in":
         raise AnchorParseError(

@@ -31,7 +31,6 @@ away or at the wrong heading, leaves it outside the operable region.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -40,9 +39,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from anchor.config import clip, parse_text, read_text, validation_problems
 from anchor.errors import AnchorConfigError, AnchorValueError
 from anchor.geometry import Box2, FloatArray, Pose2
 
@@ -328,7 +327,7 @@ def _loc(loc: Sequence[int | str]) -> str:
 
 
 def _fail(where: str, msg: str) -> AnchorConfigError:
-    return AnchorConfigError(f"invalid scenario: {where}: {msg}")
+    return AnchorConfigError(f"invalid scenario: {clip(where, 80)}: {clip(msg, 400)}")
 
 
 def _box2(values: Sequence[float], where: str) -> Box2:
@@ -351,13 +350,16 @@ def scenario_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") ->
     Raises:
         AnchorConfigError: Naming the path of the first bad field, e.g. ``objects[2].size``.
     """
+    if not isinstance(data, Mapping):
+        raise AnchorConfigError(
+            f"scenario {clip(source, 200)} must hold a mapping, got {type(data).__name__}"
+        )
     try:
         model = _ScenarioM.model_validate(dict(data))
     except ValidationError as exc:
-        problems = [
-            f"{_loc(e['loc'])}: {e['msg']} (got {e.get('input')!r})" for e in exc.errors()[:5]
-        ]
-        raise AnchorConfigError(f"invalid scenario {source}: " + "; ".join(problems)) from None
+        raise AnchorConfigError(
+            f"invalid scenario {clip(source, 200)}: {validation_problems(exc, loc=_loc)}"
+        ) from None
     ids: set[str] = set()
 
     def unique(kind: str, i: int, name: str) -> None:
@@ -533,20 +535,20 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             .joinpath("scenarios", f"{name}.yaml")
             .read_text(encoding="utf-8")
         )
-        return scenario_from_mapping(yaml.safe_load(text), f"builtin {name!r}")
+        data = parse_text(text, json_format=False, source=f"builtin scenario {name!r}")
+        return scenario_from_mapping(data, f"builtin {name!r}")
     path = Path(name)
     if not path.exists():
         raise AnchorConfigError(
             f"no scenario {name!r}: not a built-in ({', '.join(builtin_scenarios())}) and no such "
             "file"
         )
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-    except (OSError, json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise AnchorConfigError(f"cannot read scenario {path}: {exc}") from exc
+    text = read_text(path, "scenario")
+    data = parse_text(text, json_format=path.suffix == ".json", source=clip(str(path), 200))
     if not isinstance(data, dict):
-        raise AnchorConfigError(f"scenario {path} must hold a mapping, got {type(data).__name__}")
+        raise AnchorConfigError(
+            f"scenario {clip(str(path), 200)} must hold a mapping, got {type(data).__name__}"
+        )
     return scenario_from_mapping(data, str(path))
 
 
