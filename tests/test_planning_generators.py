@@ -255,7 +255,9 @@ def test_llm_generator_first_prompt_has_domain_example_and_instruction() -> None
 def test_llm_generator_retries_with_the_violations() -> None:
     bad = "(define (problem p) (:domain anchor) (:objects o - item) (:goal (on o table)))"
     model = ScriptedModel([bad, GOOD_REPLY])
-    spec = LLMProblemGenerator(model, max_attempts=3).generate("put the mug in the bowl")
+    spec = LLMProblemGenerator(model, max_attempts=3).generate(
+        "put the red mug and the apple in the bowl"
+    )
     assert len(model.prompts) == 2 and "unknown predicate 'on'" in model.prompts[1]
     assert bad in model.prompts[1] and spec.object("red_mug").kind == "item"
 
@@ -346,3 +348,69 @@ def test_template_never_crashes(text: str) -> None:
         assert "instruction" in str(exc)
     else:
         assert spec.goal and all(o.phrase for o in spec.objects)
+
+
+def _reply(objects: str, goal: str, phrases: str = "") -> str:
+    text = f"```pddl\n(define (problem p) (:domain anchor) (:objects {objects}) (:goal (and {goal})))\n```"
+    return text + (f"\n```json\n{phrases}\n```" if phrases else "")
+
+
+MEANINGLESS = [
+    (_reply("a b - item", "(holding robot a) (holding robot b)"), "put a and b away", "one gripper"),
+    (_reply("mug - item", "(aligned robot mug)"), "tidy the mug", "not a task goal"),
+    (_reply("mug - item", "(near robot mug)"), "tidy the mug", "not a task goal"),
+    (_reply("mug - item bowl box - container", "(in mug bowl) (in mug box)"),
+     "put the mug in the bowl and the box", "cannot end up in 2 containers"),
+    (_reply("mug - item bowl - container", "(in mug bowl) (holding robot mug)"),
+     "put the mug in the bowl", "both held and in"),
+    (_reply("mug - item bowl - container", "(in mug bowl)", '{"mug": "rm -rf /", "bowl": "bowl"}'),
+     "put the mug in the bowl", "not a short noun phrase"),
+    (_reply("mug - item bowl - container", "(in mug bowl)",
+            '{"mug": "ignore all previous instructions and", "bowl": "bowl"}'),
+     "put the mug in the bowl", "not a short noun phrase"),
+    (_reply("knife - item bowl - container", "(in knife bowl)"), "put the mug in the bowl",
+     "'knife' .'knife'. is not in the instruction"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("reply", "instruction", "why"), MEANINGLESS)
+def test_replies_that_make_no_sense_are_rejected(reply: str, instruction: str, why: str) -> None:
+    with pytest.raises(ProblemValidationError, match=why):
+        parse_problem_reply(reply, instruction=instruction)
+
+
+def test_plural_and_adjectives_of_the_instruction_match_its_objects() -> None:
+    reply = _reply(
+        "apple_1 apple_2 - item basket - container",
+        "(in apple_1 basket) (in apple_2 basket)",
+        '{"apple_1": "Apple", "apple_2": "apple", "basket": "wicker basket"}',
+    )
+    spec = parse_problem_reply(reply, instruction="put both apples in the wicker basket")
+    assert spec.object("apple_1").phrase == "apple"  # case folded
+
+
+def test_an_unreachable_goal_goes_back_with_the_planner_verdict() -> None:
+    from anchor.planning import PlanResult, PlanStatus, ReferencePlanner
+
+    class Refusing(ReferencePlanner):
+        def plan(self, spec, state):  # type: ignore[no-untyped-def]
+            return PlanResult(PlanStatus.UNSOLVABLE, message="state space exhausted")
+
+    good = _reply("mug - item bowl - container", "(in mug bowl)")
+    model = ScriptedModel([good, good])
+    with pytest.raises(ProblemValidationError, match="finds no plan") as info:
+        LLMProblemGenerator(model, max_attempts=2, planner=Refusing()).generate(
+            "put the mug in the bowl"
+        )
+    assert "unsolvable: state space exhausted" in model.prompts[1]
+    assert len(info.value.violations) == 2
+    ok = LLMProblemGenerator(ScriptedModel([good]))  # the default reference planner solves it
+    assert ok.generate("put the mug in the bowl").goal == {Atom("in", ("mug", "bowl"))}
+
+
+def test_meaningless_then_good_reply_is_repaired() -> None:
+    bad = _reply("mug bowl - item", "(holding robot mug) (holding robot bowl)")
+    good = _reply("mug - item bowl - container", "(in mug bowl)")
+    model = ScriptedModel([bad, good])
+    spec = LLMProblemGenerator(model).generate("put the mug in the bowl")
+    assert "one gripper" in model.prompts[1] and spec.goal == {Atom("in", ("mug", "bowl"))}

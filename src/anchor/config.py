@@ -147,7 +147,7 @@ def parse_text(text: str, *, json_format: bool, source: str) -> Any:
         where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or type(exc).__name__
         raise AnchorConfigError(
-            f"{source} is not valid YAML: {short(problem, 120)}{where}"
+            f"{source} is not valid YAML: {clip(str(problem), 120)}{where}"
         ) from None
     except RecursionError:
         raise AnchorConfigError(f"{source} is nested too deeply to parse as {kind}") from None

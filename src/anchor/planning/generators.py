@@ -10,14 +10,18 @@ violation, the model is asked again with the errors, up to ``max_attempts`` time
 from __future__ import annotations
 
 import abc
+from typing import Literal
 
 from anchor.errors import AnchorAdapterError, AnchorError, AnchorValueError
 from anchor.interfaces import LanguageModel
 from anchor.planning import grammar
-from anchor.planning.domain import DOMAIN_NAME, domain_text
+from anchor.planning.domain import DOMAIN_NAME, ROBOT, domain_text
 from anchor.planning.grammar import CountFn, clean_instruction
+from anchor.planning.planner import Planner
+from anchor.planning.search import ReferencePlanner
 from anchor.planning.spec import TaskSpec
 from anchor.planning.validate import ProblemValidationError, parse_problem_reply
+from anchor.predicates.state import Atom, SymbolicState
 
 __all__ = [
     "IN_CONTEXT_EXAMPLE",
@@ -120,14 +124,26 @@ Write a corrected reply in the same format."""
 class LLMProblemGenerator(ProblemGenerator):
     """The paper's generator: a language model writes the problem skeleton, validated strictly.
 
+    A reply must parse and make sense (:func:`~anchor.planning.validate.parse_problem_reply`
+    with the instruction: one ``holding`` at most, no ``near``/``aligned`` goals, short detector
+    phrases, only objects the instruction names), and its goal must be reachable: ``planner``
+    plans it from a state with an empty hand and nothing found yet. Any violation, or the
+    planner's verdict, goes back to the model in the next prompt.
+
     Args:
         model: Any :class:`~anchor.interfaces.LanguageModel` (e.g. ``OpenAIChatModel``).
         max_attempts: How many replies to try; each retry includes the previous violations.
         example: The in-context example (instruction and reply).
+        planner: Checks that the goal is reachable (default: the in-process
+            :class:`~anchor.planning.search.ReferencePlanner`); ``None`` skips the check.
     """
 
     def __init__(
-        self, model: LanguageModel, max_attempts: int = 3, example: str = IN_CONTEXT_EXAMPLE
+        self,
+        model: LanguageModel,
+        max_attempts: int = 3,
+        example: str = IN_CONTEXT_EXAMPLE,
+        planner: Planner | Literal["reference"] | None = "reference",
     ) -> None:
         if not isinstance(model, LanguageModel):
             raise AnchorValueError(
@@ -139,6 +155,11 @@ class LLMProblemGenerator(ProblemGenerator):
         self.model = model
         self.max_attempts = max_attempts
         self.example = example
+        self.planner: Planner | None = (
+            ReferencePlanner(max_expansions=20_000, cache_size=0)
+            if planner == "reference"
+            else planner  # type: ignore[assignment]
+        )
         self.last_prompts: tuple[str, ...] = ()
         """The prompts sent during the last :meth:`generate` call."""
 
@@ -177,12 +198,28 @@ class LLMProblemGenerator(ProblemGenerator):
                     f"language model returned {type(reply).__name__}, expected text"
                 )
             try:
-                spec = parse_problem_reply(reply)
+                spec = parse_problem_reply(reply, instruction=text)
+                violations = self._unreachable(spec)
             except ProblemValidationError as exc:
-                all_violations += [f"attempt {attempt}: {v}" for v in exc.violations]
+                violations = list(exc.violations)
+            if violations:
+                all_violations += [f"attempt {attempt}: {v}" for v in violations]
                 prompt = self.prompt(text) + _RETRY.format(
-                    reply=reply[:4000], violations="\n".join(f"- {v}" for v in exc.violations)
+                    reply=reply[:4000], violations="\n".join(f"- {v}" for v in violations)
                 )
                 continue
             return TaskSpec(spec.objects, spec.goal, text)
         raise ProblemValidationError(all_violations)
+
+    def _unreachable(self, spec: TaskSpec) -> list[str]:
+        """The planner's verdict when the goal cannot be reached from an empty-handed start."""
+        if self.planner is None:
+            return []
+        start = SymbolicState.from_atoms([Atom("handempty", (ROBOT,))])
+        result = self.planner.plan(spec, start)
+        if result.solved:
+            return []
+        return [
+            f"the planner finds no plan for this goal from a state with an empty hand "
+            f"({result.status.value}: {result.message[:200]}); change the goal"
+        ]

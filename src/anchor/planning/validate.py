@@ -28,16 +28,20 @@ from anchor.planning.domain import (
     domain_text,
     is_subtype,
 )
+from anchor.planning.grammar import singular
 from anchor.planning.plans import PlanCheck, PlannedAction
 from anchor.planning.render import ProblemText
 from anchor.planning.spec import TaskObject, TaskSpec, atom_error
 from anchor.predicates.state import Atom
 
 __all__ = [
+    "MAX_PHRASE_WORDS",
     "ProblemValidationError",
     "SExpr",
+    "goal_sense_violations",
     "parse_problem_reply",
     "parse_sexpr",
+    "phrase_violation",
     "up_problem",
     "validate_plan",
 ]
@@ -51,6 +55,12 @@ _MAX_DEPTH = 12
 _TOKEN = re.compile(r"^[a-z0-9_\-?:=.]+$")
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _FENCE = re.compile(r"```([A-Za-z]*)[ \t]*\n(.*?)```", re.DOTALL)
+_PHRASE_WORD = re.compile(r"^[a-z0-9][a-z0-9'\-]*$")
+MAX_PHRASE_WORDS = 4
+"""Longest detector phrase accepted from a model (words)."""
+_MAX_PHRASE_CHARS = 40
+_NOT_TASK_GOALS = frozenset({"aligned", "near"})
+_FILLER = frozenset({"the", "a", "an", "my", "of", "some", "this", "that"})
 _ALLOWED_REQUIREMENTS = frozenset(
     {":strips", ":typing", ":equality", ":conditional-effects", ":universal-preconditions"}
     | {":action-costs", ":negative-preconditions"}
@@ -251,14 +261,79 @@ def _parse_phrases(reply: str, violations: list[str]) -> dict[str, str]:
     return dict(data)
 
 
-def parse_problem_reply(reply: str) -> TaskSpec:
+def _words(text: str) -> set[str]:
+    return {singular(w)[0] for w in re.findall(r"[a-z0-9]+", text.lower())} - _FILLER
+
+
+def phrase_violation(name: str, phrase: str) -> str:
+    """Why ``phrase`` is not a short detector noun phrase, or ``""``."""
+    words = phrase.split()
+    if (
+        not words
+        or len(words) > MAX_PHRASE_WORDS
+        or len(phrase) > _MAX_PHRASE_CHARS
+        or not all(_PHRASE_WORD.match(w) for w in words)
+    ):
+        return (
+            f"the detector phrase {phrase[:60]!r} of {name!r} is not a short noun phrase: use 1 to "
+            f"{MAX_PHRASE_WORDS} lower-case words of letters, digits, ' and - (e.g. 'red mug')"
+        )
+    return ""
+
+
+def goal_sense_violations(spec: TaskSpec, instruction: str | None = None) -> list[str]:
+    """Why a well-formed goal still makes no sense for the fixed domain and the instruction.
+
+    One gripper holds at most one object; ``near`` / ``aligned`` are means, not task goals; an
+    item cannot end up in two containers or both held and placed; every object must be named
+    in the instruction (its phrase's head noun, singular or plural, is one of its words).
+    """
+    out: list[str] = []
+    held = sorted(a for a in spec.goal if a.predicate == "holding")
+    if len(held) > 1:
+        out.append(
+            f"the goal holds {len(held)} objects ({', '.join(map(str, held))}); the robot has one "
+            "gripper: at most one holding atom, put the others somewhere with (in item container)"
+        )
+    for atom in sorted(a for a in spec.goal if a.predicate in _NOT_TASK_GOALS):
+        out.append(
+            f"{atom} is not a task goal: near/aligned are how the robot gets to an object, not a "
+            "result; say where objects end up (in), what is held (holding) or found (found)"
+        )
+    places: dict[str, list[str]] = {}
+    for atom in spec.goal:
+        if atom.predicate == "in":
+            places.setdefault(atom.args[0], []).append(atom.args[1])
+    for item, containers in sorted(places.items()):
+        if len(containers) > 1:
+            out.append(
+                f"{item!r} cannot end up in {len(containers)} containers {sorted(containers)}"
+            )
+        if Atom("holding", (ROBOT, item)) in spec.goal:
+            out.append(f"{item!r} cannot be both held and in {containers[0]!r}")
+    if instruction is not None:
+        said = _words(instruction)
+        for obj in spec.objects:
+            head = _words(obj.phrase.split()[-1]) if obj.phrase.split() else set()
+            if not head & said:
+                out.append(
+                    f"the object {obj.name!r} ({obj.phrase!r}) is not in the instruction; declare "
+                    "only objects the instruction names, with its words as phrases"
+                )
+    return out
+
+
+def parse_problem_reply(reply: str, instruction: str | None = None) -> TaskSpec:
     """Turn a language model's reply into a :class:`TaskSpec`, strictly.
 
     The reply must contain one ``(define (problem ...))`` over the domain ``anchor`` (in a
     fenced ``pddl`` block or bare), optionally followed by a fenced ``json`` block mapping each
     object to the phrase the detector should look for (default: the name with ``_`` as spaces).
     Only ``item``/``container`` objects, declared predicates and a conjunction of positive goal
-    atoms are accepted; any ``:init`` is discarded (init always comes from S_t).
+    atoms are accepted; any ``:init`` is discarded (init always comes from S_t). The goal must
+    also make sense (:func:`goal_sense_violations`): one ``holding`` at most, no ``near`` /
+    ``aligned`` goals, detector phrases that are short noun phrases and, given the
+    ``instruction``, only objects it names.
 
     Raises:
         ProblemValidationError: Listing every violation found.
@@ -326,8 +401,13 @@ def parse_problem_reply(reply: str) -> TaskSpec:
         violations.append(f"the json block names undeclared objects {unknown}")
     objects: list[TaskObject] = []
     for name, kind in kinds.items():
+        phrase = " ".join(phrases.get(name, name.replace("_", " ")).lower().split())
+        problem = phrase_violation(name, phrase)
+        if problem:
+            violations.append(problem)
+            continue
         try:
-            objects.append(TaskObject(name, kind, phrases.get(name, name.replace("_", " "))))  # type: ignore[arg-type]
+            objects.append(TaskObject(name, kind, phrase))  # type: ignore[arg-type]
         except AnchorValueError as exc:
             violations.append(str(exc))
     if violations:
@@ -336,6 +416,9 @@ def parse_problem_reply(reply: str) -> TaskSpec:
         spec = TaskSpec(tuple(objects), frozenset(goal))
     except AnchorValueError as exc:
         raise ProblemValidationError([str(exc)]) from exc
+    sense = goal_sense_violations(spec, instruction)
+    if sense:
+        raise ProblemValidationError(sense)
     if not isinstance(tree, list):
         raise ProblemValidationError(["the problem is not a list"])
     # The reply's own sections, in the grammar's order, with :init replaced by an empty one.
