@@ -39,7 +39,8 @@ class FakeModelServer:
     """Scripted replies: (status, body or dict, delay_s) per request, in order."""
 
     def __init__(self) -> None:
-        self.script: list[tuple[int, Any, float]] = []
+        self.script: list[tuple[Any, ...]] = []
+        self.times: list[float] = []
         self.requests: list[dict[str, Any]] = []
         self.headers: list[dict[str, str]] = []
         server = self
@@ -49,15 +50,27 @@ class FakeModelServer:
                 length = int(self.headers.get("Content-Length", 0))
                 server.requests.append(json.loads(self.rfile.read(length)))
                 server.headers.append(dict(self.headers))
-                status, body, delay = server.script.pop(0) if server.script else (500, "empty", 0.0)
+                server.times.append(time.monotonic())
+                entry = server.script.pop(0) if server.script else (500, "empty", 0.0)
+                status, body, delay = entry[:3]
+                extra: dict[str, str] = dict(entry[3]) if len(entry) > 3 else {}  # type: ignore[misc]
+                trickle = float(extra.pop("_trickle_s", 0.0))
                 time.sleep(delay)
                 data = (json.dumps(body) if not isinstance(body, str) else body).encode()
                 try:
                     self.send_response(status)
                     self.send_header("Content-Type", "application/json")
                     self.send_header("Content-Length", str(len(data)))
+                    for key, value in extra.items():
+                        self.send_header(key, value)
                     self.end_headers()
-                    self.wfile.write(data)
+                    if trickle:  # one byte at a time, never quite timing out a single read
+                        for i in range(len(data)):
+                            self.wfile.write(data[i : i + 1])
+                            self.wfile.flush()
+                            time.sleep(trickle)
+                    else:
+                        self.wfile.write(data)
                 except (BrokenPipeError, ConnectionResetError):
                     pass
 
@@ -222,3 +235,80 @@ def test_plan_command_with_llm_base_url(
     assert command.run(args) == 0
     out = capsys.readouterr().out
     assert "orange = 'ripe orange' (item)" in out and "(place orange bowl)" in out
+
+
+def test_retry_after_is_honoured_on_429_and_503(server: FakeModelServer) -> None:
+    server.script += [(429, "slow down", 0.0, {"Retry-After": "1"}), (200, _completion("ok"), 0.0)]
+    assert _model(server, max_retries=1).complete("hi") == "ok"
+    waited = server.times[1] - server.times[0]
+    assert 0.9 <= waited < 3.0  # the server's 1 s, not the 0.01 s back-off
+    server.script += [(503, "maintenance", 0.0, {"Retry-After": "3600"})]
+    start = time.perf_counter()
+    with pytest.raises(AnchorAdapterError, match="Retry-After '3600'"):
+        _model(server, max_retries=2).complete("hi")
+    assert time.perf_counter() - start < 2.0 and len(server.requests) == 3
+
+
+def test_a_trickling_server_cannot_outlast_the_deadline(server: FakeModelServer) -> None:
+    server.script += [(200, _completion(GOOD), 0.0, {"_trickle_s": "0.05"})]
+    start = time.perf_counter()
+    with pytest.raises(AnchorTimeoutError, match="timed out"):
+        _model(server, timeout_s=0.5, max_retries=0).complete("hi")
+    assert time.perf_counter() - start < 2.0
+
+
+def test_a_2mb_reply_is_refused_unread(server: FakeModelServer) -> None:
+    server.script += [(200, _completion("x" * 2_000_000), 0.0)]
+    with pytest.raises(AnchorAdapterError, match="at most 1000000 are read"):
+        _model(server, max_retries=0).complete("hi")
+    # a model adapter that does return 2 MB of text: the reply validator refuses it
+    big = "(define (problem p) " + "(x)" * 700_000 + ")"
+    server.script += [(200, _completion(big[:900_000]), 0.0)] * 2
+    with pytest.raises(ProblemValidationError, match="at most 20000"):
+        LLMProblemGenerator(_model(server), max_attempts=2).generate("put the orange in the bowl")
+
+
+HOSTILE = [
+    ("Sure! I would put the orange in the bowl. Have a nice day.", r"no '\(define \(problem"),
+    ("```python\nimport os; os.system('rm -rf /')\n```", r"no '\(define \(problem"),
+    (GOOD.replace("(:goal", "(:action steal :effect (in orange bowl)) (:goal"), "cannot declare :action"),
+    (GOOD.replace("(:domain anchor)", "(:domain blocksworld)"), "must be 'anchor'"),
+    (GOOD.replace('"ripe orange"', '"orange; DROP TABLE"'), "not a short noun phrase"),
+    (GOOD.replace("(in orange bowl)", "(holding robot orange) (holding robot bowl)")
+     .replace("bowl - container", "bowl - item"), "one gripper"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("reply", "violation"), HOSTILE)
+def test_hostile_replies_over_http_stay_rejected(
+    server: FakeModelServer, reply: str, violation: str
+) -> None:
+    server.script += [(200, _completion(reply), 0.0)]
+    with pytest.raises(ProblemValidationError, match=violation):
+        LLMProblemGenerator(_model(server), max_attempts=1).generate("put the orange in the bowl")
+
+
+def test_injected_init_is_discarded(server: FakeModelServer) -> None:
+    injected = GOOD.replace("(:goal", "(:init (in orange bowl) (holding robot orange)) (:goal")
+    server.script += [(200, _completion(injected), 0.0)]
+    spec = LLMProblemGenerator(_model(server)).generate("put the orange in the bowl")
+    assert {str(a) for a in spec.goal} == {"(in orange bowl)"}  # S_t still comes from sensors
+
+
+def test_plan_command_llm_timeout(
+    server: FakeModelServer, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import argparse
+
+    from anchor.planning import command
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    argv = ["put the orange in the bowl", "--llm-base-url", server.url, "--llm-model", "m"]
+    args = parser.parse_args([*argv, "--llm-timeout", "0.3"])
+    assert args.llm_timeout == 0.3
+    server.script += [(200, _completion(GOOD), 1.5)] * 3
+    start = time.perf_counter()
+    with pytest.raises(AnchorTimeoutError):
+        command.run(args)
+    assert time.perf_counter() - start < 4.0

@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--llm-attempts", type=int, default=3, help="replies to try (default: %(default)s)"
     )
     parser.add_argument(
+        "--llm-timeout",
+        type=float,
+        default=60.0,
+        help="deadline per language-model request, connect to last byte [s] (default: 60)",
+    )
+    parser.add_argument(
         "--time-budget", type=float, default=1.0, help="anytime search budget [s] (default: 1.0)"
     )
     parser.add_argument(
@@ -88,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
     if args.llm_base_url:
         from anchor.planning.llm import OpenAIChatModel
 
-        model = OpenAIChatModel(base_url=args.llm_base_url, model=args.llm_model)
+        model = OpenAIChatModel(
+            base_url=args.llm_base_url, model=args.llm_model, timeout_s=args.llm_timeout
+        )
         generator = LLMProblemGenerator(model, max_attempts=args.llm_attempts)
     else:
         generator = TemplateProblemGenerator()
