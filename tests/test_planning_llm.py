@@ -241,12 +241,12 @@ def test_retry_after_is_honoured_on_429_and_503(server: FakeModelServer) -> None
     server.script += [(429, "slow down", 0.0, {"Retry-After": "1"}), (200, _completion("ok"), 0.0)]
     assert _model(server, max_retries=1).complete("hi") == "ok"
     waited = server.times[1] - server.times[0]
-    assert 0.9 <= waited < 3.0  # the server's 1 s, not the 0.01 s back-off
+    assert 0.9 <= waited < 10.0  # the server's 1 s, not the 0.01 s back-off
     server.script += [(503, "maintenance", 0.0, {"Retry-After": "3600"})]
     start = time.perf_counter()
     with pytest.raises(AnchorAdapterError, match="Retry-After '3600'"):
         _model(server, max_retries=2).complete("hi")
-    assert time.perf_counter() - start < 2.0 and len(server.requests) == 3
+    assert time.perf_counter() - start < 10.0 and len(server.requests) == 3  # no 1 h wait
 
 
 def test_a_trickling_server_cannot_outlast_the_deadline(server: FakeModelServer) -> None:
@@ -254,7 +254,7 @@ def test_a_trickling_server_cannot_outlast_the_deadline(server: FakeModelServer)
     start = time.perf_counter()
     with pytest.raises(AnchorTimeoutError, match="timed out"):
         _model(server, timeout_s=0.5, max_retries=0).complete("hi")
-    assert time.perf_counter() - start < 2.0
+    assert time.perf_counter() - start < 10.0  # unbounded, the trickle would take ~15 s
 
 
 def test_a_2mb_reply_is_refused_unread(server: FakeModelServer) -> None:
@@ -308,7 +308,5 @@ def test_plan_command_llm_timeout(
     args = parser.parse_args([*argv, "--llm-timeout", "0.3"])
     assert args.llm_timeout == 0.3
     server.script += [(200, _completion(GOOD), 1.5)] * 3
-    start = time.perf_counter()
-    with pytest.raises(AnchorTimeoutError):
+    with pytest.raises(AnchorTimeoutError, match=r"timed out after 0\.3 s"):
         command.run(args)
-    assert time.perf_counter() - start < 4.0

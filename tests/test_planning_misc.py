@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from anchor.errors import AnchorDependencyError, AnchorParseError
 from anchor.planning import (
     PlannedAction,
+    ProblemValidationError,
     TaskObject,
     TaskSpec,
     parse_problem_reply,
@@ -20,6 +21,7 @@ from anchor.planning import (
 )
 from anchor.planning import command as plan_command
 from anchor.planning.search import apply_action
+from anchor.planning.validate import goal_sense_violations
 from anchor.predicates.state import Atom, SymbolicState
 
 OBJECTS = (
@@ -117,6 +119,11 @@ def test_rendered_problem_reads_back_as_the_same_spec(goal: list[str]) -> None:
     problem = render_problem(
         spec, SymbolicState.from_atoms(["(handempty robot)", "(found orange)"])
     )
+    if goal_sense_violations(spec):  # well-formed but meaningless goals are refused as such
+        with pytest.raises(ProblemValidationError) as info:
+            parse_problem_reply(problem.text)
+        assert list(info.value.violations) == goal_sense_violations(spec)
+        return
     again = parse_problem_reply(problem.text)
     assert again.goal == spec.goal
     assert {(o.name, o.kind) for o in again.objects} == {(o.name, o.kind) for o in spec.objects}
