@@ -1,0 +1,25 @@
+confusion:
+- - orange
+  - apple
+  - 0.15
+- - apple
+  - orange
+  - 0.15
+- - mug
+  - cup
+  - 0.2
+- - cup
+  - mug
+  - 0.2
+- - bottle
+  - can
+  - 0.1
+- - can
+  - bottle
+  - 0.1
+- - basket
+  - box
+  - 0.1
+- - box
+  - basket
+  - 0.1
