@@ -14,12 +14,11 @@ import pytest
 from anchor.agent import AgentConfig, AnchorAgent, EpisodeResult
 from anchor.errors import AnchorAdapterError, AnchorTimeoutError, AnchorValueError
 from anchor.geometry import Pose2, Pose3
-from anchor.planning import TaskObject, TaskSpec
+from anchor.planning import ReferencePlanner, TaskObject, TaskSpec
 from anchor.planning.planner import PlanResult, PlanStatus
 from anchor.predicates.state import Atom
 from anchor.primitives.guard import AdapterTimeouts, GuardedRobot, mark_inline
 from anchor.testing import (
-    BreadthFirstPlanner,
     FaultInjector,
     FaultKind,
     Hang,
@@ -298,7 +297,7 @@ def test_episodes_with_faulty_adapters_end_with_a_result_and_a_complete_trace(se
     timeouts = EPISODE_TIMEOUTS
     agent = AnchorAgent(
         injector.robot(),
-        planner=BreadthFirstPlanner(),
+        planner=ReferencePlanner(),
         config=AgentConfig(adapter_timeouts=timeouts),  # fault-free, this episode succeeds
     )
     result = agent.run("put the orange in the bowl")
@@ -317,7 +316,7 @@ SPEC = TaskSpec(
 def test_an_unsolvable_state_after_a_solvable_one_is_re_observed():
     from anchor.agent import _ReobservingPlanner
 
-    class Flaky(BreadthFirstPlanner):
+    class Flaky(ReferencePlanner):
         def __init__(self) -> None:
             super().__init__()
             self.unsolvable = 1
@@ -369,7 +368,7 @@ def test_a_faulty_episode_on_inline_adapters_is_deterministic_per_seed():
         timeouts = EPISODE_TIMEOUTS
         agent = AnchorAgent(
             injector.robot(),
-            planner=BreadthFirstPlanner(),
+            planner=ReferencePlanner(),
             config=AgentConfig(adapter_timeouts=timeouts),
         )
         result = agent.run("put the orange in the bowl")

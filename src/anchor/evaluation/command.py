@@ -60,6 +60,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=BACKENDS[0],
         help="simulator: mujoco (physics decides every outcome; default) or kinematic (fast)",
     )
+    paper.add_argument(
+        "--settings",
+        type=Path,
+        default=None,
+        help="YAML/JSON mapping of SimSettings fields overriding the protocol's settings "
+        "(e.g. 'confusion: [[mug, cup, 0.2]]'); recorded in report.json",
+    )
     paper.add_argument("--no-charts", action="store_true", help="skip the PNG bar charts")
     paper.add_argument("--quiet", action="store_true", help="no progress bar")
     report = sub.add_parser(
@@ -206,6 +213,17 @@ def _paper(args: argparse.Namespace) -> int:
     seed_set, base_seed = seed_of(args)
     specs = trial_specs(methods, levels, args.trials, base_seed)
     settings = protocol_settings()
+    overrides: dict[str, object] = {}
+    if args.settings is not None:
+        import json
+
+        from anchor.config import load_config, read_mapping
+        from anchor.sim.settings import SimSettings
+
+        overrides = read_mapping(args.settings)
+        # validated as SimSettings (unknown fields and bad values named), stored JSON-ready
+        load_config(SimSettings, {**settings, **overrides})
+        settings = json.loads(json.dumps({**settings, **overrides}))
     jobs = [TrialJob(spec, settings, args.backend) for spec in specs]
     workers = args.workers or os.cpu_count() or 1
     executor = make_executor(args.executor, workers)
@@ -229,6 +247,7 @@ def _paper(args: argparse.Namespace) -> int:
         "scenarios": list(SCENARIOS),
         "categories": list(CATEGORIES),
         "settings_source": "anchor.sim.SimSettings defaults (each justified in its docstring)",
+        "settings_overrides": overrides,
     }
     info = run_info(executor.name, workers, wall, len(jobs))
     report = build_report(outcomes, protocol=protocol, settings=settings, run=info)

@@ -718,6 +718,14 @@ class WorldModel:
             return None
         label = self.phrase(name)
         candidates = self.anchors.with_label(label)
+        # "both apples": an anchor grounding one task object cannot ground another of the phrase
+        taken = {
+            tid
+            for other, tid in self.grounded.items()
+            if other != name and self.phrase(other) == label
+        }
+        if taken:
+            candidates = [a for a in candidates if a.id not in taken]
         if stable_only:
             candidates = [a for a in candidates if a.stable]
         if not candidates:
@@ -756,6 +764,9 @@ class WorldModel:
             anchor = self.anchor_of(obj.name)
             if anchor is not None:
                 self.grounded[obj.name] = anchor.id
+                if obj.kind == "container" and anchor.stable and obj.name not in self.expected:
+                    # x̂ of a container anchored without obj_find: what SCENE_CHANGED compares to
+                    self.expected[obj.name] = np.asarray(anchor.centroid, dtype=np.float64).copy()
             out.append(Grounding(obj.name, obj.kind, None if anchor is None else anchor.id))
         return out
 

@@ -4,8 +4,8 @@
   style of py_trees' ``StatusQueue``) and the small kinematic :class:`ScriptedScene` they share.
 * :mod:`anchor.testing.faults`: :class:`FaultInjector` wraps any robot so its adapter calls
   raise, hang or return corrupted readings at seeded per-method rates.
-* :mod:`anchor.testing.planner`: :class:`BreadthFirstPlanner`, an exact in-process planner for
-  the fixed domain (fast, dependency-free; for tests and property checks).
+* The exact in-process planner for tests is :class:`anchor.planning.ReferencePlanner`
+  (uniform-cost search over the fixed domain; no binary needed).
 * :mod:`anchor.testing.checks`: :func:`run_conformance` checks adapters against the contracts of
   :mod:`anchor.interfaces`; ``pytest --pyargs anchor.testing.conformance`` runs the same checks as
   tests, against the factory named by ``ANCHOR_CONFORMANCE_FACTORY=module:function``.
@@ -18,7 +18,6 @@ from anchor.testing.faults import FaultInjector as FaultInjector
 from anchor.testing.faults import FaultKind as FaultKind
 from anchor.testing.faults import InjectedFaultError as InjectedFaultError
 from anchor.testing.faults import InjectedFaultRecord as InjectedFaultRecord
-from anchor.testing.planner import BreadthFirstPlanner as BreadthFirstPlanner
 from anchor.testing.scripted import AUTO as AUTO
 from anchor.testing.scripted import EMPTY as EMPTY
 from anchor.testing.scripted import MISS as MISS
@@ -40,7 +39,6 @@ __all__ = [
     "EMPTY",
     "MISS",
     "STOPPED",
-    "BreadthFirstPlanner",
     "ConformanceCheck",
     "ConformanceReport",
     "FaultInjector",
