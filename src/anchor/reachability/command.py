@@ -6,9 +6,9 @@ Examples::
     anchor fit-shell --robot go2_arx --preset fine --workers 2 \\
         --out src/anchor/robots/go2_arx/shell.json --plot shell.png
 
-    # any URDF
+    # any URDF (package:// meshes are found next to the URDF, on ROS_PACKAGE_PATH, ...)
     anchor fit-shell --urdf panda.urdf --base-frame panda_link0 --ee-frame panda_hand \\
-        --out panda_shell.json --resolution 0.08
+        --ee-rotation +z --srdf panda.srdf --out panda_shell.json --resolution 0.08
 """
 
 from __future__ import annotations
@@ -44,7 +44,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--ground-z", type=float, default=None, help="ground height in the base frame [m] (--urdf)"
     )
     parser.add_argument(
-        "--package-dir", action="append", default=[], help="directory for package:// meshes"
+        "--package-dir",
+        action="append",
+        default=[],
+        help="directory holding the packages of package:// meshes (searched first; then the "
+        "URDF's ancestors, ROS_PACKAGE_PATH, AMENT_PREFIX_PATH, installed description wheels)",
+    )
+    parser.add_argument(
+        "--srdf", type=Path, default=None, help="SRDF whose disable_collisions pairs are skipped"
+    )
+    parser.add_argument(
+        "--ee-rotation",
+        default=None,
+        help="approach axis of --ee-frame (+x default; +z for ROS-Industrial tool0) or 'r,p,y' [rad]",
     )
     parser.add_argument("--out", type=Path, required=True, help="shell JSON to write")
     parser.add_argument("--plot", type=Path, default=None, help="also write Fig. 4 (PNG/PDF)")
@@ -103,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
             args.ee_frame,
             ground_z=args.ground_z,
             package_dirs=args.package_dir,
+            srdf=args.srdf,
+            ee_rotation=args.ee_rotation,
         )
         robot = Path(args.urdf).stem
     config = SamplingConfig.fine() if args.preset == "fine" else SamplingConfig.coarse()
@@ -170,6 +184,10 @@ def _command_line(args: argparse.Namespace, robot: str, config: object, seed: in
         if args.robot
         else (f"--urdf {args.urdf} --base-frame {args.base_frame} --ee-frame {args.ee_frame}")
     )
+    if not args.robot and getattr(args, "srdf", None) is not None:
+        src += f" --srdf {args.srdf}"
+    if not args.robot and getattr(args, "ee_rotation", None) is not None:
+        src += f" --ee-rotation {args.ee_rotation}"
     if config == SamplingConfig.fine():
         preset = "--preset fine"
     elif config == SamplingConfig.coarse():

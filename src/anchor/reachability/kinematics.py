@@ -10,10 +10,16 @@ Kinematics are evaluated two ways: pinocchio for single configurations (``fk``,
 run at once. Inverse kinematics is a Levenberg-Marquardt iteration with the error-dependent
 damping of Sugihara (2011), projected onto the joint limits, from random restarts.
 
+Joints on the chain are revolute (with limits), continuous (pinocchio's unbounded revolute, stored
+by pinocchio as (cos, sin), nq = 2) or prismatic. Every configuration ``q`` anchor handles has one
+value per chain joint [rad or m]; a continuous joint's angle lies in [-pi, pi) and IK wraps it
+there instead of clipping. Joints off the chain that mimic another joint (gripper fingers) are
+locked at ``multiplier * q_master + offset``.
+
 Collision model: every pair of collision geometries on links that can move relative to each other,
 minus (i) pairs of links joined directly by a URDF joint, (ii) pairs in collision at every one of
 ``n_pair_samples`` random configurations (the "always in collision" rule of MoveIt's setup
-assistant; no SRDF needed), (iii) ``ignore_pairs``. Geometries fixed to the base (the robot body,
+assistant), (iii) the SRDF's ``disable_collisions`` pairs when one is given, (iv) ``ignore_pairs``. Geometries fixed to the base (the robot body,
 e.g. the Go2 trunk) are checked against the arm when ``body_collision`` is true, and the ground is
 a half-space ``z <= ground_z`` (in the base frame) when ``ground_z`` is given.
 """
@@ -33,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose3
+from anchor.reachability.urdf import UrdfText, approach_rotation, srdf_disabled_pairs
 
 __all__ = [
     "ArmModel",
@@ -48,6 +55,10 @@ _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)}
 _REVOLUTE["JointModelRZ"] = (0.0, 0.0, 1.0)
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0)}
 _PRISMATIC["JointModelPZ"] = (0.0, 0.0, 1.0)
+_CONTINUOUS = {"JointModelRUBX": (1.0, 0.0, 0.0), "JointModelRUBY": (0.0, 1.0, 0.0)}
+_CONTINUOUS["JointModelRUBZ"] = (0.0, 0.0, 1.0)
+_UNALIGNED = ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned")
+_CONTINUOUS_UNALIGNED = "JointModelRevoluteUnboundedUnaligned"
 
 
 class IKStatus(enum.Enum):
@@ -146,7 +157,7 @@ class ArmModel:
     and is not thread-safe: give each thread its own copy (``pickle.loads(pickle.dumps(arm))``).
     """
 
-    _spec: tuple[str, str, str, dict[str, Any]]
+    _spec: tuple[str | None, str | None, str, str, dict[str, Any]]
 
     def __init__(self) -> None:
         raise AnchorValueError("use ArmModel.from_urdf(path, base_frame, ee_frame) to build one")
@@ -168,67 +179,141 @@ class ArmModel:
         ignore_pairs: Iterable[tuple[str, str]] = (),
         n_pair_samples: int = 200,
         check_collisions: bool = True,
+        srdf: str | Path | None = None,
+        ee_rotation: str | ArrayLike | None = None,
     ) -> ArmModel:
         """Load an arm from a URDF file.
 
         Args:
             path: URDF file.
             base_frame: Frame the arm is mounted on; poses are expressed in it.
-            ee_frame: TCP frame (+x = approach direction by anchor's convention).
+            ee_frame: TCP frame (+x = approach direction by anchor's convention; see
+                ``ee_rotation`` for frames that approach along another axis).
             body_collision: Check the arm against geometries fixed to the base (robot body).
             ground_z: Height [m] of the ground plane in ``base_frame``; ``None`` for no ground.
             locked_joints: Values [rad or m] for joints off the chain (default: the value nearest
-                0 within the joint's limits).
+                0 within the joint's limits; a mimic joint follows its master).
             home_q: Home configuration of the chain (default: 0 clipped into the limits).
-            package_dirs: Directories for ``package://`` mesh URIs.
+            package_dirs: Directories searched first for ``package://`` mesh URIs; then the
+                URDF's directory and its ancestors, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``
+                and installed description wheels (see :mod:`anchor.reachability.urdf`).
             ignore_pairs: Extra link-name pairs never checked against each other.
             n_pair_samples: Random configurations for the "always in collision" pair rule
                 (0 disables it).
             check_collisions: Load collision geometry at all (``False`` gives kinematics only).
+            srdf: An SRDF file (or its XML) whose ``disable_collisions`` pairs are not checked.
+            ee_rotation: The approach axis of ``ee_frame`` (``"+z"`` for ROS-Industrial
+                ``tool0``), roll-pitch-yaw [rad] or a (3, 3) matrix ``R_ee_tcp``; anchor's TCP is
+                ``ee_frame`` rotated by it (see :func:`~anchor.reachability.urdf.approach_rotation`).
 
         Raises:
-            AnchorValueError: Missing file, unknown frame, a base frame that is not an ancestor
-                of the TCP, an unsupported joint type on the chain, or bad numbers.
+            AnchorValueError: Missing file or mesh (the message names ``package_dirs``), unknown
+                frame, a base frame that is not an ancestor of the TCP, an unsupported joint type
+                on the chain, or bad numbers.
         """
-        import pinocchio as pin
-
-        urdf = Path(path)
-        if not urdf.is_file():
-            raise AnchorValueError(f"URDF file not found: {urdf}; pass the path of a .urdf file")
-        dirs = [str(d) for d in package_dirs]
-        try:
-            full = pin.buildModelFromUrdf(str(urdf))
-            if check_collisions:
-                gfull = pin.GeometryModel()
-                pin.buildGeomFromUrdf(
-                    full, str(urdf), pin.GeometryType.COLLISION, gfull, package_dirs=dirs
-                )
-            else:
-                gfull = pin.GeometryModel()
-        except (RuntimeError, ValueError) as exc:
-            raise AnchorValueError(f"pinocchio cannot load {urdf}: {exc}") from exc
-        self = object.__new__(cls)
-        self._spec = (
-            str(urdf),
+        return cls._load(
+            UrdfText.from_file(path),
             base_frame,
             ee_frame,
-            {
-                "body_collision": body_collision,
-                "ground_z": ground_z,
-                "locked_joints": dict(locked_joints or {}),
-                "home_q": None if home_q is None else list(home_q),
-                "package_dirs": dirs,
-                "ignore_pairs": [tuple(p) for p in ignore_pairs],
-                "n_pair_samples": n_pair_samples,
-                "check_collisions": check_collisions,
-            },
+            _options(
+                body_collision,
+                ground_z,
+                locked_joints,
+                home_q,
+                package_dirs,
+                ignore_pairs,
+                n_pair_samples,
+                check_collisions,
+                srdf,
+                ee_rotation,
+            ),
         )
-        self._build(pin, full, gfull, base_frame, ee_frame, self._spec[3])
+
+    @classmethod
+    def from_urdf_string(
+        cls,
+        robot_description: str,
+        base_frame: str,
+        ee_frame: str,
+        *,
+        body_collision: bool = True,
+        ground_z: float | None = None,
+        locked_joints: Mapping[str, float] | None = None,
+        home_q: Sequence[float] | None = None,
+        package_dirs: Sequence[str | Path] = (),
+        ignore_pairs: Iterable[tuple[str, str]] = (),
+        n_pair_samples: int = 200,
+        check_collisions: bool = True,
+        srdf: str | Path | None = None,
+        ee_rotation: str | ArrayLike | None = None,
+    ) -> ArmModel:
+        """Load an arm from URDF XML (e.g. the ROS ``robot_description`` parameter).
+
+        The arguments are those of :meth:`from_urdf`; relative mesh paths have no file to be
+        relative to, so meshes must be ``package://`` or absolute.
+
+        Raises:
+            AnchorValueError: As for :meth:`from_urdf`, and malformed XML.
+        """
+        return cls._load(
+            UrdfText.from_string(robot_description),
+            base_frame,
+            ee_frame,
+            _options(
+                body_collision,
+                ground_z,
+                locked_joints,
+                home_q,
+                package_dirs,
+                ignore_pairs,
+                n_pair_samples,
+                check_collisions,
+                srdf,
+                ee_rotation,
+            ),
+        )
+
+    @classmethod
+    def _load(cls, text: UrdfText, base_frame: str, ee_frame: str, kw: dict[str, Any]) -> ArmModel:
+        import pinocchio as pin
+
+        what = text.path if text.path is not None else "the URDF string"
+        try:
+            if kw["check_collisions"]:
+                dirs = text.check_meshes(kw["package_dirs"])
+            else:
+                dirs = [str(d) for d in kw["package_dirs"]]
+            if text.path is not None:
+                full = pin.buildModelFromUrdf(str(text.path))
+            else:
+                full = pin.buildModelFromXML(text.xml)
+            gfull = pin.GeometryModel()
+            if kw["check_collisions"]:
+                if text.path is not None:
+                    pin.buildGeomFromUrdf(
+                        full, str(text.path), pin.GeometryType.COLLISION, gfull, package_dirs=dirs
+                    )
+                else:
+                    pin.buildGeomFromUrdfString(
+                        full, text.xml, pin.GeometryType.COLLISION, gfull, package_dirs=dirs
+                    )
+        except (RuntimeError, ValueError) as exc:
+            if isinstance(exc, AnchorValueError):
+                raise
+            raise AnchorValueError(f"pinocchio cannot load {what}: {exc}") from exc
+        self = object.__new__(cls)
+        self._spec = (
+            None if text.path is None else str(text.path),
+            text.xml if text.path is None else None,
+            base_frame,
+            ee_frame,
+            kw,
+        )
+        self._build(pin, full, gfull, base_frame, ee_frame, kw, text)
         return self
 
     def __reduce__(self) -> tuple[Any, ...]:
-        path, base, ee, kwargs = self._spec
-        return (_rebuild, (path, base, ee, kwargs))
+        return (_rebuild, self._spec)
 
     def _build(
         self,
@@ -238,6 +323,7 @@ class ArmModel:
         base_frame: str,
         ee_frame: str,
         kw: Mapping[str, Any],
+        text: UrdfText,
     ) -> None:
         for name in (base_frame, ee_frame):
             if not full.existFrame(name):
@@ -245,8 +331,8 @@ class ArmModel:
                 raise AnchorValueError(
                     f"frame {name!r} is not in the URDF; known frames: {', '.join(frames)}"
                 )
-        j_ee = full.frames[full.getFrameId(ee_frame)].parentJoint
-        j_base = full.frames[full.getFrameId(base_frame)].parentJoint
+        j_ee = full.frames[_frame_index(pin, full, ee_frame)].parentJoint
+        j_base = full.frames[_frame_index(pin, full, base_frame)].parentJoint
         support = list(full.supports[j_ee])
         if j_base not in support:
             raise AnchorValueError(
@@ -259,37 +345,65 @@ class ArmModel:
         for name in locked:
             if not full.existJointName(name):
                 raise AnchorValueError(f"locked joint {name!r} is not in the URDF")
+        chain_names = {full.names[j] for j in chain}
+        mimics = {m.joint: m for m in text.mimics}
+        for m in mimics.values():
+            if m.joint in chain_names:
+                raise AnchorValueError(
+                    f"joint {m.joint!r} on the chain mimics {m.master!r}; ArmModel's chain joints "
+                    "are independent: choose an ee_frame before the mimic joint"
+                )
+            if m.master in chain_names:
+                raise AnchorValueError(
+                    f"joint {m.joint!r} off the chain mimics chain joint {m.master!r}; lock it "
+                    "explicitly with locked_joints or choose another ee_frame"
+                )
         q_ref = pin.neutral(full)
         lo_full, hi_full = full.lowerPositionLimit, full.upperPositionLimit
-        to_lock = []
-        for j in range(1, full.njoints):
-            if j in chain:
-                continue
-            to_lock.append(j)
-            jm = full.joints[j]
-            name = full.names[j]
-            if jm.nq == 1:
-                lo, hi = lo_full[jm.idx_q], hi_full[jm.idx_q]
-                value = float(locked.get(name, min(max(0.0, lo), hi)))
+        to_lock = [j for j in range(1, full.njoints) if j not in chain]
+        values: dict[str, float] = {}
+        # masters first, then mimic joints (a mimic of a mimic follows the chain of masters)
+        order = sorted(to_lock, key=lambda j: full.names[j] in mimics)
+        for _ in range(2):
+            for j in order:
+                jm = full.joints[j]
+                name = full.names[j]
+                if jm.nq == 1:
+                    lo, hi = float(lo_full[jm.idx_q]), float(hi_full[jm.idx_q])
+                elif jm.nq == 2:
+                    lo, hi = -math.pi, math.pi
+                else:
+                    continue
+                if name in locked:
+                    value = float(locked[name])
+                elif name in mimics and mimics[name].master in values:
+                    m = mimics[name]
+                    value = min(max(m.multiplier * values[m.master] + m.offset, lo), hi)
+                else:
+                    value = min(max(0.0, lo), hi)
                 if not lo - 1e-9 <= value <= hi + 1e-9:
                     raise AnchorValueError(
                         f"locked joint {name!r} value {value} is outside its limits [{lo}, {hi}]"
                     )
-                q_ref[jm.idx_q] = value
+                values[name] = value
+                if jm.nq == 1:
+                    q_ref[jm.idx_q] = value
+                else:
+                    q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+        self.locked_values: dict[str, float] = values
+        """Values [rad or m] of the joints off the chain (1-DoF and continuous ones)."""
         for j in chain:
             kind = full.joints[j].shortname()
-            if (
-                kind not in _REVOLUTE
-                and kind not in _PRISMATIC
-                and kind
-                not in (
-                    "JointModelRevoluteUnaligned",
-                    "JointModelPrismaticUnaligned",
-                )
+            if not (
+                kind in _REVOLUTE
+                or kind in _PRISMATIC
+                or kind in _CONTINUOUS
+                or kind in _UNALIGNED
+                or kind == _CONTINUOUS_UNALIGNED
             ):
                 raise AnchorValueError(
                     f"joint {full.names[j]!r} on the chain has type {kind}; ArmModel supports "
-                    "revolute (with limits) and prismatic joints"
+                    "revolute (with limits), continuous and prismatic joints"
                 )
         # Link adjacency by URDF joints (body frame -> joint frame -> parent body frame).
         adjacent: set[frozenset[str]] = set()
@@ -313,12 +427,27 @@ class ArmModel:
         """TCP frame."""
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         """Chain joint names, base to tip."""
-        self.nq: int = int(model.nq)
-        """Number of chain joints."""
-        self.lower: FloatArray = np.array(model.lowerPositionLimit, dtype=np.float64)
-        """Lower joint limits ``(nq,)``."""
-        self.upper: FloatArray = np.array(model.upperPositionLimit, dtype=np.float64)
-        """Upper joint limits ``(nq,)``."""
+        self.nq: int = int(model.nv)
+        """Number of chain joints (one value per joint, also for continuous ones)."""
+        cont, lo_q, hi_q, idx_q = [], [], [], []
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            idx_q.append(int(jm.idx_q))
+            cont.append(int(jm.nq) == 2)
+            if jm.nq == 2:
+                lo_q.append(-math.pi)
+                hi_q.append(math.pi)
+            else:
+                lo_q.append(float(model.lowerPositionLimit[jm.idx_q]))
+                hi_q.append(float(model.upperPositionLimit[jm.idx_q]))
+        self.continuous: NDArray[np.bool_] = np.array(cont, dtype=bool)
+        """``(nq,)``: which chain joints are continuous (angle kept in [-pi, pi))."""
+        self._has_continuous = bool(self.continuous.any())
+        self._idx_q = np.array(idx_q, dtype=np.intp)
+        self.lower: FloatArray = np.array(lo_q, dtype=np.float64)
+        """Lower joint limits ``(nq,)`` (-pi for continuous joints)."""
+        self.upper: FloatArray = np.array(hi_q, dtype=np.float64)
+        """Upper joint limits ``(nq,)`` (pi for continuous joints)."""
         if not (np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))) or np.any(
             self.upper - self.lower > 4.0 * math.pi + 1e-6
         ):
@@ -335,8 +464,23 @@ class ArmModel:
         )
         self.home_q: FloatArray = self._check_q(home, "home_q")
         """Home configuration ``(nq,)``."""
-        self._base_fid = model.getFrameId(base_frame)
-        self._ee_fid = model.getFrameId(ee_frame)
+        self._base_fid = _frame_index(pin, model, base_frame)
+        self._ee_fid = _frame_index(pin, model, ee_frame)
+        R_ee_tcp = np.asarray(kw["ee_rotation"], dtype=np.float64)
+        self.R_ee_tcp: FloatArray = R_ee_tcp
+        """Rotation ``(3, 3)`` from ``ee_frame`` to anchor's TCP (+x = approach); identity unless
+        ``ee_rotation`` was given."""
+        if not np.array_equal(R_ee_tcp, np.eye(3)):
+            f = model.frames[self._ee_fid]
+            tcp = pin.Frame(
+                f"{ee_frame}/anchor_tcp",
+                f.parentJoint,
+                self._ee_fid,
+                f.placement * pin.SE3(R_ee_tcp, np.zeros(3)),
+                pin.FrameType.OP_FRAME,
+            )
+            self._ee_fid = model.addFrame(tcp)
+            self.data = model.createData()
         pin.framesForwardKinematics(model, self.data, pin.neutral(model))
         T_univ_base = Pose3.from_pinocchio(self.data.oMf[self._base_fid])
         self._T_base_univ = T_univ_base.inverse()
@@ -352,11 +496,16 @@ class ArmModel:
             place = model.jointPlacements[j]
             rots.append(np.array(place.rotation))
             trans.append(np.array(place.translation))
-            if kind in _REVOLUTE or kind in _PRISMATIC:
-                axes.append(np.array(_REVOLUTE.get(kind, _PRISMATIC.get(kind))))
+            fixed_axis = _REVOLUTE.get(kind) or _PRISMATIC.get(kind) or _CONTINUOUS.get(kind)
+            if fixed_axis is not None:
+                axes.append(np.array(fixed_axis))
             else:
                 axes.append(np.array(jm.extract().axis, dtype=np.float64))
-            revolute.append(kind in _REVOLUTE or kind == "JointModelRevoluteUnaligned")
+            revolute.append(
+                kind in _REVOLUTE
+                or kind in _CONTINUOUS
+                or kind in ("JointModelRevoluteUnaligned", _CONTINUOUS_UNALIGNED)
+            )
         self._M_rot = np.array(rots)
         self._M_trans = np.array(trans)
         self._axes = np.array(axes)
@@ -415,13 +564,14 @@ class ArmModel:
         for g in gmodel.geometryObjects:
             names.append("ground" if g.name == "ground" else model.frames[g.parentFrame].name)
         ignore = {frozenset(p) for p in kw["ignore_pairs"]}
+        srdf = {frozenset(p) for p in kw["srdf_pairs"]}
         pairs = []
         for a, b in itertools.combinations(range(len(gmodel.geometryObjects)), 2):
             ga, gb = gmodel.geometryObjects[a], gmodel.geometryObjects[b]
             if ga.parentJoint == gb.parentJoint:
                 continue
             key = frozenset((names[a], names[b]))
-            if key in adjacent or key in ignore:
+            if key in adjacent or key in ignore or key in srdf:
                 continue
             fixed = ga.parentJoint == 0 or gb.parentJoint == 0
             is_ground = "ground" in (names[a], names[b])
@@ -444,7 +594,7 @@ class ArmModel:
             hits = np.zeros(len(pairs), dtype=np.int64)
             gdata: Any = self.gdata
             for q in Q:
-                pin.computeCollisions(model, self.data, gmodel, gdata, q, False)
+                pin.computeCollisions(model, self.data, gmodel, gdata, self._pin_q(q), False)
                 hits += np.array([r.isCollision() for r in gdata.collisionResults])
             drop = np.flatnonzero(hits == n_samples)
             if drop.size:
@@ -472,6 +622,26 @@ class ArmModel:
             )
         return arr
 
+    def _pin_q(self, q: FloatArray) -> FloatArray:
+        """Pinocchio's configuration ``(model.nq,)`` of chain values ``(nq,)`` (cos, sin pairs)."""
+        if not self._has_continuous:
+            return q
+        out = np.empty(self.model.nq)
+        c = self.continuous
+        out[self._idx_q[~c]] = q[~c]
+        out[self._idx_q[c]] = np.cos(q[c])
+        out[self._idx_q[c] + 1] = np.sin(q[c])
+        return out
+
+    def project(self, Q: ArrayLike) -> FloatArray:
+        """Configurations ``(..., nq)`` clipped into the limits, continuous ones wrapped to +-pi."""
+        arr = np.asarray(Q, dtype=np.float64)
+        if self._has_continuous:
+            arr = arr.copy()
+            c = self.continuous
+            arr[..., c] = np.mod(arr[..., c] + math.pi, 2.0 * math.pi) - math.pi
+        return np.asarray(np.clip(arr, self.lower, self.upper), dtype=np.float64)
+
     def within_limits(self, q: ArrayLike, tol: float = 1e-9) -> bool:
         """Whether ``q`` ``(nq,)`` respects the joint limits."""
         arr = self._check_q(q)
@@ -495,7 +665,7 @@ class ArmModel:
         pin = self._pin
         arr = self._check_q(q)
         fid = self._ee_fid if frame is None else self._frame_id(frame)
-        pin.forwardKinematics(self.model, self.data, arr)
+        pin.forwardKinematics(self.model, self.data, self._pin_q(arr))
         oMf = pin.updateFramePlacement(self.model, self.data, fid)
         return self._T_base_univ @ Pose3.from_pinocchio(oMf)
 
@@ -505,14 +675,14 @@ class ArmModel:
                 f"frame {frame!r} is not in the model; known: "
                 + ", ".join(sorted({f.name for f in self.model.frames}))
             )
-        return int(self.model.getFrameId(frame))
+        return _frame_index(self._pin, self.model, frame)
 
     def frame_placements(self, q: ArrayLike, frames: Sequence[str]) -> dict[str, Pose3]:
         """T_base_frame ``{frame: Pose3}`` for several frames (e.g. ``"camera"``) at ``q``."""
         pin = self._pin
         arr = self._check_q(q)
         ids = [self._frame_id(f) for f in frames]
-        pin.framesForwardKinematics(self.model, self.data, arr)
+        pin.framesForwardKinematics(self.model, self.data, self._pin_q(arr))
         return {
             f: self._T_base_univ @ Pose3.from_pinocchio(self.data.oMf[i])
             for f, i in zip(frames, ids, strict=True)
@@ -634,7 +804,7 @@ class ArmModel:
             ``(Q, converged, position_error_m, rotation_error_rad, iterations)``; every ``Q``
             row is within the limits.
         """
-        Q = np.clip(np.array(Q0, dtype=np.float64), self.lower, self.upper)
+        Q = self.project(np.array(Q0, dtype=np.float64))
         B = Q.shape[0]
         pos_only = R_target is None
         m = 3 if pos_only else 6
@@ -703,7 +873,7 @@ class ArmModel:
             dq = np.linalg.solve(H, g[:, :, None])[:, :, 0]
             step = np.abs(dq).max(axis=1, keepdims=True)
             dq = dq * np.minimum(1.0, max_step_rad / np.maximum(step, 1e-300))
-            q = np.clip(q + dq, self.lower, self.upper)
+            q = self.project(q + dq)
         return Q, converged, err_p, err_r, iters
 
     def ik(
@@ -890,7 +1060,9 @@ class ArmModel:
             return False
         arr = self._check_q(q)
         return bool(
-            self._pin.computeCollisions(self.model, self.data, self.gmodel, self.gdata, arr, True)
+            self._pin.computeCollisions(
+                self.model, self.data, self.gmodel, self.gdata, self._pin_q(arr), True
+            )
         )
 
     def is_collision_free(self, q: ArrayLike) -> bool:
@@ -905,7 +1077,7 @@ class ArmModel:
             return out
         pin, model, data, gm, gd = self._pin, self.model, self.data, self.gmodel, self.gdata
         for i in range(arr.shape[0]):
-            out[i] = not pin.computeCollisions(model, data, gm, gd, arr[i], True)
+            out[i] = not pin.computeCollisions(model, data, gm, gd, self._pin_q(arr[i]), True)
         return out
 
     def clearance(self, q: ArrayLike) -> Clearance:
@@ -918,12 +1090,49 @@ class ArmModel:
             raise AnchorValueError("this ArmModel has no collision pairs to measure")
         arr = self._check_q(q)
         pin = self._pin
-        pin.computeDistances(self.model, self.data, self.gmodel, self.gdata, arr)
+        pin.computeDistances(self.model, self.data, self.gmodel, self.gdata, self._pin_q(arr))
         d = np.array([r.min_distance for r in self.gdata.distanceResults])
         k = int(np.argmin(d))
         pair = self.gmodel.collisionPairs[k]
         return Clearance(float(d[k]), self._geom_links[pair.first], self._geom_links[pair.second])
 
 
-def _rebuild(path: str, base: str, ee: str, kwargs: Mapping[str, Any]) -> ArmModel:
-    return ArmModel.from_urdf(path, base, ee, **kwargs)
+def _frame_index(pin: Any, model: Any, name: str) -> int:
+    """Index of frame ``name``; a link's body frame wins over a joint of the same name."""
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if len(matches) == 1:
+        return matches[0]
+    rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
+    return min(matches, key=lambda i: rank.get(model.frames[i].type, 3))
+
+
+def _options(
+    body_collision: bool,
+    ground_z: float | None,
+    locked_joints: Mapping[str, float] | None,
+    home_q: Sequence[float] | None,
+    package_dirs: Sequence[str | Path],
+    ignore_pairs: Iterable[tuple[str, str]],
+    n_pair_samples: int,
+    check_collisions: bool,
+    srdf: str | Path | None,
+    ee_rotation: str | ArrayLike | None,
+) -> dict[str, Any]:
+    """The loader options as plain data (what a pickled ArmModel carries to rebuild itself)."""
+    return {
+        "body_collision": body_collision,
+        "ground_z": ground_z,
+        "locked_joints": dict(locked_joints or {}),
+        "home_q": None if home_q is None else list(home_q),
+        "package_dirs": [str(d) for d in package_dirs],
+        "ignore_pairs": [tuple(p) for p in ignore_pairs],
+        "n_pair_samples": n_pair_samples,
+        "check_collisions": check_collisions,
+        "srdf_pairs": [] if srdf is None else srdf_disabled_pairs(srdf),
+        "ee_rotation": approach_rotation(ee_rotation).tolist(),
+    }
+
+
+def _rebuild(path: str | None, xml: str | None, base: str, ee: str, kw: dict[str, Any]) -> ArmModel:
+    text = UrdfText.from_file(path) if path is not None else UrdfText.from_string(xml or "")
+    return ArmModel._load(text, base, ee, kw)
