@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import itertools
+import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -178,6 +179,22 @@ class AgentEventKind(enum.Enum):
     """The recovery policy decided (``data``: the decision record)."""
     DONE = "done"
     """The episode ended (``data``: ``status``, ``success``)."""
+
+
+_log = logging.getLogger("anchor.agent")
+"""Every :class:`AgentEvent` is also logged here (the record carries ``anchor_event``, the kind,
+and ``anchor_data``, the event's data); ``on_event`` is called as well."""
+
+_EVENT_LEVELS = {
+    AgentEventKind.CYCLE_START: logging.DEBUG,
+    AgentEventKind.PREDICATES: logging.DEBUG,
+    AgentEventKind.ACTION: logging.INFO,
+    AgentEventKind.OUTCOME: logging.INFO,
+    AgentEventKind.FAILURE: logging.WARNING,
+    AgentEventKind.RECOVERY: logging.WARNING,
+    AgentEventKind.DONE: logging.INFO,
+}
+"""Log level of each event kind (failures and recovery decisions are warnings)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -670,6 +687,17 @@ class AnchorAgent:
         message: str,
         data: Mapping[str, Any] | None = None,
     ) -> None:
+        level = _EVENT_LEVELS[kind]
+        if _log.isEnabledFor(level):
+            _log.log(
+                level,
+                "cycle %d t=%.2f %s: %s",
+                cycle,
+                t,
+                kind.value,
+                message,
+                extra={"anchor_event": kind.value, "anchor_data": dict(data or {})},
+            )
         if self.on_event is None:
             return
         try:

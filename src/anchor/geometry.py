@@ -8,6 +8,7 @@ translation. Arrays are float64; point clouds are ``(N, 3)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -178,6 +179,22 @@ class Pose2:
         """Planar distance between the two origins [m]."""
         return math.hypot(self.x - other.x, self.y - other.y)
 
+    @classmethod
+    def from_ros(cls, pose: Any) -> Pose2:
+        """From a ROS ``geometry_msgs/Pose`` (or ``PoseStamped``), a message or a mapping.
+
+        ``{"position": {"x", "y", "z"}, "orientation": {"x", "y", "z", "w"}}`` or any object with
+        those attributes (rclpy, rosbags); theta is the yaw of the quaternion, z is dropped.
+
+        Raises:
+            AnchorValueError: A missing field or a zero quaternion.
+        """
+        return Pose3.from_ros(pose).to_pose2()
+
+    def to_ros(self, z: float = 0.0) -> dict[str, dict[str, float]]:
+        """A ``geometry_msgs/Pose``-shaped mapping at height ``z`` [m] (yaw-only quaternion)."""
+        return self.to_pose3(z).to_ros()
+
     def to_pose3(self, z: float = 0.0) -> Pose3:
         """Lift to SE(3) at height ``z`` [m]."""
         rot = rotation_about_z(self.theta)
@@ -187,6 +204,20 @@ class Pose2:
         # a rotation about z by a finite angle passes Pose3's checks (x, y, theta are finite):
         # the same arrays without them (this runs once per simulator step)
         return Pose3._unchecked(rot, trans)
+
+
+def _has_field(obj: Any, name: str) -> bool:
+    return name in obj if isinstance(obj, Mapping) else hasattr(obj, name)
+
+
+def _ros_field(obj: Any, name: str) -> Any:
+    """``obj[name]`` of a mapping or ``obj.name`` of a message; a clear error when missing."""
+    if _has_field(obj, name):
+        return obj[name] if isinstance(obj, Mapping) else getattr(obj, name)
+    raise AnchorValueError(
+        f"ROS pose field {name!r} missing in {type(obj).__name__}; expected a geometry_msgs/Pose "
+        "shape {position: {x, y, z}, orientation: {x, y, z, w}}"
+    )
 
 
 _EYE3 = np.eye(3)
@@ -281,6 +312,59 @@ class Pose3:
             ]
         )
         return cls(rot, np.asarray(translation, dtype=np.float64))
+
+    @classmethod
+    def from_quaternion(cls, xyzw: ArrayLike, translation: ArrayLike = (0, 0, 0)) -> Pose3:
+        """From a unit quaternion in ROS order ``(x, y, z, w)`` and a translation [m].
+
+        The quaternion is normalised first (ROS messages carry rounding).
+
+        Raises:
+            AnchorValueError: Not 4 finite numbers, or a (near-)zero quaternion.
+        """
+        from scipy.spatial.transform import Rotation
+
+        q = np.asarray(xyzw, dtype=np.float64).reshape(-1)
+        if q.shape != (4,) or not np.all(np.isfinite(q)):
+            raise AnchorValueError(f"a quaternion is 4 finite numbers (x, y, z, w), got {q}")
+        norm = float(np.linalg.norm(q))
+        if norm < 1e-9:
+            raise AnchorValueError(f"quaternion {q.tolist()} has zero norm; expected a unit one")
+        rot = Rotation.from_quat(q / norm).as_matrix()
+        return cls(rot, np.asarray(translation, dtype=np.float64))
+
+    @property
+    def quaternion(self) -> FloatArray:
+        """The rotation as a unit quaternion ``(4,)`` in ROS order ``(x, y, z, w)``, w >= 0."""
+        from scipy.spatial.transform import Rotation
+
+        q = np.asarray(Rotation.from_matrix(self.rotation).as_quat(), dtype=np.float64)
+        return -q if q[3] < 0.0 else q
+
+    @classmethod
+    def from_ros(cls, pose: Any) -> Pose3:
+        """From a ROS ``geometry_msgs/Pose`` / ``PoseStamped`` / ``Transform``, message or mapping.
+
+        Raises:
+            AnchorValueError: A missing field or a zero quaternion.
+        """
+        msg = _ros_field(pose, "pose") if _has_field(pose, "pose") else pose
+        if _has_field(msg, "translation"):  # geometry_msgs/Transform
+            pos, ori = _ros_field(msg, "translation"), _ros_field(msg, "rotation")
+        else:
+            pos, ori = _ros_field(msg, "position"), _ros_field(msg, "orientation")
+        t = [float(_ros_field(pos, k)) for k in ("x", "y", "z")]
+        q = [float(_ros_field(ori, k)) for k in ("x", "y", "z", "w")]
+        return cls.from_quaternion(q, t)
+
+    def to_ros(self) -> dict[str, dict[str, float]]:
+        """A ``geometry_msgs/Pose``-shaped mapping (position, orientation as x, y, z, w)."""
+        t = self.translation
+        q = self.quaternion
+        return {
+            "position": {"x": float(t[0]), "y": float(t[1]), "z": float(t[2])},
+            "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
+        }
 
     @classmethod
     def from_pinocchio(cls, se3: pinocchio.SE3) -> Pose3:

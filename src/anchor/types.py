@@ -15,12 +15,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, as_points
 
 __all__ = [
+    "GRASPNET_ROW",
     "CameraSpec",
     "Detection",
     "FootprintBox",
@@ -31,6 +32,10 @@ __all__ = [
     "Observation",
     "RobotModel",
 ]
+
+
+GRASPNET_ROW = 17
+"""Columns of one graspnetAPI grasp row: score, width, height, depth, R (9), t (3), object id."""
 
 
 class MotionStatus(enum.Enum):
@@ -191,6 +196,45 @@ class GraspCandidates:
         """No candidates."""
         z = np.zeros(0)
         return cls(z, z, z, z, np.zeros((0, 3, 3)), np.zeros((0, 3)))
+
+    @classmethod
+    def from_graspnet(cls, grasp_array: ArrayLike) -> GraspCandidates:
+        """From graspnetAPI's ``GraspGroup.grasp_group_array`` (AnyGrasp's output too).
+
+        Args:
+            grasp_array: ``(K, 17)`` rows ``[score, width, height, depth, R (9, row-major),
+                t (3), object_id]`` [m]; the object ids are dropped.
+
+        Raises:
+            AnchorValueError: Wrong shape, non-finite values, or rows whose 9 rotation entries
+                are not a rotation matrix.
+        """
+        arr = np.asarray(grasp_array, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != GRASPNET_ROW:
+            raise AnchorValueError(
+                f"a graspnet grasp array is (K, {GRASPNET_ROW}), got shape {arr.shape}"
+            )
+        R = arr[:, 4:13].reshape(-1, 3, 3)
+        err = np.abs(R @ R.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2)) if len(arr) else []
+        bad = np.flatnonzero((np.asarray(err) > 1e-4) | (np.linalg.det(R) <= 0.0))
+        if bad.size:
+            raise AnchorValueError(
+                f"graspnet rows {bad[:5].tolist()} have a rotation that is not orthonormal "
+                "(columns 4:13 hold R row-major)"
+            )
+        return cls(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], R, arr[:, 13:16])
+
+    def to_graspnet(self, object_id: int = -1) -> FloatArray:
+        """The ``(K, 17)`` graspnetAPI array (``GraspGroup(array)`` takes it); ids ``object_id``."""
+        out = np.empty((len(self), GRASPNET_ROW))
+        out[:, 0] = self.scores
+        out[:, 1] = self.widths
+        out[:, 2] = self.heights
+        out[:, 3] = self.depths
+        out[:, 4:13] = self.rotations.reshape(-1, 9)
+        out[:, 13:16] = self.translations
+        out[:, 16] = object_id
+        return out
 
     def pose(self, k: int) -> Pose3:
         """T_world_grasp of candidate ``k``."""

@@ -1,4 +1,4 @@
-"""Top-down picture of a simulated episode (matplotlib, Agg backend; no display needed).
+"""Top-down picture of a simulated episode (a matplotlib ``Figure``, no pyplot; no display needed).
 
 Draws the floor plan (rooms, walls, furniture), every item and container (the target and the
 container highlighted, at their final poses, with the target's start marked), the base path from
@@ -86,16 +86,15 @@ def plot_episode(
         title: Figure title.
         shell: The reachability shell (default: the robot model's shipped shell, if any).
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
     sc = sim.scenario
     b = sc.bounds
     ext = b.hi - b.lo
-    fig, ax = plt.subplots(figsize=(10.0, max(4.0, 10.0 * ext[1] / max(ext[0], 1e-9)) + 0.8))
+    # a plain Figure (Agg canvas on savefig): no pyplot state, the backend of a notebook untouched
+    fig = Figure(figsize=(10.0, max(4.0, 10.0 * ext[1] / max(ext[0], 1e-9)) + 0.8))
+    ax = fig.add_subplot()
     for room in sc.rooms:
         _rect(ax, room.box.center, room.box.hi - room.box.lo, 0.0, fc="#f7f7f2", ec="none")
         ax.text(room.box.lo[0] + 0.1, room.box.hi[1] - 0.25, room.id, fontsize=9, color="#777")
@@ -239,5 +238,4 @@ def plot_episode(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
     return out
