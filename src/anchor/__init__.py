@@ -8,6 +8,8 @@ The three mechanisms live in their own subpackages: :mod:`anchor.predicates` and
 
 from __future__ import annotations
 
+import logging
+
 from anchor.errors import (
     AnchorAdapterError as AnchorAdapterError,
 )
@@ -41,3 +43,5 @@ from anchor.geometry import Pose2 as Pose2
 from anchor.geometry import Pose3 as Pose3
 
 __version__ = "0.1.0"
+
+logging.getLogger("anchor").addHandler(logging.NullHandler())

@@ -1,4 +1,4 @@
-"""The ``anchor`` command line: ``anchor demo | plan | fit-shell | bench``.
+"""The ``anchor`` command line: ``anchor demo | plan | fit-shell | bench | replay``.
 
 Each subcommand lives next to the mechanism it drives and exposes two functions,
 ``add_arguments(parser)`` and ``run(args) -> int``; this module only wires them together.
@@ -21,6 +21,7 @@ _COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("anchor.planning.command", "print problem.pddl and the plan for an instruction"),
     "fit-shell": ("anchor.reachability.command", "sample mu(p) and fit a dual-ellipsoid shell"),
     "bench": ("anchor.evaluation.command", "reproduce the paper's evaluation protocol"),
+    "replay": ("anchor.record.command", "re-run the predicates and planner on a recording"),
 }
 
 

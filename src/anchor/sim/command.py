@@ -84,6 +84,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="anchor-demo", help="output directory")
     parser.add_argument("--quiet", action="store_true", help="only print the summary")
+    parser.add_argument(
+        "--record", type=Path, default=None, help="write every observation to this MCAP bag dir"
+    )
+    parser.add_argument(
+        "--rerun", type=Path, default=None, help="write a 3-D rerun recording (.rrd; extra viz)"
+    )
 
 
 def scene_graph_factory(scenario: Scenario) -> Any:
@@ -134,15 +140,27 @@ def run(args: argparse.Namespace) -> int:
         f"{len(setup.disturbances)} disturbance(s))",
         file=stream,
     )
+    from anchor.record.command import demo_hooks
+
+    meta = {
+        "instruction": args.instruction,
+        "scenario": args.scenario,
+        "level": setup.level,
+        "seed": setup.seed,
+    }
+    robot, on_event, finish = demo_hooks(
+        args, sim.robot(), None if args.quiet else _printer(stream), meta
+    )
     agent = AnchorAgent(
-        sim.robot(),
+        robot,
         config=AgentConfig(seed=setup.seed),
-        on_event=None if args.quiet else _printer(stream),
+        on_event=on_event,
         scene_graph_factory=scene_graph_factory(setup.scenario),
     )
     t0 = time.perf_counter()
     result = agent.run(args.instruction)
     wall = time.perf_counter() - t0
+    written = finish(result)
     truth = sim.state()
     in_container = truth.container_of.get(setup.target_id)
     out.mkdir(parents=True, exist_ok=True)
@@ -168,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         f"  truth      : {setup.target_id} is in {in_container or 'no container'}"
         f" (held: {truth.held or 'nothing'})\n"
         f"  disturbance: {sum(1 for r in sim.step_log if r.event == 'disturbance')} fired\n"
-        f"  written    : {out / 'trace.jsonl'}, {out / 'sim_log.jsonl'}, {png}",
+        f"  written    : {', '.join([str(out / 'trace.jsonl'), str(out / 'sim_log.jsonl'), str(png), *written])}",
         file=stream,
     )
     return 0 if result.success else 1
