@@ -296,9 +296,10 @@ def _apply_hand(
         if gripper.closed and world.held is None:
             world.held = action[-1]  # (grasp orange): the item is the last argument
             world.attach(action[-1])  # after the first frame taken with the hand closed
-    elif before and action and action[0] == "place" and world.held is not None:
-        if not gripper.closed:
-            world.release()  # opened before this frame, whether or not the placement checks out
+    elif (
+        before and action and action[0] == "place" and world.held is not None and not gripper.closed
+    ):
+        world.release()  # opened before this frame, whether or not the placement checks out
 
 
 def _apply_recovery(world: Any, rec: Mapping[str, Any] | None) -> None:
