@@ -34,6 +34,7 @@ nav:
   - Bring your own robot: byo-robot.md
   - Configuration reference: configuration.md
   - Benchmarks: benchmarks.md
+  - ROS 2 integration: ros2.md
   - Limitations: limitations.md
   - API reference:
       - Geometry and errors: api/core.md
@@ -46,3 +47,4 @@ nav:
       - Recovery and agent: api/agent.md
       - Simulator and reference robot: api/sim.md
       - Evaluation: api/evaluation.md
+      - Recording and replay: api/record.md

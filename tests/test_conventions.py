@@ -42,6 +42,20 @@ def test_quaternion_roundtrip(roll: float, pitch: float, yaw: float) -> None:
     assert Pose3.from_quaternion(q, T.translation).isclose(T, atol=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(finite, finite, finite)
+def test_quaternion_agrees_with_scipy(roll: float, pitch: float, yaw: float) -> None:
+    from scipy.spatial.transform import Rotation
+
+    T = Pose3.from_rpy(roll, pitch, yaw)
+    ref = Rotation.from_matrix(T.rotation).as_quat()
+    assert np.allclose(T.quaternion, ref, atol=1e-9) or np.allclose(T.quaternion, -ref, atol=1e-9)
+    q = np.random.default_rng(abs(hash((roll, pitch, yaw))) % 2**32).normal(size=4)
+    np.testing.assert_allclose(
+        Pose3.from_quaternion(q).rotation, Rotation.from_quat(q).as_matrix(), atol=1e-12
+    )
+
+
 def test_ros_pose_mappings_and_messages() -> None:
     p = Pose2(1.0, -2.0, 2.5)
     msg = p.to_ros(z=0.4)

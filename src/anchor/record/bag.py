@@ -204,6 +204,7 @@ class Recorder(Tap):
         if self._closed:
             return self.path
         self._flush()
+        t0 = time.perf_counter()
         String = self._store.types["std_msgs/msg/String"]
         for rec in trace:
             data = rec.to_dict() if hasattr(rec, "to_dict") else dict(rec)
@@ -211,6 +212,7 @@ class Recorder(Tap):
         self._write("/anchor/meta", String(data=json.dumps(self._meta)), self._t)
         self._writer.close()
         self._closed = True
+        self.write_time_s += time.perf_counter() - t0
         return self.path
 
     @property
