@@ -220,3 +220,33 @@ def test_example_arm_errors(share: Path) -> None:
     with pytest.raises(AnchorValueError, match="unknown example arm"):
         example_arm("r2d2")
     assert os.path.isdir(share)
+
+
+def test_fit_shell_cli_takes_srdf_and_ee_rotation(share: Path, tmp_path: Path, capsys) -> None:
+    import json
+
+    from anchor.cli import main
+
+    robots = _robots(share)
+    out = tmp_path / "ur5.json"
+    argv = ["fit-shell", "--urdf", str(robots / "ur_description/urdf/ur5_robot.urdf")]
+    argv += ["--base-frame", "base_link", "--ee-frame", "tool0", "--ee-rotation", "+z"]
+    argv += ["--srdf", str(robots / "ur_description/srdf/ur5.srdf"), "--resolution", "0.3"]
+    argv += ["--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    shell = json.loads(out.read_text())
+    assert "--ee-rotation +z" in shell["sampling"]["command"]
+    assert "--srdf" in shell["sampling"]["command"]
+    moved = tmp_path / "ur5_alone.urdf"
+    moved.write_text((robots / "ur_description/urdf/ur5_robot.urdf").read_text())
+    capsys.readouterr()
+    import sys
+
+    saved = list(sys.path)
+    sys.path[:] = [p for p in saved if "site-packages" not in p]
+    try:
+        argv[2] = str(moved)
+        assert main(argv) == 2
+    finally:
+        sys.path[:] = saved
+    assert "--package-dir" in capsys.readouterr().err
