@@ -61,9 +61,10 @@ def main() -> None:
     rows = []
     print(
         "| seed | cycles | plain wall [s] | recorded wall [s] | writing [s] | writing / wall | "
-        "frames | bag [MB] | robot time [s] | replay x (no plan) | replay x (plan) | S_t same |"
+        "frames | bag [MB] | robot time [s] | replay x (no plan) | x per CPU s (no plan) | "
+        "replay x (plan) | S_t same |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             plain, _ = run_episode(args.scenario, args.level, seed, None)
@@ -88,6 +89,7 @@ def main() -> None:
                 "size": size,
                 "robot": fast.recorded_time_s,
                 "x_fast": fast.speedup,
+                "x_cpu": fast.recorded_time_s / max(fast.cpu_time_s, 1e-9),
                 "x_full": full.speedup,
                 "same": f"{same}/{len(fast.cycles)}",
             }
@@ -95,18 +97,19 @@ def main() -> None:
             print(
                 f"| {seed} | {row['cycles']} | {plain:.2f} | {wall:.2f} | {row['write']:.3f} | "
                 f"{100 * row['share']:.1f} % | {row['frames']} | {size:.1f} | {row['robot']:.1f} | "
-                f"{row['x_fast']:.0f} | {row['x_full']:.0f} | {row['same']} |",
+                f"{row['x_fast']:.0f} | {row['x_cpu']:.0f} | {row['x_full']:.0f} | {row['same']} |",
                 flush=True,
             )
     med = {
         k: statistics.median(r[k] for r in rows)
-        for k in ("plain", "wall", "share", "x_fast", "x_full")
+        for k in ("plain", "wall", "share", "x_fast", "x_cpu", "x_full")
     }
     print(
         f"\nmedian over {len(rows)} episodes: plain {med['plain']:.2f} s, recorded "
         f"{med['wall']:.2f} s (ratio {med['wall'] / med['plain']:.2f}); writing "
         f"{100 * med['share']:.1f} % of the recorded wall time (target <= 5 %); replay "
-        f"{med['x_fast']:.0f}x real time without planning, {med['x_full']:.0f}x with "
+        f"{med['x_fast']:.0f}x real time without planning ({med['x_cpu']:.0f}x per CPU second), "
+        f"{med['x_full']:.0f}x with "
         "(target >= 50x)"
     )
 

@@ -359,7 +359,7 @@ class Pose3:
         else:
             s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
             q = [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s]
-        out = np.array(q) / math.sqrt(sum(v * v for v in q))
+        out: FloatArray = np.array(q) / math.sqrt(sum(v * v for v in q))
         return -out if out[3] < 0.0 else out
 
     @classmethod

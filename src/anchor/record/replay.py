@@ -181,6 +181,8 @@ class ReplayReport:
     """Frames fed through the world model."""
     wall_time_s: float
     """Host time of the replay [s]."""
+    cpu_time_s: float
+    """CPU time of this process during the replay [s] (planner subprocesses not included)."""
     recorded_time_s: float
     """Robot time the recording spans [s]."""
 
@@ -242,7 +244,7 @@ def replay(
     by_cycle: dict[int, Mapping[str, Any]] = {
         int(r["cycle"]): r for r in recording.trace if r.get("kind") == "cycle"
     }
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     diffs: list[CycleDiff] = []
     last_cycle: int | None = None
     for frame in recording.frames:
@@ -273,10 +275,10 @@ def replay(
                 action,
             )
         )
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     times = [f.observation.timestamp for f in recording.frames]
     span = max(times) - min(times) if times else 0.0
-    return ReplayReport(tuple(diffs), len(recording.frames), wall, float(span))
+    return ReplayReport(tuple(diffs), len(recording.frames), wall, cpu, float(span))
 
 
 def _apply_hand(
