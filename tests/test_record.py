@@ -194,6 +194,7 @@ def test_demo_records_and_replays_the_same_states(tmp_path: Path, capsys) -> Non
         "/world/shell/outer",
         "/world/shell/section",
         "/world/align/refined",
+        "/world/align/particles",
         "/world/grasps",
         "/plan",
         "/predicates",

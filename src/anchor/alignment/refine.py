@@ -286,6 +286,9 @@ class StageResult:
     """Points J_chassis summed over in this stage."""
     time_s: float
     """Wall time [s] (objective build + swarm)."""
+    particles_xy: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    """The swarm's personal-best positions ``(P, 2)`` in the world frame [m] at the end of the
+    stage (filled for the fine stage; for viewers)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -639,7 +642,9 @@ class BasePoseRefiner:
         res2 = self._swarm(s2).minimize(
             lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
         )
-        stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
+        stage2 = self._stage_result(
+            "fine", res2.x, res2, fine, time.perf_counter() - ts, res2.personal_best_x[:, :2]
+        )
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
         exact = fine.with_dtype(np.float64)
@@ -778,7 +783,12 @@ class BasePoseRefiner:
 
     @staticmethod
     def _stage_result(
-        name: str, x: FloatArray, res: PSOResult, obj: Objective, elapsed: float
+        name: str,
+        x: FloatArray,
+        res: PSOResult,
+        obj: Objective,
+        elapsed: float,
+        particles_xy: FloatArray | None = None,
     ) -> StageResult:
         return StageResult(
             name=name,
@@ -790,6 +800,7 @@ class BasePoseRefiner:
             n_shell_points=obj.n_shell_points,
             n_chassis_points=obj.n_chassis_points,
             time_s=elapsed,
+            particles_xy=np.zeros((0, 2)) if particles_xy is None else particles_xy,
         )
 
     def footprint_free(self, occupancy: Any, X: FloatArray) -> NDArray[np.bool_]:

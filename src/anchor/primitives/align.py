@@ -174,6 +174,8 @@ class Align(Primitive):
             "refine_cost": result.cost,
             "refine_status": result.status.value,
             "refine_time_s": result.time_s,
+            # the fine swarm's final particles, for viewers (anchor.viz)
+            "particles_xy": result.stages[-1].particles_xy.tolist() if result.stages else [],
         }
         if swept is not None:
             return swept[0], None, None, info

@@ -22,7 +22,7 @@ Entities (world frame ``world``, z up; timelines ``cycle`` and ``robot_time``):
 - ``world/shell/outer``, ``world/shell/inner``: the shell's ellipsoids at the cycle's base pose,
   ``world/shell/section``: their sections at the target's height;
 - ``world/align/goal``, ``world/align/refined``: the alignment poses;
-  ``world/align/particles``: the refiner's final swarm when the refiner reports one;
+  ``world/align/particles``: the fine swarm's final particles (personal bests);
 - ``world/grasps``: grasp candidates as approach arrows coloured and labelled by score;
 - ``plan``, ``predicates`` (text with each atom's evidence), ``predicates/margin/<atom>``
   (scalars over time) and ``events`` (the agent's event log).
