@@ -267,3 +267,45 @@ def test_fit_shell_cli_takes_srdf_and_ee_rotation(share: Path, tmp_path: Path, c
     finally:
         sys.path[:] = saved
     assert "--package-dir" in capsys.readouterr().err
+
+
+def _urdf(joint2: str = 'type="continuous"', mimic: str = "") -> str:
+    """A 3-link planar arm: j1 revolute, j2 as given, a finger joint off the chain."""
+    return f"""<robot name="toy">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="tcp"/><link name="finger"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j2" {joint2}><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/>
+    {mimic}
+  </joint>
+  <joint name="tool" type="fixed"><parent link="l2"/><child link="tcp"/><origin xyz="0.2 0 0"/></joint>
+  <joint name="finger_joint" type="prismatic"><parent link="l2"/><child link="finger"/>
+    <axis xyz="0 1 0"/><limit lower="0" upper="0.04" effort="1" velocity="1"/>
+    <mimic joint="j1" multiplier="0.01" offset="0.01"/>
+  </joint>
+</robot>"""
+
+
+def test_synthetic_continuous_chain_and_mimic_errors() -> None:
+    """Without example-robot-data: a continuous elbow from a URDF string; mimic misuse refused."""
+    with pytest.raises(AnchorValueError, match="mimics chain joint 'j1'"):
+        ArmModel.from_urdf_string(_urdf(), "base", "tcp", check_collisions=False)
+    arm = ArmModel.from_urdf_string(
+        _urdf(), "base", "tcp", check_collisions=False, locked_joints={"finger_joint": 0.02}
+    )
+    assert arm.nq == 2 and arm.continuous.tolist() == [False, True]
+    q = np.array([0.5, 3.0])
+    p = arm.fk(q).translation
+    expected = [
+        0.3 * math.cos(0.5) + 0.2 * math.cos(3.5),
+        0.3 * math.sin(0.5) + 0.2 * math.sin(3.5),
+    ]
+    np.testing.assert_allclose(p[:2], expected, atol=1e-12)
+    np.testing.assert_allclose(
+        arm.fk_batch(np.array([[0.5, 3.0 - 2 * math.pi]]))[0][:2, 3], expected
+    )
+    mimic_on_chain = _urdf('type="revolute"', '<mimic joint="j1" multiplier="1"/>')
+    with pytest.raises(AnchorValueError, match="on the chain mimics"):
+        ArmModel.from_urdf_string(mimic_on_chain, "base", "tcp", check_collisions=False)

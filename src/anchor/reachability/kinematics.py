@@ -353,7 +353,7 @@ class ArmModel:
                     f"joint {m.joint!r} on the chain mimics {m.master!r}; ArmModel's chain joints "
                     "are independent: choose an ee_frame before the mimic joint"
                 )
-            if m.master in chain_names:
+            if m.master in chain_names and m.joint not in locked:
                 raise AnchorValueError(
                     f"joint {m.joint!r} off the chain mimics chain joint {m.master!r}; lock it "
                     "explicitly with locked_joints or choose another ee_frame"
