@@ -289,3 +289,24 @@ def _grasps_for_viz() -> GraspCandidates:
         R,
         np.zeros((3, 3)),
     )
+
+
+def test_missing_viz_extra_is_named_and_leaves_no_partial_bag(tmp_path: Path, monkeypatch) -> None:
+    import argparse
+    import importlib
+
+    from anchor.errors import AnchorDependencyError
+    from anchor.record.command import demo_hooks
+
+    real = importlib.import_module
+
+    def fake(name, *a, **k):
+        if name == "rerun":
+            raise ImportError("No module named 'rerun'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr("anchor.errors.importlib.import_module", fake)
+    args = argparse.Namespace(record=tmp_path / "bag", rerun=tmp_path / "ep.rrd")
+    with pytest.raises(AnchorDependencyError, match=r"anchor-robotics\[viz\]"):
+        demo_hooks(args, object(), None, {})
+    assert not (tmp_path / "bag").exists()

@@ -120,8 +120,14 @@ def demo_hooks(
         ``(robot, on_event, finish)``; call ``finish(result)`` after the run: it closes the
         recording and the viewer and returns one line per file written.
     """
+    from anchor.errors import require
     from anchor.record.tap import Tap, tap_robot
 
+    # both extras checked before anything is written, so a missing one leaves no partial bag
+    if getattr(args, "record", None) is not None:
+        require("rosbags", "ros")
+    if getattr(args, "rerun", None) is not None:
+        require("rerun", "viz")
     taps: list[Tap] = []
     recorder = viewer = None
     if getattr(args, "record", None) is not None:
