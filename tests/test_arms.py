@@ -309,3 +309,16 @@ def test_synthetic_continuous_chain_and_mimic_errors() -> None:
     mimic_on_chain = _urdf('type="revolute"', '<mimic joint="j1" multiplier="1"/>')
     with pytest.raises(AnchorValueError, match="on the chain mimics"):
         ArmModel.from_urdf_string(mimic_on_chain, "base", "tcp", check_collisions=False)
+
+
+def test_ik_prefers_the_solution_nearest_across_the_seam() -> None:
+    arm = ArmModel.from_urdf_string(
+        _urdf(), "base", "tcp", check_collisions=False, locked_joints={"finger_joint": 0.02}
+    )
+    # two solutions (elbow up / down) for this target; seeds near +pi and -pi are 0.1 rad apart
+    # on the circle: the preferred q0 keeps the elbow on its side of the seam
+    q_t = np.array([0.3, math.pi - 0.05])
+    res = arm.ik(arm.fk(q_t), q0=[0.3, -math.pi + 0.05], position_only=True, restarts=8)
+    assert res.success
+    d = (res.q[1] - q_t[1] + math.pi) % (2 * math.pi) - math.pi
+    assert abs(d) < 1e-3  # elbow-down would be about 0.1 rad off

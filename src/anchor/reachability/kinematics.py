@@ -633,6 +633,14 @@ class ArmModel:
         out[self._idx_q[c] + 1] = np.sin(q[c])
         return out
 
+    def _joint_distance(self, Q: FloatArray, q: FloatArray) -> FloatArray:
+        """``(B,)`` joint-space distances of ``Q`` from ``q`` (continuous joints the short way)."""
+        d = Q - q
+        if self._has_continuous:
+            c = self.continuous
+            d[:, c] = np.mod(d[:, c] + math.pi, 2.0 * math.pi) - math.pi
+        return np.asarray(np.linalg.norm(d, axis=1), dtype=np.float64)
+
     def project(self, Q: ArrayLike) -> FloatArray:
         """Configurations ``(..., nq)`` clipped into the limits, continuous ones wrapped to +-pi."""
         arr = np.asarray(Q, dtype=np.float64)
@@ -940,7 +948,7 @@ class ArmModel:
                 tol_rotation_rad=tol_rotation_rad,
             )
             total += int(it.sum())
-            order = np.argsort(np.linalg.norm(Q - start, axis=1), kind="stable")
+            order = np.argsort(self._joint_distance(Q, start), kind="stable")
             for k in order:
                 if not ok[k]:
                     continue
@@ -1016,7 +1024,7 @@ class ArmModel:
                 rows = slice(j * m, (j + 1) * m)
                 Qi, oki, epi, eri = Q[rows], ok[rows], ep[rows], er[rows]
                 totals[i] += int(it[rows].sum())
-                order = np.argsort(np.linalg.norm(Qi - start, axis=1), kind="stable")
+                order = np.argsort(self._joint_distance(Qi, start), kind="stable")
                 for k in order:
                     if not oki[k]:
                         continue
