@@ -36,6 +36,7 @@ nav:
   - Simulator backends: simulator.md
   - Benchmarks: benchmarks.md
   - The OK-Robot* baseline: okrobot.md
+  - ROS 2 integration: ros2.md
   - Limitations: limitations.md
   - API reference:
       - Geometry and errors: api/core.md
@@ -48,3 +49,4 @@ nav:
       - Recovery and agent: api/agent.md
       - Simulator and reference robot: api/sim.md
       - Evaluation: api/evaluation.md
+      - Recording and replay: api/record.md

@@ -8,6 +8,7 @@ translation. Arrays are float64; point clouds are ``(N, 3)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -178,6 +179,22 @@ class Pose2:
         """Planar distance between the two origins [m]."""
         return math.hypot(self.x - other.x, self.y - other.y)
 
+    @classmethod
+    def from_ros(cls, pose: Any) -> Pose2:
+        """From a ROS ``geometry_msgs/Pose`` (or ``PoseStamped``), a message or a mapping.
+
+        ``{"position": {"x", "y", "z"}, "orientation": {"x", "y", "z", "w"}}`` or any object with
+        those attributes (rclpy, rosbags); theta is the yaw of the quaternion, z is dropped.
+
+        Raises:
+            AnchorValueError: A missing field or a zero quaternion.
+        """
+        return Pose3.from_ros(pose).to_pose2()
+
+    def to_ros(self, z: float = 0.0) -> dict[str, dict[str, float]]:
+        """A ``geometry_msgs/Pose``-shaped mapping at height ``z`` [m] (yaw-only quaternion)."""
+        return self.to_pose3(z).to_ros()
+
     def to_pose3(self, z: float = 0.0) -> Pose3:
         """Lift to SE(3) at height ``z`` [m]."""
         rot = rotation_about_z(self.theta)
@@ -187,6 +204,20 @@ class Pose2:
         # a rotation about z by a finite angle passes Pose3's checks (x, y, theta are finite):
         # the same arrays without them (this runs once per simulator step)
         return Pose3._unchecked(rot, trans)
+
+
+def _has_field(obj: Any, name: str) -> bool:
+    return name in obj if isinstance(obj, Mapping) else hasattr(obj, name)
+
+
+def _ros_field(obj: Any, name: str) -> Any:
+    """``obj[name]`` of a mapping or ``obj.name`` of a message; a clear error when missing."""
+    if _has_field(obj, name):
+        return obj[name] if isinstance(obj, Mapping) else getattr(obj, name)
+    raise AnchorValueError(
+        f"ROS pose field {name!r} missing in {type(obj).__name__}; expected a geometry_msgs/Pose "
+        "shape {position: {x, y, z}, orientation: {x, y, z, w}}"
+    )
 
 
 _EYE3 = np.eye(3)
@@ -281,6 +312,80 @@ class Pose3:
             ]
         )
         return cls(rot, np.asarray(translation, dtype=np.float64))
+
+    @classmethod
+    def from_quaternion(cls, xyzw: ArrayLike, translation: ArrayLike = (0, 0, 0)) -> Pose3:
+        """From a unit quaternion in ROS order ``(x, y, z, w)`` and a translation [m].
+
+        The quaternion is normalised first (ROS messages carry rounding).
+
+        Raises:
+            AnchorValueError: Not 4 finite numbers, or a (near-)zero quaternion.
+        """
+        q = np.asarray(xyzw, dtype=np.float64).reshape(-1)
+        if q.shape != (4,) or not np.all(np.isfinite(q)):
+            raise AnchorValueError(f"a quaternion is 4 finite numbers (x, y, z, w), got {q}")
+        norm = math.sqrt(float(q @ q))
+        if norm < 1e-9:
+            raise AnchorValueError(f"quaternion {q.tolist()} has zero norm; expected a unit one")
+        x, y, z, w = (q / norm).tolist()
+        rot = np.array(
+            [
+                [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+                [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+                [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+            ]
+        )
+        return cls(rot, np.asarray(translation, dtype=np.float64))
+
+    @property
+    def quaternion(self) -> FloatArray:
+        """The rotation as a unit quaternion ``(4,)`` in ROS order ``(x, y, z, w)``, w >= 0.
+
+        Shepperd's method (the largest of w, x, y, z is computed from the diagonal first); this
+        runs for every recorded pose, where ``scipy``'s ``Rotation`` costs 0.8 ms a call.
+        """
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = self.rotation.tolist()
+        tr = m00 + m11 + m22
+        if tr > 0.0:
+            s = 2.0 * math.sqrt(tr + 1.0)
+            q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s]
+        elif m00 > m11 and m00 > m22:
+            s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+            q = [0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
+        elif m11 > m22:
+            s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+            q = [(m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s]
+        else:
+            s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+            q = [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s]
+        out: FloatArray = np.array(q) / math.sqrt(sum(v * v for v in q))
+        return -out if out[3] < 0.0 else out
+
+    @classmethod
+    def from_ros(cls, pose: Any) -> Pose3:
+        """From a ROS ``geometry_msgs/Pose`` / ``PoseStamped`` / ``Transform``, message or mapping.
+
+        Raises:
+            AnchorValueError: A missing field or a zero quaternion.
+        """
+        msg = _ros_field(pose, "pose") if _has_field(pose, "pose") else pose
+        if _has_field(msg, "translation"):  # geometry_msgs/Transform
+            pos, ori = _ros_field(msg, "translation"), _ros_field(msg, "rotation")
+        else:
+            pos, ori = _ros_field(msg, "position"), _ros_field(msg, "orientation")
+        t = [float(_ros_field(pos, k)) for k in ("x", "y", "z")]
+        q = [float(_ros_field(ori, k)) for k in ("x", "y", "z", "w")]
+        return cls.from_quaternion(q, t)
+
+    def to_ros(self) -> dict[str, dict[str, float]]:
+        """A ``geometry_msgs/Pose``-shaped mapping (position, orientation as x, y, z, w)."""
+        t = self.translation
+        q = self.quaternion
+        return {
+            "position": {"x": float(t[0]), "y": float(t[1]), "z": float(t[2])},
+            "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
+        }
 
     @classmethod
     def from_pinocchio(cls, se3: pinocchio.SE3) -> Pose3:
