@@ -338,6 +338,7 @@ class MujocoSim(SurfaceSpots):
         self._grip_closed = False
         self._substep = 0
         self._contacts: set[tuple[str, str]] = set()
+        self._contact_seen: dict[tuple[str, str], float] = {}
         self._check_every = max(1, round(0.01 / self.physics.timestep_s))
         self.step_log: list[StepRecord] = []
         self._next_log = 0.0
@@ -658,6 +659,9 @@ class MujocoSim(SurfaceSpots):
     def _check_contacts(self) -> None:
         """Log each robot contact as it begins; a contact with the fixed scene stops the motion.
 
+        A pair (robot part, what it touches) that touched within the last 0.5 s continues the same
+        contact (a push flickers between touching and not): one event per contact.
+
         Events: ``collision`` (the chassis touched a wall or furniture: the base stops),
         ``arm_collision`` (an arm link, or the hand, touched the fixed scene or a container: the
         arm stops), ``contact`` (the chassis or an arm link pushed a movable item: physics moves
@@ -671,7 +675,10 @@ class MujocoSim(SurfaceSpots):
             key = (part, other)
             active.add(key)
             is_base = not (part.startswith("arm_") or part.startswith("finger") or "camera" in part)
-            new = key not in self._contacts
+            # one event per contact: touches of the same pair within 0.5 s are the same contact
+            last = self._contact_seen.get(key)
+            new = key not in self._contacts and (last is None or self.time_s - last > 0.5)
+            self._contact_seen[key] = self.time_s
             if is_base and fixed:
                 if not self._base_fault:
                     self._base_fault = "collision"
