@@ -314,7 +314,7 @@ def _voxel_reference(points, weights, voxel):
 @pytest.mark.parametrize("voxel", [0.3, 0.05, 1e-4, 1e-7])
 def test_weighted_voxels_match_a_dict_reference(voxel):
     # 0.3 and 0.05 take the bincount path, 1e-4 the sort path, 1e-7 the lexicographic path.
-    from anchor.alignment.cost import _weighted_voxels
+    from anchor.alignment.points import _weighted_voxels
 
     rng = np.random.default_rng(7)
     pts = rng.uniform([-1.0, -1.5, 0.0], [2.0, 1.5, 1.2], (2000, 3))
@@ -331,7 +331,7 @@ def test_weighted_voxels_match_a_dict_reference(voxel):
 def test_target_points_brute_force_and_tree_agree(monkeypatch):
     # Few (near point, target point) pairs take the brute-force path, many the k-d tree: the
     # same points are the target's either way.
-    import anchor.alignment.cost as cost_mod
+    import anchor.alignment.points as points_mod
 
     rng = np.random.default_rng(5)
     target = np.array([0.4, -0.2, 0.8])
@@ -339,7 +339,7 @@ def test_target_points_brute_force_and_tree_agree(monkeypatch):
     cloud = np.vstack([own + rng.normal(0.0, 0.006, own.shape), rng.uniform(-1, 1, (800, 3))])
     cloud[:, 2] = np.abs(cloud[:, 2])
     brute = prepare_cloud(target, [1.0, 0.0, 0.0], cloud, target_points_world=own)
-    monkeypatch.setattr(cost_mod, "_BRUTE_FORCE_PAIRS", 0)
+    monkeypatch.setattr(points_mod, "_BRUTE_FORCE_PAIRS", 0)
     tree = prepare_cloud(target, [1.0, 0.0, 0.0], cloud, target_points_world=own)
     assert brute.stats == tree.stats
     assert 0 < brute.stats["target"] < 240
@@ -350,7 +350,7 @@ def test_target_points_brute_force_and_tree_agree(monkeypatch):
 @pytest.mark.parametrize("voxel", [0.3, 0.05, 1e-4, 1e-7])
 def test_planar_voxels_equal_voxels_of_the_flattened_points(voxel):
     # The floor-cell merge of J_chassis points is exactly the voxel merge with z set to 0.
-    from anchor.alignment.cost import _weighted_voxels
+    from anchor.alignment.points import _weighted_voxels
 
     rng = np.random.default_rng(11)
     pts = rng.uniform([-1.0, -1.5, 0.0], [2.0, 1.5, 1.2], (1500, 3))

@@ -6,6 +6,8 @@ minimises it; ``BasePoseRefiner.refine`` runs the two-stage coarse-to-fine sched
 ``RefinementResult``.
 """
 
+from anchor.alignment.config import RefinerConfig as RefinerConfig
+from anchor.alignment.config import StageConfig as StageConfig
 from anchor.alignment.cost import TERM_NAMES as TERM_NAMES
 from anchor.alignment.cost import CropRegion as CropRegion
 from anchor.alignment.cost import Objective as Objective
@@ -22,8 +24,6 @@ from anchor.alignment.refine import FootprintOccupancy as FootprintOccupancy
 from anchor.alignment.refine import ReachAnnulus as ReachAnnulus
 from anchor.alignment.refine import RefinementResult as RefinementResult
 from anchor.alignment.refine import RefinementStatus as RefinementStatus
-from anchor.alignment.refine import RefinerConfig as RefinerConfig
-from anchor.alignment.refine import StageConfig as StageConfig
 from anchor.alignment.refine import StageResult as StageResult
 from anchor.alignment.refine import reach_annulus as reach_annulus
 

@@ -1,0 +1,172 @@
+"""Weights, term parameters and swarm schedule of the base-pose refinement."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from anchor.errors import AnchorValueError
+
+__all__ = ["RefinerConfig", "StageConfig"]
+
+
+@dataclass(frozen=True, slots=True)
+class StageConfig:
+    """One swarm stage."""
+
+    particles: int
+    """Swarm size."""
+    iterations: int
+    """Maximum velocity updates."""
+    voxel_m: float | None = None
+    """Voxel edge [m] the cropped obstacle cloud is merged to (``None``: full resolution)."""
+    chassis_pixel_m: float | None = None
+    """Floor-plane cell [m] the J_chassis points are merged to instead (the term only sees
+    horizontal distances, so stacked points merge exactly); ``None``: as ``voxel_m``."""
+    window_xy_m: float = 0.15
+    """Stage 2 only: half-width of the (x, y) search window around the stage-1 best [m]."""
+    window_theta_rad: float = 0.175
+    """Stage 2 only: half-width of the heading window around the stage-1 best [rad]."""
+    patience: int = 8
+    """Stop after this many iterations without relative improvement above 1e-6."""
+
+    def __post_init__(self) -> None:
+        if self.particles < 2 or self.iterations < 0 or self.patience < 1:
+            raise AnchorValueError(
+                f"stage needs particles >= 2, iterations >= 0, patience >= 1, got {self}"
+            )
+        if self.voxel_m is not None and not self.voxel_m > 0.0:
+            raise AnchorValueError(f"voxel_m must be > 0 or None, got {self.voxel_m}")
+        if self.chassis_pixel_m is not None and not self.chassis_pixel_m > 0.0:
+            raise AnchorValueError(
+                f"chassis_pixel_m must be > 0 or None, got {self.chassis_pixel_m}"
+            )
+        if not (self.window_xy_m > 0.0 and self.window_theta_rad > 0.0):
+            raise AnchorValueError(f"stage windows must be > 0, got {self}")
+
+
+def _stage1_default() -> StageConfig:
+    return StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
+
+
+def _stage2_default() -> StageConfig:
+    return StageConfig(particles=8, iterations=4, voxel_m=None, patience=3)
+
+
+@dataclass(frozen=True, slots=True)
+class RefinerConfig:
+    """Weights, term parameters and swarm schedule of the refinement.
+
+    Load from YAML/JSON with ``anchor.config.load_config(RefinerConfig, path)``.
+    """
+
+    w_a: float = 1.0
+    """Weight of J_align (Eq. 7)."""
+    w_s: float = 2.0
+    """Weight of J_shell (Eq. 7)."""
+    w_c: float = 30.0
+    """Weight of J_chassis (Eq. 7)."""
+    w_r: float = 1.0
+    """Weight of the target-reachability term J_reach."""
+    alpha: float = 10.0
+    """Sigmoid sharpness alpha of Eq. (9), on the dimensionless quadratic forms d."""
+    chassis_sharpness: float = 50.0
+    """Softplus sharpness beta of Eq. (10) [1/m]: phi(z) = softplus(beta z), z in metres."""
+    reach_sharpness: float = 10.0
+    """Softplus sharpness kappa of J_reach (on d_out(t) - 1 and 1 - d_in(t))."""
+    delta_m: float = 0.08
+    """Footprint safety margin delta of Eq. (10) [m]."""
+    footprint_box_margin_m: float = 0.03
+    """With a footprint box (:class:`~anchor.types.FootprintBox`): the hard checks use it grown
+    by this on every side [m] (base tracking error, the cloud's noise)."""
+    ground_clearance_m: float = 0.03
+    """Points below this height [m] are floor, not obstacles (the floor is z = 0)."""
+    chassis_height_m: float = 1.0
+    """Only points up to this height [m] count for J_chassis and the footprint check."""
+    target_radius_m: float = 0.05
+    """Without ``target_points_world``: cloud points this close [m] to the target are its own."""
+    target_points_tolerance_m: float = 0.01
+    """With ``target_points_world``: cloud points this close [m] to one of them are the target's."""
+    support_radius_m: float = 0.15
+    """J_shell ignores points within this horizontal distance [m] of the target ..."""
+    support_depth_m: float = 0.12
+    """... and at most this far [m] below it: the support surface the gripper approaches over."""
+    crop_epsilon: float = 1e-5
+    """Points whose term contribution is below this for every candidate are cropped."""
+    occupancy_penalty: float = 100.0
+    """Cost added inside the swarms to poses whose footprint is not known free."""
+    infeasible_penalty: float = 10.0
+    """Cost added in the re-ranking and stage 2 (full-resolution cloud) to poses failing the
+    hard checks (target outside the shell, an obstacle point inside the footprint), so the fine
+    search stays among feasible poses; 0 lets it follow J alone."""
+    stage1: StageConfig = field(default_factory=_stage1_default)
+    """Coarse stage over the reach annulus (merged cloud): a wide, short swarm."""
+    score_candidates: int = 3
+    """When the stage-2 best fails the float64 hard checks: stage-2 personal bests (lowest cost
+    first) re-scored in float64 with it and the stage-2 centre; the lowest-cost feasible one is
+    the result."""
+    rerank: int = 16
+    """Stage-1 personal bests (lowest coarse cost first) re-scored on the full-resolution cloud;
+    the best of them centres stage 2."""
+    stage2: StageConfig = field(default_factory=_stage2_default)
+    """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
+    dtype: Literal["float32", "float64"] = "float32"
+    """Kernel dtype inside the swarms (results are always re-scored in float64)."""
+    seed: int = 0
+    """Default seed of the swarms."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "w_a",
+            "w_s",
+            "w_c",
+            "w_r",
+            "delta_m",
+            "footprint_box_margin_m",
+            "ground_clearance_m",
+            "occupancy_penalty",
+            "infeasible_penalty",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise AnchorValueError(f"RefinerConfig.{name} must be finite and >= 0, got {value}")
+        for name in (
+            "alpha",
+            "chassis_sharpness",
+            "reach_sharpness",
+            "chassis_height_m",
+            "target_radius_m",
+            "target_points_tolerance_m",
+            "support_radius_m",
+            "crop_epsilon",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise AnchorValueError(f"RefinerConfig.{name} must be finite and > 0, got {value}")
+        if not (math.isfinite(self.support_depth_m) and self.support_depth_m >= 0.0):
+            raise AnchorValueError(f"support_depth_m must be >= 0, got {self.support_depth_m}")
+        if self.dtype not in ("float32", "float64"):
+            raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+        if not (isinstance(self.score_candidates, int) and self.score_candidates >= 0):
+            raise AnchorValueError(
+                f"RefinerConfig.score_candidates must be an integer >= 0, got "
+                f"{self.score_candidates!r}"
+            )
+        if not (isinstance(self.rerank, int) and self.rerank >= 1):
+            raise AnchorValueError(
+                f"RefinerConfig.rerank must be an integer >= 1, got {self.rerank!r}"
+            )
+
+    @property
+    def max_evaluations(self) -> int:
+        """Cost evaluations of one refinement when nothing has to fall back.
+
+        Both swarms at their iteration limits, the re-ranking and the final float64 scoring,
+        counted at its maximum (the stage-2 best, then, if its hard checks fail,
+        ``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
+        """
+        s1, s2 = self.stage1, self.stage2
+        swarms = s1.particles * (s1.iterations + 1) + s2.particles * (s2.iterations + 1)
+        scored = 1 + min(self.score_candidates, s2.particles) + 2
+        return swarms + min(self.rerank, s1.particles) + scored
