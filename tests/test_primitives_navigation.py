@@ -85,31 +85,28 @@ def lab_bench_world(start):
     return align, world, grid, world.anchor_of("orange").centroid
 
 
-def test_free_sweep_finds_an_operable_pose_on_the_known_free_strip():
+def test_refine_finds_an_operable_pose_on_the_known_free_strip():
     """Lab workbench orange (1.6, 5.21): with only a strip in front of the bench known free, the
-    sweep returns a pose on it whose footprint is free and which holds the target in the shell."""
+    refiner (swarms, then its grid) returns a pose on it whose footprint is free and which holds
+    the target in the shell; the grid search lists only such poses, cheapest first."""
     import math
-
-    from anchor.alignment.refine import RefinementResult
 
     start = Pose2(1.6, 4.3, math.pi / 2)
     align, world, grid, target = lab_bench_world(start)
     obs = world.observation
     refiner = align.refiner
-    result = refiner.refine(
-        target, np.array([0.0, 1.0, 0.0]), obs.cloud_world, start, occupancy=None, seed=0
-    )
-    assert isinstance(result, RefinementResult) and result.annulus is not None
-    found = align._sweep_free(
-        world, refiner, result, target, np.array([0.0, 1.0, 0.0]), obs.cloud_world, None
-    )
-    assert found is not None
-    pose, cost = found
-    assert bool(grid.footprint_free(pose.xy[None], world.model.footprint_radius_m)[0])
-    objective = refiner.build_objective(target, np.array([0.0, 1.0, 0.0]), obs.cloud_world)
-    d_out, d_in = objective.target_quadrics(pose.as_array()[None])
-    assert float(d_out[0]) <= 1.0 and float(d_in[0]) >= 1.0
-    assert math.isfinite(cost)
+    approach = np.array([0.0, 1.0, 0.0])
+    result = refiner.refine(target, approach, obs.cloud_world, start, occupancy=grid, seed=0)
+    assert result.feasible and result.stage in ("fine", "coarse", "grid")
+    objective = refiner.build_objective(target, approach, obs.cloud_world)
+    found = refiner.grid_search(target, approach, obs.cloud_world, occupancy=grid)
+    assert found is not None and found.poses.shape[0] > 0
+    assert np.all(np.diff(found.costs) >= 0.0)
+    assert found.certificate.feasible == found.poses.shape[0]
+    for pose in (result.pose.as_array(), found.poses[0], found.poses[-1]):
+        assert bool(refiner.footprint_free(grid, pose[None])[0])
+        d_out, d_in = objective.target_quadrics(pose[None])
+        assert float(d_out[0]) <= 1.0 and float(d_in[0]) >= 1.0
 
 
 def test_traversable_at_matches_the_traversable_mask():
@@ -122,9 +119,9 @@ def test_traversable_at_matches_the_traversable_mask():
     assert expected[:3] == [True, False, False]
 
 
-def test_operable_goal_moves_to_a_lattice_pose_from_which_a_grasp_is_executable():
+def test_operable_goal_moves_to_a_grid_pose_from_which_a_grasp_is_executable():
     """Lab workbench orange: with an IK check that only accepts grasps left of the arm base, a
-    base pose holding the orange straight ahead is replaced by a lattice pose with the orange on
+    base pose holding the orange straight ahead is replaced by a grid pose with the orange on
     the left; an IK check that accepts everything keeps the pose, one that accepts nothing too."""
     import dataclasses
     import math
@@ -144,7 +141,7 @@ def test_operable_goal_moves_to_a_lattice_pose_from_which_a_grasp_is_executable(
     info = {}
     align.grasp_ik = left_of_arm
     moved = align.operable_goal(world, "orange", here, target, info)
-    assert moved is not here and "lattice pose" in info["grasp_check"]
+    assert moved is not here and "grid pose" in info["grasp_check"]
     local = world.model.arm_base_in_world(moved).inverse().apply(target[None])[0]
     assert local[1] > 0.05  # the orange now lies left of the arm base
     assert bool(grid.footprint_free(moved.xy[None], world.model.footprint_radius_m)[0])

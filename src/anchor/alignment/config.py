@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from anchor.errors import AnchorValueError
 
@@ -111,6 +111,16 @@ class RefinerConfig:
     the best of them centres stage 2."""
     stage2: StageConfig = field(default_factory=_stage2_default)
     """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
+    grid_fallback: bool = True
+    """When the swarms find no feasible pose: search the 5 cm x 5 deg grid of the whole search
+    region (every pose from which the target can be in the shell) and return its cheapest
+    feasible pose, or a :class:`~anchor.alignment.FeasibilityCertificate` of why none is."""
+    grid_step_m: float = 0.05
+    """Position step of that grid [m]."""
+    grid_step_deg: float = 5.0
+    """Heading step of that grid [deg] (must divide 360)."""
+    grid_sectors: int = 8
+    """Bearing sectors the certificate reports separately."""
     dtype: Literal["float32", "float64"] = "float32"
     """Kernel dtype inside the swarms (results are always re-scored in float64)."""
     seed: int = 0
@@ -153,10 +163,48 @@ class RefinerConfig:
                 f"RefinerConfig.score_candidates must be an integer >= 0, got "
                 f"{self.score_candidates!r}"
             )
+        if not (math.isfinite(self.grid_step_m) and 0.005 <= self.grid_step_m <= 1.0):
+            raise AnchorValueError(
+                f"RefinerConfig.grid_step_m must be in [0.005, 1] m, got {self.grid_step_m!r}"
+            )
+        steps = 360.0 / self.grid_step_deg if self.grid_step_deg > 0 else math.nan
+        if not (math.isfinite(steps) and abs(steps - round(steps)) < 1e-9 and steps >= 4):
+            raise AnchorValueError(
+                f"RefinerConfig.grid_step_deg must divide 360 into >= 4 steps, got "
+                f"{self.grid_step_deg!r}"
+            )
+        if not (isinstance(self.grid_sectors, int) and self.grid_sectors >= 1):
+            raise AnchorValueError(
+                f"RefinerConfig.grid_sectors must be an integer >= 1, got {self.grid_sectors!r}"
+            )
         if not (isinstance(self.rerank, int) and self.rerank >= 1):
             raise AnchorValueError(
                 f"RefinerConfig.rerank must be an integer >= 1, got {self.rerank!r}"
             )
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> RefinerConfig:
+        """Eqs. (7)-(10) literally, solved by the two-stage PSO alone.
+
+        ``J = w_a J_align + w_s J_shell + w_c J_chassis`` with unit weights (the paper gives no
+        values), the plain softplus ``phi(z) = log(1 + e^z)`` of Eq. (10) (``beta = 1``), no
+        J_reach (``w_r = 0``), no occupancy or infeasibility penalty inside the swarms and no
+        grid fallback. The point-set semantics (floor, the target's own points and its support
+        surface are not obstacles) and the hard feasibility checks of the result are the same
+        as the defaults'. ``overrides`` replace any field (e.g. ``alpha``, ``seed``).
+        """
+        fields: dict[str, Any] = {
+            "w_a": 1.0,
+            "w_s": 1.0,
+            "w_c": 1.0,
+            "w_r": 0.0,
+            "chassis_sharpness": 1.0,
+            "occupancy_penalty": 0.0,
+            "infeasible_penalty": 0.0,
+            "grid_fallback": False,
+        }
+        fields.update(overrides)
+        return cls(**fields)
 
     @property
     def max_evaluations(self) -> int:

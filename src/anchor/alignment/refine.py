@@ -33,12 +33,21 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from anchor.alignment.config import RefinerConfig, StageConfig
 from anchor.alignment.cost import CropRegion, Objective, PreparedCloud, build_objective
 from anchor.alignment.points import _vector3, prepare_cloud
 from anchor.alignment.pso import ParticleSwarm, PSOResult
-from anchor.alignment.quadrics import moved_shell
+from anchor.alignment.region import (
+    FeasibilityCertificate,
+    ReachAnnulus,
+    SectorReasons,
+    _grid_layout,
+    _polar_to_poses,
+    _poses_to_polar,
+    reach_annulus,
+)
 from anchor.errors import AnchorAdapterError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.reachability.shell import DualEllipsoidShell
@@ -46,7 +55,9 @@ from anchor.types import FootprintBox
 
 __all__ = [
     "BasePoseRefiner",
+    "FeasibilityCertificate",
     "FootprintOccupancy",
+    "GridSearch",
     "ReachAnnulus",
     "RefinementResult",
     "RefinementStatus",
@@ -75,26 +86,6 @@ class RefinementStatus(enum.Enum):
     """The swarms found no feasible pose; ``pose`` is the lowest-cost one, ``reasons`` say why."""
     UNREACHABLE = "unreachable"
     """No chassis pose can reach the target's height; nothing was optimised."""
-
-
-@dataclass(frozen=True, slots=True)
-class ReachAnnulus:
-    """Chassis poses that can hold the target in the outer ellipsoid (floor plane, target-centred)."""
-
-    r_min_m: float
-    """Smallest chassis-origin-to-target horizontal distance [m]."""
-    r_max_m: float
-    """Largest chassis-origin-to-target horizontal distance [m]."""
-    psi_min_rad: float
-    """Smallest heading offset psi from facing the target [rad]."""
-    psi_max_rad: float
-    """Largest heading offset psi [rad]."""
-    psi_periodic: bool
-    """Whether every heading is possible (psi spans [-pi, pi))."""
-    center_r_m: float = 0.0
-    """Distance [m] from the chassis origin to the slice centre (the most central reach)."""
-    center_psi_rad: float = 0.0
-    """psi that puts the target on the slice centre's bearing [rad]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,101 +143,25 @@ class RefinementResult:
     """Obstacle points inside the footprint disc r_b at :attr:`pose`."""
     annulus: ReachAnnulus | None = None
     """The stage-1 search region (``None`` when unreachable)."""
+    stage: str = "fine"
+    """Which stage produced :attr:`pose`: ``"fine"`` (stage 2 or its scored candidates),
+    ``"coarse"`` (a stage-1 personal best), ``"grid"`` (the exhaustive grid of the search
+    region, run when the swarms found no feasible pose) or ``"none"`` (unreachable)."""
+    certificate: FeasibilityCertificate | None = None
+    """When the grid ran: its per-sector verdicts (a certificate of infeasibility when
+    :attr:`feasible` is false: no pose of the 5 cm x 5 deg grid passes the hard checks)."""
 
 
-_CIRCLES: dict[int, FloatArray] = {}
+@dataclass(frozen=True, slots=True, eq=False)
+class GridSearch:
+    """The feasible poses of the search region's grid, cheapest first, and the per-sector verdicts."""
 
-
-def _unit_circle(samples: int) -> FloatArray:
-    """``(2, samples)`` rows (cos phi, sin phi) at ``samples`` even angles from 0 (cached)."""
-    circle = _CIRCLES.get(samples)
-    if circle is None:
-        phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-        circle = np.stack([np.cos(phi), np.sin(phi)])
-        circle.flags.writeable = False
-        if len(_CIRCLES) > 16:
-            _CIRCLES.clear()
-        _CIRCLES[samples] = circle
-    return circle
-
-
-_SLICE_CACHE: list[tuple[Any, tuple[FloatArray, FloatArray, FloatArray, float, float]]] = []
-
-
-def _slice_constants(
-    outer: Any,
-) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
-    """Height-independent parts of :func:`reach_annulus`, memoised by ellipsoid identity.
-
-    For one (immutable) chassis-frame ellipsoid: ``(A, c, A^-1 e, E_zz, e . A^-1 e)``.
-    """
-    for key, consts in _SLICE_CACHE:
-        if key is outer:
-            return consts
-    E, c = outer.matrix, outer.center
-    A, e = E[:2, :2], E[:2, 2]
-    A_inv_e = np.linalg.solve(A, e)
-    consts = (A, c, A_inv_e, E[2, 2], float(e @ A_inv_e))
-    _SLICE_CACHE.insert(0, (outer, consts))
-    del _SLICE_CACHE[8:]
-    return consts
-
-
-def reach_annulus(
-    shell: DualEllipsoidShell, T_base_armbase: Pose3, target_height_m: float, samples: int = 720
-) -> ReachAnnulus | None:
-    """The (r, psi) ranges of chassis poses whose outer ellipsoid contains a target at a height.
-
-    Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
-    and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
-    """
-    A, c, A_inv_e, E22, eAe = _slice_constants(moved_shell(shell, T_base_armbase).outer)
-    w = float(target_height_m) - float(c[2])
-    k = 1.0 - E22 * w * w + w * w * eAe
-    if k <= 0.0:
-        return None
-    q0 = c[:2] - w * A_inv_e
-    lam, V = np.linalg.eigh(A / k)
-    # Boundary points as two contiguous rows (x, y).
-    bx, by = q0[:, None] + V @ (_unit_circle(samples) / np.sqrt(lam)[:, None])
-    radii = np.sqrt(bx * bx + by * by)
-    pad = 0.01
-    r_max = float(radii.max()) * 1.001 + pad
-    r_center = float(np.hypot(q0[0], q0[1]))
-    psi_center = -math.atan2(float(q0[1]), float(q0[0])) if r_center > 1e-9 else 0.0
-    origin_inside = float(q0 @ (A / k) @ q0) <= 1.0
-    if origin_inside:
-        return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True, r_center, psi_center)
-    r_min = max(float(radii.min()) - pad, 0.0)
-    ref = math.atan2(float(q0[1]), float(q0[0]))
-    bearing = np.mod(np.arctan2(by, bx) - ref + math.pi, 2 * math.pi)
-    bearing = bearing - math.pi + ref
-    # psi = -(target bearing in the chassis frame); pad by 2 degrees.
-    lo = -float(bearing.max()) - math.radians(2.0)
-    hi = -float(bearing.min()) + math.radians(2.0)
-    return ReachAnnulus(r_min, r_max, lo, hi, False, r_center, psi_center)
-
-
-def _polar_to_poses(R: FloatArray, target_xy: FloatArray) -> FloatArray:
-    r, phi = R[:, 0], R[:, 1]
-    X = np.empty_like(R)
-    np.cos(phi, out=X[:, 0])
-    X[:, 0] *= r
-    X[:, 0] += target_xy[0]
-    np.sin(phi, out=X[:, 1])
-    X[:, 1] *= r
-    X[:, 1] += target_xy[1]
-    np.add(phi, R[:, 2], out=X[:, 2])  # theta = phi + pi + psi, wrapped into [-pi, pi)
-    np.mod(X[:, 2], 2 * math.pi, out=X[:, 2])
-    X[:, 2] -= math.pi
-    return X
-
-
-def _poses_to_polar(X: FloatArray, target_xy: FloatArray) -> FloatArray:
-    dx, dy = X[:, 0] - target_xy[0], X[:, 1] - target_xy[1]
-    phi = np.arctan2(dy, dx)
-    psi = np.mod(X[:, 2] - phi - math.pi + math.pi, 2 * math.pi) - math.pi
-    return np.stack([np.hypot(dx, dy), phi, psi], axis=1)
+    poses: FloatArray
+    """Feasible grid poses ``(F, 3)`` (x [m], y [m], theta [rad]), world frame, by cost."""
+    costs: FloatArray
+    """Their J ``(F,)`` on the full-resolution objective, float64."""
+    certificate: FeasibilityCertificate
+    """Counts of grid poses per bearing sector and failed check."""
 
 
 class BasePoseRefiner:
@@ -483,6 +398,7 @@ class BasePoseRefiner:
         cands = res2.x[None, :]
         costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
         n_scored = 1
+        stage = "fine"
         if not ok[0]:
             order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
             cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
@@ -499,6 +415,17 @@ class BasePoseRefiner:
             if np.any(scored[5]):
                 exact, cands = wide, more
                 costs, d_out, d_in, hits, free, ok, coefs = scored
+                stage = "coarse"
+        certificate: FeasibilityCertificate | None = None
+        if not np.any(ok) and cfg.grid_fallback:
+            # Nothing feasible among the swarms' candidates: the exhaustive grid decides.
+            wide = full.with_dtype(np.float64)
+            found = self._grid_search(wide, annulus, txy, occupancy, limit=1)
+            certificate = found.certificate
+            n_scored += certificate.poses
+            if found.poses.shape[0]:
+                exact, cands, stage = wide, found.poses[:1], "grid"
+                costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
         # The common case, the stage-2 best alone, reuses its quadric coefficients.
@@ -517,6 +444,8 @@ class BasePoseRefiner:
         if not free[pick]:
             reasons.append("footprint not known free in the occupancy grid")
         feasible = not reasons
+        if certificate is not None and not feasible:
+            reasons.append("no feasible pose on the search region's grid: " + certificate.summary())
         return RefinementResult(
             status=RefinementStatus.FEASIBLE if feasible else RefinementStatus.INFEASIBLE,
             pose=Pose2.from_array(x),
@@ -531,7 +460,220 @@ class BasePoseRefiner:
             target_d_in=float(d_in[pick]),
             footprint_hits=int(hits[pick]),
             annulus=annulus,
+            stage=stage,
+            certificate=certificate,
         )
+
+    def grid_search(
+        self,
+        target_world: ArrayLike,
+        approach_world: ArrayLike,
+        cloud_world: ArrayLike,
+        *,
+        occupancy: FootprintOccupancy | None = None,
+        target_points_world: ArrayLike | None = None,
+        limit: int | None = None,
+    ) -> GridSearch | None:
+        """Every feasible pose of the search region's grid, cheapest first (``None``: unreachable).
+
+        The grid of :func:`~anchor.alignment.region.grid_poses` (``config.grid_step_m`` x
+        ``config.grid_step_deg``) over the reach annulus, checked like :meth:`refine`'s result
+        (target in the shell, no obstacle point in the footprint, footprint known free in
+        ``occupancy``) and scored on the full-resolution float64 objective. The same search
+        :meth:`refine` falls back to; use it to try the feasible poses in order (e.g. with an
+        extra check the refiner does not know, such as a grasp's IK). ``limit``: return only
+        the ``limit`` cheapest (costed by branch and bound; the certificate still counts all).
+
+        Raises:
+            AnchorValueError: As :meth:`refine`.
+            AnchorAdapterError: ``occupancy.footprint_free`` raised or returned a bad shape.
+        """
+        target = _vector3("target_world", target_world)
+        annulus = reach_annulus(self.shell, self.T_base_armbase, float(target[2]))
+        if annulus is None:
+            return None
+        objective = self.build_objective(
+            target,
+            approach_world,
+            cloud_world,
+            target_points_world=target_points_world,
+            region=CropRegion((float(target[0]), float(target[1])), annulus.r_max_m),
+            dtype="float64",
+        )
+        return self._grid_search(objective, annulus, target[:2], occupancy, limit)
+
+    def _grid_search(
+        self,
+        exact: Objective,
+        annulus: ReachAnnulus,
+        target_xy: FloatArray,
+        occupancy: FootprintOccupancy | None,
+        limit: int | None = None,
+        chunk: int = 8192,
+    ) -> GridSearch:
+        """:meth:`grid_search` on a float64 objective cropped to the annulus."""
+        cfg = self.config
+        step_rad = math.radians(cfg.grid_step_deg)
+        positions, which, heads = _grid_layout(annulus, target_xy, cfg.grid_step_m, step_rad)
+        X = np.column_stack([positions[which], heads])
+        n = X.shape[0]
+        # First failed check per pose: 1 shell, 2 footprint points, 3 floor, 0 feasible.
+        verdict = np.ones(n, dtype=np.int8)
+        unknown = np.zeros(n, dtype=bool)
+        allow_unknown = getattr(occupancy, "traversable_at", None)
+        reach = np.zeros(n, dtype=bool)
+        for start in range(0, n, chunk):
+            d_out, d_in = exact._target_quadrics(exact._coefficients(X[start : start + chunk]))
+            part = d_out <= 1.0
+            if d_in is not None:
+                part &= d_in >= 1.0
+            reach[start : start + chunk] = part
+        clear = self._grid_clear(exact, X, positions, which, reach)
+        verdict[reach & ~clear] = 2
+        for start in range(0, n, chunk):
+            x = X[start : start + chunk]
+            idx = np.flatnonzero(reach[start : start + chunk] & clear[start : start + chunk])
+            if idx.size and occupancy is not None:
+                free = self.footprint_free(occupancy, x[idx])
+                bad = idx[~free]
+                verdict[start + bad] = 3
+                if bad.size and callable(allow_unknown):
+                    unknown[start + bad] = self._not_occupied(allow_unknown, x[bad])
+                idx = idx[free]
+            verdict[start + idx] = 0
+        ok = np.flatnonzero(verdict == 0)
+        ok, ok_costs = self._cheapest(exact, X, ok, limit)
+        # Bearing sectors of the chassis origin seen from the target.
+        bearing = np.arctan2(X[:, 1] - target_xy[1], X[:, 0] - target_xy[0])
+        k = cfg.grid_sectors
+        sector = np.minimum(((bearing + math.pi) / (2.0 * math.pi) * k).astype(np.int64), k - 1)
+        sectors = []
+        for j in range(k):
+            m = sector == j
+            v = verdict[m]
+            sectors.append(
+                SectorReasons(
+                    bearing_min_rad=-math.pi + 2.0 * math.pi * j / k,
+                    bearing_max_rad=-math.pi + 2.0 * math.pi * (j + 1) / k,
+                    poses=int(m.sum()),
+                    outside_shell=int(np.count_nonzero(v == 1)),
+                    footprint=int(np.count_nonzero(v == 2)),
+                    floor=int(np.count_nonzero(v == 3)),
+                    unknown_floor=int(np.count_nonzero(unknown[m])),
+                    feasible=int(np.count_nonzero(v == 0)),
+                )
+            )
+        certificate = FeasibilityCertificate(
+            step_m=cfg.grid_step_m,
+            step_rad=step_rad,
+            r_min_m=annulus.r_min_m,
+            r_max_m=annulus.r_max_m,
+            sectors=tuple(sectors),
+        )
+        return GridSearch(poses=X[ok], costs=ok_costs, certificate=certificate)
+
+    @staticmethod
+    def _cheapest(
+        exact: Objective, X: FloatArray, ok: NDArray[np.intp], limit: int | None, chunk: int = 512
+    ) -> tuple[NDArray[np.intp], FloatArray]:
+        """The ``limit`` lowest-cost poses of ``X[ok]`` (all when ``None``) and their costs.
+
+        Branch and bound: ``w_a J_align + w_r J_reach`` needs no points and bounds J from below
+        (the point terms are >= 0), so poses are costed in chunks in increasing order of that
+        bound until the bound reaches the ``limit``-th best cost found.
+        """
+        if ok.size == 0:
+            return ok, np.zeros(0)
+        x = X[ok]
+        w_a, _, _, w_r = exact.weights
+        bound = w_a * exact._align(x) + w_r * exact._reach(exact._coefficients(x))
+        order = np.argsort(bound, kind="stable")
+        keep = ok.size if limit is None else min(limit, ok.size)
+        got_idx: list[NDArray[np.intp]] = []
+        got_cost: list[FloatArray] = []
+        kth = math.inf
+        for start in range(0, order.size, chunk):
+            part = order[start : start + chunk]
+            if bound[part[0]] >= kth:
+                break
+            got_idx.append(part)
+            got_cost.append(exact._fused(x[part]))
+            if limit is not None:
+                costs = np.concatenate(got_cost)
+                if costs.size >= keep:
+                    kth = float(np.partition(costs, keep - 1)[keep - 1])
+        idx = np.concatenate(got_idx)
+        costs = np.concatenate(got_cost)
+        best = np.argsort(costs, kind="stable")[:keep]
+        return ok[idx[best]], costs[best]
+
+    def _grid_clear(
+        self,
+        exact: Objective,
+        X: FloatArray,
+        positions: FloatArray,
+        which: NDArray[np.int64],
+        reach: NDArray[np.bool_],
+    ) -> NDArray[np.bool_]:
+        """``(P,)``: no obstacle point strictly inside the checked footprint of the grid poses.
+
+        The same test as :meth:`Objective.footprint_hits` (evaluated where ``reach``), decided
+        per position where it can be: the nearest J_chassis point (k-d tree) beyond the
+        footprint's circumradius clears every heading, one inside its inradius blocks every
+        heading; the headings of the other positions are tested against the points within the
+        circumradius. Poses outside ``reach`` come out ``False``.
+        """
+        clear = np.zeros(X.shape[0], dtype=bool)
+        pts = exact.chassis_points_world()[:, :2]
+        if pts.shape[0] == 0:
+            clear[reach] = True
+            return clear
+        box = self.checked_box
+        r_out = self.footprint_radius_m if box is None else box.circumradius_m
+        r_in = self.footprint_radius_m if box is None else box.inradius_m
+        tree = cKDTree(pts)
+        near, _ = tree.query(positions, k=1)
+        pos_clear = near > r_out + 1e-9
+        pos_hit = near < r_in - 1e-9
+        clear[reach & pos_clear[which]] = True
+        undecided = np.flatnonzero(reach & ~pos_clear[which] & ~pos_hit[which])
+        if undecided.size == 0:
+            return clear
+        if box is None:  # the rare disc at its rim: the exact test
+            clear[undecided] = exact._footprint_hits(X[undecided]) == 0
+            return clear
+        order = undecided[np.argsort(which[undecided], kind="stable")]
+        groups = np.split(order, np.flatnonzero(np.diff(which[order])) + 1)
+        for idx in groups:
+            centre = positions[which[idx[0]]]
+            nb = tree.query_ball_point(centre, r_out + 1e-6)
+            if not nb:
+                clear[idx] = True
+                continue
+            rel = pts[nb] - centre  # (N, 2)
+            c, s = np.cos(X[idx, 2]), np.sin(X[idx, 2])
+            u = c[:, None] * rel[None, :, 0] + s[:, None] * rel[None, :, 1]
+            v = c[:, None] * rel[None, :, 1] - s[:, None] * rel[None, :, 0]
+            clear[idx] = ~box.contains_uv(u, v).any(axis=1)
+        return clear
+
+    def _not_occupied(self, traversable_at: Any, X: FloatArray) -> NDArray[np.bool_]:
+        """``(P,)``: no occupied cell under each pose's footprint (unknown cells allowed)."""
+        centres, radius = self.footprint_discs(X)
+        try:
+            flat = np.asarray(
+                traversable_at(centres.reshape(-1, 2), radius, allow_unknown=True), dtype=bool
+            )
+        except Exception as exc:
+            raise AnchorAdapterError(
+                f"occupancy.traversable_at raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if flat.shape != (centres.shape[0] * centres.shape[1],):
+            raise AnchorAdapterError(
+                f"occupancy.traversable_at must return {centres.shape[0] * centres.shape[1]} "
+                f"booleans, got shape {flat.shape}"
+            )
+        return np.asarray(flat.reshape(centres.shape[:2]).all(axis=1), dtype=bool)
 
     # ------------------------------------------------------------------ helpers
     def _score(

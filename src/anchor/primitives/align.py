@@ -9,7 +9,7 @@ primitive re-anchors over ``confirm_frames`` frames and succeeds **only** when `
 to ``confirm_frames`` more frames are observed first).
 Aligning for a grasp (nothing held), ``aligned`` is also checked against the grasps proposed on
 the target (:meth:`Align.operable_goal`): when none passes the hand and IK checks from where the
-base stands, the base moves on to the cheapest pose of the refiner's reach-annulus lattice from
+base stands, the base moves on to the cheapest feasible pose of the refiner's grid from
 which one does, and re-anchors there.
 When every candidate is rejected only because its footprint has not been observed yet (unknown
 cells, nothing occupied), the base first drives to where the range scan can sweep it and the
@@ -43,6 +43,7 @@ from anchor.primitives.find import drive_along_grid_path, occupied_within, path_
 from anchor.primitives.grasp import choose_executable
 from anchor.recovery.failures import Failure, FailureKind
 from anchor.types import FootprintBox
+from anchor.world.occupancy import OccupancyGrid
 
 __all__ = ["Align", "naive_endpoint"]
 
@@ -54,6 +55,17 @@ def naive_endpoint(target_xy: FloatArray, robot_xy: FloatArray, standoff_m: floa
     unit = away / norm if norm > 1e-9 else np.array([-1.0, 0.0])
     xy = np.asarray(target_xy, float) + standoff_m * unit
     return Pose2(float(xy[0]), float(xy[1]), math.atan2(-float(unit[1]), -float(unit[0])))
+
+
+class _NotOccupied:
+    """An occupancy view whose footprint test allows unobserved floor (no occupied cell)."""
+
+    def __init__(self, grid: OccupancyGrid) -> None:
+        self.grid = grid
+
+    def footprint_free(self, centers_xy: FloatArray, radius_m: float) -> NDArray[np.bool_]:
+        """``(P,)``: no occupied cell within ``radius_m`` [m] of each centre ``(P, 2)``."""
+        return np.asarray(self.grid.traversable_at(centers_xy, radius_m, allow_unknown=True))
 
 
 class Align(Primitive):
@@ -161,22 +173,15 @@ class Align(Primitive):
             if obs is not None and obs.cloud_world.shape[0] > 0:
                 cloud = obs.cloud_world
             refiner, result = refine_all(cloud, pose)
-        swept: tuple[Pose2, float] | None = None
-        if not result.feasible and world.grid is not None and result.annulus is not None:
-            swept = self._sweep_free(world, refiner, result, target, approach, cloud, target_pts)
-            if swept is not None:
-                info["free_sweep_pose"] = swept[0].as_array().tolist()
-                info["free_sweep_cost"] = swept[1]
         self._refined = (refiner, result, approach, cloud)
         info |= {
             "refiner": refiners.index(refiner),
             "refined_pose": result.pose.as_array().tolist(),
             "refine_cost": result.cost,
             "refine_status": result.status.value,
+            "refine_stage": result.stage,
             "refine_time_s": result.time_s,
         }
-        if swept is not None:
-            return swept[0], None, None, info
         if result.status is not RefinementStatus.UNREACHABLE and not result.feasible:
             boxed = self._box_goal(world, target, approach, cloud, target_pts)
             if boxed is not None:
@@ -243,101 +248,6 @@ class Align(Primitive):
                 return result.pose, entry, info
         return None
 
-    def _sweep_free(
-        self,
-        world: WorldModel,
-        refiner: BasePoseRefiner,
-        result: RefinementResult,
-        target: FloatArray,
-        approach: FloatArray,
-        cloud: FloatArray,
-        target_pts: FloatArray | None,
-        *,
-        known_free: bool = True,
-    ) -> tuple[Pose2, float] | None:
-        """The best pose on known-free floor when the swarm found no feasible one.
-
-        The swarm's occupancy penalty is a soft term; where known-free floor is a thin strip
-        (beside a table with unexplored space around it) it can settle elsewhere. This sweeps the
-        reach annulus on a lattice (5 cm in range, 5 degrees in bearing), keeps the positions
-        whose footprint is known free, tries nine headings across the annulus' heading range
-        at each, and scores them on the refiner's own objective and hard checks (target inside
-        the shell's outer and outside its inner ellipsoid, no obstacle point in the footprint).
-        With ``known_free=False`` positions only need no occupied cell within the footprint
-        (unknown floor allowed): a pose worth driving over to observe.
-        """
-        lattice = self._lattice(
-            world, refiner, result, target, approach, cloud, target_pts, known_free=known_free
-        )
-        if lattice is None:
-            return None
-        poses, costs, ok = lattice
-        if not np.any(ok):
-            return None
-        best = int(np.argmin(np.where(ok, costs, np.inf)))
-        return Pose2.from_array(poses[best]), float(costs[best])
-
-    def _lattice(
-        self,
-        world: WorldModel,
-        refiner: BasePoseRefiner,
-        result: RefinementResult,
-        target: FloatArray,
-        approach: FloatArray,
-        cloud: FloatArray,
-        target_pts: FloatArray | None,
-        *,
-        known_free: bool = True,
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None:
-        """The reach annulus' lattice poses ``(P, 3)``, their costs and hard-check verdicts.
-
-        See :meth:`_sweep_free`; ``None`` when there is no grid, no annulus or no position.
-        """
-        grid = world.grid
-        ann = result.annulus
-        if grid is None or ann is None:
-            return None
-        box = refiner.checked_box
-        inner = world.model.footprint_radius_m if box is None else box.inradius_m
-        r = np.arange(max(ann.r_min_m, inner), ann.r_max_m + 1e-9, 0.05)
-        if r.size == 0:
-            return None
-        phi = np.linspace(-math.pi, math.pi, 72, endpoint=False)
-        rr, pp = np.meshgrid(r, phi, indexing="ij")
-        xy = target[None, :2] + np.stack(
-            [rr.ravel() * np.cos(pp.ravel()), rr.ravel() * np.sin(pp.ravel())], axis=1
-        )
-        if box is None:  # the disc does not depend on the heading: filter positions first
-            radius = world.model.footprint_radius_m
-            if known_free:
-                xy = xy[grid.footprint_free(xy, radius)]
-            else:
-                xy = xy[grid.traversable_at(xy, radius, allow_unknown=True)]
-            if xy.shape[0] == 0:
-                return None
-        facing = np.arctan2(target[1] - xy[:, 1], target[0] - xy[:, 0])
-        if ann.psi_periodic:
-            psis = np.linspace(-math.pi, math.pi, 12, endpoint=False)
-        else:
-            psis = np.linspace(ann.psi_min_rad, ann.psi_max_rad, 9)
-        poses = np.concatenate([np.column_stack([xy, facing + psi]) for psi in psis], axis=0)
-        if box is not None:  # the rectangle at each pose's heading
-            if known_free:
-                keep = refiner.footprint_free(grid, poses)
-            else:
-                centres, disc = refiner.footprint_discs(poses)
-                flat = grid.traversable_at(centres.reshape(-1, 2), disc, allow_unknown=True)
-                keep = np.asarray(flat.reshape(centres.shape[:2]).all(axis=1), dtype=bool)
-            poses = poses[keep]
-            if poses.shape[0] == 0:
-                return None
-        objective = refiner.build_objective(target, approach, cloud, target_points_world=target_pts)
-        costs = np.asarray(objective(poses), dtype=np.float64)
-        d_out, d_in = objective.target_quadrics(poses)
-        hits = objective.footprint_hits(poses)
-        ok = (np.asarray(d_out) <= 1.0) & (np.asarray(d_in) >= 1.0) & (np.asarray(hits) == 0)
-        return poses, costs, np.asarray(ok, dtype=bool)
-
     def _stabilise(
         self, world: WorldModel, name: str, state: SymbolicState, predicate: str
     ) -> SymbolicState:
@@ -372,10 +282,11 @@ class Align(Primitive):
         proposed on the target's cloud are checked from the current arm-base pose
         (:func:`~anchor.primitives.grasp.choose_executable`: hand clearance, fit, IK of grasp
         and pre-grasp, arm clearance; the best ``operable_candidates`` by proposer score). When
-        none is executable, the refiner's reach-annulus lattice (:meth:`_lattice`: known-free
-        footprint, target inside the shell) is tried in order of cost, up to ``operable_poses``
-        poses, and the first with an executable grasp replaces ``goal``. ``goal`` is kept when
-        nothing can be told (no grasp check, no candidates) or no lattice pose does better.
+        none is executable, the feasible poses of the refiner's grid
+        (:meth:`~anchor.alignment.BasePoseRefiner.grid_search`: known-free footprint, target
+        inside the shell) are tried in order of cost, up to ``operable_poses`` poses, and the
+        first with an executable grasp replaces ``goal``. ``goal`` is kept when nothing can be
+        told (no grasp check, no candidates) or no grid pose does better.
         ``info["grasp_check"]`` records the verdict.
         """
         cfg = self.config
@@ -406,21 +317,23 @@ class Align(Primitive):
         if executable(None):
             info["grasp_check"] = "operable"
             return goal
-        lattice = None
+        found = None
         if self._refined is not None and world.grid is not None:
-            refiner, result, approach, cloud = self._refined
-            lattice = self._lattice(
-                world, refiner, result, target, approach, cloud, anchor.points_world
+            refiner, _, approach, cloud = self._refined
+            found = refiner.grid_search(
+                target,
+                approach,
+                cloud,
+                occupancy=world.grid,
+                target_points_world=anchor.points_world,
+                limit=cfg.operable_poses,
             )
-        if lattice is not None:
-            poses, costs, ok = lattice
-            ranked = np.argsort(np.where(ok, costs, np.inf), kind="stable")
-            ranked = ranked[ok[ranked]][: cfg.operable_poses]
-            for tried, i in enumerate(ranked, start=1):
-                pose = Pose2.from_array(poses[int(i)])
+        if found is not None:
+            for tried in range(min(cfg.operable_poses, found.poses.shape[0])):
+                pose = Pose2.from_array(found.poses[tried])
                 if executable(pose):
-                    info["grasp_check"] = f"goal not operable; lattice pose {tried} is"
-                    info["operable_goal_cost"] = float(costs[int(i)])
+                    info["grasp_check"] = f"goal not operable; grid pose {tried + 1} is"
+                    info["operable_goal_cost"] = float(found.costs[tried])
                     return pose
         info["grasp_check"] = "no operable pose found; goal kept"
         return goal
@@ -458,10 +371,16 @@ class Align(Primitive):
         if probe_pose is None or overlaps:
             # the unconstrained optimum overlaps furniture: the best pose whose footprint is
             # merely not occupied (unknown floor allowed) is the one worth observing
-            found = self._sweep_free(
-                world, self.refiner, probe, target, approach, cloud, target_pts, known_free=False
+            unblocked = self.refiner.refine(
+                target,
+                approach,
+                cloud,
+                pose,
+                occupancy=_NotOccupied(grid),
+                target_points_world=target_pts,
+                seed=self.rng,
             )
-            probe_pose = found[0] if found is not None else None
+            probe_pose = unblocked.pose if unblocked.feasible else None
         if probe_pose is None:
             return None
         path = grid.shortest_path(pose.xy, probe_pose.xy, radius, allow_unknown=True)
