@@ -1,35 +1,52 @@
-"""Benchmark: two-stage base-pose refinement vs pyswarms, scipy DE and an exhaustive SE(2) grid.
+"""Benchmark: base-pose refinement vs pyswarms, scipy DE, the naive endpoint and an SE(2) grid.
 
 Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_alignment.py [--scenes 100] [--sizes 1000 5000 20000]
+      [--families synthetic | robot | table_edge table_corner narrow_gap shelf chairs]
+
+Scene families (``alignment_scenes.py``, deterministic per seed): ``synthetic`` (a synthetic
+dual-ellipsoid shell, a 0.40 m disc footprint; a room, a table, floor clutter) and the families on
+the robot the library ships (``robot``: the Go2/ARX shell ``shell.json``, its mount and its
+``FootprintBox`` x -0.38 ... 0.34 m, y +-0.165 m): tables at 0.40-0.72 m with the target near an
+edge or a corner, a chair and a wall; narrow gaps of 0.6-0.8 m between cabinets; open shelves;
+tables with chairs around them.
 
 All methods minimise the same objective J (``anchor.alignment.build_objective``, Eqs. 7-10 plus
-the reach term) on the same seeded cluttered scenes, and every final pose is re-scored on the
-float64 full-resolution objective F (the cloud cropped to the reach annulus, which changes J by
-< 1e-5). Methods:
+the reach term) on the same scenes, and every final pose is re-scored on the float64
+full-resolution objective F (the cloud cropped to the reach annulus, which changes J by < 1e-5).
+Methods:
 
 * ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; stage 1
   256 x 6 on the annulus crop merged into 0.3 m voxels / 0.15 m floor cells, 16 personal bests
-  re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud);
-* ``anchor64``: the same with the float64 kernel (shows what float32 buys);
+  re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud;
+  the search region's 5 cm x 5 deg grid when the swarms find no feasible pose);
+* ``anchor64``: the same with the float64 kernel (synthetic family);
 * ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` on F (float32 kernel, Cartesian box
   [t +- r_max]^2 x [-pi, pi]), 40 particles, constriction settings w 0.7298, c1 = c2 1.49618;
 * ``de``: ``scipy.optimize.differential_evolution`` on F (same box), vectorised, popsize 15,
   no polish (it may stop before its budget on its own tolerance);
-* each peer runs twice: with anchor's evaluation budget (``@matched`` =
-  ``RefinerConfig.max_evaluations``, swarms + re-ranking + final scoring) and with the issue's
-  40 x 100 budget (``@4000``). Every method calls the same cost code
-  (``Objective.evaluator()``, the fused kernel with reused buffers); anchor's advantage at a
-  matched budget is that most of its evaluations run on the merged cloud (the summary prints
-  the point pairs per evaluation of both).
+* each peer runs with anchor's evaluation budget (``@matched`` =
+  ``RefinerConfig.max_evaluations``: swarms + re-ranking + final scoring) and, in the synthetic
+  family, with the 40 x 100 budget (``@4000``); all call the same cost code
+  (``Objective.evaluator()``, the fused kernel with reused buffers);
+* ``naive`` (robot families): the navigation endpoint ``standoff_m`` = 0.55 m from the target
+  towards the start pose, facing the target (``anchor.primitives.align.naive_endpoint``);
 * ``grid``: the oracle, an exhaustive 5 cm x 5 deg grid over the same box, evaluated exactly in
   float64 by branch and bound: J >= w_a J_align + w_r J_reach (both point-free), so grid poses
   are evaluated in chunks in increasing order of that bound until the bound exceeds the best cost
-  found. The result is the exact grid minimum at a fraction of the full grid's cost.
+  found. The result is the exact grid minimum of J (feasible or not).
 
-A method *hits* a scene when its cost is within 1 % of the grid optimum's (or below it), or its pose
-is within 5 cm and 5 deg of the grid argmin. Timings include building the objective(s). The
-machine's 2 cores are shared with other jobs, so absolute timings are pessimistic; ratios are
-measured in the same run. BLAS is pinned to one thread for all methods.
+Metrics: a method *hits* a scene when its cost is within 1 % of the grid optimum's (or below it),
+or its pose is within 5 cm and 5 deg of the grid argmin. *Feasible*: the target in the shell and
+no cloud point in the (checked) footprint. *Recall*: feasible poses over the scenes where the grid
+(``BasePoseRefiner.grid_search``) has a feasible pose. *Feasible-optimal hits*: over those scenes,
+a feasible pose within 1 % of the cheapest feasible grid pose's cost (or 5 cm / 5 deg of it).
+*Operable* (robot families, ``alignment_operability.py``): by the scene's boxes, not the cloud,
+the footprint box is clear and the X5 arm model has a collision-checked IK solution to the target
+for one of six approach directions with its joint chain 4 cm clear of the scene.
+
+Timings include building the objective(s). The machine's 2 cores are shared with other jobs, so
+absolute timings are pessimistic; ratios are measured in the same run. BLAS is pinned to one
+thread for all methods.
 """
 
 from __future__ import annotations
@@ -46,14 +63,15 @@ import math
 import statistics
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
+from alignment_scenes import FAMILIES, ROBOT_FAMILIES, Scene, make_scene
 from scipy.optimize import differential_evolution
 
 from anchor.alignment import BasePoseRefiner, CropRegion, Objective, RefinerConfig, reach_annulus
 from anchor.errors import require
 from anchor.geometry import Pose2, Pose3
+from anchor.primitives.align import naive_endpoint
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 
 MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
@@ -61,97 +79,6 @@ R_B = 0.40
 SHELL = DualEllipsoidShell(
     Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
 )
-
-
-# ----------------------------------------------------------------------------- scenes
-@dataclass
-class Scene:
-    cloud: np.ndarray
-    target: np.ndarray
-    approach: np.ndarray
-    target_points: np.ndarray
-    start: Pose2
-
-
-def _box_surface(rng, lo, hi, n):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    ext = np.maximum(hi - lo, 1e-6)
-    areas = np.array([ext[1] * ext[2]] * 2 + [ext[0] * ext[2]] * 2 + [ext[0] * ext[1]] * 2)
-    face = rng.choice(6, size=n, p=areas / areas.sum())
-    p = lo + rng.random((n, 3)) * ext
-    axis, side = face // 2, face % 2
-    p[np.arange(n), axis] = np.where(side == 1, hi[axis], lo[axis])
-    return p
-
-
-def _area(lo, hi):
-    e = np.asarray(hi, float) - np.asarray(lo, float)
-    return 2 * (e[0] * e[1] + e[1] * e[2] + e[0] * e[2])
-
-
-def make_scene(seed: int, n_points: int) -> Scene:
-    """A room with walls, a table with the target near one edge, and floor clutter."""
-    geo = np.random.default_rng(seed)
-    half = geo.uniform(1.6, 2.2)
-    sx, sy, h = geo.uniform(0.6, 1.4), geo.uniform(0.5, 0.9), geo.uniform(0.55, 0.85)
-    cx, cy = geo.uniform(-half + 1.2, half - 1.2, 2)
-    boxes = [
-        ([cx - sx / 2, cy - sy / 2, h - 0.03], [cx + sx / 2, cy + sy / 2, h]),  # table top
-    ]
-    for ex in (-1, 1):
-        for ey in (-1, 1):
-            lx, ly = cx + ex * (sx / 2 - 0.03), cy + ey * (sy / 2 - 0.03)
-            boxes.append(([lx - 0.02, ly - 0.02, 0.0], [lx + 0.02, ly + 0.02, h - 0.03]))
-    walls = [
-        ([-half, -half, 0], [half, -half + 0.05, 1.2]),
-        ([-half, half - 0.05, 0], [half, half, 1.2]),
-        ([-half, -half, 0], [-half + 0.05, half, 1.2]),
-        ([half - 0.05, -half, 0], [half, half, 1.2]),
-    ]
-    for k in geo.choice(4, size=2, replace=False):  # the camera sees two walls of the room
-        boxes.append(walls[int(k)])
-    # Target near a random edge of the table top.
-    edge = int(geo.integers(4))
-    inset = geo.uniform(0.05, 0.2)
-    normals = [np.array([1.0, 0]), np.array([-1.0, 0]), np.array([0, 1.0]), np.array([0, -1.0])]
-    n_in = normals[edge]  # inward normal of the chosen edge
-    if edge in (0, 1):
-        ex_ = cx - n_in[0] * sx / 2
-        pos = np.array([ex_ + n_in[0] * inset, cy + geo.uniform(-1, 1) * (sy / 2 - 0.1)])
-    else:
-        ey_ = cy - n_in[1] * sy / 2
-        pos = np.array([cx + geo.uniform(-1, 1) * (sx / 2 - 0.1), ey_ + n_in[1] * inset])
-    target = np.array([pos[0], pos[1], h + 0.05])
-    half_ext = np.array([0.03, 0.03, 0.05])
-    t_lo, t_hi = target - half_ext, target + half_ext
-    ang = math.atan2(n_in[1], n_in[0]) + geo.uniform(-0.45, 0.45)
-    approach = np.array([math.cos(ang), math.sin(ang), -geo.uniform(0.0, 0.5)])
-    # Clutter on the floor (not on the table, not on the target).
-    for _ in range(int(geo.integers(3, 9))):
-        w, d, z = geo.uniform(0.2, 0.5), geo.uniform(0.2, 0.5), geo.uniform(0.3, 1.0)
-        px, py = geo.uniform(-half + 0.3, half - 0.3, 2)
-        if abs(px - cx) < sx / 2 + w / 2 and abs(py - cy) < sy / 2 + d / 2:
-            continue
-        boxes.append(([px - w / 2, py - d / 2, 0.0], [px + w / 2, py + d / 2, z]))
-    # Points: 25 % floor, 3 % target, the rest by surface area.
-    rng = np.random.default_rng(seed * 7919 + n_points)
-    n_floor, n_target = n_points // 4, max(n_points * 3 // 100, 8)
-    n_rest = n_points - n_floor - n_target
-    areas = np.array([_area(lo, hi) for lo, hi in boxes])
-    counts = rng.multinomial(n_rest, areas / areas.sum())
-    parts = [_box_surface(rng, lo, hi, int(k)) for (lo, hi), k in zip(boxes, counts, strict=True)]
-    parts.append(np.column_stack([rng.uniform(-half, half, (n_floor, 2)), np.zeros(n_floor)]))
-    target_pts = _box_surface(rng, t_lo, t_hi, n_target)
-    parts.append(target_pts)
-    cloud = np.vstack(parts) + rng.normal(0.0, 0.005, (n_points, 3))
-    target_pts = cloud[-n_target:]
-    # Rotate the whole scene by a random yaw.
-    yaw = geo.uniform(-math.pi, math.pi)
-    c, s = math.cos(yaw), math.sin(yaw)
-    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-    start_xy = target[:2] - 0.9 * n_in
-    start = Pose2(*(R[:2, :2] @ start_xy), math.atan2(n_in[1], n_in[0]) + yaw)
-    return Scene(cloud @ R.T, R @ target, R @ approach, target_pts @ R.T, start)
 
 
 # ----------------------------------------------------------------------------- methods
@@ -254,6 +181,23 @@ def _point_free_terms(obj: Objective, X: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 METHODS = ("anchor", "anchor64", "pyswarms@matched", "de@matched", "pyswarms@4000", "de@4000")
+ROBOT_METHODS = ("anchor", "pyswarms@matched", "de@matched", "naive")
+STANDOFF_M = 0.55
+"""The naive endpoint's standoff [m] (``PrimitiveConfig.standoff_m``)."""
+
+
+def robot_refiner(cfg: RefinerConfig) -> BasePoseRefiner:
+    """The refiner the agent builds for the shipped Go2/ARX: its shell, mount and footprint box."""
+    from anchor.robots.go2_arx import model
+
+    m = model.robot_model()
+    return BasePoseRefiner(
+        model.load_shell(),
+        m.T_base_armbase,
+        m.footprint_radius_m,
+        cfg,
+        footprint_box=m.footprint_box,
+    )
 
 
 def angle_diff(a, b):
@@ -261,168 +205,215 @@ def angle_diff(a, b):
 
 
 # ----------------------------------------------------------------------------- main
+def run_scene(ref, ref64, sc, i, budget, methods, operability):
+    """One scene: every method's pose, time and evaluations, then the float64 verdicts."""
+    row = {"scene": i}
+    r = ref.refine(
+        sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
+    )
+    row["anchor"] = (r.pose.as_array(), r.time_s, r.evaluations, r.feasible)
+    row["anchor_stage"] = r.stage
+    n_full = r.stages[1].n_shell_points + r.stages[1].n_chassis_points
+    swarm_evals = sum(s.evaluations for s in r.stages)
+    row["anchor_pairs"] = (
+        sum(s.evaluations * (s.n_shell_points + s.n_chassis_points) for s in r.stages)
+        + (r.evaluations - swarm_evals) * n_full
+    )
+    if "anchor64" in methods:
+        r64 = ref64.refine(
+            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
+        )
+        row["anchor64"] = (r64.pose.as_array(), r64.time_s, r64.evaluations, r64.feasible)
+    for tag, b in (("matched", budget), ("4000", 4000)):
+        if f"pyswarms@{tag}" in methods:
+            x, t, ev = run_pyswarms(ref, sc, b, i)
+            row[f"pyswarms@{tag}"] = (x, t, ev, None)
+        if f"de@{tag}" in methods:
+            x, t, ev = run_de(ref, sc, b, i)
+            row[f"de@{tag}"] = (x, t, ev, None)
+    if "naive" in methods:
+        t0 = time.perf_counter()
+        pose = naive_endpoint(sc.target[:2], sc.start.xy, STANDOFF_M)
+        row["naive"] = (pose.as_array(), time.perf_counter() - t0, 0, None)
+    exact, r_max = full_objective(ref, sc, "float64")
+    row["n_full_points"] = exact.n_shell_points + exact.n_chassis_points
+    lo, hi = box_bounds(sc, r_max)
+    probe = lo + np.random.default_rng(i).random((256, 3)) * (hi - lo)
+    c64 = exact(probe)
+    c32 = exact.with_dtype("float32")(probe)
+    row["f32_abs_err"] = float(np.max(np.abs(c32 - c64)))
+    row["f32_rel_err"] = float(np.max(np.abs(c32 - c64) / np.maximum(c64, 1e-3)))
+    gx, gc, gt, gev, gsize = run_grid(ref, sc)
+    row["grid"] = (gx, gt, gev, gsize, gc)
+    found = ref.grid_search(
+        sc.target, sc.approach, sc.cloud, target_points_world=sc.target_points, limit=1
+    )
+    row["grid_feasible"] = found is not None and found.certificate.feasible > 0
+    fx = found.poses[0] if row["grid_feasible"] else None
+    fc = float(found.costs[0]) if row["grid_feasible"] else math.inf
+    for key in methods:
+        x = np.asarray(row[key][0])
+        c = float(exact(x[None, :])[0])
+        feas = (
+            bool(exact.target_in_shell(x[None, :])[0])
+            and int(exact.footprint_hits(x[None, :])[0]) == 0
+        )
+        row[key + "_cost"] = c
+        row[key + "_feasible"] = feas
+        close = (
+            math.hypot(x[0] - gx[0], x[1] - gx[1]) <= 0.05 + 1e-9
+            and angle_diff(x[2], gx[2]) <= math.radians(5) + 1e-9
+        )
+        row[key + "_hit"] = bool(c <= gc + 0.01 * abs(gc) or close)
+        if fx is not None:  # against the cheapest feasible grid pose, feasible poses only
+            near_f = (
+                math.hypot(x[0] - fx[0], x[1] - fx[1]) <= 0.05 + 1e-9
+                and angle_diff(x[2], fx[2]) <= math.radians(5) + 1e-9
+            )
+            row[key + "_fhit"] = feas and bool(c <= fc + 0.01 * abs(fc) or near_f)
+        if operability is not None:
+            row[key + "_operable"], row[key + "_why"] = operability(sc, Pose2.from_array(x))
+    return row
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", type=int, default=100)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
     parser.add_argument(
-        "--grid-scenes-20k",
-        type=int,
-        default=None,
-        help="run the grid oracle (and so hit rates) on only this many 20k scenes",
+        "--families",
+        nargs="+",
+        default=["synthetic"],
+        help=f"scene families: {', '.join(FAMILIES)}, or 'robot' for all Go2/ARX families",
     )
     parser.add_argument("--json", type=str, default=None, help="also write raw results here")
     args = parser.parse_args(argv)
+    families = []
+    for f in args.families:
+        families += list(ROBOT_FAMILIES) if f == "robot" else [f]
+    for f in families:
+        if f not in FAMILIES:
+            parser.error(f"unknown family {f!r}; choose from {', '.join(FAMILIES)} or robot")
     logging.getLogger("pyswarms").setLevel(logging.ERROR)
     require("pyswarms", "bench")
 
     cfg = RefinerConfig()
-    ref32 = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
-    ref64 = BasePoseRefiner(SHELL, MOUNT, R_B, RefinerConfig(dtype="float64"))
     budget = cfg.max_evaluations
     print(f"# anchor budget (max particle evaluations) = {budget}; peers matched to it")
     print(
         f"# threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
-        f"cores={os.cpu_count()} (shared with other jobs: timings are pessimistic)"
+        f"cores={os.cpu_count()}, load average {os.getloadavg()[0]:.1f} "
+        "(shared with other jobs: timings are pessimistic)"
     )
     report = {}
-    for n in args.sizes:
-        rows = []
-        n_grid = args.scenes
-        if n >= 20000 and args.grid_scenes_20k is not None:
-            n_grid = min(args.grid_scenes_20k, args.scenes)
-        for i in range(args.scenes):
-            sc = make_scene(1000 + i, n)
-            row = {"scene": i}
-            r = ref32.refine(
-                sc.target,
-                sc.approach,
-                sc.cloud,
-                sc.start,
-                target_points_world=sc.target_points,
-                seed=i,
-            )
-            row["anchor"] = (r.pose.as_array(), r.time_s, r.evaluations, r.feasible)
-            # Point pairs of the swarms plus the re-ranking and scoring on the full cloud.
-            n_full = r.stages[1].n_shell_points + r.stages[1].n_chassis_points
-            swarm_evals = sum(s.evaluations for s in r.stages)
-            row["anchor_pairs"] = (
-                sum(s.evaluations * (s.n_shell_points + s.n_chassis_points) for s in r.stages)
-                + (r.evaluations - swarm_evals) * n_full
-            )
-            if n == 5000 or len(args.sizes) == 1:
-                r64 = ref64.refine(
-                    sc.target,
-                    sc.approach,
-                    sc.cloud,
-                    sc.start,
-                    target_points_world=sc.target_points,
-                    seed=i,
-                )
-                row["anchor64"] = (r64.pose.as_array(), r64.time_s, r64.evaluations, r64.feasible)
-            for tag, b in (("matched", budget), ("4000", 4000)):
-                x, t, ev = run_pyswarms(ref32, sc, b, i)
-                row[f"pyswarms@{tag}"] = (x, t, ev, None)
-                x, t, ev = run_de(ref32, sc, b, i)
-                row[f"de@{tag}"] = (x, t, ev, None)
-            exact, r_max = full_objective(ref32, sc, "float64")
-            row["n_full_points"] = exact.n_shell_points + exact.n_chassis_points
-            lo, hi = box_bounds(sc, r_max)
-            probe = lo + np.random.default_rng(i).random((256, 3)) * (hi - lo)
-            c64 = exact(probe)
-            row["f32_abs_err"] = float(np.max(np.abs(exact.with_dtype("float32")(probe) - c64)))
-            row["f32_rel_err"] = float(
-                np.max(np.abs(exact.with_dtype("float32")(probe) - c64) / np.maximum(c64, 1e-3))
-            )
-            if i < n_grid:
-                gx, gc, gt, gev, gsize = run_grid(ref32, sc)
-                row["grid"] = (gx, gt, gev, gsize, gc)
-            for key in METHODS:
-                if key in row:
-                    x = row[key][0]
-                    c = float(exact(np.asarray(x)[None, :])[0])
-                    feas = (
-                        bool(exact.target_in_shell(x[None, :])[0])
-                        and int(exact.footprint_hits(x[None, :])[0]) == 0
-                    )
-                    row[key + "_cost"] = c
-                    row[key + "_feasible"] = feas
-                    if "grid" in row:
-                        gx, gc = row["grid"][0], row["grid"][4]
-                        close = (
-                            math.hypot(x[0] - gx[0], x[1] - gx[1]) <= 0.05 + 1e-9
-                            and angle_diff(x[2], gx[2]) <= math.radians(5) + 1e-9
-                        )
-                        row[key + "_hit"] = bool(c <= gc + 0.01 * abs(gc) or close)
-            rows.append(row)
-            if (i + 1) % 10 == 0:
-                print(f"  n={n}: {i + 1}/{args.scenes} scenes", file=sys.stderr, flush=True)
-        report[n] = summarise(n, rows, budget)
+    robot_rows = []
+    for family in families:
+        if family == "synthetic":
+            ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
+            ref64 = BasePoseRefiner(SHELL, MOUNT, R_B, RefinerConfig(dtype="float64"))
+            methods, operability = METHODS, None
+        else:
+            from alignment_operability import operable
+
+            ref, ref64 = robot_refiner(cfg), None
+            methods, operability = ROBOT_METHODS, operable
+        for n in args.sizes:
+            rows = []
+            for i in range(args.scenes):
+                sc = make_scene(1000 + i, n, family)
+                rows.append(run_scene(ref, ref64, sc, i, budget, methods, operability))
+                if (i + 1) % 10 == 0:
+                    print(f"  {family} n={n}: {i + 1}/{args.scenes}", file=sys.stderr, flush=True)
+            report[f"{family}/{n}"] = summarise(family, n, rows, methods)
+            if family != "synthetic":
+                robot_rows += rows
+    if len([f for f in families if f != "synthetic"]) > 1:
+        report["robot/all"] = summarise("all Go2/ARX families", None, robot_rows, ROBOT_METHODS)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2)
     return 0
 
 
-def summarise(n, rows, budget):
+def summarise(family, n, rows, methods):
     out = {}
     med = statistics.median
+    size = "" if n is None else f", {n} raw points"
     print(
-        f"\n## {n} raw points, {len(rows)} scenes "
-        f"(grid oracle on {sum('grid' in r for r in rows)}); "
-        f"median full-resolution points after the annulus crop: "
-        f"{med(r['n_full_points'] for r in rows):.0f}"
+        f"\n## {family}{size}, {len(rows)} scenes; median full-resolution points after the "
+        f"annulus crop: {med(r['n_full_points'] for r in rows):.0f}; scenes with a feasible "
+        f"grid pose: {sum(r['grid_feasible'] for r in rows)}"
     )
-    print("| method | median time [ms] | x anchor | hit rate | feasible | median evals |")
-    print("|---|---|---|---|---|---|")
+    robot = any("anchor_operable" in r for r in rows)
+    extra = " operable | why not (footprint / ik / arm) |" if robot else ""
+    print(
+        f"| method | median time [ms] | x anchor | hit rate | feasible | recall "
+        f"| feasible-optimal hits |{extra}"
+    )
+    print("|---|---|---|---|---|---|---|" + ("---|---|" if robot else ""))
     t_anchor = med(r["anchor"][1] for r in rows)
-    for key in METHODS:
-        sub = [r for r in rows if key in r]
-        if not sub:
-            continue
-        t = med(r[key][1] for r in sub)
-        hits = [r[key + "_hit"] for r in sub if key + "_hit" in r]
-        hit = 100.0 * sum(hits) / len(hits) if hits else float("nan")
-        feas = 100.0 * sum(r[key + "_feasible"] for r in sub) / len(sub)
-        ev = med(r[key][2] for r in sub)
-        out[key] = {"median_ms": 1e3 * t, "hit_rate": hit, "feasible": feas, "evals": ev}
-        print(
-            f"| {key} | {1e3 * t:.1f} | {t / t_anchor:.2f} | {hit:.1f} % | {feas:.0f} % "
-            f"| {ev:.0f} |"
+    n_feas = sum(r["grid_feasible"] for r in rows)
+    for key in methods:
+        t = med(r[key][1] for r in rows)
+        hit = 100.0 * sum(r[key + "_hit"] for r in rows) / len(rows)
+        feas = 100.0 * sum(r[key + "_feasible"] for r in rows) / len(rows)
+        rec = (
+            100.0 * sum(r[key + "_feasible"] for r in rows if r["grid_feasible"]) / n_feas
+            if n_feas
+            else float("nan")
         )
-    grid = [r["grid"] for r in rows if "grid" in r]
-    if grid:
-        gt = med(g[1] for g in grid)
-        frac = med(g[2] / g[3] for g in grid)
-        out["grid"] = {"median_ms": 1e3 * gt, "evaluated_fraction": frac, "grid_size": grid[0][3]}
-        print(
-            f"| grid (oracle, B&B) | {1e3 * gt:.0f} | {gt / t_anchor:.1f} | 100 % (def.) | - "
-            f"| {med(g[2] for g in grid):.0f} of {grid[0][3]} |"
-        )
+        fh = [r[key + "_fhit"] for r in rows if key + "_fhit" in r]
+        fhit = 100.0 * sum(fh) / len(fh) if fh else float("nan")
+        ev = med(r[key][2] for r in rows)
+        out[key] = {
+            "median_ms": 1e3 * t,
+            "hit_rate": hit,
+            "feasible": feas,
+            "recall": rec,
+            "feasible_optimal_hits": fhit,
+            "evals": ev,
+        }
+        line = f"| {key} | {1e3 * t:.1f} | {t / t_anchor:.2f} | {hit:.1f} % | {feas:.0f} % | {rec:.0f} % | {fhit:.1f} % |"
+        if robot:
+            op = 100.0 * sum(r[key + "_operable"] for r in rows) / len(rows)
+            why = [r[key + "_why"] for r in rows]
+            out[key]["operable"] = op
+            line += (
+                f" {op:.0f} % | {why.count('footprint')} / {why.count('ik')} / "
+                f"{why.count('arm clearance')} |"
+            )
+        print(line)
+    grid = [r["grid"] for r in rows]
+    gt = med(g[1] for g in grid)
+    out["grid"] = {"median_ms": 1e3 * gt, "grid_size": grid[0][3]}
+    print(
+        f"| grid (oracle, B&B) | {1e3 * gt:.0f} | {gt / t_anchor:.1f} | 100 % (def.) | - | - | - |"
+        + (" - | - |" if robot else "")
+    )
+    stages = [r["anchor_stage"] for r in rows]
+    print(
+        "anchor's pose came from: "
+        + ", ".join(f"{s} {stages.count(s)}" for s in sorted(set(stages)))
+    )
     print(
         f"float32 vs float64 kernel, 256 random poses per scene: max |dJ| median "
         f"{med(r['f32_abs_err'] for r in rows):.2e}, worst {max(r['f32_abs_err'] for r in rows):.2e}"
         f"; worst relative {max(r['f32_rel_err'] for r in rows):.2e}"
     )
-    out["f32_abs_err_max"] = max(r["f32_abs_err"] for r in rows)
     pairs = med(r["anchor_pairs"] for r in rows)
     floor_ms = pairs * 1e-9 * 1e3
     per_eval = med(r["anchor_pairs"] / max(r["anchor"][2], 1) for r in rows)
     print(
         f"point pairs per evaluation: anchor {per_eval:.0f} (median over its stages), "
-        f"full-resolution objective (peers) {med(r['n_full_points'] for r in rows):.0f}"
+        f"full-resolution objective (peers) {med(r['n_full_points'] for r in rows):.0f}; "
+        f"anchor's {pairs:.3g} point-particle pairs are {floor_ms:.2f} ms at 1 ns/pair "
+        f"(measured / floor = {1e3 * t_anchor / floor_ms:.1f}x)"
     )
-    out["pairs_per_eval_anchor"] = per_eval
-    print(
-        f"anchor: median point-particle pairs {pairs:.3g}; at 1 ns/pair the floor is "
-        f"{floor_ms:.1f} ms -> measured/floor = {1e3 * t_anchor / floor_ms:.1f}x; "
-        f"vs the issue's 5-10 ms floor: {1e3 * t_anchor / 5:.1f}x-{1e3 * t_anchor / 10:.1f}x"
-    )
-    out["floor_ms"] = floor_ms
-    for key in METHODS[2:]:
-        ratio = out["anchor"]["median_ms"] / out[key]["median_ms"]
-        out[f"ratio_{key}"] = ratio
-        print(f"anchor / {key} median time = {ratio:.3f}")
+    for key in methods:
+        if key.startswith(("pyswarms", "de")):
+            ratio = out["anchor"]["median_ms"] / out[key]["median_ms"]
+            out[f"ratio_{key}"] = ratio
+            print(f"anchor / {key} median time = {ratio:.3f}")
     return out
 
 
