@@ -208,6 +208,8 @@ def angle_diff(a, b):
 def run_scene(ref, ref64, sc, i, budget, methods, operability):
     """One scene: every method's pose, time and evaluations, then the float64 verdicts."""
     row = {"scene": i}
+    if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
+        return None  # no chassis pose reaches the target's height: nothing to compare
     r = ref.refine(
         sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
     )
@@ -319,12 +321,20 @@ def main(argv=None) -> int:
             methods, operability = ROBOT_METHODS, operable
         for n in args.sizes:
             rows = []
+            unreachable = 0
             for i in range(args.scenes):
                 sc = make_scene(1000 + i, n, family)
-                rows.append(run_scene(ref, ref64, sc, i, budget, methods, operability))
+                row = run_scene(ref, ref64, sc, i, budget, methods, operability)
+                if row is None:
+                    unreachable += 1
+                else:
+                    rows.append(row)
                 if (i + 1) % 10 == 0:
                     print(f"  {family} n={n}: {i + 1}/{args.scenes}", file=sys.stderr, flush=True)
+            if unreachable:
+                print(f"\n{family}: {unreachable} scene(s) with the target above the shell's reach")
             report[f"{family}/{n}"] = summarise(family, n, rows, methods)
+            report[f"{family}/{n}"]["unreachable_scenes"] = unreachable
             if family != "synthetic":
                 robot_rows += rows
     if len([f for f in families if f != "synthetic"]) > 1:

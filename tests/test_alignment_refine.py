@@ -279,7 +279,23 @@ def test_evaluations_stay_within_the_configured_budget_and_new_settings_are_chec
     assert res.stages[0].evaluations <= cfg.stage1.particles * (cfg.stage1.iterations + 1)
     with pytest.raises(AnchorValueError, match="rerank"):
         RefinerConfig(rerank=0)
+    with pytest.raises(AnchorValueError, match="stage2_basins"):
+        RefinerConfig(stage2_basins=0)
     with pytest.raises(AnchorValueError, match="infeasible_penalty"):
         RefinerConfig(infeasible_penalty=-1.0)
     with pytest.raises(AnchorValueError, match="chassis_pixel_m"):
         StageConfig(particles=4, iterations=2, chassis_pixel_m=0.0)
+
+
+def test_more_fine_basins_never_end_with_a_worse_fine_stage():
+    # The first fine stage is the same draw either way; a second basin only replaces it when its
+    # stage-2 cost is lower, and the budget counts both.
+    cloud, target, own = table_edge_scene(2)
+    one = refiner()
+    two = refiner(stage2_basins=2)
+    for seed in range(4):
+        a = one.refine(target, [1, 0, 0], cloud, Pose2(0, 0, 0), target_points_world=own, seed=seed)
+        b = two.refine(target, [1, 0, 0], cloud, Pose2(0, 0, 0), target_points_world=own, seed=seed)
+        assert b.stages[1].cost <= a.stages[1].cost
+        assert b.evaluations <= two.config.max_evaluations
+    assert two.config.max_evaluations > one.config.max_evaluations

@@ -111,6 +111,9 @@ class RefinerConfig:
     the best of them centres stage 2."""
     stage2: StageConfig = field(default_factory=_stage2_default)
     """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
+    stage2_basins: int = 1
+    """Fine stages run: around the re-ranked best, then around the next re-ranked candidates
+    outside the windows already searched; the lowest stage-2 cost wins."""
     grid_fallback: bool = True
     """When the swarms find no feasible pose: search the 5 cm x 5 deg grid of the whole search
     region (every pose from which the target can be in the shell) and return its cheapest
@@ -177,6 +180,10 @@ class RefinerConfig:
             raise AnchorValueError(
                 f"RefinerConfig.grid_sectors must be an integer >= 1, got {self.grid_sectors!r}"
             )
+        if not (isinstance(self.stage2_basins, int) and self.stage2_basins >= 1):
+            raise AnchorValueError(
+                f"RefinerConfig.stage2_basins must be an integer >= 1, got {self.stage2_basins!r}"
+            )
         if not (isinstance(self.rerank, int) and self.rerank >= 1):
             raise AnchorValueError(
                 f"RefinerConfig.rerank must be an integer >= 1, got {self.rerank!r}"
@@ -213,8 +220,11 @@ class RefinerConfig:
         Both swarms at their iteration limits, the re-ranking and the final float64 scoring,
         counted at its maximum (the stage-2 best, then, if its hard checks fail,
         ``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
+        The grid fallback, which runs only when no swarm candidate is feasible, adds its grid
+        poses to ``RefinementResult.evaluations``.
         """
         s1, s2 = self.stage1, self.stage2
-        swarms = s1.particles * (s1.iterations + 1) + s2.particles * (s2.iterations + 1)
+        swarms = s1.particles * (s1.iterations + 1)
+        swarms += self.stage2_basins * s2.particles * (s2.iterations + 1)
         scored = 1 + min(self.score_candidates, s2.particles) + 2
         return swarms + min(self.rerank, s1.particles) + scored

@@ -164,6 +164,13 @@ class GridSearch:
     """Counts of grid poses per bearing sector and failed check."""
 
 
+def _outside(pose: FloatArray, centre: FloatArray, window: FloatArray) -> bool:
+    """Whether ``pose`` lies outside the stage-2 window about ``centre`` (heading wrapped)."""
+    d = np.abs(pose - centre)
+    d[2] = abs((float(pose[2] - centre[2]) + math.pi) % (2.0 * math.pi) - math.pi)
+    return bool(np.any(d > window))
+
+
 class BasePoseRefiner:
     """Refines a navigation endpoint into an operable chassis pose (Eqs. 7-10).
 
@@ -374,20 +381,40 @@ class BasePoseRefiner:
         # ---- stage 2: Cartesian window around the re-ranked best, full-resolution cloud
         s2 = cfg.stage2
         win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
-        near = top.copy()
-        near[:, 2] = best1[2] + np.mod(near[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
-        inside = np.flatnonzero(np.all(np.abs(near - best1) <= win, axis=1))
-        inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
-        init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
-        # The full cloud cropped to what can matter inside the window (J changes by < 1e-5).
-        fine = full.cropped(
-            CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
-            cfg.crop_epsilon,
-        )
-        fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
-        res2 = self._swarm(s2).minimize(
-            lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
-        )
+
+        def fine_stage(centre: FloatArray) -> tuple[PSOResult, Objective]:
+            near = top.copy()
+            near[:, 2] = centre[2] + np.mod(near[:, 2] - centre[2] + math.pi, 2 * math.pi)
+            near[:, 2] -= math.pi
+            inside = np.flatnonzero(np.all(np.abs(near - centre) <= win, axis=1))
+            inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
+            init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
+            # The full cloud cropped to what can matter inside the window (J changes < 1e-5).
+            fine = full.cropped(
+                CropRegion((float(centre[0]), float(centre[1])), math.sqrt(2.0) * s2.window_xy_m),
+                cfg.crop_epsilon,
+            )
+            fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
+            res = self._swarm(s2).minimize(
+                lambda X: penalised(fine_cost, X), centre - win, centre + win, seed=rng, init=init2
+            )
+            return res, fine
+
+        res2, fine = fine_stage(best1)
+        n_fine = res2.evaluations
+        if cfg.stage2_basins > 1:
+            # Other basins: the next re-ranked candidates outside the windows searched so far.
+            centres = [best1]
+            for k in np.argsort(top_cost, kind="stable"):
+                if len(centres) >= cfg.stage2_basins:
+                    break
+                cand = top[int(k)]
+                if all(_outside(cand, c, win) for c in centres):
+                    centres.append(cand)
+                    res_k, fine_k = fine_stage(cand)
+                    n_fine += res_k.evaluations
+                    if res_k.cost < res2.cost:
+                        res2, fine, best1 = res_k, fine_k, cand
         stage2 = self._stage_result("fine", res2.x, res2, fine, time.perf_counter() - ts)
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
@@ -453,7 +480,7 @@ class BasePoseRefiner:
             terms=MappingProxyType(terms),
             feasible=feasible,
             reasons=tuple(reasons),
-            evaluations=res1.evaluations + n_rerank + res2.evaluations + n_scored,
+            evaluations=res1.evaluations + n_rerank + n_fine + n_scored,
             time_s=time.perf_counter() - t0,
             stages=(stage1, stage2),
             target_d_out=float(d_out[pick]),

@@ -134,6 +134,13 @@ class Align(Primitive):
         approach = np.array([d[0], d[1], 0.0])
         if float(np.linalg.norm(approach)) < 1e-6:
             approach = np.array([math.cos(pose.theta), math.sin(pose.theta), 0.0])
+        if self.config.align_approach == "grasp" and anchor is not None:
+            candidates = world.robot.propose(anchor.points_world)
+            if len(candidates) > 0:
+                axis = np.asarray(candidates.approach_axes[int(np.argmax(candidates.scores))])
+                # within about 78 deg of vertical: a top-down grasp, Eq. (8) faces the target
+                steep = float(np.linalg.norm(axis[:2])) < 0.2
+                approach = np.array([0.0, 0.0, -1.0]) if steep else axis.astype(np.float64)
         obs = world.observation
         cloud = obs.cloud_world if obs is not None else np.zeros((0, 3))
         target_pts = anchor.points_world if anchor is not None else None

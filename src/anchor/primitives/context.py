@@ -180,8 +180,12 @@ class PrimitiveConfig:
     """obj_find: back-off distance after the base was stopped by contact [m]."""
     operable_poses: int = 24
     """align: when no grasp proposed on the target is executable from where the aligned base
-    stands, this many of the reach annulus' lattice poses are tried, cheapest first, for one
+    stands, this many of the refiner's feasible grid poses are tried, cheapest first, for one
     from which a grasp is (0: no grasp check; see ``Align.operable_goal``)."""
+    align_approach: str = "robot"
+    """align: d_ee of Eq. (8): ``"robot"`` (the horizontal direction from the robot to the
+    target) or ``"grasp"`` (the approach axis of the best-scored grasp proposed on the target,
+    falling back to ``"robot"`` when none is proposed)."""
     operable_candidates: int = 16
     """align: the best grasp candidates (by proposer score) checked per pose."""
     second_look_belief: float = 0.1
@@ -257,6 +261,11 @@ class PrimitiveConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise AnchorValueError(f"PrimitiveConfig.{name} must be an int >= 1, got {value!r}")
+        if self.align_approach not in ("robot", "grasp"):
+            raise AnchorValueError(
+                "PrimitiveConfig.align_approach must be 'robot' or 'grasp', got "
+                f"{self.align_approach!r}"
+            )
         for name, least in (("operable_poses", 0), ("operable_candidates", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or value < least:
