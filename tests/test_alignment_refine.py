@@ -281,6 +281,12 @@ def test_evaluations_stay_within_the_configured_budget_and_new_settings_are_chec
         RefinerConfig(rerank=0)
     with pytest.raises(AnchorValueError, match="stage2_basins"):
         RefinerConfig(stage2_basins=0)
+    with pytest.raises(AnchorValueError, match="stage1_lattice"):
+        RefinerConfig(stage1_lattice=-1)
+    lat = refiner(stage1_lattice=3)
+    res = lat.refine(target, [1, 0, 0], cloud, Pose2(0, 0, 0), target_points_world=own, seed=5)
+    assert res.feasible and res.evaluations <= lat.config.max_evaluations
+    assert lat.config.max_evaluations == cfg.max_evaluations + 4 * 3**3
     with pytest.raises(AnchorValueError, match="infeasible_penalty"):
         RefinerConfig(infeasible_penalty=-1.0)
     with pytest.raises(AnchorValueError, match="chassis_pixel_m"):

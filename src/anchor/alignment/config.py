@@ -111,6 +111,10 @@ class RefinerConfig:
     the best of them centres stage 2."""
     stage2: StageConfig = field(default_factory=_stage2_default)
     """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
+    stage1_lattice: int = 0
+    """With ``n > 0``: before stage 1, a polar lattice of the annulus (n radii x 4n bearings x n
+    headings) is costed on the merged cloud and its best ``particles // 4`` poses replace the
+    last random stage-1 starts (0: random starts only)."""
     stage2_basins: int = 1
     """Fine stages run: around the re-ranked best, then around the next re-ranked candidates
     outside the windows already searched; the lowest stage-2 cost wins."""
@@ -180,6 +184,10 @@ class RefinerConfig:
             raise AnchorValueError(
                 f"RefinerConfig.grid_sectors must be an integer >= 1, got {self.grid_sectors!r}"
             )
+        if not (isinstance(self.stage1_lattice, int) and self.stage1_lattice >= 0):
+            raise AnchorValueError(
+                f"RefinerConfig.stage1_lattice must be an integer >= 0, got {self.stage1_lattice!r}"
+            )
         if not (isinstance(self.stage2_basins, int) and self.stage2_basins >= 1):
             raise AnchorValueError(
                 f"RefinerConfig.stage2_basins must be an integer >= 1, got {self.stage2_basins!r}"
@@ -224,7 +232,7 @@ class RefinerConfig:
         poses to ``RefinementResult.evaluations``.
         """
         s1, s2 = self.stage1, self.stage2
-        swarms = s1.particles * (s1.iterations + 1)
+        swarms = s1.particles * (s1.iterations + 1) + 4 * self.stage1_lattice**3
         swarms += self.stage2_basins * s2.particles * (s2.iterations + 1)
         scored = 1 + min(self.score_candidates, s2.particles) + 2
         return swarms + min(self.rerank, s1.particles) + scored

@@ -164,6 +164,18 @@ class GridSearch:
     """Counts of grid poses per bearing sector and failed check."""
 
 
+def _polar_lattice(annulus: ReachAnnulus, steps: int) -> FloatArray:
+    """``(K, 3)`` polar poses (r, phi, psi): ``steps`` radii and headings, ``4 steps`` bearings."""
+    r = np.linspace(annulus.r_min_m, annulus.r_max_m, steps + 2)[1:-1]
+    phi = np.linspace(-math.pi, math.pi, 4 * steps, endpoint=False)
+    if annulus.psi_periodic:
+        psi = np.linspace(-math.pi, math.pi, steps, endpoint=False)
+    else:
+        psi = np.linspace(annulus.psi_min_rad, annulus.psi_max_rad, steps + 2)[1:-1]
+    rr, pp, ss = np.meshgrid(r, phi, psi, indexing="ij")
+    return np.column_stack([rr.ravel(), pp.ravel(), ss.ravel()])
+
+
 def _outside(pose: FloatArray, centre: FloatArray, window: FloatArray) -> bool:
     """Whether ``pose`` lies outside the stage-2 window about ``centre`` (heading wrapped)."""
     d = np.abs(pose - centre)
@@ -355,6 +367,16 @@ class BasePoseRefiner:
                 cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
             return cost
 
+        n_lattice = 0
+        if cfg.stage1_lattice > 0:
+            # A coarse polar lattice of the annulus on the merged cloud; its best poses replace
+            # the last random starts (basins a short swarm might not reach from random ones).
+            lattice = _polar_lattice(annulus, cfg.stage1_lattice)
+            lat_cost = stage1_cost(lattice)
+            n_lattice = int(lattice.shape[0])
+            k = min(s1.particles // 4, n_lattice)
+            best_lat = np.argsort(lat_cost, kind="stable")[:k]
+            init1[s1.particles - k :] = lattice[best_lat]
         res1 = self._swarm(s1).minimize(
             stage1_cost,
             lo1,
@@ -480,7 +502,7 @@ class BasePoseRefiner:
             terms=MappingProxyType(terms),
             feasible=feasible,
             reasons=tuple(reasons),
-            evaluations=res1.evaluations + n_rerank + n_fine + n_scored,
+            evaluations=res1.evaluations + n_lattice + n_rerank + n_fine + n_scored,
             time_s=time.perf_counter() - t0,
             stages=(stage1, stage2),
             target_d_out=float(d_out[pick]),
