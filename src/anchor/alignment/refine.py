@@ -17,8 +17,15 @@ poses failing the hard checks penalised (``infeasible_penalty``). All stages use
 A pose is *feasible* when the target is inside the shell (``d_out <= 1, d_in >= 1``), no obstacle
 point lies inside the footprint disc ``r_b`` (or, with a :class:`~anchor.types.FootprintBox`, the
 rectangle at the pose's heading) and, with an occupancy grid, the footprint is known free (the
-disc, or the discs covering the rectangle). J_chassis is Eq. (10)'s disc either way. The result reports the lowest-cost feasible candidate the swarms found, else the lowest-cost
-one with the reasons it is infeasible.
+disc, or the discs covering the rectangle). J_chassis is Eq. (10)'s disc either way.
+
+The result is the lowest-cost feasible candidate the swarms found. When they found none, the
+5 cm x 5 deg grid of the annulus (:func:`~anchor.alignment.region.grid_poses`; every pose from
+which the target can be in the shell) is checked and its cheapest feasible pose returned
+(``stage = "grid"``), so ``refine`` is feasible whenever a grid pose is. Otherwise the result is
+infeasible, with the swarms' lowest-cost pose, the reasons and a
+:class:`~anchor.alignment.region.FeasibilityCertificate` (per bearing sector: grid poses failing
+the shell, the footprint, the floor).
 """
 
 from __future__ import annotations
