@@ -7,8 +7,8 @@ Run:  OPENBLAS_NUM_THREADS=1 nice -n 10 python benchmarks/ablate_alignment.py
 For each variant of ``RefinerConfig`` (and of ``PrimitiveConfig.align_approach``):
 
 * on the Go2/ARX scene families of ``bench_alignment.py`` (``--scenes`` per family, seeds 1000+,
-  5000 points): anchor's hits against the grid optimum of the variant's own J, feasibility
-  recall against the grid, and ground-truth operability of its pose;
+  5000 points): feasibility recall against the grid, hits against the cheapest feasible grid
+  pose of the variant's own J, and ground-truth operability of anchor's pose;
 * ANCHOR's protocol success rate (ground truth: the target in the container, not held) on the
   trials of ``anchor bench paper --methods anchor --levels 1,2 --seed 4343`` (a dev seed set:
   the reported protocol numbers use other seeds), with the variant as the agent's refiner.
@@ -119,13 +119,12 @@ def bench(variants, scenes):
         for family in ROBOT_FAMILIES:
             for i in range(scenes):
                 sc = make_scene(1000 + i, 5000, family)
-                row = run_scene(ref, None, sc, i, 0, ("anchor",), operable)
+                row = run_scene(ref, None, sc, i, 0, ("anchor",), operable, oracle=False)
                 if row is not None:
                     rows.append(row)
         feas_scenes = [r for r in rows if r["grid_feasible"]]
         out[name] = {
             "scenes": len(rows),
-            "hits": 100.0 * sum(r["anchor_hit"] for r in rows) / len(rows),
             "recall": 100.0
             * sum(r["anchor_feasible"] for r in feas_scenes)
             / max(len(feas_scenes), 1),
@@ -165,7 +164,7 @@ def main(argv=None) -> int:
     al = None if args.no_bench else bench(args.variants, args.scenes)
     head = "| variant |"
     if al:
-        head += " hits (own J) | recall | feasible-optimal hits | operable | median ms |"
+        head += " recall | feasible-optimal hits (own J) | operable | median ms |"
     if sr:
         head += "".join(f" SR L{lv} |" for lv in levels) + " SR |"
     print(f"\n# ablation, dev seed {args.seed}, load average {os.getloadavg()[0]:.1f}")
@@ -176,7 +175,7 @@ def main(argv=None) -> int:
         if al:
             a = al[v]
             line += (
-                f" {a['hits']:.0f} % | {a['recall']:.0f} % | {a['feasible_optimal_hits']:.0f} % "
+                f" {a['recall']:.0f} % | {a['feasible_optimal_hits']:.0f} % "
                 f"| {a['operable']:.0f} % | {a['median_ms']:.1f} |"
             )
         if sr:

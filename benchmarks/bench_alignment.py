@@ -205,8 +205,12 @@ def angle_diff(a, b):
 
 
 # ----------------------------------------------------------------------------- main
-def run_scene(ref, ref64, sc, i, budget, methods, operability):
-    """One scene: every method's pose, time and evaluations, then the float64 verdicts."""
+def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True):
+    """One scene: every method's pose, time and evaluations, then the float64 verdicts.
+
+    ``oracle=False`` skips the unconstrained grid minimum of J (no ``_hit`` entries; the
+    feasible-optimal hits against ``grid_search`` remain).
+    """
     row = {"scene": i}
     if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
         return None  # no chassis pose reaches the target's height: nothing to compare
@@ -245,8 +249,10 @@ def run_scene(ref, ref64, sc, i, budget, methods, operability):
     c32 = exact.with_dtype("float32")(probe)
     row["f32_abs_err"] = float(np.max(np.abs(c32 - c64)))
     row["f32_rel_err"] = float(np.max(np.abs(c32 - c64) / np.maximum(c64, 1e-3)))
-    gx, gc, gt, gev, gsize = run_grid(ref, sc)
-    row["grid"] = (gx, gt, gev, gsize, gc)
+    gx, gc = None, math.inf
+    if oracle:
+        gx, gc, gt, gev, gsize = run_grid(ref, sc)
+        row["grid"] = (gx, gt, gev, gsize, gc)
     found = ref.grid_search(
         sc.target, sc.approach, sc.cloud, target_points_world=sc.target_points, limit=1
     )
@@ -262,11 +268,12 @@ def run_scene(ref, ref64, sc, i, budget, methods, operability):
         )
         row[key + "_cost"] = c
         row[key + "_feasible"] = feas
-        close = (
-            math.hypot(x[0] - gx[0], x[1] - gx[1]) <= 0.05 + 1e-9
-            and angle_diff(x[2], gx[2]) <= math.radians(5) + 1e-9
-        )
-        row[key + "_hit"] = bool(c <= gc + 0.01 * abs(gc) or close)
+        if gx is not None:
+            close = (
+                math.hypot(x[0] - gx[0], x[1] - gx[1]) <= 0.05 + 1e-9
+                and angle_diff(x[2], gx[2]) <= math.radians(5) + 1e-9
+            )
+            row[key + "_hit"] = bool(c <= gc + 0.01 * abs(gc) or close)
         if fx is not None:  # against the cheapest feasible grid pose, feasible poses only
             near_f = (
                 math.hypot(x[0] - fx[0], x[1] - fx[1]) <= 0.05 + 1e-9
