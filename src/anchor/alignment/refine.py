@@ -17,8 +17,15 @@ poses failing the hard checks penalised (``infeasible_penalty``). All stages use
 A pose is *feasible* when the target is inside the shell (``d_out <= 1, d_in >= 1``), no obstacle
 point lies inside the footprint disc ``r_b`` (or, with a :class:`~anchor.types.FootprintBox`, the
 rectangle at the pose's heading) and, with an occupancy grid, the footprint is known free (the
-disc, or the discs covering the rectangle). J_chassis is Eq. (10)'s disc either way. The result reports the lowest-cost feasible candidate the swarms found, else the lowest-cost
-one with the reasons it is infeasible.
+disc, or the discs covering the rectangle). J_chassis is Eq. (10)'s disc either way.
+
+The result is the lowest-cost feasible candidate the swarms found. When they found none, the
+5 cm x 5 deg grid of the annulus (:func:`~anchor.alignment.region.grid_poses`; every pose from
+which the target can be in the shell) is checked and its cheapest feasible pose returned
+(``stage = "grid"``), so ``refine`` is feasible whenever a grid pose is. Otherwise the result is
+infeasible, with the swarms' lowest-cost pose, the reasons and a
+:class:`~anchor.alignment.region.FeasibilityCertificate` (per bearing sector: grid poses failing
+the shell, the footprint, the floor).
 """
 
 from __future__ import annotations
@@ -29,21 +36,25 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
-from anchor.alignment.cost import (
-    CropRegion,
-    Objective,
-    PreparedCloud,
-    _vector3,
-    build_objective,
-    moved_shell,
-    prepare_cloud,
-)
+from anchor.alignment.config import RefinerConfig, StageConfig
+from anchor.alignment.cost import CropRegion, Objective, PreparedCloud, build_objective
+from anchor.alignment.points import _vector3, prepare_cloud
 from anchor.alignment.pso import ParticleSwarm, PSOResult
+from anchor.alignment.region import (
+    FeasibilityCertificate,
+    ReachAnnulus,
+    SectorReasons,
+    _grid_layout,
+    _polar_to_poses,
+    _poses_to_polar,
+    reach_annulus,
+)
 from anchor.errors import AnchorAdapterError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3
 from anchor.reachability.shell import DualEllipsoidShell
@@ -51,7 +62,9 @@ from anchor.types import FootprintBox
 
 __all__ = [
     "BasePoseRefiner",
+    "FeasibilityCertificate",
     "FootprintOccupancy",
+    "GridSearch",
     "ReachAnnulus",
     "RefinementResult",
     "RefinementStatus",
@@ -71,167 +84,6 @@ class FootprintOccupancy(Protocol):
         ...
 
 
-@dataclass(frozen=True, slots=True)
-class StageConfig:
-    """One swarm stage."""
-
-    particles: int
-    """Swarm size."""
-    iterations: int
-    """Maximum velocity updates."""
-    voxel_m: float | None = None
-    """Voxel edge [m] the cropped obstacle cloud is merged to (``None``: full resolution)."""
-    chassis_pixel_m: float | None = None
-    """Floor-plane cell [m] the J_chassis points are merged to instead (the term only sees
-    horizontal distances, so stacked points merge exactly); ``None``: as ``voxel_m``."""
-    window_xy_m: float = 0.15
-    """Stage 2 only: half-width of the (x, y) search window around the stage-1 best [m]."""
-    window_theta_rad: float = 0.175
-    """Stage 2 only: half-width of the heading window around the stage-1 best [rad]."""
-    patience: int = 8
-    """Stop after this many iterations without relative improvement above 1e-6."""
-
-    def __post_init__(self) -> None:
-        if self.particles < 2 or self.iterations < 0 or self.patience < 1:
-            raise AnchorValueError(
-                f"stage needs particles >= 2, iterations >= 0, patience >= 1, got {self}"
-            )
-        if self.voxel_m is not None and not self.voxel_m > 0.0:
-            raise AnchorValueError(f"voxel_m must be > 0 or None, got {self.voxel_m}")
-        if self.chassis_pixel_m is not None and not self.chassis_pixel_m > 0.0:
-            raise AnchorValueError(
-                f"chassis_pixel_m must be > 0 or None, got {self.chassis_pixel_m}"
-            )
-        if not (self.window_xy_m > 0.0 and self.window_theta_rad > 0.0):
-            raise AnchorValueError(f"stage windows must be > 0, got {self}")
-
-
-def _stage1_default() -> StageConfig:
-    return StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
-
-
-def _stage2_default() -> StageConfig:
-    return StageConfig(particles=8, iterations=4, voxel_m=None, patience=3)
-
-
-@dataclass(frozen=True, slots=True)
-class RefinerConfig:
-    """Weights, term parameters and swarm schedule of the refinement.
-
-    Load from YAML/JSON with ``anchor.config.load_config(RefinerConfig, path)``.
-    """
-
-    w_a: float = 1.0
-    """Weight of J_align (Eq. 7)."""
-    w_s: float = 2.0
-    """Weight of J_shell (Eq. 7)."""
-    w_c: float = 30.0
-    """Weight of J_chassis (Eq. 7)."""
-    w_r: float = 1.0
-    """Weight of the target-reachability term J_reach."""
-    alpha: float = 10.0
-    """Sigmoid sharpness alpha of Eq. (9), on the dimensionless quadratic forms d."""
-    chassis_sharpness: float = 50.0
-    """Softplus sharpness beta of Eq. (10) [1/m]: phi(z) = softplus(beta z), z in metres."""
-    reach_sharpness: float = 10.0
-    """Softplus sharpness kappa of J_reach (on d_out(t) - 1 and 1 - d_in(t))."""
-    delta_m: float = 0.08
-    """Footprint safety margin delta of Eq. (10) [m]."""
-    footprint_box_margin_m: float = 0.03
-    """With a footprint box (:class:`~anchor.types.FootprintBox`): the hard checks use it grown
-    by this on every side [m] (base tracking error, the cloud's noise)."""
-    ground_clearance_m: float = 0.03
-    """Points below this height [m] are floor, not obstacles (the floor is z = 0)."""
-    chassis_height_m: float = 1.0
-    """Only points up to this height [m] count for J_chassis and the footprint check."""
-    target_radius_m: float = 0.05
-    """Without ``target_points_world``: cloud points this close [m] to the target are its own."""
-    target_points_tolerance_m: float = 0.01
-    """With ``target_points_world``: cloud points this close [m] to one of them are the target's."""
-    support_radius_m: float = 0.15
-    """J_shell ignores points within this horizontal distance [m] of the target ..."""
-    support_depth_m: float = 0.12
-    """... and at most this far [m] below it: the support surface the gripper approaches over."""
-    crop_epsilon: float = 1e-5
-    """Points whose term contribution is below this for every candidate are cropped."""
-    occupancy_penalty: float = 100.0
-    """Cost added inside the swarms to poses whose footprint is not known free."""
-    infeasible_penalty: float = 10.0
-    """Cost added in the re-ranking and stage 2 (full-resolution cloud) to poses failing the
-    hard checks (target outside the shell, an obstacle point inside the footprint), so the fine
-    search stays among feasible poses; 0 lets it follow J alone."""
-    stage1: StageConfig = field(default_factory=_stage1_default)
-    """Coarse stage over the reach annulus (merged cloud): a wide, short swarm."""
-    score_candidates: int = 3
-    """When the stage-2 best fails the float64 hard checks: stage-2 personal bests (lowest cost
-    first) re-scored in float64 with it and the stage-2 centre; the lowest-cost feasible one is
-    the result."""
-    rerank: int = 16
-    """Stage-1 personal bests (lowest coarse cost first) re-scored on the full-resolution cloud;
-    the best of them centres stage 2."""
-    stage2: StageConfig = field(default_factory=_stage2_default)
-    """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
-    dtype: Literal["float32", "float64"] = "float32"
-    """Kernel dtype inside the swarms (results are always re-scored in float64)."""
-    seed: int = 0
-    """Default seed of the swarms."""
-
-    def __post_init__(self) -> None:
-        for name in (
-            "w_a",
-            "w_s",
-            "w_c",
-            "w_r",
-            "delta_m",
-            "footprint_box_margin_m",
-            "ground_clearance_m",
-            "occupancy_penalty",
-            "infeasible_penalty",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise AnchorValueError(f"RefinerConfig.{name} must be finite and >= 0, got {value}")
-        for name in (
-            "alpha",
-            "chassis_sharpness",
-            "reach_sharpness",
-            "chassis_height_m",
-            "target_radius_m",
-            "target_points_tolerance_m",
-            "support_radius_m",
-            "crop_epsilon",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise AnchorValueError(f"RefinerConfig.{name} must be finite and > 0, got {value}")
-        if not (math.isfinite(self.support_depth_m) and self.support_depth_m >= 0.0):
-            raise AnchorValueError(f"support_depth_m must be >= 0, got {self.support_depth_m}")
-        if self.dtype not in ("float32", "float64"):
-            raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
-        if not (isinstance(self.score_candidates, int) and self.score_candidates >= 0):
-            raise AnchorValueError(
-                f"RefinerConfig.score_candidates must be an integer >= 0, got "
-                f"{self.score_candidates!r}"
-            )
-        if not (isinstance(self.rerank, int) and self.rerank >= 1):
-            raise AnchorValueError(
-                f"RefinerConfig.rerank must be an integer >= 1, got {self.rerank!r}"
-            )
-
-    @property
-    def max_evaluations(self) -> int:
-        """Cost evaluations of one refinement when nothing has to fall back.
-
-        Both swarms at their iteration limits, the re-ranking and the final float64 scoring,
-        counted at its maximum (the stage-2 best, then, if its hard checks fail,
-        ``score_candidates`` stage-2 personal bests, the stage-2 best and the stage-2 centre).
-        """
-        s1, s2 = self.stage1, self.stage2
-        swarms = s1.particles * (s1.iterations + 1) + s2.particles * (s2.iterations + 1)
-        scored = 1 + min(self.score_candidates, s2.particles) + 2
-        return swarms + min(self.rerank, s1.particles) + scored
-
-
 class RefinementStatus(enum.Enum):
     """Outcome of :meth:`BasePoseRefiner.refine`."""
 
@@ -241,26 +93,6 @@ class RefinementStatus(enum.Enum):
     """The swarms found no feasible pose; ``pose`` is the lowest-cost one, ``reasons`` say why."""
     UNREACHABLE = "unreachable"
     """No chassis pose can reach the target's height; nothing was optimised."""
-
-
-@dataclass(frozen=True, slots=True)
-class ReachAnnulus:
-    """Chassis poses that can hold the target in the outer ellipsoid (floor plane, target-centred)."""
-
-    r_min_m: float
-    """Smallest chassis-origin-to-target horizontal distance [m]."""
-    r_max_m: float
-    """Largest chassis-origin-to-target horizontal distance [m]."""
-    psi_min_rad: float
-    """Smallest heading offset psi from facing the target [rad]."""
-    psi_max_rad: float
-    """Largest heading offset psi [rad]."""
-    psi_periodic: bool
-    """Whether every heading is possible (psi spans [-pi, pi))."""
-    center_r_m: float = 0.0
-    """Distance [m] from the chassis origin to the slice centre (the most central reach)."""
-    center_psi_rad: float = 0.0
-    """psi that puts the target on the slice centre's bearing [rad]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -321,101 +153,44 @@ class RefinementResult:
     """Obstacle points inside the footprint disc r_b at :attr:`pose`."""
     annulus: ReachAnnulus | None = None
     """The stage-1 search region (``None`` when unreachable)."""
+    stage: str = "fine"
+    """Which stage produced :attr:`pose`: ``"fine"`` (stage 2 or its scored candidates),
+    ``"coarse"`` (a stage-1 personal best), ``"grid"`` (the exhaustive grid of the search
+    region, run when the swarms found no feasible pose) or ``"none"`` (unreachable)."""
+    certificate: FeasibilityCertificate | None = None
+    """When the grid ran: its per-sector verdicts (a certificate of infeasibility when
+    :attr:`feasible` is false: no pose of the 5 cm x 5 deg grid passes the hard checks)."""
 
 
-_CIRCLES: dict[int, FloatArray] = {}
+@dataclass(frozen=True, slots=True, eq=False)
+class GridSearch:
+    """The feasible poses of the search region's grid, cheapest first, and the per-sector verdicts."""
+
+    poses: FloatArray
+    """Feasible grid poses ``(F, 3)`` (x [m], y [m], theta [rad]), world frame, by cost."""
+    costs: FloatArray
+    """Their J ``(F,)`` on the full-resolution objective, float64."""
+    certificate: FeasibilityCertificate
+    """Counts of grid poses per bearing sector and failed check."""
 
 
-def _unit_circle(samples: int) -> FloatArray:
-    """``(2, samples)`` rows (cos phi, sin phi) at ``samples`` even angles from 0 (cached)."""
-    circle = _CIRCLES.get(samples)
-    if circle is None:
-        phi = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-        circle = np.stack([np.cos(phi), np.sin(phi)])
-        circle.flags.writeable = False
-        if len(_CIRCLES) > 16:
-            _CIRCLES.clear()
-        _CIRCLES[samples] = circle
-    return circle
+def _polar_lattice(annulus: ReachAnnulus, steps: int) -> FloatArray:
+    """``(K, 3)`` polar poses (r, phi, psi): ``steps`` radii and headings, ``4 steps`` bearings."""
+    r = np.linspace(annulus.r_min_m, annulus.r_max_m, steps + 2)[1:-1]
+    phi = np.linspace(-math.pi, math.pi, 4 * steps, endpoint=False)
+    if annulus.psi_periodic:
+        psi = np.linspace(-math.pi, math.pi, steps, endpoint=False)
+    else:
+        psi = np.linspace(annulus.psi_min_rad, annulus.psi_max_rad, steps + 2)[1:-1]
+    rr, pp, ss = np.meshgrid(r, phi, psi, indexing="ij")
+    return np.column_stack([rr.ravel(), pp.ravel(), ss.ravel()])
 
 
-_SLICE_CACHE: list[tuple[Any, tuple[FloatArray, FloatArray, FloatArray, float, float]]] = []
-
-
-def _slice_constants(
-    outer: Any,
-) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
-    """Height-independent parts of :func:`reach_annulus`, memoised by ellipsoid identity.
-
-    For one (immutable) chassis-frame ellipsoid: ``(A, c, A^-1 e, E_zz, e . A^-1 e)``.
-    """
-    for key, consts in _SLICE_CACHE:
-        if key is outer:
-            return consts
-    E, c = outer.matrix, outer.center
-    A, e = E[:2, :2], E[:2, 2]
-    A_inv_e = np.linalg.solve(A, e)
-    consts = (A, c, A_inv_e, E[2, 2], float(e @ A_inv_e))
-    _SLICE_CACHE.insert(0, (outer, consts))
-    del _SLICE_CACHE[8:]
-    return consts
-
-
-def reach_annulus(
-    shell: DualEllipsoidShell, T_base_armbase: Pose3, target_height_m: float, samples: int = 720
-) -> ReachAnnulus | None:
-    """The (r, psi) ranges of chassis poses whose outer ellipsoid contains a target at a height.
-
-    Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
-    and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
-    """
-    A, c, A_inv_e, E22, eAe = _slice_constants(moved_shell(shell, T_base_armbase).outer)
-    w = float(target_height_m) - float(c[2])
-    k = 1.0 - E22 * w * w + w * w * eAe
-    if k <= 0.0:
-        return None
-    q0 = c[:2] - w * A_inv_e
-    lam, V = np.linalg.eigh(A / k)
-    # Boundary points as two contiguous rows (x, y).
-    bx, by = q0[:, None] + V @ (_unit_circle(samples) / np.sqrt(lam)[:, None])
-    radii = np.sqrt(bx * bx + by * by)
-    pad = 0.01
-    r_max = float(radii.max()) * 1.001 + pad
-    r_center = float(np.hypot(q0[0], q0[1]))
-    psi_center = -math.atan2(float(q0[1]), float(q0[0])) if r_center > 1e-9 else 0.0
-    origin_inside = float(q0 @ (A / k) @ q0) <= 1.0
-    if origin_inside:
-        return ReachAnnulus(0.0, r_max, -math.pi, math.pi, True, r_center, psi_center)
-    r_min = max(float(radii.min()) - pad, 0.0)
-    ref = math.atan2(float(q0[1]), float(q0[0]))
-    bearing = np.mod(np.arctan2(by, bx) - ref + math.pi, 2 * math.pi)
-    bearing = bearing - math.pi + ref
-    # psi = -(target bearing in the chassis frame); pad by 2 degrees.
-    lo = -float(bearing.max()) - math.radians(2.0)
-    hi = -float(bearing.min()) + math.radians(2.0)
-    return ReachAnnulus(r_min, r_max, lo, hi, False, r_center, psi_center)
-
-
-def _polar_to_poses(R: FloatArray, target_xy: FloatArray) -> FloatArray:
-    r, phi = R[:, 0], R[:, 1]
-    X = np.empty_like(R)
-    np.cos(phi, out=X[:, 0])
-    X[:, 0] *= r
-    X[:, 0] += target_xy[0]
-    np.sin(phi, out=X[:, 1])
-    X[:, 1] *= r
-    X[:, 1] += target_xy[1]
-    np.add(phi, R[:, 2], out=X[:, 2])  # theta = phi + pi + psi, wrapped into [-pi, pi)
-    np.mod(X[:, 2], 2 * math.pi, out=X[:, 2])
-    X[:, 2] -= math.pi
-    return X
-
-
-def _poses_to_polar(X: FloatArray, target_xy: FloatArray) -> FloatArray:
-    dx, dy = X[:, 0] - target_xy[0], X[:, 1] - target_xy[1]
-    phi = np.arctan2(dy, dx)
-    psi = np.mod(X[:, 2] - phi - math.pi + math.pi, 2 * math.pi) - math.pi
-    return np.stack([np.hypot(dx, dy), phi, psi], axis=1)
+def _outside(pose: FloatArray, centre: FloatArray, window: FloatArray) -> bool:
+    """Whether ``pose`` lies outside the stage-2 window about ``centre`` (heading wrapped)."""
+    d = np.abs(pose - centre)
+    d[2] = abs((float(pose[2] - centre[2]) + math.pi) % (2.0 * math.pi) - math.pi)
+    return bool(np.any(d > window))
 
 
 class BasePoseRefiner:
@@ -602,6 +377,16 @@ class BasePoseRefiner:
                 cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
             return cost
 
+        n_lattice = 0
+        if cfg.stage1_lattice > 0:
+            # A coarse polar lattice of the annulus on the merged cloud; its best poses replace
+            # the last random starts (basins a short swarm might not reach from random ones).
+            lattice = _polar_lattice(annulus, cfg.stage1_lattice)
+            lat_cost = stage1_cost(lattice)
+            n_lattice = int(lattice.shape[0])
+            k = min(s1.particles // 4, n_lattice)
+            best_lat = np.argsort(lat_cost, kind="stable")[:k]
+            init1[s1.particles - k :] = lattice[best_lat]
         res1 = self._swarm(s1).minimize(
             stage1_cost,
             lo1,
@@ -628,20 +413,40 @@ class BasePoseRefiner:
         # ---- stage 2: Cartesian window around the re-ranked best, full-resolution cloud
         s2 = cfg.stage2
         win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
-        near = top.copy()
-        near[:, 2] = best1[2] + np.mod(near[:, 2] - best1[2] + math.pi, 2 * math.pi) - math.pi
-        inside = np.flatnonzero(np.all(np.abs(near - best1) <= win, axis=1))
-        inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
-        init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
-        # The full cloud cropped to what can matter inside the window (J changes by < 1e-5).
-        fine = full.cropped(
-            CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
-            cfg.crop_epsilon,
-        )
-        fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
-        res2 = self._swarm(s2).minimize(
-            lambda X: penalised(fine_cost, X), best1 - win, best1 + win, seed=rng, init=init2
-        )
+
+        def fine_stage(centre: FloatArray) -> tuple[PSOResult, Objective]:
+            near = top.copy()
+            near[:, 2] = centre[2] + np.mod(near[:, 2] - centre[2] + math.pi, 2 * math.pi)
+            near[:, 2] -= math.pi
+            inside = np.flatnonzero(np.all(np.abs(near - centre) <= win, axis=1))
+            inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
+            init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
+            # The full cloud cropped to what can matter inside the window (J changes < 1e-5).
+            fine = full.cropped(
+                CropRegion((float(centre[0]), float(centre[1])), math.sqrt(2.0) * s2.window_xy_m),
+                cfg.crop_epsilon,
+            )
+            fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
+            res = self._swarm(s2).minimize(
+                lambda X: penalised(fine_cost, X), centre - win, centre + win, seed=rng, init=init2
+            )
+            return res, fine
+
+        res2, fine = fine_stage(best1)
+        n_fine = res2.evaluations
+        if cfg.stage2_basins > 1:
+            # Other basins: the next re-ranked candidates outside the windows searched so far.
+            centres = [best1]
+            for k in np.argsort(top_cost, kind="stable"):
+                if len(centres) >= cfg.stage2_basins:
+                    break
+                cand = top[int(k)]
+                if all(_outside(cand, c, win) for c in centres):
+                    centres.append(cand)
+                    res_k, fine_k = fine_stage(cand)
+                    n_fine += res_k.evaluations
+                    if res_k.cost < res2.cost:
+                        res2, fine, best1 = res_k, fine_k, cand
         stage2 = self._stage_result(
             "fine", res2.x, res2, fine, time.perf_counter() - ts, res2.personal_best_x[:, :2]
         )
@@ -654,6 +459,7 @@ class BasePoseRefiner:
         cands = res2.x[None, :]
         costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
         n_scored = 1
+        stage = "fine"
         if not ok[0]:
             order2 = np.argsort(res2.personal_best_cost, kind="stable")[: cfg.score_candidates]
             cands = np.vstack([res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1])
@@ -670,6 +476,17 @@ class BasePoseRefiner:
             if np.any(scored[5]):
                 exact, cands = wide, more
                 costs, d_out, d_in, hits, free, ok, coefs = scored
+                stage = "coarse"
+        certificate: FeasibilityCertificate | None = None
+        if not np.any(ok) and cfg.grid_fallback:
+            # Nothing feasible among the swarms' candidates: the exhaustive grid decides.
+            wide = full.with_dtype(np.float64)
+            found = self._grid_search(wide, annulus, txy, occupancy, limit=1)
+            certificate = found.certificate
+            n_scored += certificate.poses
+            if found.poses.shape[0]:
+                exact, cands, stage = wide, found.poses[:1], "grid"
+                costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
         # The common case, the stage-2 best alone, reuses its quadric coefficients.
@@ -688,6 +505,8 @@ class BasePoseRefiner:
         if not free[pick]:
             reasons.append("footprint not known free in the occupancy grid")
         feasible = not reasons
+        if certificate is not None and not feasible:
+            reasons.append("no feasible pose on the search region's grid: " + certificate.summary())
         return RefinementResult(
             status=RefinementStatus.FEASIBLE if feasible else RefinementStatus.INFEASIBLE,
             pose=Pose2.from_array(x),
@@ -695,14 +514,227 @@ class BasePoseRefiner:
             terms=MappingProxyType(terms),
             feasible=feasible,
             reasons=tuple(reasons),
-            evaluations=res1.evaluations + n_rerank + res2.evaluations + n_scored,
+            evaluations=res1.evaluations + n_lattice + n_rerank + n_fine + n_scored,
             time_s=time.perf_counter() - t0,
             stages=(stage1, stage2),
             target_d_out=float(d_out[pick]),
             target_d_in=float(d_in[pick]),
             footprint_hits=int(hits[pick]),
             annulus=annulus,
+            stage=stage,
+            certificate=certificate,
         )
+
+    def grid_search(
+        self,
+        target_world: ArrayLike,
+        approach_world: ArrayLike,
+        cloud_world: ArrayLike,
+        *,
+        occupancy: FootprintOccupancy | None = None,
+        target_points_world: ArrayLike | None = None,
+        limit: int | None = None,
+    ) -> GridSearch | None:
+        """Every feasible pose of the search region's grid, cheapest first (``None``: unreachable).
+
+        The grid of :func:`~anchor.alignment.region.grid_poses` (``config.grid_step_m`` x
+        ``config.grid_step_deg``) over the reach annulus, checked like :meth:`refine`'s result
+        (target in the shell, no obstacle point in the footprint, footprint known free in
+        ``occupancy``) and scored on the full-resolution float64 objective. The same search
+        :meth:`refine` falls back to; use it to try the feasible poses in order (e.g. with an
+        extra check the refiner does not know, such as a grasp's IK). ``limit``: return only
+        the ``limit`` cheapest (costed by branch and bound; the certificate still counts all).
+
+        Raises:
+            AnchorValueError: As :meth:`refine`.
+            AnchorAdapterError: ``occupancy.footprint_free`` raised or returned a bad shape.
+        """
+        target = _vector3("target_world", target_world)
+        annulus = reach_annulus(self.shell, self.T_base_armbase, float(target[2]))
+        if annulus is None:
+            return None
+        objective = self.build_objective(
+            target,
+            approach_world,
+            cloud_world,
+            target_points_world=target_points_world,
+            region=CropRegion((float(target[0]), float(target[1])), annulus.r_max_m),
+            dtype="float64",
+        )
+        return self._grid_search(objective, annulus, target[:2], occupancy, limit)
+
+    def _grid_search(
+        self,
+        exact: Objective,
+        annulus: ReachAnnulus,
+        target_xy: FloatArray,
+        occupancy: FootprintOccupancy | None,
+        limit: int | None = None,
+        chunk: int = 8192,
+    ) -> GridSearch:
+        """:meth:`grid_search` on a float64 objective cropped to the annulus."""
+        cfg = self.config
+        step_rad = math.radians(cfg.grid_step_deg)
+        positions, which, heads = _grid_layout(annulus, target_xy, cfg.grid_step_m, step_rad)
+        X = np.column_stack([positions[which], heads])
+        n = X.shape[0]
+        # First failed check per pose: 1 shell, 2 footprint points, 3 floor, 0 feasible.
+        verdict = np.ones(n, dtype=np.int8)
+        unknown = np.zeros(n, dtype=bool)
+        allow_unknown = getattr(occupancy, "traversable_at", None)
+        reach = np.zeros(n, dtype=bool)
+        for start in range(0, n, chunk):
+            d_out, d_in = exact._target_quadrics(exact._coefficients(X[start : start + chunk]))
+            part = d_out <= 1.0
+            if d_in is not None:
+                part &= d_in >= 1.0
+            reach[start : start + chunk] = part
+        clear = self._grid_clear(exact, X, positions, which, reach)
+        verdict[reach & ~clear] = 2
+        for start in range(0, n, chunk):
+            x = X[start : start + chunk]
+            idx = np.flatnonzero(reach[start : start + chunk] & clear[start : start + chunk])
+            if idx.size and occupancy is not None:
+                free = self.footprint_free(occupancy, x[idx])
+                bad = idx[~free]
+                verdict[start + bad] = 3
+                if bad.size and callable(allow_unknown):
+                    unknown[start + bad] = self._not_occupied(allow_unknown, x[bad])
+                idx = idx[free]
+            verdict[start + idx] = 0
+        ok = np.flatnonzero(verdict == 0)
+        ok, ok_costs = self._cheapest(exact, X, ok, limit)
+        # Bearing sectors of the chassis origin seen from the target.
+        bearing = np.arctan2(X[:, 1] - target_xy[1], X[:, 0] - target_xy[0])
+        k = cfg.grid_sectors
+        sector = np.minimum(((bearing + math.pi) / (2.0 * math.pi) * k).astype(np.int64), k - 1)
+        sectors = []
+        for j in range(k):
+            m = sector == j
+            v = verdict[m]
+            sectors.append(
+                SectorReasons(
+                    bearing_min_rad=-math.pi + 2.0 * math.pi * j / k,
+                    bearing_max_rad=-math.pi + 2.0 * math.pi * (j + 1) / k,
+                    poses=int(m.sum()),
+                    outside_shell=int(np.count_nonzero(v == 1)),
+                    footprint=int(np.count_nonzero(v == 2)),
+                    floor=int(np.count_nonzero(v == 3)),
+                    unknown_floor=int(np.count_nonzero(unknown[m])),
+                    feasible=int(np.count_nonzero(v == 0)),
+                )
+            )
+        certificate = FeasibilityCertificate(
+            step_m=cfg.grid_step_m,
+            step_rad=step_rad,
+            r_min_m=annulus.r_min_m,
+            r_max_m=annulus.r_max_m,
+            sectors=tuple(sectors),
+        )
+        return GridSearch(poses=X[ok], costs=ok_costs, certificate=certificate)
+
+    @staticmethod
+    def _cheapest(
+        exact: Objective, X: FloatArray, ok: NDArray[np.intp], limit: int | None, chunk: int = 512
+    ) -> tuple[NDArray[np.intp], FloatArray]:
+        """The ``limit`` lowest-cost poses of ``X[ok]`` (all when ``None``) and their costs.
+
+        Branch and bound: ``w_a J_align + w_r J_reach`` needs no points and bounds J from below
+        (the point terms are >= 0), so poses are costed in chunks in increasing order of that
+        bound until the bound reaches the ``limit``-th best cost found.
+        """
+        if ok.size == 0:
+            return ok, np.zeros(0)
+        x = X[ok]
+        w_a, _, _, w_r = exact.weights
+        bound = w_a * exact._align(x) + w_r * exact._reach(exact._coefficients(x))
+        order = np.argsort(bound, kind="stable")
+        keep = ok.size if limit is None else min(limit, ok.size)
+        got_idx: list[NDArray[np.intp]] = []
+        got_cost: list[FloatArray] = []
+        kth = math.inf
+        for start in range(0, order.size, chunk):
+            part = order[start : start + chunk]
+            if bound[part[0]] >= kth:
+                break
+            got_idx.append(part)
+            got_cost.append(exact._fused(x[part]))
+            if limit is not None:
+                costs = np.concatenate(got_cost)
+                if costs.size >= keep:
+                    kth = float(np.partition(costs, keep - 1)[keep - 1])
+        idx = np.concatenate(got_idx)
+        costs = np.concatenate(got_cost)
+        best = np.argsort(costs, kind="stable")[:keep]
+        return ok[idx[best]], costs[best]
+
+    def _grid_clear(
+        self,
+        exact: Objective,
+        X: FloatArray,
+        positions: FloatArray,
+        which: NDArray[np.int64],
+        reach: NDArray[np.bool_],
+    ) -> NDArray[np.bool_]:
+        """``(P,)``: no obstacle point strictly inside the checked footprint of the grid poses.
+
+        The same test as :meth:`Objective.footprint_hits` (evaluated where ``reach``), decided
+        per position where it can be: the nearest J_chassis point (k-d tree) beyond the
+        footprint's circumradius clears every heading, one inside its inradius blocks every
+        heading; the headings of the other positions are tested against the points within the
+        circumradius. Poses outside ``reach`` come out ``False``.
+        """
+        clear = np.zeros(X.shape[0], dtype=bool)
+        pts = exact.chassis_points_world()[:, :2]
+        if pts.shape[0] == 0:
+            clear[reach] = True
+            return clear
+        box = self.checked_box
+        r_out = self.footprint_radius_m if box is None else box.circumradius_m
+        r_in = self.footprint_radius_m if box is None else box.inradius_m
+        tree = cKDTree(pts)
+        near, _ = tree.query(positions, k=1)
+        pos_clear = near > r_out + 1e-9
+        pos_hit = near < r_in - 1e-9
+        clear[reach & pos_clear[which]] = True
+        undecided = np.flatnonzero(reach & ~pos_clear[which] & ~pos_hit[which])
+        if undecided.size == 0:
+            return clear
+        if box is None:  # the rare disc at its rim: the exact test
+            clear[undecided] = exact._footprint_hits(X[undecided]) == 0
+            return clear
+        order = undecided[np.argsort(which[undecided], kind="stable")]
+        groups = np.split(order, np.flatnonzero(np.diff(which[order])) + 1)
+        for idx in groups:
+            centre = positions[which[idx[0]]]
+            nb = tree.query_ball_point(centre, r_out + 1e-6)
+            if not nb:
+                clear[idx] = True
+                continue
+            rel = pts[nb] - centre  # (N, 2)
+            c, s = np.cos(X[idx, 2]), np.sin(X[idx, 2])
+            u = c[:, None] * rel[None, :, 0] + s[:, None] * rel[None, :, 1]
+            v = c[:, None] * rel[None, :, 1] - s[:, None] * rel[None, :, 0]
+            clear[idx] = ~box.contains_uv(u, v).any(axis=1)
+        return clear
+
+    def _not_occupied(self, traversable_at: Any, X: FloatArray) -> NDArray[np.bool_]:
+        """``(P,)``: no occupied cell under each pose's footprint (unknown cells allowed)."""
+        centres, radius = self.footprint_discs(X)
+        try:
+            flat = np.asarray(
+                traversable_at(centres.reshape(-1, 2), radius, allow_unknown=True), dtype=bool
+            )
+        except Exception as exc:
+            raise AnchorAdapterError(
+                f"occupancy.traversable_at raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if flat.shape != (centres.shape[0] * centres.shape[1],):
+            raise AnchorAdapterError(
+                f"occupancy.traversable_at must return {centres.shape[0] * centres.shape[1]} "
+                f"booleans, got shape {flat.shape}"
+            )
+        return np.asarray(flat.reshape(centres.shape[:2]).all(axis=1), dtype=bool)
 
     # ------------------------------------------------------------------ helpers
     def _score(
