@@ -133,6 +133,7 @@ def bench_depth(repeats: int) -> None:
         dirs_cam = units[pix]
         results: dict[str, float] = {}
         hits: dict[str, np.ndarray] = {}
+        skipped: list[str] = []
 
         def analytic(
             k: int, dirs_cam: np.ndarray = dirs_cam, hits: dict[str, np.ndarray] = hits
@@ -155,7 +156,7 @@ def bench_depth(repeats: int) -> None:
                 continue
             if name == "trimesh (numpy)" and label.startswith("full"):
                 # its candidate (ray, triangle) pairs of a full frame exceed 10 GB of memory
-                print(f"   {name}: skipped at full resolution (memory)")
+                skipped.append(f"   {name}: skipped at full resolution (memory)")
                 continue
             n = repeats
 
@@ -172,6 +173,8 @@ def bench_depth(repeats: int) -> None:
         print(f"\n== one depth frame, {label}: {pix.size} rays")
         for name, t in results.items():
             print(f"   {name:<30}: median {1000 * t:8.2f} ms   ({t / ours:5.1f}x mj_multiRay)")
+        for line in skipped:
+            print(line)
         a, m = hits["analytic"], hits["mujoco"]
         both = np.isfinite(a) & np.isfinite(m)
         agree = float(np.mean(np.abs(a[both] - m[both]) < 0.01)) if both.any() else float("nan")
