@@ -28,6 +28,10 @@ Counting rules used by :func:`metrics` (one *episode* = the records sharing an `
 * **Steps**: dispatched actions (primitive invocations, retries included) per episode.
 * **Time**: robot time from the first record to the end record [s] (observation timestamps);
   **wall time** likewise from the host clock. Means are over all episodes.
+* **Contacts** (ground truth): the entries of ``geometry.ground_truth.contacts`` on the end record
+  (one per contact of the base or arm with the scene, written by the simulator's evaluation), over
+  the episodes that carry that list (a trace from a real robot has none: ``None``). **Reported
+  collisions**: the method's own view beside it, cycle failures of kind ``collision``.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from anchor.errors import AnchorParseError, AnchorValueError
 from anchor.predicates.state import Evidence, SymbolicState
-from anchor.recovery.failures import Failure, RecoveryLayer, _jsonable
+from anchor.recovery.failures import Failure, FailureKind, RecoveryLayer, _jsonable
 from anchor.recovery.policy import RecoveryDecision
 
 __all__ = [
@@ -52,6 +56,7 @@ __all__ = [
     "Metrics",
     "StageRate",
     "TraceRecord",
+    "episode_contacts",
     "evidence_to_dict",
     "metrics",
     "read_jsonl",
@@ -373,6 +378,13 @@ class Metrics:
     """Mean robot time per episode [s] (nan without episodes)."""
     mean_wall_s: float
     """Mean host wall-clock time per episode [s] (nan without episodes)."""
+    contacts: int | None = None
+    """Ground-truth contacts of the base or arm with the scene over the episodes that record them
+    (``None`` when none does)."""
+    contact_episodes: int = 0
+    """Episodes whose end record carries the ground-truth contact list."""
+    reported_collisions: int = 0
+    """Failures of kind ``collision`` the method itself detected (its own view of contacts)."""
 
     @property
     def sr(self) -> float | None:
@@ -389,6 +401,13 @@ class Metrics:
         """Recovery rate over L1 and L2 anomalies, ``None`` without anomalies."""
         total = self.l1_total + self.l2_total
         return None if total == 0 else (self.l1_recovered + self.l2_recovered) / total
+
+    @property
+    def contacts_per_episode(self) -> float | None:
+        """Ground-truth contacts per episode that records them, ``None`` without such episodes."""
+        if self.contacts is None or self.contact_episodes == 0:
+            return None
+        return self.contacts / self.contact_episodes
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready summary."""
@@ -407,6 +426,10 @@ class Metrics:
             "mean_steps": _jsonable(self.mean_steps),
             "mean_time_s": _jsonable(self.mean_time_s),
             "mean_wall_s": _jsonable(self.mean_wall_s),
+            "contacts": self.contacts,
+            "contact_episodes": self.contact_episodes,
+            "contacts_per_episode": self.contacts_per_episode,
+            "reported_collisions": self.reported_collisions,
         }
 
 
@@ -421,8 +444,31 @@ def _episode_records(item: Any) -> Sequence[TraceRecord]:
     )
 
 
+def episode_contacts(records: Sequence[TraceRecord]) -> list[Mapping[str, Any]] | None:
+    """The ground-truth contacts on an episode's end record, ``None`` when it records none.
+
+    Raises:
+        AnchorValueError: ``geometry.ground_truth.contacts`` is present but not a list of
+            mappings.
+    """
+    for rec in records:
+        if rec.kind != "end":
+            continue
+        truth = rec.geometry.get("ground_truth")
+        if not isinstance(truth, Mapping) or "contacts" not in truth:
+            return None
+        found = truth["contacts"]
+        if not isinstance(found, Sequence) or not all(isinstance(c, Mapping) for c in found):
+            raise AnchorValueError(
+                f"episode {rec.episode!r}: ground_truth.contacts must be a list of "
+                f"{{t, part, with}} objects, got {found!r:.80}"
+            )
+        return list(found)
+    return None
+
+
 def metrics(traces: Sequence[Sequence[TraceRecord]] | Sequence[HasTrace]) -> Metrics:
-    """SR, SSR, RR (L1 x/y, L2 x/y), mean steps and time, by the rules in the module docstring.
+    """SR, SSR, RR (L1 x/y, L2 x/y), steps, time and contacts, by the module docstring's rules.
 
     Args:
         traces: One element per episode: its records, or an object with a ``trace`` attribute
@@ -440,6 +486,9 @@ def metrics(traces: Sequence[Sequence[TraceRecord]] | Sequence[HasTrace]) -> Met
     steps: list[float] = []
     times: list[float] = []
     walls: list[float] = []
+    contacts: int | None = None
+    contact_episodes = 0
+    reported = 0
     for records in episodes:
         ends = [r for r in records if r.kind == "end"]
         if len(ends) != 1:
@@ -463,6 +512,13 @@ def metrics(traces: Sequence[Sequence[TraceRecord]] | Sequence[HasTrace]) -> Met
             tally = l1 if incident.layer is RecoveryLayer.L1 else l2
             tally[1] += 1
             tally[0] += int(incident.recovered)
+        found = episode_contacts(records)
+        if found is not None:
+            contacts = (contacts or 0) + len(found)
+            contact_episodes += 1
+        reported += sum(
+            1 for r in cycles if r.failure is not None and r.failure.kind is FailureKind.COLLISION
+        )
         steps.append(float(sum(1 for r in cycles if r.action)))
         start_t = records[0].t
         times.append(end.t - start_t)
@@ -481,4 +537,7 @@ def metrics(traces: Sequence[Sequence[TraceRecord]] | Sequence[HasTrace]) -> Met
         mean_steps=math.fsum(steps) / n if n else math.nan,
         mean_time_s=math.fsum(times) / n if n else math.nan,
         mean_wall_s=math.fsum(walls) / n if n else math.nan,
+        contacts=contacts,
+        contact_episodes=contact_episodes,
+        reported_collisions=reported,
     )

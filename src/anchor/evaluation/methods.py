@@ -15,7 +15,8 @@ seed, category: :func:`anchor.sim.levels.episode`) and the same calibrated
 Success is judged by the simulator's ground truth when the episode ends (the target lies in the
 instructed container and is not held), not by the method's own verdict; the trace's end record
 keeps both (``success`` and ``geometry.claimed_success`` = the method's verdict,
-``geometry.ground_truth`` = the ids, the container the target is in, ``in_container``).
+``geometry.ground_truth`` = the ids, the container the target is in, ``in_container``, and the
+episode's ``contacts`` of the base or arm with the scene).
 """
 
 from __future__ import annotations
@@ -78,12 +79,14 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
     Returns:
         The episode result (an :class:`anchor.agent.EpisodeResult`: ``success``, ``status``,
         ``trace``) and the simulator's ground truth at the end (``in_container``: the target
-        lies in the instructed container and is not held; ids and the held object).
+        lies in the instructed container and is not held; ids and the held object;
+        ``contacts``: every contact of the base or arm with the scene, ``{"t", "part", "with"}``
+        from :func:`anchor.sim.contacts`).
     """
     from anchor.agent import AgentConfig, AnchorAgent
     from anchor.baselines.okrobot import OKRobotBaseline, OKRobotConfig
     from anchor.primitives.guard import AdapterTimeouts
-    from anchor.sim import load_scenario
+    from anchor.sim import contacts, load_scenario
     from anchor.sim.levels import episode
 
     scenario = load_scenario(spec.scenario)
@@ -115,6 +118,7 @@ def run_method(method: Method, spec: TrialSpec, settings: Any) -> tuple[Any, dic
         "container_id": setup.container_id,
         "container_of_target": state.container_of.get(setup.target_id),
         "held": state.held,
+        "contacts": contacts(sim.step_log),
     }
     truth["in_container"] = (
         truth["container_of_target"] == setup.container_id and state.held != setup.target_id

@@ -81,16 +81,23 @@ def _claimed(outcome: TrialOutcome) -> list[TraceRecord]:
 
 
 def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dict[str, Any]:
-    """SR, SSR, RR (L1/L2 x/y), steps and time, each with an interval, over ``outcomes``."""
+    """SR, SSR, RR (L1/L2 x/y), steps, time and contacts, each with an interval, over ``outcomes``.
+
+    ``contacts`` is the ground truth (the end records' ``ground_truth.contacts``) with the
+    method's own ``reported_collisions`` (failures of kind ``collision``) beside it.
+    """
     episodes = [_claimed(o) for o in outcomes]
     m = metrics(episodes)
     successes = sum(ground_truth_success(o.trace) for o in outcomes)
     per_steps = []
     per_time = []
+    per_contacts = []
     for records in episodes:
         one = metrics([records])
         per_steps.append(one.mean_steps)
         per_time.append(one.mean_time_s)
+        if one.contacts is not None:
+            per_contacts.append(float(one.contacts))
     ssr = {
         stage: wilson_interval(rate.succeeded, rate.attempted, confidence).to_dict()
         for stage, rate in m.stages.items()
@@ -110,6 +117,12 @@ def summarise(outcomes: Sequence[TrialOutcome], confidence: float = 0.95) -> dic
         },
         "steps": mean_interval(per_steps, confidence, lower_bound=0.0).to_dict(),
         "time_s": mean_interval(per_time, confidence, lower_bound=0.0).to_dict(),
+        "contacts": {
+            "total": m.contacts,
+            "episodes": m.contact_episodes,
+            "per_episode": mean_interval(per_contacts, confidence, lower_bound=0.0).to_dict(),
+            "reported_collisions": m.reported_collisions,
+        },
         "errors": sum(1 for o in outcomes if o.status == "error"),
         "seeds": [o.spec.seed for o in outcomes],
     }
@@ -243,6 +256,16 @@ def _mean(entry: Mapping[str, Any], scale: float = 1.0, digits: int = 1) -> str:
     return text
 
 
+def _contacts(entry: Mapping[str, Any] | None) -> str:
+    """``mean [ci] (total; reported k)`` of a summary's contacts, "–" without ground truth."""
+    c = (entry or {}).get("contacts")
+    if not c or c.get("total") is None:
+        return "–"
+    return (
+        f"{_mean(c['per_episode'], digits=2)} ({c['total']}; reported {c['reported_collisions']})"
+    )
+
+
 def _frac(entry: Mapping[str, Any]) -> str:
     return f"{entry['k']}/{entry['n']}"
 
@@ -326,6 +349,13 @@ def render_markdown(report: Mapping[str, Any]) -> str:
             f"{_frac(rec['l2'])} ({_paper(ref.get('l2'))}) | {_frac(rec['rr'])} "
             f"({_paper(ref.get('total'))}) | {_pct(rec['rr'])} ({_paper(ref.get('rr'))}) |"
         )
+
+    lines += ["", "## Contacts per episode (ground truth; the method's own collisions)", ""]
+    header = "| Method | " + " | ".join(f"Level {lv}" for lv in levels) + " | Overall |"
+    lines += [header, "|---" * (len(levels) + 2) + "|"]
+    for r in results.values():
+        cells = [_contacts(r["levels"].get(lv)) for lv in levels] + [_contacts(r["overall"])]
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
 
     lines += ["", "## Why failed episodes ended (last failure in the trace: stage: kind)", ""]
     for method, by_level in report["failures"].items():

@@ -11,6 +11,7 @@ from anchor.sim.core import HouseholdSim as HouseholdSim
 from anchor.sim.core import SimClock as SimClock
 from anchor.sim.core import SimState as SimState
 from anchor.sim.core import StepRecord as StepRecord
+from anchor.sim.core import contacts as contacts
 from anchor.sim.disturbances import DisplaceObject as DisplaceObject
 from anchor.sim.disturbances import Disturbance as Disturbance
 from anchor.sim.disturbances import KnockFromGripper as KnockFromGripper
@@ -39,6 +40,7 @@ __all__ = [
     "SimState",
     "StepRecord",
     "Trigger",
+    "contacts",
     "generate_scenario",
     "load_scenario",
 ]

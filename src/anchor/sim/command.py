@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from anchor.errors import AnchorParseError
+from anchor.sim.core import contacts
 from anchor.sim.levels import EpisodeSetup, episode
 from anchor.sim.scenario import Scenario, builtin_scenarios, load_scenario
 from anchor.sim.sensors import match_query
@@ -112,6 +113,14 @@ def _printer(stream: TextIO) -> Any:
     return on_event
 
 
+def _contact_text(found: list[dict[str, Any]]) -> str:
+    """``"0"`` or ``"2 (t=12.3 s base chassis hit table_1; ...)"`` for the summary."""
+    if not found:
+        return "0"
+    where = "; ".join(f"t={c['t']:.1f} s {c['part']} hit {c['with']}" for c in found)
+    return f"{len(found)} ({where})"
+
+
 def _setup(args: argparse.Namespace) -> EpisodeSetup:
     scenario = load_scenario(args.scenario)
     item, container = parse_instruction(args.instruction)
@@ -168,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
         f"  truth      : {setup.target_id} is in {in_container or 'no container'}"
         f" (held: {truth.held or 'nothing'})\n"
         f"  disturbance: {sum(1 for r in sim.step_log if r.event == 'disturbance')} fired\n"
+        f"  contacts   : {_contact_text(contacts(sim.step_log))}\n"
         f"  written    : {out / 'trace.jsonl'}, {out / 'sim_log.jsonl'}, {png}",
         file=stream,
     )

@@ -54,13 +54,39 @@ from anchor.sim.settings import SimSettings
 from anchor.sim.world import SimWorld, Surface
 from anchor.types import CameraSpec
 
-__all__ = ["HouseholdSim", "SimClock", "SimState", "StepRecord"]
+__all__ = ["CONTACT_EVENTS", "HouseholdSim", "SimClock", "SimState", "StepRecord", "contacts"]
 
 BODY_SIZE_M = np.array([0.72, 0.33, 0.34])
 """Chassis collision box (x, y, z) [m]: the Go2 envelope x -0.38 ... +0.34, y +-0.165 (FACTS §2)."""
 BODY_OFFSET_M = np.array([-0.02, 0.0, 0.25])
 """Centre of the chassis collision box in the base frame [m]."""
 _OCCLUDER_OWNER_BASE = 20_000
+CONTACT_EVENTS = ("collision", "arm_collision")
+"""The :attr:`StepRecord.event` names of a contact of the base and of the arm with the scene;
+the detail reads ``"<base|arm> <part> hit <element>[+<element>...]"``, e.g.
+``"base chassis hit table_1"``, ``"arm link3 hit shelf_2"``."""
+
+
+def _part_name(geometry_name: str) -> str:
+    """``"arm_link3_0"`` -> ``"link3"``: the URDF link of a pinocchio collision geometry."""
+    name = geometry_name.removeprefix("arm_")
+    head, _, tail = name.rpartition("_")
+    return head if tail.isdigit() and head else name
+
+
+def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
+    """The ground-truth contacts of an episode: one ``{"t", "part", "with"}`` per contact event.
+
+    ``t`` is the simulated time [s], ``part`` the body part (``"base chassis"``, ``"arm link3"``)
+    and ``with`` the scene element(s) hit (``"table_1"``; several joined by ``+``). A base that
+    stays pressed against furniture is one contact until it moves free again.
+    """
+    out = []
+    for rec in step_log:
+        if rec.event in CONTACT_EVENTS:
+            part, sep, element = rec.detail.partition(" hit ")
+            out.append({"t": rec.t, "part": part if sep else rec.event, "with": element})
+    return out
 
 
 @dataclass(frozen=True)
@@ -374,7 +400,8 @@ class HouseholdSim:
         if self.world.base_in_collision(new, BODY_SIZE_M, BODY_OFFSET_M):
             self._v_exec = np.zeros(3)
             if not self._base_fault:
-                self._log("collision", "base stopped by contact")
+                hit = self.world.base_contacts(new, BODY_SIZE_M, BODY_OFFSET_M)
+                self._log("collision", f"base chassis hit {'+'.join(hit)}")
             self._base_fault = "collision"
             return False
         self._base_fault = ""
@@ -392,10 +419,11 @@ class HouseholdSim:
             self.settings.arm_max_joint_speed_rps * h,
         )
         q_new = self._q + step
-        if self._arm_hits_scene(q_new):
+        contact = self._arm_contact(q_new)
+        if contact is not None:
             self._q_cmd = self._q.copy()
             self._arm_fault = "collision"
-            self._log("arm_collision", "arm stopped by contact with the scene")
+            self._log("arm_collision", f"arm {contact[0]} hit {contact[1]}")
             return False
         self._arm_fault = ""
         self._q = q_new
@@ -418,7 +446,8 @@ class HouseholdSim:
             if g.parentJoint != 0 and g.name != "ground"
         ]
 
-    def _arm_hits_scene(self, q: FloatArray) -> bool:
+    def _arm_contact(self, q: FloatArray) -> tuple[str, str] | None:
+        """(arm part, scene element) of a contact of the arm at ``q``, ``None`` without one."""
         import pinocchio as pin
 
         am = self.arm_model
@@ -428,7 +457,11 @@ class HouseholdSim:
         for k, geom in self._moving_geoms:
             T = T_world_univ @ self._gdata.oMg[k].homogeneous
             shapes.append((geom, T))
-        return self.world.arm_scene_collision(shapes)
+        hit = self.world.arm_scene_contact(shapes)
+        if hit is None:
+            return None
+        k = self._moving_geoms[hit[0]][0]
+        return _part_name(self.arm_model.gmodel.geometryObjects[k].name), hit[1]
 
     def _sync_held(self) -> None:
         if self.held_object is None or self._T_ee_obj is None:

@@ -200,6 +200,7 @@ class SimWorld:
 
         out = []
         kept = [b for b in self._static_boxes if b[0] != "floor"]
+        self._static_names = [b[0] for b in kept]
         self._static_centers = np.array([b[1] for b in kept]).reshape(-1, 3)
         self._static_cs = np.array([(math.cos(b[2]), math.sin(b[2])) for b in kept]).reshape(-1, 2)
         self._static_halves = np.array([0.5 * np.asarray(b[3]) for b in kept]).reshape(-1, 3)
@@ -348,6 +349,29 @@ class SimWorld:
         )
         return bool(self._collision.in_collision_single(self._body_mesh, T))
 
+    def base_contacts(
+        self, pose: Pose2, body_size: FloatArray, body_offset: FloatArray
+    ) -> list[str]:
+        """Names of the walls and furniture the chassis box at ``pose`` touches (sorted).
+
+        The same test as :meth:`base_in_collision` (empty exactly when it is ``False``), naming
+        what is hit; for logging a contact, not for the per-step check.
+        """
+        if not self.base_in_collision(pose, body_size, body_offset):
+            return []
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        off = np.asarray(body_offset, dtype=np.float64)
+        T = np.array(
+            [
+                [c, -s, 0.0, pose.x + c * off[0] - s * off[1]],
+                [s, c, 0.0, pose.y + s * off[0] + c * off[1]],
+                [0.0, 0.0, 1.0, off[2]],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+        _hit, names = self._collision.in_collision_single(self._body_mesh, T, return_names=True)
+        return sorted({str(n).rsplit("#", 1)[0] for n in names})
+
     def arm_scene_collision(
         self, link_shapes: list[tuple[Any, FloatArray]], *, include_containers: bool = False
     ) -> bool:
@@ -357,10 +381,23 @@ class SimWorld:
         block a gripper reaching over the rim); items are not (the fingers may touch the object
         being grasped).
         """
+        return (
+            self.arm_scene_contact(link_shapes, include_containers=include_containers) is not None
+        )
+
+    def arm_scene_contact(
+        self, link_shapes: list[tuple[Any, FloatArray]], *, include_containers: bool = False
+    ) -> tuple[int, str] | None:
+        """The first contact :meth:`arm_scene_collision` finds, ``None`` without contact.
+
+        Returns:
+            (index into ``link_shapes``, name of the wall, furniture or container hit).
+        """
         import coal
 
         req = coal.CollisionRequest()
         boxes = list(self._coal_static)
+        names = list(self._static_names)
         if include_containers:
             for c in self.containers():
                 sx, sy, sz = c.spec.size
@@ -375,8 +412,9 @@ class SimWorld:
                         float(np.linalg.norm([sx, sy, sz]) / 2),
                     )
                 )
+                names.append(c.id)
         if not link_shapes or not boxes:
-            return False
+            return None
         # broad phase, vectorised: a sphere bound of each link against each (yawed) box
         pos = np.array([T[:3, 3] for _, T in link_shapes])
         if include_containers:
@@ -403,8 +441,8 @@ class SimWorld:
             )
             res = coal.CollisionResult()
             if coal.collide(shape, tf_link, geom, tf, req, res) > 0:
-                return True
-        return False
+                return int(i), names[int(j)]
+        return None
 
     # -------------------------------------------------------------------- helpers
 
