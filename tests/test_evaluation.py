@@ -168,7 +168,19 @@ def synthetic_trial(job: TrialJob) -> TrialOutcome:
             success = False
             break
     status = "succeeded" if success else "terminated"
-    recs.append(TraceRecord("end", ep, cycle, t + 1.0, status=status, success=success))
+    hits = [{"t": 1.0, "part": "base chassis", "with": "desk"}] * int(rng.integers(0, 3))
+    truth = {"in_container": success, "contacts": hits}
+    recs.append(
+        TraceRecord(
+            "end",
+            ep,
+            cycle,
+            t + 1.0,
+            status=status,
+            success=success,
+            geometry={"ground_truth": truth},
+        )
+    )
     return TrialOutcome(spec, success, status, tuple(r.to_dict() for r in recs), 0.0)
 
 
@@ -202,6 +214,11 @@ def test_report_numbers_recomputed_from_stored_traces(tmp_path: Path) -> None:
             assert cell["recovery"]["l2"]["n"] == m.l2_total
             assert cell["steps"]["mean"] == pytest.approx(m.mean_steps)
             assert cell["time_s"]["mean"] == pytest.approx(m.mean_time_s)
+            assert cell["contacts"]["total"] == m.contacts
+            assert m.contacts == sum(
+                len(o.trace[-1]["geometry"]["ground_truth"]["contacts"]) for o in mine
+            )
+            assert cell["contacts"]["per_episode"]["mean"] == pytest.approx(m.contacts / 6)
     # No-recovery methods never recover; recovering ones do on this data.
     assert report["results"]["okrobot"]["overall"]["recovery"]["rr"]["k"] == 0
     assert report["results"]["anchor"]["overall"]["recovery"]["rr"]["k"] > 0
@@ -229,6 +246,9 @@ def test_markdown_has_the_papers_tables() -> None:
         assert title in md
     assert "(80.0%)" in md and "(71.4%)" in md and "(13/17)" in md
     assert "| OK-Robot* |" in md and "| w/o Hier. Recovery |" in md
+    assert "## Contacts per episode" in md
+    total = report["results"]["anchor"]["overall"]["contacts"]["total"]
+    assert f"({total}; reported 0)" in md
 
 
 def test_error_outcome_counts_as_failure() -> None:
@@ -329,6 +349,7 @@ def test_real_trial_is_deterministic_and_judged_by_ground_truth() -> None:
     end = first.trace[-1]
     assert end["kind"] == "end" and "ground_truth" in end["geometry"]
     assert end["success"] == end["geometry"]["ground_truth"]["in_container"] == first.success
+    assert isinstance(end["geometry"]["ground_truth"]["contacts"], list)
 
     def strip(trace):
         return [{k: v for k, v in r.items() if k not in ("wall", "timings")} for r in trace]

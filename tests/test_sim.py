@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -96,6 +97,24 @@ def test_base_navigates_and_stops_at_walls(office):
     res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
     assert res.status is MotionStatus.COLLISION
     assert sim.true_base_pose.x > 0.3
+    # the contact is logged once, naming the body part and what it hit
+    from anchor.sim import contacts
+
+    found = contacts(sim.step_log)
+    assert [(c["part"], c["with"]) for c in found] == [("base chassis", "bookshelf")]
+    assert 0.0 < found[0]["t"] <= sim.time_s
+
+
+def test_arm_contact_names_the_link_and_the_furniture(office):
+    from anchor.sim import contacts
+
+    # facing the desk (front edge y = 3.75) with the chassis nose 3 cm short of it
+    sim = HouseholdSim(office, seed=0, start=Pose2(2.0, 3.38, math.pi / 2))
+    arm = sim.robot().arm
+    res = arm.move_to(Pose3.from_rpy(0.0, 0.0, 0.0, (0.45, 0.0, 0.1)))  # into the desk top
+    assert res.status is MotionStatus.COLLISION
+    assert [(c["part"], c["with"]) for c in contacts(sim.step_log)] == [("arm link6", "desk")]
+    assert [r.detail for r in sim.step_log if r.event == "arm_collision"] == ["arm link6 hit desk"]
 
 
 def test_grasp_pose_outside_workspace_fails_ik(office):
@@ -434,6 +453,7 @@ def test_demo_command_end_to_end(tmp_path, capsys):
     assert code in (0, 1)
     out = capsys.readouterr().out
     assert "summary" in out and "truth" in out
+    assert re.search(r"contacts   : \d+", out)
     assert (tmp_path / "trace.jsonl").stat().st_size > 0
     assert (tmp_path / "episode.png").stat().st_size > 10_000
     assert (tmp_path / "sim_log.jsonl").exists()

@@ -139,3 +139,33 @@ def test_bad_traces(tmp_path):
 
 def test_stage_of():
     assert stage_of(FIND) == "find" and stage_of(PLACE) == "place" and stage_of("") == ""
+
+
+def test_metrics_count_ground_truth_contacts_beside_reported_collisions():
+    hit = Failure(FailureKind.COLLISION, ALIGN)
+    decision = RecoveryDecision(RecoveryLayer.L1, 1, "retry", ALIGN, hit.kind)
+
+    def end_with(ep, n, found):
+        truth = {"in_container": True, "contacts": found}
+        return TraceRecord("end", ep, n, float(n), success=True, geometry={"ground_truth": truth})
+
+    one = {"t": 3.5, "part": "base chassis", "with": "desk"}
+    arm = {"t": 9.0, "part": "arm link3", "with": "bookshelf"}
+    a = [
+        cyc("a", 0, ALIGN, False, hit, decision),
+        cyc("a", 1, ALIGN, True),
+        end_with("a", 2, [one]),
+    ]
+    b = [cyc("b", 0, FIND, True), end_with("b", 1, [one, arm])]
+    c = [cyc("c", 0, FIND, True), end_with("c", 1, [])]
+    m = metrics([a, b, c])
+    assert (m.contacts, m.contact_episodes, m.reported_collisions) == (3, 3, 1)
+    assert m.contacts_per_episode == pytest.approx(1.0)
+    assert m.to_dict()["contacts_per_episode"] == pytest.approx(1.0)
+    # a trace without ground truth (a real robot's) has no contact count, only the reported ones
+    plain = metrics([[cyc("d", 0, ALIGN, False, hit, decision), end("d", 1, True)]])
+    assert plain.contacts is None and plain.contacts_per_episode is None
+    assert plain.reported_collisions == 1
+    bad = [end_with("e", 0, "desk")]
+    with pytest.raises(AnchorValueError, match="contacts"):
+        metrics([bad])
