@@ -55,7 +55,7 @@ SIM_PARTS: dict[str, tuple[str, str]] = {
     "  detection + segmentation": ("sim/sensors.py", "simulate_detections"),
     "sim stepping total (base, arm, held object)": ("sim/core.py", "advance"),
     "  base vs scene collision (fcl)": ("sim/world.py", "base_in_collision"),
-    "  arm vs scene collision (coal)": ("sim/core.py", "_arm_hits_scene"),
+    "  arm vs scene collision (coal)": ("sim/core.py", "_arm_contact"),
     "arm adapter IK (ArxArmController.move_to)": ("go2_arx/adapters.py", "move_to"),
     "grasp proposer": ("sim/grasping.py", "propose"),
 }

@@ -71,7 +71,9 @@ def test_covering_discs_cover_the_rectangle(rear, front, right, left, seed):
 def test_reference_robot_has_the_published_body_rectangle():
     model = robot_model()
     assert model.footprint_box == BODY
-    assert model.footprint_box.circumradius_m <= model.footprint_radius_m + 0.02
+    # the disc bounds the rectangle: what the body sweeps turning in place
+    assert model.footprint_box.circumradius_m <= model.footprint_radius_m
+    assert model.footprint_radius_m - model.footprint_box.circumradius_m < 0.005
 
 
 # ---------------------------------------------------------------- the refiner's hard checks

@@ -83,7 +83,7 @@ def test_robot_model_contract() -> None:
     assert rm.T_base_armbase.isclose(Pose3.from_translation((0.0, 0.0, expected)))
     # Shoulder about 0.45 m above the ground (FACTS section 2).
     assert expected + 0.1005 == pytest.approx(0.45, abs=0.01)
-    assert rm.footprint_radius_m == pytest.approx(0.40)
+    assert rm.footprint_radius_m == pytest.approx(0.415)
     assert rm.gripper_max_width_m == pytest.approx(0.088)
     assert math.degrees(rm.camera.hfov_rad) == pytest.approx(79.8, abs=0.2)
     assert rm.urdf_path.is_file()

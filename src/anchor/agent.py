@@ -589,6 +589,24 @@ class _ArmIK:
         return bool(self.solution(T).success)
 
 
+def _polyline_clear(chain: Any, points: Any, radius_m: float) -> bool:
+    """Whether the polyline through ``chain`` ``(J, 3)`` keeps ``radius_m`` [m] from ``points``.
+
+    The polyline is sampled every 2 cm; ``points`` is ``(N, 3)``.
+    """
+    samples = [chain[:1]]
+    for a, b in itertools.pairwise(chain):
+        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / 0.02))
+        samples.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    links = np.concatenate(samples)
+    grow = radius_m + 1e-6
+    near = points[points_in_box(points, links.min(axis=0) - grow, links.max(axis=0) + grow)]
+    if near.shape[0] == 0:
+        return True
+    d2 = ((links[:, None, :] - near[None, :, :]) ** 2).sum(axis=2)
+    return bool(math.sqrt(float(d2.min())) > radius_m)
+
+
 class AnchorAgent:
     """The closed loop of paper Algorithm 1 with hierarchical recovery.
 
@@ -771,6 +789,59 @@ class AnchorAgent:
 
         return clear
 
+    def arm_path_clearance(self) -> Callable[[Sequence[Pose3 | None], Any], bool] | None:
+        """``f(poses, obstacles_armbase (N, 3)) -> bool`` along the arm's joint-space path.
+
+        The arm moving through the TCP poses in order (arm-base frame; ``None`` is the stowed
+        configuration ``home_q``) as a joint-space controller does: each pose's IK solution is
+        the one nearest the previous configuration (as the reference adapter solves it), and the
+        joints move linearly between them. Every configuration along the way, sampled so no joint
+        moves more than 0.05 rad between samples, keeps the links (the polyline through the
+        chain's joints) 4 cm from every obstacle point, the test of :meth:`arm_clearance` at the
+        goal. ``None`` without an arm model.
+        """
+        arm = self._arm()
+        if arm is None:
+            return None
+        frames = list(arm.joint_names)
+        step_rad = 0.05
+
+        def configurations(poses: Sequence[Pose3 | None]) -> list[Any] | None:
+            qs = []
+            q = np.asarray(arm.home_q, dtype=np.float64)
+            for T in poses:
+                if T is None:
+                    q = np.asarray(arm.home_q, dtype=np.float64)
+                else:
+                    ik = arm.ik(T, q0=q, rng=0, restarts=1)
+                    if not ik.success:
+                        ik = arm.ik(T, q0=q, rng=0, restarts=8)
+                    if not ik.success:
+                        return None
+                    q = np.asarray(ik.q, dtype=np.float64)
+                qs.append(q)
+            return qs
+
+        def clear(poses: Sequence[Pose3 | None], obstacles: Any) -> bool:
+            pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+            qs = configurations(poses)
+            if qs is None:
+                return False
+            if pts.shape[0] == 0:
+                return True
+            samples = [qs[0][None]]
+            for a, b in itertools.pairwise(qs):
+                n = max(1, math.ceil(float(np.max(np.abs(b - a))) / step_rad))
+                samples.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+            for q in np.concatenate(samples):
+                placed = arm.frame_placements(q, frames)
+                chain = np.array([placed[f].translation for f in frames])
+                if not _polyline_clear(chain, pts, 0.04):
+                    return False
+            return True
+
+        return clear
+
     def _spec(self, instruction: str | TaskSpec) -> TaskSpec:
         if isinstance(instruction, TaskSpec):
             return instruction
@@ -859,6 +930,7 @@ class AnchorAgent:
             scene_graph=None if self.scene_graph_factory is None else self.scene_graph_factory(),
             config=self.config.primitives,
         )
+        world.arm_path_clear = self.arm_path_clearance()
         glue = _Episode(self, world, self.build_primitives(), self.policy, episode)
         records: list[TraceRecord] = []
 

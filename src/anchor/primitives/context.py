@@ -424,6 +424,10 @@ class WorldModel:
         self.slot: tuple[Pose2, FootprintBox] | None = None
         """A pose ``align`` walked straight into because its bounding disc is not free, and the
         footprint box checked there; the next drive from there walks straight out first."""
+        self.arm_path_clear: Callable[[Sequence[Pose3 | None], FloatArray], bool] | None = None
+        """``f(poses, obstacles_armbase (N, 3)) -> bool``: whether the arm moving through the TCP
+        poses in order (arm-base frame; ``None`` = the stowed configuration) keeps clear of the
+        obstacle points all along (``None``: not checked; the agent sets it from its arm model)."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self.empty_grasps: dict[str, list[tuple[FloatArray, FloatArray]]] = {}
@@ -620,7 +624,13 @@ class WorldModel:
                     obstacle_z_range_m=cfg.obstacle_z_band_m,
                     clear_along_rays=False,
                 )
-        self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
+        box = self.model.footprint_box
+        if box is None:
+            self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m)
+        else:
+            # the body is free; the rest of its bounding disc only where nothing was seen
+            self.grid.mark_free_disc(pose.xy, self.model.footprint_radius_m, keep_obstacles=True)
+            self.grid.mark_free_box(pose, box)
 
     def _update_voxels(self, obs: Observation) -> None:
         """Accumulate the depth cloud into the voxel map (tracked objects are left out)."""

@@ -116,6 +116,63 @@ def straight_leg(world: WorldModel, pose: Pose2, box: FootprintBox) -> Pose2 | N
     return None
 
 
+SLOT_MARGIN_M = 0.03
+"""Margin [m] added on every side of the body's rectangle when walking out of a slot (base
+tracking error; the base-pose refiner's ``footprint_box_margin_m``)."""
+
+
+def in_slot(world: WorldModel, pose: Pose2) -> bool:
+    """Whether the body cannot turn at ``pose``: an occupied cell lies within its bounding disc.
+
+    The disc (``footprint_radius_m``) bounds what the rectangle sweeps turning in place; the
+    rectangle itself fits beside furniture the disc overlaps (a pose a footprint box allowed,
+    or one the base drove into). Needs a grid and a footprint box (else ``False``).
+    """
+    grid = world.grid
+    if grid is None or world.model.footprint_box is None:
+        return False
+    return occupied_within(grid, pose.xy, world.model.footprint_radius_m)
+
+
+def leave_slot(
+    world: WorldModel,
+    deadline: Deadline,
+    action: str,
+    *,
+    timeout_s: float,
+    info: dict[str, object],
+) -> PrimitiveResult | None:
+    """Before a motion that turns: walk straight out of a slot (:func:`in_slot`) along the heading.
+
+    The walk (:func:`straight_leg`, with the rectangle grown by ``SLOT_MARGIN_M``, or the box
+    the slot was entered with) ends where the bounding disc is known free; the pose reached is
+    recorded as ``info["exit_pose"]``. Nothing moves when the base is not in a slot or no such
+    walk exists (the caller decides whether to turn there).
+
+    Returns:
+        ``None`` unless the walk itself failed (its failed result, carrying ``info``).
+    """
+    start = world.robot.pose()
+    slot, world.slot = world.slot, None
+    box = world.model.footprint_box
+    if box is None or world.grid is None:
+        return None
+    entered = slot is not None and start.distance_to(slot[0]) < 0.15
+    if not (entered or in_slot(world, start)):
+        return None
+    out = straight_leg(world, start, slot[1] if entered and slot else box.grown(SLOT_MARGIN_M))
+    if out is None:
+        return None
+    info["exit_pose"] = out.as_array().tolist()
+    deadline.check()
+    result = world.robot.navigate_to(out, timeout_s=timeout_s)
+    if not result.ok:
+        return PrimitiveResult.failed(
+            motion_failure(result, action, arm=False, t=world.t_last), **info
+        )
+    return None
+
+
 def drive_along_grid_path(
     world: WorldModel,
     start: Pose2,
@@ -154,26 +211,10 @@ def drive_along_grid_path(
     far = plan_beyond_m is None or start.distance_to(goal) > plan_beyond_m
     radius = world.model.footprint_radius_m
     here = start
-    # standing where the chassis cannot turn (a slot a footprint box allowed): walk out along
-    # the heading first
-    out = None
-    slot, world.slot = world.slot, None
-    if (
-        grid is not None
-        and far
-        and slot is not None
-        and start.distance_to(slot[0]) < 0.15
-        and not bool(grid.footprint_free(start.xy[None], radius)[0])
-    ):
-        out = straight_leg(world, start, slot[1])
-    if out is not None:
-        info["exit_pose"] = out.as_array().tolist()
-        deadline.check()
-        result = world.robot.navigate_to(out, timeout_s=timeout_s)
-        if not result.ok:
-            return PrimitiveResult.failed(
-                motion_failure(result, action, arm=False, t=world.t_last), **info
-            )
+    if far:
+        failed = leave_slot(world, deadline, action, timeout_s=timeout_s, info=info)
+        if failed is not None:
+            return failed
         here = world.robot.pose()
     for segment in range(cfg.max_path_segments):
         via: tuple[Pose2, ...] = ()
@@ -403,7 +444,16 @@ class ObjFind(Primitive):
         if anchor is not None:
             return anchor
         n = self.headings(world.model.camera.hfov_rad)
+        exit_info: dict[str, object] = {}
+        failed = leave_slot(
+            world, deadline, action, timeout_s=self.config.nav_timeout_s, info=exit_info
+        )
+        if failed is not None:
+            assert failed.failure is not None
+            return failed.failure
         start = world.robot.pose()
+        if in_slot(world, start):
+            return None  # the body cannot turn here: no look-around
         for k in range(1, n):
             deadline.check()
             goal = Pose2(start.x, start.y, start.theta + 2.0 * math.pi * k / n)
@@ -583,9 +633,18 @@ class ObjFind(Primitive):
         return out
 
     def _go(
-        self, world: WorldModel, goal_xy: FloatArray, action: str, face: FloatArray | None = None
+        self,
+        world: WorldModel,
+        goal_xy: FloatArray,
+        deadline: Deadline,
+        action: str,
+        face: FloatArray | None = None,
     ) -> tuple[Failure | None, list[list[float]]]:
         grid = world.grid
+        failed = leave_slot(world, deadline, action, timeout_s=self.config.nav_timeout_s, info={})
+        if failed is not None:
+            assert failed.failure is not None
+            return failed.failure, []
         pose = world.robot.pose()
         via: tuple[Pose2, ...] = ()
         path_xy = [[pose.x, pose.y], [float(goal_xy[0]), float(goal_xy[1])]]
@@ -692,7 +751,7 @@ class ObjFind(Primitive):
                     paths=paths,
                 )
             visited.append(np.asarray(goal, dtype=np.float64))
-            failure, path_xy = self._go(world, goal, action, face)
+            failure, path_xy = self._go(world, goal, deadline, action, face)
             paths.append(path_xy)
             if failure is not None:
                 self._back_off(world)

@@ -57,7 +57,7 @@ from anchor.primitives.context import (
 )
 from anchor.primitives.look import point_camera_at
 from anchor.recovery.failures import Failure, FailureKind
-from anchor.types import GraspCandidates, GripperReading
+from anchor.types import GraspCandidates, GripperReading, MotionResult, MotionStatus
 from anchor.world.anchors import ObjectAnchor
 
 __all__ = [
@@ -529,8 +529,30 @@ def choose_executable(
             ):
                 blocked += 1
                 continue
+            # the motions there, from the stowed arm: clear all along, not only at the goal
+            path_clear = world.arm_path_clear
+            if path_clear is not None and not path_clear([None, T_pre, T_grasp], obstacles_armbase):
+                blocked += 1
+                continue
             return GraspChoice(int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z)
     return GraspChoice(None, None, None, blocked, hand_blocked, too_wide, support_z)
+
+
+def _path_clear(world: WorldModel, name: str, poses: list[Pose3 | None]) -> bool:
+    """``world.arm_path_clear`` against the cloud around the arm, ``name``'s points left out.
+
+    ``True`` when the world model has no such check.
+    """
+    check = world.arm_path_clear
+    if check is None:
+        return True
+    T_world_armbase = world.arm_base()
+    cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
+    target = world.anchor_of(name)
+    if target is not None and cloud.shape[0]:
+        lo, hi = target.aabb.lo - 0.01, target.aabb.hi + 0.01
+        cloud = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+    return bool(check(poses, T_world_armbase.inverse().apply(cloud) if cloud.shape[0] else cloud))
 
 
 def execute_grasp(
@@ -555,7 +577,7 @@ def execute_grasp(
     robot.open_gripper()
     T_above = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, config.lift_m]))
     approach = [T_pre, T_grasp]
-    if ik_check(T_above):
+    if ik_check(T_above) and _path_clear(world, name, [None, T_above, T_pre, T_grasp]):
         approach.insert(0, T_above)
     arm_failure = move_arm_through(
         world,
@@ -588,7 +610,10 @@ def execute_grasp(
     world.perceive()
     world.attach(name)
     lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, config.lift_m]))
-    result = robot.move_to(lift, timeout_s=config.arm_timeout_s)
+    if _path_clear(world, name, [T_grasp, lift, None]):
+        result = robot.move_to(lift, timeout_s=config.arm_timeout_s)
+    else:  # stow straight back along the approach's configurations
+        result = MotionResult(MotionStatus.ABORTED, "lift path not clear of the cloud")
     if not result.ok:
         # the straight lift is only a clearance move: stowing lifts the item too, and the load
         # check below decides whether it is still held (failing here would leave an item in the

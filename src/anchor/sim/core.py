@@ -74,18 +74,34 @@ def _part_name(geometry_name: str) -> str:
     return head if tail.isdigit() and head else name
 
 
-def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
-    """The ground-truth contacts of an episode: one ``{"t", "part", "with"}`` per contact event.
+CONTACT_GAP_S = 0.5
+"""Contact events of one part with one element at most this far apart [s] are one contact."""
 
-    ``t`` is the simulated time [s], ``part`` the body part (``"base chassis"``, ``"arm link3"``)
-    and ``with`` the scene element(s) hit (``"table_1"``; several joined by ``+``). A base that
-    stays pressed against furniture is one contact until it moves free again.
+
+def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
+    """The ground-truth contacts of an episode: ``{"t", "part", "with", "until", "events"}``.
+
+    ``t`` is the simulated time [s] of the first blocked step, ``part`` the body part
+    (``"base chassis"``, ``"arm link3"``), ``with`` the scene element(s) hit (``"table_1"``;
+    several joined by ``+``). A body sliding or pressing along furniture is blocked again and
+    again: events of the same part and element no more than :data:`CONTACT_GAP_S` apart are one
+    contact lasting from ``t`` to ``until``, made of ``events`` blocked steps.
     """
-    out = []
+    out: list[dict[str, Any]] = []
+    last: dict[tuple[str, str], dict[str, Any]] = {}
     for rec in step_log:
-        if rec.event in CONTACT_EVENTS:
-            part, sep, element = rec.detail.partition(" hit ")
-            out.append({"t": rec.t, "part": part if sep else rec.event, "with": element})
+        if rec.event not in CONTACT_EVENTS:
+            continue
+        part, sep, element = rec.detail.partition(" hit ")
+        key = (part if sep else rec.event, element)
+        prev = last.get(key)
+        if prev is not None and rec.t - prev["until"] <= CONTACT_GAP_S + 1e-9:
+            prev["until"] = rec.t
+            prev["events"] += 1
+            continue
+        entry = {"t": rec.t, "part": key[0], "with": element, "until": rec.t, "events": 1}
+        last[key] = entry
+        out.append(entry)
     return out
 
 

@@ -25,7 +25,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from anchor.errors import AnchorError, AnchorValueError
-from anchor.geometry import Box2, FloatArray, Pose3, as_points, column_max, column_min
+from anchor.geometry import Box2, FloatArray, Pose2, Pose3, as_points, column_max, column_min
+from anchor.types import FootprintBox
 
 __all__ = [
     "Frontier",
@@ -218,6 +219,9 @@ class OccupancyGrid:
         self.free_threshold = float(free_threshold)
         self.grow_margin_m = _non_negative("grow_margin_m", grow_margin_m)
         self._logodds: FloatArray = np.zeros((rows, cols))
+        self._top_z: FloatArray = np.full((rows, cols), -np.inf)
+        """Highest obstacle point seen in each cell [m] (``-inf``: none since it was last marked
+        free); see ``mark_free_disc(keep_obstacles=True)``."""
         self._cache: dict[tuple[str, float], Any] = {}
 
     # ------------------------------------------------------------------ geometry of the grid
@@ -282,11 +286,9 @@ class OccupancyGrid:
             int
         )
         # add_* are (x, y) = (col, row) counts
-        self._logodds = np.pad(
-            self._logodds,
-            ((int(add_lo[1]), int(add_hi[1])), (int(add_lo[0]), int(add_hi[0]))),
-            constant_values=0.0,
-        )
+        pad = ((int(add_lo[1]), int(add_hi[1])), (int(add_lo[0]), int(add_hi[0])))
+        self._logodds = np.pad(self._logodds, pad, constant_values=0.0)
+        self._top_z = np.pad(self._top_z, pad, constant_values=-np.inf)
         self.origin_xy = self.origin_xy - res * add_lo.astype(np.float64)
 
     # ------------------------------------------------------------------ updates
@@ -357,13 +359,17 @@ class OccupancyGrid:
         end_flat = ends[:, 0] * cols + ends[:, 1]
         # free: the crossed cells, plus end points that are not obstacles (floor, range-cut)
         free_idx = [end_flat[~is_obstacle & end_in]]
+        top = self._top_z.reshape(-1)
+        hit_mask = is_obstacle & end_in
+        if hits.shape[1] == 3 and np.any(hit_mask):
+            np.maximum.at(top, end_flat[hit_mask], hits[hit_mask, 2])
         if clear_along_rays:
             free_idx.append(self._traverse_flat(o_xy, end_xy, all_inside=bool(end_in.all())))
         free = np.zeros(rows * cols, dtype=bool)
         for idx in free_idx:
             free[idx] = True
         hit = np.zeros(rows * cols, dtype=bool)
-        hit[end_flat[is_obstacle & end_in]] = True
+        hit[end_flat[hit_mask]] = True
         # the marked cells' indices once, in increasing order (what the boolean masks select),
         # instead of four passes of mask indexing over the whole grid; hit cells are not free
         hit_cells = np.flatnonzero(hit)
@@ -463,11 +469,15 @@ class OccupancyGrid:
             return np.zeros(0, dtype=np.int64)
         return np.concatenate(parts)
 
-    def mark_free_disc(self, center_xy: ArrayLike, radius_m: float) -> None:
+    def mark_free_disc(
+        self, center_xy: ArrayLike, radius_m: float, *, keep_obstacles: bool = False
+    ) -> None:
         """Set the cells within ``radius_m`` of ``center_xy`` to confidently free.
 
         Typical use: the robot's own footprint, which the sensors cannot see but which is
-        necessarily free.
+        necessarily free. With ``keep_obstacles`` cells where an obstacle point was seen are left
+        as they are (the disc bounding a chassis standing beside a table covers the table's
+        edge; :meth:`mark_free_box` clears the body itself).
         """
         c = _as_xy(center_xy, "center_xy")
         if c.shape[0] != 1:
@@ -477,7 +487,45 @@ class OccupancyGrid:
             self._ensure_covers(np.vstack([c - radius_m, c + radius_m]))
         cells = self.world_to_cell(c)[0] + _disc_offsets(radius_m / self.resolution_m)
         cells = cells[self._inside(cells)]
+        if keep_obstacles:
+            cells = cells[np.isneginf(self._top_z[cells[:, 0], cells[:, 1]])]
         self._logodds[cells[:, 0], cells[:, 1]] = self.l_min
+        self._top_z[cells[:, 0], cells[:, 1]] = -np.inf
+        self._cache.clear()
+
+    def mark_free_box(self, pose: Pose2, box: FootprintBox) -> None:
+        """Set the cells lying wholly inside ``box`` placed at ``pose`` to confidently free.
+
+        The robot's own footprint as a rectangle: the disc bounding a long, narrow chassis
+        (:meth:`mark_free_disc`) would also clear the edge of a table the chassis stands beside.
+        A cell counts when its square lies inside the rectangle (its centre inside the rectangle
+        shrunk by half a cell diagonal), so a cell that may hold an obstacle next to the body is
+        left as it was.
+        """
+        if not isinstance(pose, Pose2) or not isinstance(box, FootprintBox):
+            raise AnchorValueError(
+                f"mark_free_box expects a Pose2 and a FootprintBox, got {pose!r} and {box!r}"
+            )
+        reach = box.circumradius_m
+        c = np.array([[pose.x, pose.y]])
+        if self.grow:
+            self._ensure_covers(np.vstack([c - reach, c + reach]))
+        cells = self.world_to_cell(c)[0] + _disc_offsets(reach / self.resolution_m)
+        cells = cells[self._inside(cells)]
+        d = self.cell_to_world(cells) - c
+        cs, sn = math.cos(pose.theta), math.sin(pose.theta)
+        u = cs * d[:, 0] + sn * d[:, 1]
+        v = -sn * d[:, 0] + cs * d[:, 1]
+        half = self.resolution_m * math.sqrt(0.5)
+        inside = (
+            (u >= box.x_min + half)
+            & (u <= box.x_max - half)
+            & (v >= box.y_min + half)
+            & (v <= box.y_max - half)
+        )
+        cells = cells[inside]
+        self._logodds[cells[:, 0], cells[:, 1]] = self.l_min
+        self._top_z[cells[:, 0], cells[:, 1]] = -np.inf
         self._cache.clear()
 
     # ------------------------------------------------------------------ masks and queries

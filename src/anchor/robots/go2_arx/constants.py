@@ -160,9 +160,10 @@ class Go2Constants:
     """Thigh angle of the standing pose [rad] (G2 ``home`` keyframe)."""
     stand_calf_rad: float = -1.8
     """Calf angle of the standing pose [rad] (G2 ``home`` keyframe)."""
-    footprint_radius_m: float = 0.40
-    """Circle about the base origin bounding the body and legs [m] (derived: x -0.38 ... +0.34,
-    y +-0.165; FACTS section 2)."""
+    footprint_radius_m: float = 0.415
+    """Circle about the base origin bounding the body and legs [m]: the farthest corner of
+    ``footprint_box_m``, hypot(0.38, 0.165) = 0.4143 m, rounded up (FACTS section 2); what the
+    body sweeps turning in place."""
     footprint_box_m: tuple[float, float, float, float] = (-0.38, 0.34, -0.165, 0.165)
     """The body and legs' floor-plane rectangle (x_min, x_max, y_min, y_max) in the base frame
     [m] (FACTS section 2; the simulator's chassis collision box)."""
