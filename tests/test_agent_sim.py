@@ -65,3 +65,28 @@ def test_level1_episode_succeeds_end_to_end():
     assert {"obj_find", "align", "grasp", "place"} <= done
     truth = world.state()
     assert truth.container_of[setup.target_id] == setup.container_id and truth.held is None
+
+
+def test_level3_episode_succeeds_without_contact():
+    """A seeded Level-3 episode (the target occluded, then displaced while the robot reaches
+    for it) succeeds in the simulator's ground truth and the body and arm never touch the
+    scene (a few seconds)."""
+    from anchor.sim.command import scene_graph_factory
+
+    setup = levels.episode(sim.load_scenario("lab"), 3, 0)
+    world = setup.make_sim()
+    agent = AnchorAgent(
+        world.robot(),
+        config=AgentConfig(seed=setup.seed),
+        scene_graph_factory=scene_graph_factory(setup.scenario),
+    )
+    result = agent.run(setup.instruction)
+    fired = [r.detail for r in world.step_log if r.event == "disturbance"]
+    assert any(d.startswith("displaced") for d in fired), fired
+    truth = world.state()
+    assert truth.container_of.get(setup.target_id) == setup.container_id
+    assert truth.held is None and result.success
+    assert sim.contacts(world.step_log) == []
+    assert not any(
+        r.failure is not None and r.failure.kind.value == "collision" for r in result.trace
+    )

@@ -145,8 +145,9 @@ def leave_slot(
     """Before a motion that turns: walk straight out of a slot (:func:`in_slot`) along the heading.
 
     The walk (:func:`straight_leg`, with the rectangle grown by ``SLOT_MARGIN_M``, or the box
-    the slot was entered with) ends where the bounding disc is known free; the pose reached is
-    recorded as ``info["exit_pose"]``. Nothing moves when the base is not in a slot or no such
+    the slot was entered with) ends where the bounding disc is known free, in legs of at most
+    ``final_reverse_max_m`` at constant heading; the pose reached is recorded as
+    ``info["exit_pose"]``. Nothing moves when the base is not in a slot or no such
     walk exists (the caller decides whether to turn there).
 
     Returns:
@@ -164,12 +165,20 @@ def leave_slot(
     if out is None:
         return None
     info["exit_pose"] = out.as_array().tolist()
-    deadline.check()
-    result = world.robot.navigate_to(out, timeout_s=timeout_s)
-    if not result.ok:
-        return PrimitiveResult.failed(
-            motion_failure(result, action, arm=False, t=world.t_last), **info
+    # in legs no longer than final_reverse_max_m: a path follower faces its direction of
+    # travel on longer legs, which walking backwards out of a slot would turn it to do
+    d = out.xy - start.xy
+    legs = max(1, math.ceil(float(np.linalg.norm(d)) / world.config.final_reverse_max_m - 1e-9))
+    for k in range(1, legs + 1):
+        xy = start.xy + d * (k / legs)
+        deadline.check()
+        result = world.robot.navigate_to(
+            Pose2(float(xy[0]), float(xy[1]), out.theta), timeout_s=timeout_s
         )
+        if not result.ok:
+            return PrimitiveResult.failed(
+                motion_failure(result, action, arm=False, t=world.t_last), **info
+            )
     return None
 
 
