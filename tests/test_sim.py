@@ -19,6 +19,7 @@ from anchor.sim import (
     generate_scenario,
     load_scenario,
 )
+from anchor.sim.core import BODY_OFFSET_M, BODY_SIZE_M
 from anchor.sim.scenario import scenario_from_mapping, scenario_to_mapping
 from anchor.types import MotionStatus
 
@@ -93,13 +94,19 @@ def test_base_navigates_and_stops_at_walls(office):
     res = robot.base.navigate_to(Pose2(3.0, 2.0, 0.5))
     assert res.status is MotionStatus.SUCCEEDED
     assert sim.true_base_pose.distance_to(Pose2(3.0, 2.0)) < 0.05
-    # straight through the west wall: contact stops the base
-    res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
-    assert res.status is MotionStatus.COLLISION
-    assert sim.true_base_pose.x > 0.3
-    # the contact is logged once, naming the body part and what it hit
     from anchor.sim import contacts
 
+    # straight at the bookshelf and the west wall: the lidar stop halts the base short of them
+    res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
+    assert res.status is MotionStatus.ABORTED and "obstacle ahead" in res.message
+    assert contacts(sim.step_log) == []
+    here = sim.true_base_pose
+    assert not sim.world.base_in_collision(here, BODY_SIZE_M, BODY_OFFSET_M)
+    # without it, contact stops the base; the contact is logged once, naming part and element
+    robot.base.lidar = None
+    res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
+    assert res.status is MotionStatus.COLLISION
+    assert sim.true_base_pose.x > 0.3 and sim.true_base_pose.x < here.x
     found = contacts(sim.step_log)
     assert [(c["part"], c["with"]) for c in found] == [("base chassis", "bookshelf")]
     assert 0.0 < found[0]["t"] <= sim.time_s

@@ -310,3 +310,30 @@ def test_disc_dilation_matches_scipy_cell_for_cell(rows, cols, density, radius, 
         ~_disc_dilate(~mask, radius, outside=True),
         ndimage.binary_erosion(mask, structure=disc, border_value=0),
     )
+
+
+def test_own_footprint_clears_the_body_rectangle_not_a_table_edge_beside_it():
+    """A long, narrow body 0.3 m beside a table edge: its bounding disc covers the edge, the
+    rectangle does not; the edge seen by a scan stays occupied after the footprint update."""
+    from anchor.geometry import Pose2
+    from anchor.types import FootprintBox
+
+    box = FootprintBox(-0.38, 0.34, -0.165, 0.165)
+    grid = OccupancyGrid(0.05, (-2.0, -2.0), (80, 80))
+    # a table edge along y = 0.3 seen from the robot at the origin (hits at 0.35 m height)
+    edge = np.array([[x, 0.3 + 0.01, 0.35] for x in np.arange(-0.5, 0.55, 0.05)])
+    for _ in range(3):
+        grid.update((0.0, 0.0, 0.4), edge)
+    cells_edge = grid.world_to_cell(edge[:, :2])
+    assert grid.occupied_mask()[cells_edge[:, 0], cells_edge[:, 1]].all()
+    pose = Pose2(0.0, 0.0, 0.0)
+    grid.mark_free_disc(pose.xy, 0.415, keep_obstacles=True)
+    grid.mark_free_box(pose, box)
+    assert grid.occupied_mask()[cells_edge[:, 0], cells_edge[:, 1]].all()
+    body = grid.world_to_cell(np.array([[0.3, 0.1], [-0.3, -0.1], [0.0, 0.0]]))
+    assert grid.free_mask()[body[:, 0], body[:, 1]].all()
+    # the plain disc erases the edge in front of the body: why the footprint is not cleared so
+    grid.mark_free_disc(pose.xy, 0.415)
+    assert not grid.occupied_mask()[cells_edge[:, 0], cells_edge[:, 1]].all()
+    with pytest.raises(AnchorValueError):
+        grid.mark_free_box(pose, (0.1, 0.2))  # type: ignore[arg-type]

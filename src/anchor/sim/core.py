@@ -266,6 +266,8 @@ class HouseholdSim:
         if self._robot is None:
             base_t = SimBaseTransport(self)
             arm_t = SimArmTransport(self)
+            lidar = SimLidarTransport(self)
+            lidar_in_base = Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m))
             perception = WristPerception(
                 SimCameraTransport(self),
                 SimDetector(self),
@@ -273,11 +275,17 @@ class HouseholdSim:
                 arm_t,
                 self.arm_model,
                 self.model,
-                lidar=SimLidarTransport(self),
-                lidar_in_base=Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m)),
+                lidar=lidar,
+                lidar_in_base=lidar_in_base,
             )
             self._robot = Robot(
-                base=Go2BaseController(base_t, self.clock),
+                base=Go2BaseController(
+                    base_t,
+                    self.clock,
+                    lidar=lidar,
+                    lidar_in_base=lidar_in_base,
+                    footprint=self.model.footprint_box,
+                ),
                 arm=ArxArmController(arm_t, self.arm_model, self.clock),
                 perception=perception,
                 grasps=AntipodalGraspProposer(),

@@ -51,6 +51,7 @@ from anchor.robots.go2_arx.transports import (
 )
 from anchor.types import (
     Detection,
+    FootprintBox,
     GripperReading,
     MotionResult,
     MotionStatus,
@@ -105,6 +106,18 @@ class BaseControllerConfig:
     stall_progress_m: float = 0.02
     """... this much [m] over ``stall_window_s``."""
 
+    obstacle_stop_decel_mps2: float = 1.5
+    """Lidar stop: the deceleration the stopping distance assumes [m/s^2] (the base's
+    acceleration limit; the simulator's ``base_accel_mps2``)."""
+    obstacle_stop_latency_s: float = 0.2
+    """Lidar stop: sweep age plus command latency added to the stopping distance [s] (two
+    control periods)."""
+    obstacle_stop_points: int = 3
+    """Lidar stop: this many returns inside the swept rectangle stop the base (fewer are noise)."""
+    obstacle_z_band_m: tuple[float, float] = (0.05, 0.45)
+    """Lidar stop: returns in this height band above the floor are obstacles [m] (the body's
+    height, FACTS section 2, and a few centimetres)."""
+
     def __post_init__(self) -> None:
         for name in (
             "control_period_s",
@@ -116,20 +129,72 @@ class BaseControllerConfig:
             "yaw_tolerance_rad",
             "waypoint_tolerance_m",
             "stall_window_s",
+            "obstacle_stop_decel_mps2",
+            "obstacle_stop_latency_s",
         ):
             _positive(f"BaseControllerConfig.{name}", getattr(self, name))
+        if not (isinstance(self.obstacle_stop_points, int) and self.obstacle_stop_points >= 1):
+            raise AnchorValueError(
+                "BaseControllerConfig.obstacle_stop_points must be an int >= 1, got "
+                f"{self.obstacle_stop_points!r}"
+            )
 
 
 class Go2BaseController(BaseController):
-    """Holonomic path following for the Go2 over a :class:`BaseTransport`."""
+    """Holonomic path following for the Go2 over a :class:`BaseTransport`.
+
+    With a ``lidar`` and the body's ``footprint`` the base stops short (``ABORTED``, "obstacle
+    ahead") when a sweep shows ``obstacle_stop_points`` returns in the body's height band inside
+    the footprint rectangle swept over the stopping distance of the commanded motion
+    (v^2 / 2a + v * latency along the velocity, the yaw rate's turn over the same time): an
+    obstacle the map did not have, or a path that passes closer than planned.
+    """
 
     def __init__(
-        self, transport: BaseTransport, clock: Clock, config: BaseControllerConfig | None = None
+        self,
+        transport: BaseTransport,
+        clock: Clock,
+        config: BaseControllerConfig | None = None,
+        *,
+        lidar: LidarTransport | None = None,
+        lidar_in_base: Pose3 | None = None,
+        footprint: FootprintBox | None = None,
     ) -> None:
-        """Wrap ``transport``; ``clock`` paces the loop (the simulator's clock steps the world)."""
+        """Wrap ``transport``; ``clock`` paces the loop (the simulator's clock steps the world).
+
+        ``lidar`` (mounted at ``lidar_in_base``, default the base origin) and ``footprint``
+        enable the lidar stop; either ``None`` disables it.
+        """
         self.transport = transport
         self.clock = clock
         self.config = config or BaseControllerConfig()
+        self.lidar = lidar
+        self.lidar_in_base = lidar_in_base if lidar_in_base is not None else Pose3.identity()
+        self.footprint = footprint
+
+    def _obstacle_ahead(self, vx: float, vy: float, wz: float) -> bool:
+        """Whether the latest sweep has an obstacle inside the stopping sweep of (vx, vy, wz)."""
+        if self.lidar is None or self.footprint is None:
+            return False
+        cfg = self.config
+        pts = self.lidar_in_base.apply(np.asarray(self.lidar.scan().points_sensor))
+        if pts.shape[0] == 0:
+            return False
+        z_lo, z_hi = cfg.obstacle_z_band_m
+        pts = pts[(pts[:, 2] >= z_lo) & (pts[:, 2] <= z_hi)]
+        v = math.hypot(vx, vy)
+        t_stop = v / cfg.obstacle_stop_decel_mps2 / 2.0 + cfg.obstacle_stop_latency_s
+        box = self.footprint
+        hit = np.zeros(pts.shape[0], dtype=bool)
+        # the rectangle now, and advanced along the motion in steps no longer than 5 cm / 0.1 rad
+        steps = max(1, math.ceil(max(v * t_stop / 0.05, abs(wz) * t_stop / 0.1)))
+        for k in range(steps + 1):
+            t = t_stop * k / steps
+            yaw = wz * t
+            c, sn = math.cos(yaw), math.sin(yaw)
+            dx, dy = pts[:, 0] - vx * t, pts[:, 1] - vy * t
+            hit |= box.contains_uv(c * dx + sn * dy, -sn * dx + c * dy)
+        return int(np.count_nonzero(hit)) >= cfg.obstacle_stop_points
 
     def _state(self) -> BaseState:
         return self.transport.state()
@@ -234,6 +299,14 @@ class Go2BaseController(BaseController):
             turn = min(1.0, abs(heading_err) / 1.0)
             vx, vy = vx * (1.0 - 0.7 * turn), vy * (1.0 - 0.7 * turn)
             wz = max(-cfg.max_angular_rps, min(cfg.max_angular_rps, cfg.gain_angular * heading_err))
+            if self._obstacle_ahead(vx, vy, wz):
+                self.transport.stop()
+                return MotionResult(
+                    MotionStatus.ABORTED,
+                    f"obstacle ahead: stopped short with {remaining:.2f} m left",
+                    now - t0,
+                    travelled,
+                )
             self.transport.send_velocity(vx, vy, wz)
             commanded = True
             self.clock.sleep(cfg.control_period_s)
