@@ -34,6 +34,7 @@ nav:
   - Bring your own robot: byo-robot.md
   - Configuration reference: configuration.md
   - Benchmarks: benchmarks.md
+  - Contacts and footprint: contacts.md
   - Limitations: limitations.md
   - API reference:
       - Geometry and errors: api/core.md
