@@ -434,3 +434,26 @@ def test_sigterm_to_the_parent_leaves_no_worker_behind() -> None:
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_contacts_table_of_a_stored_run(tmp_path: Path) -> None:
+    """benchmarks/contacts.py recounts the ground-truth contacts of a written run."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "contacts.py"
+    spec = importlib.util.spec_from_file_location("bench_contacts", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    outcomes = synthetic_outcomes()
+    write_report(build_report(outcomes, protocol=PROTO, settings={}), outcomes, tmp_path)
+    table = module.contacts_by_method(tmp_path)
+    for method in Method:
+        mine = [o for o in outcomes if o.spec.method == method.value]
+        total = sum(len(o.trace[-1]["geometry"]["ground_truth"]["contacts"]) for o in mine)
+        assert table[method.value]["overall"]["contacts"] == total
+        assert table[method.value]["overall"]["episodes"] == len(mine) == 12
+        assert table[method.value]["1"]["episodes"] == 6
+    rows = module.contact_causes(tmp_path)
+    assert len(rows) == sum(t["overall"]["contacts"] for t in table.values())
+    assert "| anchor |" in module.render(table)
