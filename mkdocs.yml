@@ -37,6 +37,7 @@ nav:
   - Benchmarks: benchmarks.md
   - The OK-Robot* baseline: okrobot.md
   - ROS 2 integration: ros2.md
+  - Contacts and footprint: contacts.md
   - Limitations: limitations.md
   - API reference:
       - Geometry and errors: api/core.md

@@ -224,7 +224,19 @@ def synthetic_trial(job: TrialJob) -> TrialOutcome:
             success = False
             break
     status = "succeeded" if success else "terminated"
-    recs.append(TraceRecord("end", ep, cycle, t + 1.0, status=status, success=success))
+    hits = [{"t": 1.0, "part": "base chassis", "with": "desk"}] * int(rng.integers(0, 3))
+    truth = {"in_container": success, "contacts": hits}
+    recs.append(
+        TraceRecord(
+            "end",
+            ep,
+            cycle,
+            t + 1.0,
+            status=status,
+            success=success,
+            geometry={"ground_truth": truth},
+        )
+    )
     return TrialOutcome(spec, success, status, tuple(r.to_dict() for r in recs), 0.0)
 
 
@@ -258,6 +270,11 @@ def test_report_numbers_recomputed_from_stored_traces(tmp_path: Path) -> None:
             assert cell["recovery"]["l2"]["n"] == m.l2_total
             assert cell["steps"]["mean"] == pytest.approx(m.mean_steps)
             assert cell["time_s"]["mean"] == pytest.approx(m.mean_time_s)
+            assert cell["contacts"]["total"] == m.contacts
+            assert m.contacts == sum(
+                len(o.trace[-1]["geometry"]["ground_truth"]["contacts"]) for o in mine
+            )
+            assert cell["contacts"]["per_episode"]["mean"] == pytest.approx(m.contacts / 6)
     # No-recovery methods never recover; recovering ones do on this data.
     assert report["results"]["okrobot"]["overall"]["recovery"]["rr"]["k"] == 0
     assert report["results"]["anchor"]["overall"]["recovery"]["rr"]["k"] > 0
@@ -285,6 +302,9 @@ def test_markdown_has_the_papers_tables() -> None:
         assert title in md
     assert "(80.0%)" in md and "(71.4%)" in md and "(13/17)" in md
     assert "| OK-Robot* |" in md and "| w/o Hier. Recovery |" in md
+    assert "## Contacts per episode" in md
+    total = report["results"]["anchor"]["overall"]["contacts"]["total"]
+    assert f"({total}; reported 0)" in md
 
 
 def test_error_outcome_counts_as_failure() -> None:
@@ -533,6 +553,7 @@ def test_real_trial_is_deterministic_and_judged_by_ground_truth() -> None:
     end = first.trace[-1]
     assert end["kind"] == "end" and "ground_truth" in end["geometry"]
     assert end["success"] == end["geometry"]["ground_truth"]["in_container"] == first.success
+    assert isinstance(end["geometry"]["ground_truth"]["contacts"], list)
 
     def strip(trace):
         return [{k: v for k, v in r.items() if k not in ("wall", "timings")} for r in trace]
@@ -644,3 +665,26 @@ def test_bench_sweep_command_writes_json_markdown_and_chart(
     assert (tmp_path / "sweep.png").exists() and (tmp_path / "sweep.md").exists()
     with pytest.raises(AnchorValueError, match="unknown sweep axis"):
         command.run(parser.parse_args(["sweep", "--axes", "gravity", "--out", str(tmp_path)]))
+
+
+def test_contacts_table_of_a_stored_run(tmp_path: Path) -> None:
+    """benchmarks/contacts.py recounts the ground-truth contacts of a written run."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "contacts.py"
+    spec = importlib.util.spec_from_file_location("bench_contacts", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    outcomes = synthetic_outcomes()
+    write_report(build_report(outcomes, protocol=PROTO, settings={}), outcomes, tmp_path)
+    table = module.contacts_by_method(tmp_path)
+    for method in Method:
+        mine = [o for o in outcomes if o.spec.method == method.value]
+        total = sum(len(o.trace[-1]["geometry"]["ground_truth"]["contacts"]) for o in mine)
+        assert table[method.value]["overall"]["contacts"] == total
+        assert table[method.value]["overall"]["episodes"] == len(mine) == 12
+        assert table[method.value]["1"]["episodes"] == 6
+    rows = module.contact_causes(tmp_path)
+    assert len(rows) == sum(t["overall"]["contacts"] for t in table.values())
+    assert "| anchor |" in module.render(table)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from anchor.sim import (
     generate_scenario,
     load_scenario,
 )
+from anchor.sim.core import BODY_OFFSET_M, BODY_SIZE_M
 from anchor.sim.scenario import scenario_from_mapping, scenario_to_mapping
 from anchor.types import MotionStatus
 
@@ -92,10 +94,34 @@ def test_base_navigates_and_stops_at_walls(office):
     res = robot.base.navigate_to(Pose2(3.0, 2.0, 0.5))
     assert res.status is MotionStatus.SUCCEEDED
     assert sim.true_base_pose.distance_to(Pose2(3.0, 2.0)) < 0.05
-    # straight through the west wall: contact stops the base
+    from anchor.sim import contacts
+
+    # straight at the bookshelf and the west wall: the lidar stop halts the base short of them
+    res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
+    assert res.status is MotionStatus.ABORTED and "obstacle ahead" in res.message
+    assert contacts(sim.step_log) == []
+    here = sim.true_base_pose
+    assert not sim.world.base_in_collision(here, BODY_SIZE_M, BODY_OFFSET_M)
+    # without it, contact stops the base; the contact is logged once, naming part and element
+    robot.base.lidar = None
     res = robot.base.navigate_to(Pose2(-1.0, 2.0, math.pi))
     assert res.status is MotionStatus.COLLISION
-    assert sim.true_base_pose.x > 0.3
+    assert sim.true_base_pose.x > 0.3 and sim.true_base_pose.x < here.x
+    found = contacts(sim.step_log)
+    assert [(c["part"], c["with"]) for c in found] == [("base chassis", "bookshelf")]
+    assert 0.0 < found[0]["t"] <= sim.time_s
+
+
+def test_arm_contact_names_the_link_and_the_furniture(office):
+    from anchor.sim import contacts
+
+    # facing the desk (front edge y = 3.75) with the chassis nose 3 cm short of it
+    sim = HouseholdSim(office, seed=0, start=Pose2(2.0, 3.38, math.pi / 2))
+    arm = sim.robot().arm
+    res = arm.move_to(Pose3.from_rpy(0.0, 0.0, 0.0, (0.45, 0.0, 0.1)))  # into the desk top
+    assert res.status is MotionStatus.COLLISION
+    assert [(c["part"], c["with"]) for c in contacts(sim.step_log)] == [("arm link6", "desk")]
+    assert [r.detail for r in sim.step_log if r.event == "arm_collision"] == ["arm link6 hit desk"]
 
 
 def test_grasp_pose_outside_workspace_fails_ik(office):
@@ -473,6 +499,7 @@ def test_demo_command_end_to_end(tmp_path, capsys):
     assert code in (0, 1)
     out = capsys.readouterr().out
     assert "summary" in out and "truth" in out
+    assert re.search(r"contacts   : \d+", out)
     assert (tmp_path / "trace.jsonl").stat().st_size > 0
     assert (tmp_path / "episode.png").stat().st_size > 10_000
     assert (tmp_path / "sim_log.jsonl").exists()

@@ -17,7 +17,8 @@ Success is judged by the simulator's ground truth when the episode ends (the tar
 instructed container and is not held), not by the method's own verdict; the trace's end record
 keeps both (``success`` and ``geometry.claimed_success`` = the method's verdict,
 ``geometry.ground_truth`` = :func:`ground_truth`: the ids, the container the target is in,
-``in_container`` and the simulator's event log).
+``in_container``, the simulator's event log and the episode's ``contacts`` of the base or arm
+with the scene).
 """
 
 from __future__ import annotations
@@ -88,7 +89,9 @@ def run_method(
     Returns:
         The episode result (an :class:`anchor.agent.EpisodeResult`: ``success``, ``status``,
         ``trace``) and the simulator's ground truth at the end (``in_container``: the target
-        lies in the instructed container and is not held; ids and the held object).
+        lies in the instructed container and is not held; ids and the held object;
+        ``contacts``: every contact of the base or arm with the scene, ``{"t", "part", "with"}``
+        from :func:`anchor.sim.contacts`).
     """
     from anchor.agent import AgentConfig, AnchorAgent
     from anchor.baselines.okrobot import OKRobotBaseline, OKRobotConfig
@@ -134,10 +137,14 @@ def ground_truth(sim: Any, setup: Any) -> dict[str, Any]:
     Needs only what every backend provides: ``sim.state()`` (a :class:`anchor.sim.SimState`)
     and ``sim.step_log`` (records with ``t``, ``event``, ``detail``). Keys: ``target_id``,
     ``container_id``, ``container_of_target``, ``held``, ``in_container`` (the target lies in
-    the instructed container and is not held: the task's success), and ``events``: every
-    logged event in order as ``{"t", "event", "detail"}`` (path samples without an event are
-    left out), from which :mod:`anchor.evaluation.stages` derives the ground-truth stages.
+    the instructed container and is not held: the task's success), ``contacts``: every contact
+    of the base or arm with the scene, ``{"t", "part", "with"}`` (:func:`anchor.sim.contacts`),
+    and ``events``: every logged event in order as ``{"t", "event", "detail"}`` (path samples
+    without an event are left out), from which :mod:`anchor.evaluation.stages` derives the
+    ground-truth stages.
     """
+    from anchor.sim import contacts
+
     state = sim.state()
     target, container = setup.target_id, setup.container_id
     truth: dict[str, Any] = {
@@ -145,6 +152,7 @@ def ground_truth(sim: Any, setup: Any) -> dict[str, Any]:
         "container_id": container,
         "container_of_target": state.container_of.get(target),
         "held": state.held,
+        "contacts": contacts(sim.step_log),
     }
     truth["in_container"] = truth["container_of_target"] == container and state.held != target
     truth["events"] = [

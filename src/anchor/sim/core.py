@@ -57,9 +57,51 @@ from anchor.sim.spots import SurfaceSpots
 from anchor.sim.world import SimWorld
 from anchor.types import CameraSpec
 
-__all__ = ["HouseholdSim", "SimClock", "SimState", "StepRecord"]
+__all__ = ["CONTACT_EVENTS", "HouseholdSim", "SimClock", "SimState", "StepRecord", "contacts"]
 
 _OCCLUDER_OWNER_BASE = 20_000
+CONTACT_EVENTS = ("collision", "arm_collision")
+"""The :attr:`StepRecord.event` names of a contact of the base and of the arm with the scene;
+the detail reads ``"<base|arm> <part> hit <element>[+<element>...]"``, e.g.
+``"base chassis hit table_1"``, ``"arm link3 hit shelf_2"``."""
+
+
+def _part_name(geometry_name: str) -> str:
+    """``"arm_link3_0"`` -> ``"link3"``: the URDF link of a pinocchio collision geometry."""
+    name = geometry_name.removeprefix("arm_")
+    head, _, tail = name.rpartition("_")
+    return head if tail.isdigit() and head else name
+
+
+CONTACT_GAP_S = 0.5
+"""Contact events of one part with one element at most this far apart [s] are one contact."""
+
+
+def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
+    """The ground-truth contacts of an episode: ``{"t", "part", "with", "until", "events"}``.
+
+    ``t`` is the simulated time [s] of the first blocked step, ``part`` the body part
+    (``"base chassis"``, ``"arm link3"``), ``with`` the scene element(s) hit (``"table_1"``;
+    several joined by ``+``). A body sliding or pressing along furniture is blocked again and
+    again: events of the same part and element no more than :data:`CONTACT_GAP_S` apart are one
+    contact lasting from ``t`` to ``until``, made of ``events`` blocked steps.
+    """
+    out: list[dict[str, Any]] = []
+    last: dict[tuple[str, str], dict[str, Any]] = {}
+    for rec in step_log:
+        if rec.event not in CONTACT_EVENTS:
+            continue
+        part, sep, element = rec.detail.partition(" hit ")
+        key = (part if sep else rec.event, element)
+        prev = last.get(key)
+        if prev is not None and rec.t - prev["until"] <= CONTACT_GAP_S + 1e-9:
+            prev["until"] = rec.t
+            prev["events"] += 1
+            continue
+        entry = {"t": rec.t, "part": key[0], "with": element, "until": rec.t, "events": 1}
+        last[key] = entry
+        out.append(entry)
+    return out
 
 
 @dataclass(frozen=True)
@@ -226,6 +268,8 @@ class HouseholdSim(SurfaceSpots):
         if self._robot is None:
             base_t = SimBaseTransport(self)
             arm_t = SimArmTransport(self)
+            lidar = SimLidarTransport(self)
+            lidar_in_base = Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m))
             perception = WristPerception(
                 SimCameraTransport(self),
                 SimDetector(self),
@@ -233,11 +277,17 @@ class HouseholdSim(SurfaceSpots):
                 arm_t,
                 self.arm_model,
                 self.model,
-                lidar=SimLidarTransport(self),
-                lidar_in_base=Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m)),
+                lidar=lidar,
+                lidar_in_base=lidar_in_base,
             )
             self._robot = Robot(
-                base=Go2BaseController(base_t, self.clock),
+                base=Go2BaseController(
+                    base_t,
+                    self.clock,
+                    lidar=lidar,
+                    lidar_in_base=lidar_in_base,
+                    footprint=self.model.footprint_box,
+                ),
                 arm=ArxArmController(arm_t, self.arm_model, self.clock),
                 perception=perception,
                 grasps=AntipodalGraspProposer(),
@@ -376,7 +426,8 @@ class HouseholdSim(SurfaceSpots):
         if self.world.base_in_collision(new, BODY_SIZE_M, BODY_OFFSET_M):
             self._v_exec = np.zeros(3)
             if not self._base_fault:
-                self._log("collision", "base stopped by contact")
+                hit = self.world.base_contacts(new, BODY_SIZE_M, BODY_OFFSET_M)
+                self._log("collision", f"base chassis hit {'+'.join(hit)}")
             self._base_fault = "collision"
             return False
         self._base_fault = ""
@@ -394,10 +445,11 @@ class HouseholdSim(SurfaceSpots):
             self.settings.arm_max_joint_speed_rps * h,
         )
         q_new = self._q + step
-        if self._arm_hits_scene(q_new):
+        contact = self._arm_contact(q_new)
+        if contact is not None:
             self._q_cmd = self._q.copy()
             self._arm_fault = "collision"
-            self._log("arm_collision", "arm stopped by contact with the scene")
+            self._log("arm_collision", f"arm {contact[0]} hit {contact[1]}")
             return False
         self._arm_fault = ""
         self._q = q_new
@@ -420,7 +472,8 @@ class HouseholdSim(SurfaceSpots):
             if g.parentJoint != 0 and g.name != "ground"
         ]
 
-    def _arm_hits_scene(self, q: FloatArray) -> bool:
+    def _arm_contact(self, q: FloatArray) -> tuple[str, str] | None:
+        """(arm part, scene element) of a contact of the arm at ``q``, ``None`` without one."""
         import pinocchio as pin
 
         am = self.arm_model
@@ -430,7 +483,11 @@ class HouseholdSim(SurfaceSpots):
         for k, geom in self._moving_geoms:
             T = T_world_univ @ self._gdata.oMg[k].homogeneous
             shapes.append((geom, T))
-        return self.world.arm_scene_collision(shapes)
+        hit = self.world.arm_scene_contact(shapes)
+        if hit is None:
+            return None
+        k = self._moving_geoms[hit[0]][0]
+        return _part_name(self.arm_model.gmodel.geometryObjects[k].name), hit[1]
 
     def _sync_held(self) -> None:
         if self.held_object is None or self._T_ee_obj is None:
