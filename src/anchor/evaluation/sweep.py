@@ -17,6 +17,7 @@ settings equal the defaults is run once and shared by every axis.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -220,6 +221,16 @@ def sweep_results(
     return out
 
 
+def _ranking(axis: Mapping[str, Any], k: int) -> str:
+    """``"ANCHOR > OK-Robot*"`` at grid value ``k`` (``=`` between equal rates)."""
+    methods = axis["order"][k]["methods_by_sr"]
+    text = Method(methods[0]).label
+    for prev, m in itertools.pairwise(methods):
+        same = axis["results"][prev][k]["rate"] == axis["results"][m][k]["rate"]
+        text += (" = " if same else " > ") + Method(m).label
+    return text
+
+
 def render_sweep_markdown(sweep: Mapping[str, Any]) -> str:
     """``sweep.md``: one table per axis (SR per method and value, [95 % Wilson interval])."""
     lines = [
@@ -242,7 +253,7 @@ def render_sweep_markdown(sweep: Mapping[str, Any]) -> str:
                 e = axis["results"][m][k]
                 lo, hi = e["ci"]
                 cells.append(f"{100 * e['rate']:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]")
-            ranked = " > ".join(Method(m).label for m in axis["order"][k]["methods_by_sr"])
+            ranked = _ranking(axis, k)
             lines.append(f"| {shown} | " + " | ".join(cells) + f" | {ranked} |")
         lines.append("")
     return "\n".join(lines)
