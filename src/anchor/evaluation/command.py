@@ -20,7 +20,7 @@ from typing import Any
 
 from anchor.errors import AnchorValueError
 
-__all__ = ["add_arguments", "run", "run_info", "seed_of"]
+__all__ = ["add_arguments", "run", "run_info", "seed_of", "source_commit"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -119,13 +119,10 @@ def seed_of(args: argparse.Namespace) -> tuple[str, int]:
     return str(args.seed_set), seed_set_base(args.seed_set)
 
 
-def run_info(executor: str, workers: int | None, wall_s: float, trials: int) -> dict[str, Any]:
-    """Where and how a run was made: executor, wall time, commit, machine, date (UTC)."""
-    import datetime
-    import platform
+def source_commit() -> str | None:
+    """``git describe --always --dirty`` of the package's source tree (``None`` outside git)."""
     import subprocess
 
-    commit = None
     try:
         here = Path(__file__).resolve().parent
         out = subprocess.run(
@@ -135,9 +132,18 @@ def run_info(executor: str, workers: int | None, wall_s: float, trials: int) -> 
             timeout=10,
             check=False,
         )
-        commit = out.stdout.strip() or None
+        return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
-        commit = None
+        return None
+
+
+def run_info(
+    executor: str, workers: int | None, wall_s: float, trials: int, commit: str | None
+) -> dict[str, Any]:
+    """Where and how a run was made: executor, wall time, commit (at the start), machine, date."""
+    import datetime
+    import platform
+
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
@@ -199,6 +205,7 @@ def _paper(args: argparse.Namespace) -> int:
     specs = trial_specs(methods, levels, args.trials, base_seed)
     settings = protocol_settings()
     jobs = [TrialJob(spec, settings) for spec in specs]
+    commit = source_commit()
     workers = args.workers or os.cpu_count() or 1
     executor = make_executor(args.executor, workers)
     print(
@@ -221,7 +228,7 @@ def _paper(args: argparse.Namespace) -> int:
         "categories": list(CATEGORIES),
         "settings_source": "anchor.sim.SimSettings defaults (each justified in its docstring)",
     }
-    info = run_info(executor.name, workers, wall, len(jobs))
+    info = run_info(executor.name, workers, wall, len(jobs), commit)
     report = build_report(outcomes, protocol=protocol, settings=settings, run=info)
     path = write_report(report, outcomes, args.out, charts=not args.no_charts)
     _print_summary(report)

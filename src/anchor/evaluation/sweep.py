@@ -307,7 +307,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     """``anchor bench sweep``; returns the exit code."""
     from tqdm import tqdm
 
-    from anchor.evaluation.command import run_info, seed_of
+    from anchor.evaluation.command import run_info, seed_of, source_commit
     from anchor.evaluation.executors import make_executor
     from anchor.evaluation.methods import run_trial
     from anchor.evaluation.protocol import parse_methods
@@ -320,6 +320,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     methods = parse_methods(args.methods)
     seed_set, base_seed = seed_of(args)
     jobs, uses = sweep_jobs(axes, methods, args.trials, base_seed)
+    commit = source_commit()
     executor = make_executor(args.executor, args.workers)
     print(
         f"anchor bench sweep: {len(jobs)} episodes ({len(methods)} methods, axes "
@@ -338,7 +339,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         "methods": [m.value for m in methods],
         "axes": sweep_results(axes, jobs, uses, outcomes),
         "errors": sum(1 for o in outcomes if o.status == "error"),
-        "run": run_info(executor.name, getattr(executor, "workers", None), wall, len(jobs)),
+        "run": run_info(executor.name, getattr(executor, "workers", None), wall, len(jobs), commit),
     }
     path = write_sweep(sweep, args.out)
     print(render_sweep_markdown(sweep))
