@@ -104,6 +104,8 @@ def test_tcp_and_camera_match_pinocchio_fk():
 @pytest.mark.parametrize("category", ["orange", "apple", "mug", "bottle", "can", "block"])
 def test_centred_side_grasp_lifts_and_carries(category):
     sim, closed, lift, held, drive = grasp_and_carry(category, "side")
+    grasps = [r.detail for r in sim.step_log if r.event == "grasp"]
+    assert grasps == ["it: between both finger pads -> held"]
     th = Thresholds()
     assert closed.current_a >= th.loaded_current_a and closed.width_m >= th.min_closed_width_m
     assert lift.status is MotionStatus.SUCCEEDED and held == "it"
@@ -125,6 +127,7 @@ def test_centred_top_grasp_lifts_and_carries(category):
 def test_grasp_4cm_off_centre_across_the_fingers_fails(category):
     sim, closed, _lift, held, _drive = grasp_and_carry(category, "side", offset_y=0.04)
     assert sim.held_object is None and held is None
+    assert not [r for r in sim.step_log if r.event == "grasp" and r.detail.endswith("held")]
     th = Thresholds()
     assert closed.current_a < th.loaded_current_a or closed.width_m < th.min_closed_width_m
 
@@ -132,6 +135,7 @@ def test_grasp_4cm_off_centre_across_the_fingers_fails(category):
 def test_empty_gripper_reads_the_empty_band():
     sim = MujocoSim(bench(), seed=0)
     reading = sim.robot().arm.close_gripper()
+    assert [r.detail for r in sim.step_log if r.event == "grasp"] == ["closed on nothing"]
     th = Thresholds()
     assert reading.width_m <= th.width_band_m
     assert reading.current_a <= th.current_band_a
@@ -172,7 +176,10 @@ def test_driving_into_the_table_edge_is_a_collision_stopped_at_contact():
     res = robot.base.navigate_to(Pose2(0.6, 0.0, 0.0), timeout_s=20.0)
     assert res.status is MotionStatus.COLLISION
     first = next(r for r in sim.step_log if r.event == "collision")
-    assert "table" in first.detail
+    assert first.detail == "base head hit table"
+    from anchor.sim import contacts
+
+    assert [c["with"] for c in contacts(sim.step_log)] == ["table"]
     sim.advance(1.0)
     assert abs(sim.true_base_pose.x - first.x) < 0.02
     # the head (x + 0.34) is at the table's front edge (x = 0.6)
@@ -215,6 +222,12 @@ def test_level2_agent_episode_succeeds_by_ground_truth():
     assert state.held is None
     assert result.success
     assert not [r for r in sim.step_log if r.event in ("collision", "arm_collision")]
+    # the ground-truth stages read MuJoCo's events as they read the kinematic backend's
+    from anchor.evaluation.methods import ground_truth
+    from anchor.evaluation.stages import episode_truth
+
+    truth = episode_truth(ground_truth(sim, setup))
+    assert truth is not None and all(truth.succeeded.values())
 
 
 @pytest.mark.parametrize(

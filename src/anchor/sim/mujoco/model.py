@@ -185,6 +185,8 @@ class MjScene:
     """qpos addresses of joint1 ... joint6."""
     finger_qpos: tuple[int, int] = (0, 0)
     """qpos addresses of the finger slides."""
+    finger_dof: tuple[int, int] = (0, 0)
+    """qvel addresses of the finger slides."""
     occluder_mocap: int = 0
     """Mocap index of the occluder panel."""
     ee_site: int = 0
@@ -534,6 +536,9 @@ def build_scene(scenario: Scenario, params: PhysicsParams | None = None) -> MjSc
     def qadr(joint: str) -> int:
         return int(model.jnt_qposadr[model.joint(joint).id])
 
+    def vadr(joint: str) -> int:
+        return int(model.jnt_dofadr[model.joint(joint).id])
+
     from anchor.robots.go2_arx.constants import ARM
 
     return MjScene(
@@ -553,6 +558,7 @@ def build_scene(scenario: Scenario, params: PhysicsParams | None = None) -> MjSc
         base_joints=(qadr("base_x"), qadr("base_y"), qadr("base_yaw")),
         arm_qpos=tuple(qadr(j) for j in ARM.joint_names),
         finger_qpos=(qadr("finger_left_joint"), qadr("finger_right_joint")),
+        finger_dof=(vadr("finger_left_joint"), vadr("finger_right_joint")),
         occluder_mocap=int(model.body_mocapid[model.body("occluder").id]),
         ee_site=model.site("tcp").id,
         camera_body=model.body("camera").id,

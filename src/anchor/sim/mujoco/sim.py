@@ -336,6 +336,7 @@ class MujocoSim(SurfaceSpots):
         self._arm_fault = ""
         self._held: str | None = None
         self._grip_closed = False
+        self._closing = False
         self._substep = 0
         self._contacts: set[tuple[str, str]] = set()
         self._contact_seen: dict[tuple[str, str], float] = {}
@@ -662,10 +663,11 @@ class MujocoSim(SurfaceSpots):
         A pair (robot part, what it touches) that touched within the last 0.5 s continues the same
         contact (a push flickers between touching and not): one event per contact.
 
-        Events: ``collision`` (the chassis touched a wall or furniture: the base stops),
-        ``arm_collision`` (an arm link, or the hand, touched the fixed scene or a container: the
-        arm stops), ``contact`` (the chassis or an arm link pushed a movable item: physics moves
-        it; nothing stops).
+        Events (the kinematic backend's vocabulary, :data:`anchor.sim.core.CONTACT_EVENTS`):
+        ``collision`` for the chassis, ``arm_collision`` for the arm, detail
+        ``"<base|arm> <part> hit <element>"``. A contact with a wall or furniture stops the base;
+        one of an arm link or the hand with the fixed scene or a container stops the arm; the
+        chassis or an arm link pushing a movable item moves it (physics) and stops nothing.
         """
         threshold = self.physics.contact_force_n
         active: set[tuple[str, str]] = set()
@@ -679,23 +681,18 @@ class MujocoSim(SurfaceSpots):
             last = self._contact_seen.get(key)
             new = key not in self._contacts and (last is None or self.time_s - last > 0.5)
             self._contact_seen[key] = self.time_s
-            if is_base and fixed:
-                if not self._base_fault:
-                    self._base_fault = "collision"
-                    self._v_cmd = np.zeros(3)
-                    self._v_noisy = np.zeros(3)
-                if new:
-                    self._log("collision", f"base {part} hit {other} ({force:.0f} N)")
-            elif not is_base and (fixed or self.scene_container(other)):
-                if not self._arm_fault:
-                    self._arm_fault = "collision"
-                    self._q_goal = self.arm_q
-                    self._q_ref = self._q_goal.copy()
-                if new:
-                    self._log("arm_collision", f"arm {part} hit {other} ({force:.0f} N)")
-            elif new:
-                who = "base" if is_base else "arm"
-                self._log("contact", f"{who} {part} pushed {other} ({force:.0f} N)")
+            who = "base" if is_base else "arm"
+            if is_base and fixed and not self._base_fault:
+                self._base_fault = "collision"
+                self._v_cmd = np.zeros(3)
+                self._v_noisy = np.zeros(3)
+            elif not is_base and (fixed or self.scene_container(other)) and not self._arm_fault:
+                self._arm_fault = "collision"
+                self._q_goal = self.arm_q
+                self._q_ref = self._q_goal.copy()
+            if new:
+                event = "collision" if is_base else "arm_collision"
+                self._log(event, f"{who} {part} hit {other}")
         self._contacts = active
 
     def scene_container(self, name: str) -> bool:
@@ -716,17 +713,45 @@ class MujocoSim(SurfaceSpots):
             both = sorted(int(o) for o in left & right if 0 <= o < 10_000)
             if both:
                 held = sc.owner_names[both[0]]
+        if self._closing and self._fingers_settled():
+            # the close has ended: what is between the fingers (the kinematic backend's words)
+            self._closing = False
+            if held is not None:
+                self._log("grasp", f"{held}: between both finger pads -> held")
+            else:
+                touching = self._finger_touching()
+                if touching is not None:
+                    self._log("grasp", f"{touching}: touched one finger pad only -> missed")
+                else:
+                    self._log("grasp", "closed on nothing")
         if held == self._held:
             return
-        if held is not None:
-            self._log("grasp", f"{held}: held between the finger pads")
-        else:
-            prev = self._held
-            if self._finger_goal >= self._finger_ref - 1e-6 and not self._grip_closed:
-                self._log("released", f"{prev} released")
-            else:
-                self._log("slip", f"{prev} slipped out of the closed gripper")
+        prev = self._held
         self._held = held
+        if prev is None or self._closing:
+            return
+        if self._finger_goal >= self._finger_ref - 1e-6 and not self._grip_closed:
+            self._log("released", f"{prev} released")
+        else:
+            self._log("slipped", f"{prev} slipped out of the closed gripper")
+
+    def _fingers_settled(self) -> bool:
+        if abs(self._finger_ref - self._finger_goal) > 1e-9:
+            return False
+        qv, (dl, dr) = self.data.qvel, self.scene.finger_dof
+        return bool(abs(qv[dl]) < 1e-3 and abs(qv[dr]) < 1e-3)
+
+    def _finger_touching(self) -> str | None:
+        d, sc = self.data, self.scene
+        n = d.ncon
+        if not n:
+            return None
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        owners: set[int] = set()
+        for f in sc.finger_geoms:
+            owners |= set(sc.geom_owner[g2[g1 == f]]) | set(sc.geom_owner[g1[g2 == f]])
+        items = sorted(int(o) for o in owners if 0 <= o < len(self.scenario.objects))
+        return sc.owner_names[items[0]] if items else None
 
     def _check_disturbances(self) -> None:
         me = cast(Any, self)
@@ -961,6 +986,7 @@ class MjArmTransport(ArmTransport):
         sim = self.sim
         w = float(np.clip(width_m, 0.0, ARM.gripper_stroke_m))
         sim._grip_closed = w < sim.gripper_width_m - 1e-4
+        sim._closing = sim._grip_closed
         sim._finger_goal = 0.5 * w
 
     def gripper_state(self) -> GripperState:
