@@ -282,10 +282,12 @@ def test_inflation_from_the_footprint_and_the_clearance_window() -> None:
     # OK-Robot's Stretch: occ_avoid_radius 0.2 m -> 2 cells, s3 over the 3 x 3 square
     assert inflation_cells_for(0.2, 0.1) == 2
     assert clearance_window_for(0.2, 0.1) == 1
-    # the Go2's bounding circle (FACTS section 2): 4 cells; 0.3 m is then kept by the inflation
+    # the Go2's bounding circle (FACTS section 2, the rear corners at 0.414 m): 5 cells; 0.3 m
+    # is then kept by the inflation
     radius = constants.Go2Constants().footprint_radius_m
-    assert radius == pytest.approx(0.40)
-    assert inflation_cells_for(radius, 0.1) == 4
+    assert radius == pytest.approx(0.415)
+    assert inflation_cells_for(radius, 0.1) == 5
+    assert inflation_cells_for(0.40, 0.1) == 4
     assert clearance_window_for(radius, 0.1) == 0
     assert inflation_cells_for(0.41, 0.1) == 5
     with pytest.raises(AnchorValueError, match="inflation radius"):
