@@ -58,7 +58,7 @@ def grasp_and_carry(category, mode, offset_y=0.0):
     obj = sim.world.object("it")
     goal = obj.center.copy()
     size_z = float(obj.spec.size[2])
-    if mode == "side":  # the 6 cm pads keep clear of the table top
+    if mode == "side":  # the pads and link6 keep clear of the table top
         goal[2] = max(goal[2], TABLE_H + 0.04)
     else:  # the tilted pads' lower corners keep clear of the table top too
         goal[2] = max(min(goal[2], TABLE_H + size_z - 0.03), TABLE_H + 0.035)

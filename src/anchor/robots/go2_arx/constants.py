@@ -97,9 +97,11 @@ class ArmConstants:
     """Finger joints along link6 +x [m] (A3 X5A.urdf, 0.08657)."""
     finger_length_m: float = 0.0714
     """Finger box length along link6 +x [m]: tip 0.158 m from link6 (A3 mesh box)."""
-    finger_height_m: float = 0.06
-    """Finger pad height across the closing and approach directions [m] (A3 mesh box of the
-    finger links, z -0.030 ... 0.031)."""
+    finger_height_m: float = 0.03
+    """Finger pad height across the closing and approach directions [m] (project choice: half
+    the A3 mesh box of the finger links, z -0.030 ... 0.031, which includes the finger's
+    mounting block; 0.06 m made every table-top grasp of the planner's collision model and the
+    kinematic simulator's arm check graze the table)."""
     finger_velocity_m_s: float = 0.3
     """Gripper speed [m/s] (A2 config.h)."""
     finger_effort_n: float = 1.5

@@ -180,14 +180,14 @@
     <collision><origin xyz="0.042 0 0" rpy="0 0 0"/><geometry><box size="0.084 0.174 0.06"/></geometry></collision>
   </link>
   <link name="finger_left">
-    <inertial><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><mass value="0.065"/><inertia ixx="2.028e-05" ixy="0" ixz="0" iyy="4.711e-05" iyz="0" izz="2.839e-05"/></inertial>
-    <visual><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.06"/></geometry></visual>
-    <collision><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.06"/></geometry></collision>
+    <inertial><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><mass value="0.065"/><inertia ixx="5.655e-06" ixy="0" ixz="0" iyy="3.249e-05" iyz="0" izz="2.839e-05"/></inertial>
+    <visual><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.03"/></geometry></visual>
+    <collision><origin xyz="0.0357 0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.03"/></geometry></collision>
   </link>
   <link name="finger_right">
-    <inertial><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><mass value="0.065"/><inertia ixx="2.028e-05" ixy="0" ixz="0" iyy="4.711e-05" iyz="0" izz="2.839e-05"/></inertial>
-    <visual><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.06"/></geometry></visual>
-    <collision><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.06"/></geometry></collision>
+    <inertial><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><mass value="0.065"/><inertia ixx="5.655e-06" ixy="0" ixz="0" iyy="3.249e-05" iyz="0" izz="2.839e-05"/></inertial>
+    <visual><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.03"/></geometry></visual>
+    <collision><origin xyz="0.0357 -0.006 0" rpy="0 0 0"/><geometry><box size="0.0714 0.012 0.03"/></geometry></collision>
   </link>
   <link name="camera_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.072"/><inertia ixx="5.235e-05" ixy="0" ixz="0" iyy="7.500e-06" iyz="0" izz="5.235e-05"/></inertial>
