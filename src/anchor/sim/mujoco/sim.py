@@ -40,8 +40,6 @@ from anchor.interfaces import Robot
 from anchor.robots.go2_arx.adapters import (
     ArxArmController,
     Go2BaseController,
-    Mask2D,
-    SegmentingDetector,
     WristPerception,
 )
 from anchor.robots.go2_arx.constants import ARM
@@ -50,15 +48,17 @@ from anchor.robots.go2_arx.transports import (
     BaseState,
     BaseTransport,
     CameraIntrinsics,
-    CameraTransport,
     Clock,
     GripperState,
     JointState,
-    LidarScan,
-    LidarTransport,
-    RGBDFrame,
 )
-from anchor.sim.core import StepRecord
+from anchor.sim.core import (
+    HouseholdSim,
+    SimCameraTransport,
+    SimDetector,
+    SimLidarTransport,
+    StepRecord,
+)
 from anchor.sim.disturbances import Disturbance
 from anchor.sim.grasping import AntipodalGraspProposer
 from anchor.sim.mujoco.model import (
@@ -69,7 +69,7 @@ from anchor.sim.mujoco.model import (
     build_scene,
 )
 from anchor.sim.scenario import Scenario, SceneObject
-from anchor.sim.sensors import DepthRender, depth_noise, lidar_directions, simulate_detections
+from anchor.sim.sensors import DepthRender, depth_noise, lidar_directions
 from anchor.sim.settings import SimSettings
 from anchor.sim.spots import SurfaceSpots
 from anchor.sim.world import SimWorld, Surface
@@ -450,14 +450,17 @@ class MujocoSim(SurfaceSpots):
 
             base_t = MjBaseTransport(self)
             arm_t = MjArmTransport(self)
+            # the camera, lidar and segmenter transports only call render(), lidar_scan(),
+            # advance() and read the renders: the kinematic backend's serve both
+            me = cast("HouseholdSim", self)
             perception = WristPerception(
-                MjCameraTransport(self),
-                MjDetector(self),
+                SimCameraTransport(me),
+                SimDetector(me),
                 base_t,
                 arm_t,
                 self.arm_model,
                 self.model,
-                lidar=MjLidarTransport(self),
+                lidar=SimLidarTransport(me),
                 lidar_in_base=Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m)),
             )
             self._robot = Robot(
@@ -856,6 +859,8 @@ class MujocoSim(SurfaceSpots):
         owner = np.full(H * W, -1, dtype=np.int64)
         dz, oz, _ = self._depth_pixels(T_wc, coarse)
         depth[coarse], owner[coarse] = dz, oz
+        # the frame is 0 but where written: it is finite when the written values are
+        finite = bool(np.isfinite(dz).all())
         T_cw = T_wc.inverse()
         visible: dict[int, int] = {}
         unoccluded: dict[int, int] = {}
@@ -880,6 +885,7 @@ class MujocoSim(SurfaceSpots):
             d, o, _ = self._depth_pixels(T_wc, pix)
             keep = d > 0.0
             depth[pix[keep]], owner[pix[keep]] = d[keep], o[keep]
+            finite = finite and bool(np.isfinite(d).all())
             visible[obj.index] = int(np.count_nonzero(o == obj.index))
             # the same rays against this object alone: how many would see it unoccluded
             mine = self.scene.geom_owner == obj.index
@@ -899,7 +905,7 @@ class MujocoSim(SurfaceSpots):
             visible,
             unoccluded,
             T_wc,
-            True,
+            finite,
         )
         self._renders = {k: v for k, v in self._renders.items() if k > self._frame_id - 4}
         self._renders[self._frame_id] = render
@@ -996,52 +1002,3 @@ class MjArmTransport(ArmTransport):
         noise = sim.settings.gripper_current_noise_a * sim._rng_grip.standard_normal()
         current = abs(_IDLE_CURRENT_A + _CURRENT_PER_NEWTON_A * force + noise)
         return GripperState(sim.gripper_width_m, current, sim.time_s)
-
-
-class MjCameraTransport(CameraTransport):
-    """The wrist D435i, cast with ``mj_multiRay``."""
-
-    def __init__(self, sim: MujocoSim) -> None:
-        """Bind to ``sim``."""
-        self.sim = sim
-
-    def intrinsics(self) -> CameraIntrinsics:
-        """Intrinsics of the rendered depth image."""
-        return self.sim.intrinsics
-
-    def frame(self) -> RGBDFrame:
-        """Wait ``perception_latency_s`` (capture + segmentation), then render a depth frame."""
-        self.sim.advance(self.sim.settings.perception_latency_s)
-        r = self.sim.render()
-        return RGBDFrame(r.depth_m, self.sim.time_s, r.frame_id)
-
-
-class MjLidarTransport(LidarTransport):
-    """The Mid-360, cast with ``mj_multiRay``."""
-
-    def __init__(self, sim: MujocoSim) -> None:
-        """Bind to ``sim``."""
-        self.sim = sim
-
-    def scan(self) -> LidarScan:
-        """One sweep in the lidar frame."""
-        return LidarScan(self.sim.lidar_scan(), self.sim.time_s)
-
-
-class MjDetector(SegmentingDetector):
-    """The simulated open-vocabulary segmenter on MuJoCo's per-pixel geoms."""
-
-    def __init__(self, sim: MujocoSim) -> None:
-        """Bind to ``sim``."""
-        self.sim = sim
-
-    def detect(self, frame: RGBDFrame, queries: Sequence[str]) -> list[Mask2D]:
-        """Masks for ``queries`` in a frame rendered by this simulator."""
-        render = self.sim._renders.get(frame.frame_id)
-        if render is None:
-            raise AnchorValueError(
-                f"frame {frame.frame_id} was not rendered by this simulator (or is too old)"
-            )
-        return simulate_detections(
-            self.sim.world, render, queries, self.sim.settings, self.sim._rng_detect
-        )
