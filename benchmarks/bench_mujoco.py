@@ -75,32 +75,6 @@ def bench_physics(repeats: int) -> None:
     print(f"   MujocoSim.advance     : {seconds / t_adv:6.1f}x real time (target >= 20x)")
 
 
-def _mesh_scene(sim: HouseholdSim) -> Any:
-    import trimesh
-
-    meshes = []
-    ps = sim.world.shapes._pack()
-    _own, cen, yaw, half = ps["box"]
-    for c, y, h in zip(cen, yaw, half, strict=True):
-        m = trimesh.creation.box(extents=2 * h)
-        Tm = np.eye(4)
-        Tm[:3, :3] = trimesh.transformations.rotation_matrix(y, [0, 0, 1])[:3, :3]
-        Tm[:3, 3] = c
-        m.apply_transform(Tm)
-        meshes.append(m)
-    _own, cen, rad, hh, _cap = ps["cyl"]
-    for c, r, h in zip(cen, rad, hh, strict=True):
-        m = trimesh.creation.cylinder(radius=r, height=2 * h, sections=24)
-        m.apply_translation(c)
-        meshes.append(m)
-    _own, cen, rad = ps["sph"]
-    for c, r in zip(cen, rad, strict=True):
-        m = trimesh.creation.icosphere(subdivisions=2, radius=r)
-        m.apply_translation(c)
-        meshes.append(m)
-    return trimesh.util.concatenate(meshes)
-
-
 def bench_depth(repeats: int) -> None:
     """One depth frame, four casters, the same rays from new camera poses every repeat."""
     import trimesh
@@ -109,7 +83,9 @@ def bench_depth(repeats: int) -> None:
     poses = [Pose2(4.1 + 0.05 * k, 1.9 - 0.03 * k, -math.pi / 2 + 0.05 * k) for k in range(repeats)]
     kin = HouseholdSim(sc, seed=0, start=poses[0])
     mj = MujocoSim(sc, seed=0, start=poses[0])
-    scene = _mesh_scene(kin)
+    from bench_sim import primitives_as_mesh
+
+    scene = primitives_as_mesh(kin)
     engines: dict[str, Any] = {
         "trimesh + embree": trimesh.ray.ray_pyembree.RayMeshIntersector(scene)
         if trimesh.ray.has_embree

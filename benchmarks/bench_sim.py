@@ -41,6 +41,7 @@ import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -232,26 +233,9 @@ def _cold_child(driver: str) -> None:
     print(imported, t1 - t0, time.perf_counter() - t1)
 
 
-def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
-    """One depth frame of the same rays: the analytic caster against trimesh's ray engine."""
+def primitives_as_mesh(sim: HouseholdSim) -> Any:
+    """The kinematic scene's ray-cast primitives as one trimesh mesh (the triangle peers' input)."""
     import trimesh
-
-    from anchor.geometry import Pose2
-    from anchor.sim import HouseholdSim
-
-    sc = load_scenario("home_office")
-    sim = HouseholdSim(sc, seed=0, start=Pose2(4.1, 1.9, -np.pi / 2))
-    T = sim.camera_world()
-    intr, stride = sim.intrinsics, sim.settings.depth_coarse_stride
-    rows = np.arange(stride // 2, intr.height, stride)
-    cols = np.arange(stride // 2, intr.width, stride)
-    rays = sim._rays_cam[(rows[:, None] * intr.width + cols[None, :]).ravel()]
-    dirs = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    dirs_w = dirs @ T.rotation.T
-    origin = T.translation
-
-    def analytic() -> np.ndarray:
-        return sim.world.shapes.cast(origin, dirs_w, 5.0).distance_m
 
     meshes = []
     ps = sim.world.shapes._pack()
@@ -273,7 +257,31 @@ def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
         m = trimesh.creation.icosphere(subdivisions=2, radius=r)
         m.apply_translation(c)
         meshes.append(m)
-    scene = trimesh.util.concatenate(meshes)
+    return trimesh.util.concatenate(meshes)
+
+
+def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
+    """One depth frame of the same rays: the analytic caster against trimesh's ray engine."""
+    import trimesh
+
+    from anchor.geometry import Pose2
+    from anchor.sim import HouseholdSim
+
+    sc = load_scenario("home_office")
+    sim = HouseholdSim(sc, seed=0, start=Pose2(4.1, 1.9, -np.pi / 2))
+    T = sim.camera_world()
+    intr, stride = sim.intrinsics, sim.settings.depth_coarse_stride
+    rows = np.arange(stride // 2, intr.height, stride)
+    cols = np.arange(stride // 2, intr.width, stride)
+    rays = sim._rays_cam[(rows[:, None] * intr.width + cols[None, :]).ravel()]
+    dirs = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    dirs_w = dirs @ T.rotation.T
+    origin = T.translation
+
+    def analytic() -> np.ndarray:
+        return sim.world.shapes.cast(origin, dirs_w, 5.0).distance_m
+
+    scene = primitives_as_mesh(sim)
     engine = trimesh.ray.ray_triangle.RayMeshIntersector(scene)
     origins = np.broadcast_to(origin, dirs_w.shape).copy()
 
