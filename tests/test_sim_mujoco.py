@@ -48,7 +48,7 @@ def reach(sim, R, goal, back=0.10, steps=5):
 
 
 def grasp_and_carry(category, mode, offset_y=0.0):
-    """Grasp ``it`` side-on or from above, lift 10 cm, drive 1 m (turning) at full speed."""
+    """Grasp ``it`` side-on or from above, lift 10 cm, back away 1 m and turn at full speed."""
     if mode == "side":
         sim = MujocoSim(bench(category), seed=0)
         R = frame((1.0, 0.0, 0.0))
@@ -71,9 +71,21 @@ def grasp_and_carry(category, mode, offset_y=0.0):
         T_wa.inverse() @ Pose3(R, goal + np.array([0.0, 0.0, 0.10])), timeout_s=20.0
     )
     held_after_lift = sim.held_object
-    p = sim.true_base_pose
-    drive = robot.base.navigate_to(Pose2(p.x - 1.0, p.y, p.theta), timeout_s=30.0)
+    drive = carry(sim)
     return sim, closed, lift, held_after_lift, drive
+
+
+def carry(sim):
+    """Back away 1 m at the controller's top speed (0.6 m/s), turn half round at its top yaw
+    rate (1.2 rad/s) and stop, commanding the base transport directly (no obstacle stop)."""
+    base = sim.robot().base.transport
+    start = sim.true_base_pose
+    for vx, wz, seconds in ((-0.6, 0.0, 1.0 / 0.6), (0.0, 1.2, math.pi / 1.2), (0.0, 0.0, 1.0)):
+        base.send_velocity(vx, 0.0, wz)
+        sim.advance(seconds)
+    moved = float(np.hypot(*(sim.true_base_pose.xy - start.xy)))
+    ok = moved > 0.9 and not base.state().fault
+    return type("Drive", (), {"status": MotionStatus.SUCCEEDED if ok else MotionStatus.ABORTED})
 
 
 def test_tcp_and_camera_match_pinocchio_fk():
@@ -172,18 +184,25 @@ def test_mug_set_on_the_table_stays_upright():
 
 def test_driving_into_the_table_edge_is_a_collision_stopped_at_contact():
     sim = MujocoSim(bench(), seed=0, start=Pose2(-0.3, 0.0, 0.0))
-    robot = sim.robot()
-    res = robot.base.navigate_to(Pose2(0.6, 0.0, 0.0), timeout_s=20.0)
-    assert res.status is MotionStatus.COLLISION
+    base = sim.robot().base.transport  # the raw transport: no lidar stop in the way
+    base.send_velocity(0.5, 0.0, 0.0)
+    sim.advance(3.0)
+    assert base.state().fault == "collision"
     first = next(r for r in sim.step_log if r.event == "collision")
     assert first.detail == "base head hit table"
     from anchor.sim import contacts
 
     assert [c["with"] for c in contacts(sim.step_log)] == ["table"]
-    sim.advance(1.0)
+    # stopped within 2 cm of the first contact, the head (x + 0.34) at the table's edge (0.6)
     assert abs(sim.true_base_pose.x - first.x) < 0.02
-    # the head (x + 0.34) is at the table's front edge (x = 0.6)
     assert abs(sim.true_base_pose.x + 0.34 - 0.6) < 0.03
+
+
+def test_navigation_stops_short_of_the_table_without_touching_it():
+    sim = MujocoSim(bench(), seed=0, start=Pose2(-0.3, 0.0, 0.0))
+    res = sim.robot().base.navigate_to(Pose2(0.6, 0.0, 0.0), timeout_s=20.0)
+    assert res.status is MotionStatus.ABORTED and "obstacle ahead" in res.message
+    assert not [r for r in sim.step_log if r.event == "collision"]
 
 
 def test_same_seed_gives_identical_trajectories():

@@ -453,6 +453,8 @@ class MujocoSim(SurfaceSpots):
             # the camera, lidar and segmenter transports only call render(), lidar_scan(),
             # advance() and read the renders: the kinematic backend's serve both
             me = cast("HouseholdSim", self)
+            lidar = SimLidarTransport(me)
+            lidar_in_base = Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m))
             perception = WristPerception(
                 SimCameraTransport(me),
                 SimDetector(me),
@@ -460,11 +462,18 @@ class MujocoSim(SurfaceSpots):
                 arm_t,
                 self.arm_model,
                 self.model,
-                lidar=SimLidarTransport(me),
-                lidar_in_base=Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m)),
+                lidar=lidar,
+                lidar_in_base=lidar_in_base,
             )
             self._robot = Robot(
-                base=Go2BaseController(base_t, self.clock),
+                # the lidar stop, as on the kinematic backend's robot
+                base=Go2BaseController(
+                    base_t,
+                    self.clock,
+                    lidar=lidar,
+                    lidar_in_base=lidar_in_base,
+                    footprint=self.model.footprint_box,
+                ),
                 arm=ArxArmController(arm_t, self.arm_model, self.clock),
                 perception=perception,
                 grasps=AntipodalGraspProposer(),
