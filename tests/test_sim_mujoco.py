@@ -113,7 +113,7 @@ def test_tcp_and_camera_match_pinocchio_fk():
     assert worst < 1e-3
 
 
-@pytest.mark.parametrize("category", ["orange", "apple", "mug", "bottle", "can", "block"])
+@pytest.mark.parametrize("category", ["orange", "apple", "mug", "cup", "bottle", "can", "block"])
 def test_centred_side_grasp_lifts_and_carries(category):
     sim, closed, lift, held, drive = grasp_and_carry(category, "side")
     grasps = [r.detail for r in sim.step_log if r.event == "grasp"]
@@ -128,7 +128,8 @@ def test_centred_side_grasp_lifts_and_carries(category):
     assert np.linalg.norm(rel) < 0.03
 
 
-@pytest.mark.parametrize("category", ["orange", "apple", "mug", "can", "block"])
+# the bottle is left out: a cylinder without a neck tips over under a top grasp at its cap
+@pytest.mark.parametrize("category", ["orange", "apple", "mug", "cup", "can", "block"])
 def test_centred_top_grasp_lifts_and_carries(category):
     sim, _closed, lift, held, drive = grasp_and_carry(category, "top")
     assert lift.status is MotionStatus.SUCCEEDED and held == "it"
