@@ -36,6 +36,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import cProfile  # noqa: E402
+import math  # noqa: E402
 import pstats  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
@@ -278,39 +279,50 @@ def bench_raycast_vs_trimesh(repeats: int = 3) -> None:
     dirs_w = dirs @ T.rotation.T
     origin = T.translation
 
-    def analytic() -> np.ndarray:
-        return sim.world.shapes.cast(origin, dirs_w, 5.0).distance_m
+    # every repeat casts from another origin (1 cm apart), so no repeat re-uses the last one's
+    # work in any caster
+    def analytic(k: int) -> np.ndarray:
+        return sim.world.shapes.cast(
+            origin + np.array([0.01 * k, 0.0, 0.0]), dirs_w, 5.0
+        ).distance_m
 
     scene = primitives_as_mesh(sim)
-    engine = trimesh.ray.ray_triangle.RayMeshIntersector(scene)
-    origins = np.broadcast_to(origin, dirs_w.shape).copy()
+    engines = {
+        "trimesh RayMeshIntersector (peer)": trimesh.ray.ray_triangle.RayMeshIntersector(scene)
+    }
+    if trimesh.ray.has_embree:
+        engines["trimesh + Embree (peer)"] = trimesh.ray.ray_pyembree.RayMeshIntersector(scene)
 
-    def peer() -> np.ndarray:
+    def peer(engine: Any, k: int) -> np.ndarray:
+        origins = np.broadcast_to(origin + np.array([0.01 * k, 0.0, 0.0]), dirs_w.shape).copy()
         loc, idx_ray, _ = engine.intersects_location(origins, dirs_w, multiple_hits=False)
         d = np.full(dirs_w.shape[0], np.inf)
         d[idx_ray] = np.linalg.norm(loc - origins[idx_ray], axis=1)
         return d
 
-    def med(f: Callable[[], np.ndarray]) -> tuple[float, np.ndarray]:
+    def med(f: Callable[[int], np.ndarray]) -> tuple[float, np.ndarray]:
         ts, out = [], None
-        for _ in range(repeats):
+        for k in range(repeats):
             t0 = time.perf_counter()
-            out = f()
+            out = f(k)
             ts.append(time.perf_counter() - t0)
         assert out is not None
         return statistics.median(ts), out
 
     t_a, d_a = med(analytic)
-    t_p, d_p = med(peer)
-    both = np.isfinite(d_a) & np.isfinite(d_p) & (d_a < 5.0) & (d_p < 5.0)
-    agree = float(np.mean(np.abs(d_a[both] - d_p[both]) < 0.01)) if np.any(both) else float("nan")
     print(
         f"\n== ray casting, {dirs_w.shape[0]} rays, {len(sim.world.shapes)} primitives "
-        f"({scene.faces.shape[0]} triangles for the peer)"
+        f"({scene.faces.shape[0]} triangles for the peers)"
     )
     print(f"   analytic primitives (anchor.sim.raycast): median {1000 * t_a:.1f} ms")
-    print(f"   trimesh RayMeshIntersector (peer)      : median {1000 * t_p:.1f} ms")
-    print(f"   ratio peer / ours: {t_p / t_a:.1f}x; hits agreeing within 1 cm: {100 * agree:.1f} %")
+    for name, engine in engines.items():
+        t_p, d_p = med(lambda k, engine=engine: peer(engine, k))
+        both = np.isfinite(d_a) & np.isfinite(d_p) & (d_a < 5.0) & (d_p < 5.0)
+        agree = float(np.mean(np.abs(d_a[both] - d_p[both]) < 0.01)) if np.any(both) else math.nan
+        print(f"   {name:<39}: median {1000 * t_p:.1f} ms")
+        print(
+            f"   ratio peer / ours: {t_p / t_a:.1f}x; hits agreeing within 1 cm: {100 * agree:.1f} %"
+        )
 
 
 def main() -> None:
