@@ -191,6 +191,8 @@ class MjScene:
     """Mocap index of the occluder panel."""
     ee_site: int = 0
     """Site id of the TCP."""
+    camera_site: int = 0
+    """Site id of the D435i depth optical frame (+z optical axis)."""
     camera_body: int = 0
     """Body id of the depth optical frame."""
     base_body: int = 0
@@ -271,6 +273,7 @@ def _add_robot_physics(spec: Any, params: PhysicsParams) -> None:
         a.forcelimited = True
         a.forcerange = [-params.grip_force_n, params.grip_force_n]
     spec.body("ee").add_site(name="tcp", pos=[0, 0, 0])
+    spec.body("camera").add_site(name="wrist_camera", pos=[0, 0, 0])
 
 
 def _style_robot_geoms(spec: Any, params: PhysicsParams) -> None:
@@ -561,6 +564,7 @@ def build_scene(scenario: Scenario, params: PhysicsParams | None = None) -> MjSc
         finger_dof=(vadr("finger_left_joint"), vadr("finger_right_joint")),
         occluder_mocap=int(model.body_mocapid[model.body("occluder").id]),
         ee_site=model.site("tcp").id,
+        camera_site=model.site("wrist_camera").id,
         camera_body=model.body("camera").id,
         base_body=model.body("base").id,
         part_names=part_names,

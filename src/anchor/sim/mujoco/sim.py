@@ -514,9 +514,9 @@ class MujocoSim(SurfaceSpots):
         return Pose3(np.array(d.site_xmat[k]).reshape(3, 3), np.array(d.site_xpos[k]))
 
     def camera_world(self) -> Pose3:
-        """True T_world_camera (the depth optical frame)."""
-        d, b = self.data, self.scene.camera_body
-        return Pose3(np.array(d.xmat[b]).reshape(3, 3), np.array(d.xpos[b]))
+        """True T_world_camera (the wrist-camera site: the depth optical frame)."""
+        d, k = self.data, self.scene.camera_site
+        return Pose3(np.array(d.site_xmat[k]).reshape(3, 3), np.array(d.site_xpos[k]))
 
     def state(self) -> Any:
         """Ground truth now (a :class:`~anchor.sim.core.SimState`)."""
