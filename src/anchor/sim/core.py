@@ -266,38 +266,7 @@ class HouseholdSim(SurfaceSpots):
     def robot(self) -> Robot:
         """The robot as anchor sees it: Go2/ARX adapters over this simulator's transports."""
         if self._robot is None:
-            base_t = SimBaseTransport(self)
-            arm_t = SimArmTransport(self)
-            lidar = SimLidarTransport(self)
-            lidar_in_base = Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m))
-            perception = WristPerception(
-                SimCameraTransport(self),
-                SimDetector(self),
-                base_t,
-                arm_t,
-                self.arm_model,
-                self.model,
-                lidar=lidar,
-                lidar_in_base=lidar_in_base,
-            )
-            self._robot = Robot(
-                base=Go2BaseController(
-                    base_t,
-                    self.clock,
-                    lidar=lidar,
-                    lidar_in_base=lidar_in_base,
-                    footprint=self.model.footprint_box,
-                ),
-                arm=ArxArmController(arm_t, self.arm_model, self.clock),
-                perception=perception,
-                grasps=AntipodalGraspProposer(),
-                model=self.model,
-            )
-            # every call steps simulated time and returns: guards call them inline
-            from anchor.primitives.guard import mark_inline
-
-            r = self._robot
-            mark_inline(r.base, r.arm, r.perception, r.grasps)
+            self._robot = sim_robot(self, SimBaseTransport(self), SimArmTransport(self))
         return self._robot
 
     # ---------------------------------------------------------------------------- truth
@@ -581,6 +550,45 @@ class HouseholdSim(SurfaceSpots):
             int(ok.sum())
         )
         return np.asarray(self._lidar_dirs[ok] * rng_[:, None], dtype=np.float64)
+
+
+def sim_robot(sim: HouseholdSim, base_t: BaseTransport, arm_t: ArmTransport) -> Robot:
+    """The Go2/ARX robot of a simulator of either backend.
+
+    The reference adapters over its base and arm transports and this module's camera, lidar and
+    segmenter transports (they only call ``render()``, ``lidar_scan()`` and ``advance()`` and
+    read the renders), with the lidar stop; every adapter is marked inline (each call steps
+    simulated time and returns).
+    """
+    from anchor.primitives.guard import mark_inline
+
+    lidar = SimLidarTransport(sim)
+    lidar_in_base = Pose3.from_translation((0.0, 0.0, sim.settings.lidar_height_m))
+    perception = WristPerception(
+        SimCameraTransport(sim),
+        SimDetector(sim),
+        base_t,
+        arm_t,
+        sim.arm_model,
+        sim.model,
+        lidar=lidar,
+        lidar_in_base=lidar_in_base,
+    )
+    robot = Robot(
+        base=Go2BaseController(
+            base_t,
+            sim.clock,
+            lidar=lidar,
+            lidar_in_base=lidar_in_base,
+            footprint=sim.model.footprint_box,
+        ),
+        arm=ArxArmController(arm_t, sim.arm_model, sim.clock),
+        perception=perception,
+        grasps=AntipodalGraspProposer(),
+        model=sim.model,
+    )
+    mark_inline(robot.base, robot.arm, robot.perception, robot.grasps)
+    return robot
 
 
 class SimBaseTransport(BaseTransport):

@@ -37,11 +37,6 @@ import numpy as np
 from anchor.errors import AnchorError, AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, rotation_about_z
 from anchor.interfaces import Robot
-from anchor.robots.go2_arx.adapters import (
-    ArxArmController,
-    Go2BaseController,
-    WristPerception,
-)
 from anchor.robots.go2_arx.constants import ARM
 from anchor.robots.go2_arx.transports import (
     ArmTransport,
@@ -54,13 +49,10 @@ from anchor.robots.go2_arx.transports import (
 )
 from anchor.sim.core import (
     HouseholdSim,
-    SimCameraTransport,
-    SimDetector,
-    SimLidarTransport,
     StepRecord,
+    sim_robot,
 )
 from anchor.sim.disturbances import Disturbance
-from anchor.sim.grasping import AntipodalGraspProposer
 from anchor.sim.mujoco.model import (
     GROUP_ITEMS,
     GROUP_TRACK,
@@ -446,41 +438,9 @@ class MujocoSim(SurfaceSpots):
     def robot(self) -> Robot:
         """The robot as anchor sees it: Go2/ARX adapters over this simulator's transports."""
         if self._robot is None:
-            from anchor.primitives.guard import mark_inline
-
-            base_t = MjBaseTransport(self)
-            arm_t = MjArmTransport(self)
-            # the camera, lidar and segmenter transports only call render(), lidar_scan(),
-            # advance() and read the renders: the kinematic backend's serve both
-            me = cast("HouseholdSim", self)
-            lidar = SimLidarTransport(me)
-            lidar_in_base = Pose3.from_translation((0.0, 0.0, self.settings.lidar_height_m))
-            perception = WristPerception(
-                SimCameraTransport(me),
-                SimDetector(me),
-                base_t,
-                arm_t,
-                self.arm_model,
-                self.model,
-                lidar=lidar,
-                lidar_in_base=lidar_in_base,
+            self._robot = sim_robot(
+                cast("HouseholdSim", self), MjBaseTransport(self), MjArmTransport(self)
             )
-            self._robot = Robot(
-                # the lidar stop, as on the kinematic backend's robot
-                base=Go2BaseController(
-                    base_t,
-                    self.clock,
-                    lidar=lidar,
-                    lidar_in_base=lidar_in_base,
-                    footprint=self.model.footprint_box,
-                ),
-                arm=ArxArmController(arm_t, self.arm_model, self.clock),
-                perception=perception,
-                grasps=AntipodalGraspProposer(),
-                model=self.model,
-            )
-            r = self._robot
-            mark_inline(r.base, r.arm, r.perception, r.grasps)
         return self._robot
 
     # ------------------------------------------------------------------------ truth
