@@ -36,9 +36,11 @@ __all__ = [
     "DepthRender",
     "DetectableWorld",
     "QueryMatch",
+    "coarse_pixels",
     "depth_noise",
     "lidar_directions",
     "match_query",
+    "object_roi",
     "render_depth",
     "simulate_detections",
 ]
@@ -137,6 +139,49 @@ def depth_noise(
     return np.asarray(np.where(valid, np.maximum(noisy, 1e-3), 0.0), dtype=np.float64)
 
 
+def coarse_pixels(intr: CameraIntrinsics, settings: SimSettings) -> IntArray:
+    """Flat indices of every ``depth_coarse_stride``-th pixel (rows and columns) of the image."""
+    stride = max(1, settings.depth_coarse_stride)
+    rows = np.arange(stride // 2, intr.height, stride)
+    cols = np.arange(stride // 2, intr.width, stride)
+    return np.asarray((rows[:, None] * intr.width + cols[None, :]).ravel())
+
+
+def object_roi(
+    intr: CameraIntrinsics,
+    settings: SimSettings,
+    T_camera_world: Pose3,
+    center_world: FloatArray,
+    size: FloatArray,
+) -> tuple[IntArray, FloatArray, float] | None:
+    """The pixels cast at full resolution for one object, strided to ``depth_roi_max_rays``.
+
+    The object's bounding sphere (radius half its size's diagonal, at ``center_world``)
+    projected into the image. Returns (flat pixel indices, the centre in the camera frame
+    ``(3,)``, the radius [m]), or ``None`` when the sphere is behind the camera, beyond
+    ``depth_max_m`` or outside the image.
+    """
+    H, W = intr.height, intr.width
+    radius = 0.5 * float(np.linalg.norm(size))
+    c = T_camera_world.apply(center_world)
+    if c[2] <= radius * 0.5 or c[2] - radius > settings.depth_max_m:
+        return None
+    zc = max(float(c[2]) - radius, 0.05)
+    u0 = intr.cx + intr.fx * (c[0] - radius) / zc
+    u1 = intr.cx + intr.fx * (c[0] + radius) / zc
+    v0 = intr.cy + intr.fy * (c[1] - radius) / zc
+    v1 = intr.cy + intr.fy * (c[1] + radius) / zc
+    iu0, iu1 = max(0, math.floor(u0)), min(W - 1, math.ceil(u1))
+    iv0, iv1 = max(0, math.floor(v0)), min(H - 1, math.ceil(v1))
+    if iu1 < iu0 or iv1 < iv0:
+        return None
+    area = (iu1 - iu0 + 1) * (iv1 - iv0 + 1)
+    step = max(1, math.ceil(math.sqrt(area / max(1, settings.depth_roi_max_rays))))
+    rr = np.arange(iv0, iv1 + 1, step)
+    cc = np.arange(iu0, iu1 + 1, step)
+    return np.asarray((rr[:, None] * W + cc[None, :]).ravel()), c, radius
+
+
 def render_depth(
     world: SimWorld,
     T_world_camera: Pose3,
@@ -164,10 +209,7 @@ def render_depth(
         units_cam: ``intr.ray_directions()`` normalised to unit length (cached by the caller).
     """
     H, W = intr.height, intr.width
-    stride = max(1, settings.depth_coarse_stride)
-    rows = np.arange(stride // 2, H, stride)
-    cols = np.arange(stride // 2, W, stride)
-    coarse = (rows[:, None] * W + cols[None, :]).ravel()
+    coarse = coarse_pixels(intr, settings)
     depth = np.zeros(H * W)
     owner = np.full(H * W, -1, dtype=np.int64)
     z_axis = np.ascontiguousarray(T_world_camera.rotation[:, 2])
@@ -183,24 +225,10 @@ def render_depth(
     visible: dict[int, int] = {}
     unoccluded: dict[int, int] = {}
     for obj in world.objects.values():
-        radius = 0.5 * float(np.linalg.norm(obj.spec.size))
-        c = T_cw.apply(obj.center)
-        if c[2] <= radius * 0.5 or c[2] - radius > settings.depth_max_m:
+        roi = object_roi(intr, settings, T_cw, obj.center, obj.spec.size)
+        if roi is None:
             continue
-        zc = max(float(c[2]) - radius, 0.05)
-        u0 = intr.cx + intr.fx * (c[0] - radius) / zc
-        u1 = intr.cx + intr.fx * (c[0] + radius) / zc
-        v0 = intr.cy + intr.fy * (c[1] - radius) / zc
-        v1 = intr.cy + intr.fy * (c[1] + radius) / zc
-        iu0, iu1 = max(0, math.floor(u0)), min(W - 1, math.ceil(u1))
-        iv0, iv1 = max(0, math.floor(v0)), min(H - 1, math.ceil(v1))
-        if iu1 < iu0 or iv1 < iv0:
-            continue
-        area = (iu1 - iu0 + 1) * (iv1 - iv0 + 1)
-        step = max(1, math.ceil(math.sqrt(area / max(1, settings.depth_roi_max_rays))))
-        rr = np.arange(iv0, iv1 + 1, step)
-        cc = np.arange(iu0, iu1 + 1, step)
-        pix = (rr[:, None] * W + cc[None, :]).ravel()
+        pix, c, radius = roi
         dist = float(np.linalg.norm(c))
         spread = math.asin(min(1.0, radius / max(dist, 1e-6))) if dist > radius else math.pi
         cone = (

@@ -61,7 +61,13 @@ from anchor.sim.mujoco.model import (
     build_scene,
 )
 from anchor.sim.scenario import Scenario, SceneObject
-from anchor.sim.sensors import DepthRender, depth_noise, lidar_directions
+from anchor.sim.sensors import (
+    DepthRender,
+    coarse_pixels,
+    depth_noise,
+    lidar_directions,
+    object_roi,
+)
 from anchor.sim.settings import SimSettings
 from anchor.sim.spots import SurfaceSpots
 from anchor.sim.world import SimWorld, Surface
@@ -820,10 +826,7 @@ class MujocoSim(SurfaceSpots):
         s, intr = self.settings, self.intrinsics
         T_wc = self.camera_world()
         H, W = intr.height, intr.width
-        stride = max(1, s.depth_coarse_stride)
-        rows = np.arange(stride // 2, H, stride)
-        cols = np.arange(stride // 2, W, stride)
-        coarse = (rows[:, None] * W + cols[None, :]).ravel()
+        coarse = coarse_pixels(intr, s)
         depth = np.zeros(H * W)
         owner = np.full(H * W, -1, dtype=np.int64)
         dz, oz, _ = self._depth_pixels(T_wc, coarse)
@@ -835,22 +838,10 @@ class MujocoSim(SurfaceSpots):
         unoccluded: dict[int, int] = {}
         group = self.mjmodel.geom_group
         for obj in self.world.objects.values():
-            radius = 0.5 * float(np.linalg.norm(obj.spec.size))
-            c = T_cw.apply(obj.center)
-            if c[2] <= radius * 0.5 or c[2] - radius > s.depth_max_m:
+            roi = object_roi(intr, s, T_cw, obj.center, obj.spec.size)
+            if roi is None:
                 continue
-            zc = max(float(c[2]) - radius, 0.05)
-            iu0 = max(0, math.floor(intr.cx + intr.fx * (c[0] - radius) / zc))
-            iu1 = min(W - 1, math.ceil(intr.cx + intr.fx * (c[0] + radius) / zc))
-            iv0 = max(0, math.floor(intr.cy + intr.fy * (c[1] - radius) / zc))
-            iv1 = min(H - 1, math.ceil(intr.cy + intr.fy * (c[1] + radius) / zc))
-            if iu1 < iu0 or iv1 < iv0:
-                continue
-            area = (iu1 - iu0 + 1) * (iv1 - iv0 + 1)
-            step = max(1, math.ceil(math.sqrt(area / max(1, s.depth_roi_max_rays))))
-            rr = np.arange(iv0, iv1 + 1, step)
-            cc = np.arange(iu0, iu1 + 1, step)
-            pix = (rr[:, None] * W + cc[None, :]).ravel()
+            pix = roi[0]
             d, o, _ = self._depth_pixels(T_wc, pix)
             keep = d > 0.0
             depth[pix[keep]], owner[pix[keep]] = d[keep], o[keep]
