@@ -473,3 +473,83 @@ def test_grasp_second_frame_waits_out_a_single_frame_miss():
     # with one frame only (confirm_frames=1) a single miss already counts as lost
     one = run([AUTO, MISS, AUTO], dataclasses.replace(CFG, confirm_frames=1))
     assert not one.ok and one.failure.kind.value == "unstable_segmentation"
+
+
+def test_box_in_frame_bounds_the_world_box_in_a_rotated_frame():
+    from anchor.primitives.context import box_in_frame
+
+    # the frame at (1, 0, 0) turned 90 deg about z: world +x is the frame's -y
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    box = box_in_frame(np.array([1.0, -0.1, 0.0]), np.array([1.2, 0.1, 0.3]), Pose3(R, [1, 0, 0]))
+    np.testing.assert_allclose(box, [[-0.1, -0.2, 0.0], [0.1, 0.0, 0.3]], atol=1e-12)
+
+
+def test_body_boxes_are_the_fixed_geometries_of_the_reference_robot():
+    arm = _lab_agent()._arm()
+    names = {name for name, *_ in arm.body_boxes()}
+    assert {"trunk_0", "head_0", "FR_hip_0"} <= names
+    moving = {link for link, *_ in arm.link_boxes()}
+    assert not names & moving and "ground" not in names
+
+
+def test_arm_path_clearance_keeps_a_carried_load_off_the_body():
+    from anchor.primitives.context import box_in_frame
+
+    agent = _lab_agent()
+    path_clear = agent.arm_path_clearance()
+    arm = agent._arm()
+    T_home = arm.fk(np.asarray(arm.home_q))
+    T_front = Pose3(top_down(0.0), np.array([0.35, 0.0, 0.1]))
+    empty = np.zeros((0, 3))
+    tcp = T_home.translation
+
+    def hanging(depth_m):  # a 6 cm wide load from the TCP down by depth_m (arm-base frame)
+        lo, hi = tcp - np.array([0.03, 0.03, depth_m]), tcp + np.array([0.03, 0.03, 0.0])
+        return box_in_frame(lo, hi, T_home)
+
+    assert path_clear([None, T_front], empty)
+    assert path_clear([None, T_front], empty, hanging(0.05))
+    # hanging 0.30 m below the stowed TCP, the load reaches into the Go2's head
+    assert not path_clear([None, T_front], empty, hanging(0.30))
+    # and an obstacle point inside the load's box on the way is a hit as for the hand
+    T_up = Pose3(T_home.rotation, tcp + np.array([0.0, 0.0, 0.15]))
+    q_mid = 0.5 * (np.asarray(arm.home_q) + np.asarray(arm.ik(T_up, q0=arm.home_q, rng=0).q))
+    # a few points at the TCP halfway up (the hand's boxes reach past the TCP: a load sits
+    # there); without a load no link or hand box holds more than max_obstacle_points of them
+    box = np.array([[-0.04, -0.04, -0.04], [0.04, 0.04, 0.04]])
+    cluster = arm.fk(q_mid).apply(
+        np.array([[0.0, dy, -0.03] for dy in (-0.02, -0.01, 0.0, 0.01, 0.02)])
+    )
+    assert path_clear([None, T_up, T_home], cluster)
+    assert not path_clear([None, T_up, T_home], cluster, box)
+
+
+def test_choose_drop_route_goes_over_when_the_straight_swing_is_not_clear():
+    from types import SimpleNamespace
+
+    from anchor.primitives.place import DROP_VIA_LIFTS_M, choose_drop_route
+
+    world = SimpleNamespace(
+        arm_base=lambda: Pose3.identity(),
+        robot=SimpleNamespace(pose=lambda: Pose2(0.0, 0.0, 0.0)),
+    )
+    cfg = PrimitiveConfig()
+    drop = np.array([0.4, -0.1, 0.1])
+    straight, _ = choose_drop_route(world, drop, lambda T: True, cfg)
+    assert len(straight) == 2
+    tried = []
+
+    def only_high(route):
+        tried.append(route)
+        return len(route) == 3 and route[0].translation[2] > route[1].translation[2] + 0.15
+
+    route, _ = choose_drop_route(world, drop, lambda T: True, cfg, only_high)
+    assert len(route) == 3
+    np.testing.assert_allclose(
+        route[0].translation - route[1].translation, [0, 0, DROP_VIA_LIFTS_M[1]]
+    )
+    np.testing.assert_allclose(route[-1].translation, straight[-1].translation)
+    assert len(tried) == 3  # straight, then each lift of the first candidate
+    # nothing clear: the first IK-feasible straight route, as without the check
+    route, _ = choose_drop_route(world, drop, lambda T: True, cfg, lambda r: False)
+    assert len(route) == 2

@@ -35,7 +35,7 @@ import numpy as np
 
 from anchor.alignment.refine import BasePoseRefiner, RefinerConfig
 from anchor.errors import AnchorError, AnchorTypeError, AnchorValueError
-from anchor.geometry import Pose3, points_in_box
+from anchor.geometry import FloatArray, Pose3, points_in_box
 from anchor.interfaces import Robot
 from anchor.planning.planner import PlannedAction, Planner, PlanResult, PlanStatus
 from anchor.planning.receding import (
@@ -53,7 +53,13 @@ from anchor.predicates.evaluator import PredicateEvaluator
 from anchor.predicates.state import ROBOT, Atom, SymbolicState
 from anchor.predicates.thresholds import Thresholds
 from anchor.primitives.align import Align
-from anchor.primitives.context import Primitive, PrimitiveConfig, PrimitiveResult, WorldModel
+from anchor.primitives.context import (
+    ArmPathCheck,
+    Primitive,
+    PrimitiveConfig,
+    PrimitiveResult,
+    WorldModel,
+)
 from anchor.primitives.find import ObjFind
 from anchor.primitives.grasp import Grasp, hand_boxes
 from anchor.primitives.guard import AdapterTimeouts, GuardedRobot
@@ -660,6 +666,14 @@ class _ArmIK:
         return bool(self.solution(T).success)
 
 
+LOAD_CLEARANCE_M = 0.02
+"""A load carried in the hand keeps this far from the robot's own body [m] (its box is the
+held object's anchor box, which the depth error at the grasp leaves about 1 cm loose)."""
+
+LOAD_SAMPLE_M = 0.02
+"""Spacing of the points that stand for a carried load's box in the body test [m] (at most the
+body margin, so no body box slips between them)."""
+
 ARM_CLEARANCE_M = 0.03
 """Arm motions keep the links this far from every observed obstacle point [m]: the obstacle
 map keeps one point per 3 cm voxel (up to 2.6 cm from the surface it stands for) and the
@@ -834,8 +848,8 @@ class AnchorAgent:
 
         return clear
 
-    def arm_path_clearance(self) -> Callable[[Sequence[Pose3 | None], Any], bool] | None:
-        """``f(poses, obstacles_armbase (N, 3)) -> bool`` along the arm's joint-space path.
+    def arm_path_clearance(self) -> ArmPathCheck | None:
+        """``f(poses, obstacles_armbase (N, 3), load=None) -> bool`` along the arm's joint-space path.
 
         The arm moving through the TCP poses in order (arm-base frame; ``None`` is the stowed
         configuration ``home_q``) as a joint-space controller does: each pose's IK solution is
@@ -846,8 +860,12 @@ class AnchorAgent:
         grown by ``hand_clearance_m``) holds at most ``max_obstacle_points`` of them at every
         configuration too, except on a segment that starts or ends at a given pose: the final
         approach and the first move away, where the hand is at the object by design (the grasp's
-        :func:`~anchor.primitives.grasp.hand_clear` checks that approach). ``None`` without an
-        arm model.
+        :func:`~anchor.primitives.grasp.hand_clear` checks that approach). ``load``, the box
+        ``(2, 3)`` (lo, hi) of a carried object in the TCP frame, keeps ``LOAD_CLEARANCE_M`` from
+        the robot's own body (:meth:`~anchor.reachability.ArmModel.body_boxes`) at every
+        configuration, and holds at most ``max_obstacle_points`` obstacle points where the hand
+        is checked: a bottle swung from the stowed arm to a drop pose beside the body must not
+        sweep through the head or a hip. ``None`` without an arm model.
         """
         arm = self._arm()
         if arm is None:
@@ -869,6 +887,32 @@ class AnchorAgent:
             )
             return int(np.count_nonzero(np.any(inside, axis=1)))
 
+        body = arm.body_boxes()
+
+        def load_points(load: Any) -> Any:
+            box = np.asarray(load, dtype=np.float64).reshape(2, 3)
+            axes = [
+                np.linspace(lo, hi, max(2, math.ceil((hi - lo) / LOAD_SAMPLE_M) + 1))
+                for lo, hi in zip(box[0], box[1], strict=True)
+            ]
+            grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+            return grid.reshape(-1, 3)
+
+        def load_hits_body(q: Any, pts_tcp: Any) -> bool:
+            T = arm.fk(q)
+            pts = pts_tcp @ T.rotation.T + T.translation
+            for _, T_geom, lo, hi in body:
+                local = (pts - T_geom.translation) @ T_geom.rotation
+                inside = (local >= lo - LOAD_CLEARANCE_M) & (local <= hi + LOAD_CLEARANCE_M)
+                if bool(np.any(np.all(inside, axis=1))):
+                    return True
+            return False
+
+        def load_hits(q: Any, box: Any, pts: Any) -> int:
+            T = arm.fk(q)
+            local = (pts - T.translation) @ T.rotation
+            return int(np.count_nonzero(points_in_box(local, box[0], box[1])))
+
         def configurations(poses: Sequence[Pose3 | None]) -> list[Any] | None:
             qs = []
             q = np.asarray(arm.home_q, dtype=np.float64)
@@ -885,12 +929,17 @@ class AnchorAgent:
                 qs.append(q)
             return qs
 
-        def clear(poses: Sequence[Pose3 | None], obstacles: Any) -> bool:
-            pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+        def clear(
+            poses: Sequence[Pose3 | None],
+            obstacles_armbase: FloatArray,
+            load: FloatArray | None = None,
+        ) -> bool:
+            pts = np.asarray(obstacles_armbase, dtype=np.float64).reshape(-1, 3)
             qs = configurations(poses)
             if qs is None:
                 return False
-            if pts.shape[0] == 0:
+            box = None if load is None else np.asarray(load, dtype=np.float64).reshape(2, 3)
+            if pts.shape[0] == 0 and box is None:
                 return True
             samples = [(qs[0][None], False)]
             last = len(qs) - 2
@@ -898,11 +947,23 @@ class AnchorAgent:
                 n = max(1, math.ceil(float(np.max(np.abs(b - a))) / step_rad))
                 at_pose = (i == 0 and poses[0] is not None) or (i == last and poses[-1] is not None)
                 samples.append((a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a), not at_pose))
+            load_pts = None if box is None else load_points(box)
+            grown = None if box is None else box + np.array([[-1.0], [1.0]]) * ARM_CLEARANCE_M
             for segment, check_hand in samples:
                 for q in segment:
+                    if load_pts is not None and load_hits_body(q, load_pts):
+                        return False
+                    if pts.shape[0] == 0:
+                        continue
                     if arm.points_near_links(q, pts, ARM_CLEARANCE_M, hand=False) > 0:
                         return False
                     if check_hand and hand_hits(q, pts) > pcfg.max_obstacle_points:
+                        return False
+                    if (
+                        check_hand
+                        and grown is not None
+                        and load_hits(q, grown, pts) > pcfg.max_obstacle_points
+                    ):
                         return False
             return True
 

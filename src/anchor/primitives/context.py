@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +43,7 @@ from anchor.world.scene_graph import SceneGraph
 from anchor.world.tracking import ObjectTracker, TrackerConfig, frustum_visibility
 
 __all__ = [
+    "ArmPathCheck",
     "Deadline",
     "IKCheck",
     "Primitive",
@@ -50,12 +51,36 @@ __all__ = [
     "PrimitiveResult",
     "PrimitiveStatus",
     "WorldModel",
+    "arm_path_clear_of",
+    "box_in_frame",
     "motion_failure",
     "move_arm_through",
 ]
 
 IKCheck = Any
 """``Callable[[Pose3], bool]``: whether a TCP pose in the arm-base frame has an IK solution."""
+
+
+class ArmPathCheck(Protocol):
+    """Whether the arm moving through TCP poses keeps clear (:meth:`WorldModel.arm_path_clear`)."""
+
+    def __call__(
+        self,
+        poses: Sequence[Pose3 | None],
+        obstacles_armbase: FloatArray,
+        load: FloatArray | None = None,
+    ) -> bool:
+        """``poses`` in the arm-base frame (``None``: stowed), ``load`` a ``(2, 3)`` TCP-frame box."""
+        ...
+
+
+def box_in_frame(lo: FloatArray, hi: FloatArray, T_world_frame: Pose3) -> FloatArray:
+    """The box ``(2, 3)`` (lo, hi) in ``T_world_frame``'s frame bounding the world box lo..hi."""
+    lo = np.asarray(lo, dtype=np.float64).reshape(3)
+    hi = np.asarray(hi, dtype=np.float64).reshape(3)
+    corners = np.array([[(lo, hi)[(k >> i) & 1][i] for i in range(3)] for k in range(8)])
+    local = T_world_frame.inverse().apply(corners)
+    return np.stack([local.min(axis=0), local.max(axis=0)])
 
 
 @dataclass(frozen=True, slots=True)
@@ -433,10 +458,14 @@ class WorldModel:
         self.slot: tuple[Pose2, FootprintBox] | None = None
         """A pose ``align`` walked straight into because its bounding disc is not free, and the
         footprint box checked there; the next drive from there walks straight out first."""
-        self.arm_path_clear: Callable[[Sequence[Pose3 | None], FloatArray], bool] | None = None
-        """``f(poses, obstacles_armbase (N, 3)) -> bool``: whether the arm moving through the TCP
-        poses in order (arm-base frame; ``None`` = the stowed configuration) keeps clear of the
-        obstacle points all along (``None``: not checked; the agent sets it from its arm model)."""
+        self.arm_path_clear: ArmPathCheck | None = None
+        """``f(poses, obstacles_armbase (N, 3), load=None) -> bool``: whether the arm moving
+        through the TCP poses in order (arm-base frame; ``None`` = the stowed configuration) keeps
+        clear of the obstacle points all along, and a carried ``load`` (its box in the TCP frame)
+        clear of the robot's body (``None``: not checked; the agent sets it from its arm model)."""
+        self.held_box_tcp: FloatArray | None = None
+        """The carried object's box ``(2, 3)`` (lo, hi) in the TCP frame [m], set when the hand
+        closes on it (:meth:`attach_box`), cleared on release."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self.empty_grasps: dict[str, list[tuple[FloatArray, FloatArray]]] = {}
@@ -505,6 +534,20 @@ class WorldModel:
     def detach(self) -> None:
         """Stop carrying a held anchor with the hand (the grasp failed or the item was released)."""
         self._carry = None
+        self.held_box_tcp = None
+
+    def attach_box(self, name: str, T_world_tcp: Pose3) -> FloatArray | None:
+        """Record ``name``'s anchor box in the TCP frame (the hand closed on it at ``T_world_tcp``).
+
+        The eight corners of the anchor's world box, in the TCP frame, bound the load the arm
+        then carries (:attr:`held_box_tcp`); ``None`` without an anchor.
+        """
+        self.held_box_tcp = None
+        anchor = self.anchor_of(name)
+        if anchor is None:
+            return None
+        self.held_box_tcp = box_in_frame(anchor.aabb.lo, anchor.aabb.hi, T_world_tcp)
+        return self.held_box_tcp
 
     def release(self) -> None:
         """The hand no longer holds anything (released, slipped): no held item, no carried anchor.
@@ -916,6 +959,27 @@ def move_arm_through(
                 motion_failure(result, action, arm=True, t=world.t_last), **info
             )
     return None
+
+
+def arm_path_clear_of(
+    world: WorldModel, name: str, poses: list[Pose3 | None], load: FloatArray | None = None
+) -> bool:
+    """``world.arm_path_clear`` against the cloud around the arm, ``name``'s points left out.
+
+    ``load`` is a carried object's TCP-frame box (:attr:`WorldModel.held_box_tcp`). ``True``
+    when the world model has no such check.
+    """
+    check = world.arm_path_clear
+    if check is None:
+        return True
+    T_world_armbase = world.arm_base()
+    cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
+    target = world.anchor_of(name)
+    if target is not None and cloud.shape[0]:
+        lo, hi = target.aabb.lo - 0.01, target.aabb.hi + 0.01
+        cloud = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
+    local = T_world_armbase.inverse().apply(cloud) if cloud.shape[0] else cloud
+    return bool(check(poses, local, load))
 
 
 class Primitive(abc.ABC):

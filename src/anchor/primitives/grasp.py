@@ -38,6 +38,7 @@ remembered for the object (the TCP's offset from its anchor centroid and the app
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -53,6 +54,8 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
+    arm_path_clear_of,
+    box_in_frame,
     move_arm_through,
 )
 from anchor.primitives.look import point_camera_at
@@ -423,10 +426,14 @@ class GraspChoice:
     """Candidates across whose closing axis the object spans more than the open stroke."""
     support_z: float = float("nan")
     """Height of the target's support surface used by the hand check [m]."""
+    load_blocked: int = 0
+    """Executable candidates skipped because lifting and stowing the object in the hand would
+    swing it into the robot's body (taken only when no candidate avoids that)."""
 
     def counts(self) -> dict[str, object]:
         """The skip counts and the support height, for a primitive's trace."""
         return {
+            "blocked_by_load": self.load_blocked,
             "blocked_by_obstacles": self.blocked,
             "blocked_by_hand": self.hand_blocked,
             "too_wide": self.too_wide,
@@ -469,7 +476,8 @@ def choose_executable(
     obstacles_armbase = T_armbase_world.apply(obstacles) if obstacles.shape[0] else obstacles
     support_z = support_height(target.points_world, obstacles)
     opening = float(world.model.gripper_max_width_m)
-    blocked = hand_blocked = too_wide = 0
+    blocked = hand_blocked = too_wide = load_blocked = 0
+    fallback: GraspChoice | None = None
 
     def hand_verdict(k: int) -> str:
         pose = candidates.pose(k)
@@ -535,25 +543,23 @@ def choose_executable(
             if path_clear is not None and not path_clear([None, T_pre, T_grasp], obstacles_armbase):
                 blocked += 1
                 continue
-            return GraspChoice(int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z)
-    return GraspChoice(None, None, None, blocked, hand_blocked, too_wide, support_z)
-
-
-def _path_clear(world: WorldModel, name: str, poses: list[Pose3 | None]) -> bool:
-    """``world.arm_path_clear`` against the cloud around the arm, ``name``'s points left out.
-
-    ``True`` when the world model has no such check.
-    """
-    check = world.arm_path_clear
-    if check is None:
-        return True
-    T_world_armbase = world.arm_base()
-    cloud = world.obstacles_near(T_world_armbase.translation, 1.2)
-    target = world.anchor_of(name)
-    if target is not None and cloud.shape[0]:
-        lo, hi = target.aabb.lo - 0.01, target.aabb.hi + 0.01
-        cloud = cloud[~np.all((cloud >= lo) & (cloud <= hi), axis=1)]
-    return bool(check(poses, T_world_armbase.inverse().apply(cloud) if cloud.shape[0] else cloud))
+            choice = GraspChoice(
+                int(k), T_grasp, T_pre, blocked, hand_blocked, too_wide, support_z, load_blocked
+            )
+            # lifting and stowing with the object in the hand must not swing it into the body
+            if path_clear is not None:
+                T_lift = Pose3(
+                    T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, config.lift_m])
+                )
+                load = box_in_frame(target.aabb.lo, target.aabb.hi, T_world_armbase @ T_grasp)
+                if not path_clear([T_grasp, T_lift, None], np.zeros((0, 3)), load):
+                    load_blocked += 1
+                    fallback = fallback if fallback is not None else choice
+                    continue
+            return dataclasses.replace(choice, load_blocked=load_blocked)
+    if fallback is not None:
+        return dataclasses.replace(fallback, load_blocked=load_blocked)
+    return GraspChoice(None, None, None, blocked, hand_blocked, too_wide, support_z, load_blocked)
 
 
 def execute_grasp(
@@ -578,7 +584,7 @@ def execute_grasp(
     robot.open_gripper()
     T_above = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, config.lift_m]))
     approach = [T_pre, T_grasp]
-    if ik_check(T_above) and _path_clear(world, name, [None, T_above, T_pre, T_grasp]):
+    if ik_check(T_above) and arm_path_clear_of(world, name, [None, T_above, T_pre, T_grasp]):
         approach.insert(0, T_above)
     arm_failure = move_arm_through(
         world,
@@ -610,8 +616,9 @@ def execute_grasp(
     # the closed hand now carries the object: its anchor follows the wrist from this frame on
     world.perceive()
     world.attach(name)
+    load = world.attach_box(name, world.arm_base() @ T_grasp)
     lift = Pose3(T_grasp.rotation, T_grasp.translation + np.array([0.0, 0.0, config.lift_m]))
-    if _path_clear(world, name, [T_grasp, lift, None]):
+    if arm_path_clear_of(world, name, [T_grasp, lift, None], load):
         result = robot.move_to(lift, timeout_s=config.arm_timeout_s)
     else:  # stow straight back along the approach's configurations
         result = MotionResult(MotionStatus.ABORTED, "lift path not clear of the cloud")

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from anchor.geometry import Pose3
-from anchor.primitives.context import WorldModel
+from anchor.primitives.context import WorldModel, arm_path_clear_of
 
 __all__ = ["DEFAULT_LOOK_CANDIDATES", "DEFAULT_LOOK_Z_RANGE_M", "look_pose", "point_camera_at"]
 
@@ -93,9 +93,13 @@ def point_camera_at(
 
     The ``candidates`` are tried with the TCP offset forward, then towards the target's bearing.
 
+    With an object in the hand (:attr:`WorldModel.held_box_tcp`), a candidate the arm cannot
+    reach from the stowed pose with the load clear of the body is skipped.
+
     Returns:
-        ``"ik_infeasible"`` when no candidate passes the IK check, else the status value of the
-        arm motion (``"succeeded"`` when the camera now points at the target).
+        ``"ik_infeasible"`` when no candidate passes the IK check, ``"load_blocked"`` when the
+        feasible ones would swing the load into the body, else the status value of the arm
+        motion (``"succeeded"`` when the camera now points at the target).
     """
     target_armbase = world.arm_base().inverse().apply(np.asarray(target_world, dtype=np.float64))
     status = "ik_infeasible"
@@ -108,10 +112,16 @@ def point_camera_at(
                 for x_m, raise_m in candidates
             ]
         )
+    # a carried load must not swing into the robot's body on the way (from the stowed arm)
+    load, held = world.held_box_tcp, world.held
+    load_check = load is not None and held is not None and world.arm_path_clear is not None
     for along_bearing in (False, True):
         for x_m, raise_m in candidates:
             T_look = look_pose(target_armbase, x_m, raise_m, z_range_m, along_bearing=along_bearing)
             if not ik_check(T_look):
+                continue
+            if load_check and not arm_path_clear_of(world, str(held), [None, T_look], load):
+                status = "load_blocked"
                 continue
             result = world.robot.move_to(T_look, timeout_s=world.config.arm_timeout_s)
             status = result.status.value

@@ -28,6 +28,7 @@ from anchor.primitives.context import (
     PrimitiveConfig,
     PrimitiveResult,
     WorldModel,
+    arm_path_clear_of,
     move_arm_through,
 )
 from anchor.primitives.look import point_camera_at
@@ -37,6 +38,7 @@ from anchor.recovery.failures import Failure, FailureKind
 __all__ = [
     "Place",
     "choose_drop_pose",
+    "choose_drop_route",
     "container_centre_xy",
     "drop_position",
     "pitched_rotation",
@@ -94,18 +96,45 @@ def container_centre_xy(container_points_world: FloatArray) -> FloatArray:
     return np.asarray(0.5 * (lo + hi), dtype=np.float64)
 
 
+DROP_VIA_LIFTS_M = (0.10, 0.20)
+"""Heights above the pre-drop pose of the via pose a carried load may swing through [m]."""
+
+
 def choose_drop_pose(
     world: WorldModel,
     drop_world: FloatArray,
     ik_check: Callable[[Pose3], bool],
     config: PrimitiveConfig,
+    route_clear: Callable[[list[Pose3]], bool] | None = None,
 ) -> tuple[Pose3, Pose3, float] | None:
     """``(T_pre, T_drop, pitch)`` releasing at ``drop_world`` ``(3,)`` [m], or ``None``.
 
     The hand is pitched as steeply down as the arm allows: top-down first, then the approach
     lowered towards the drop point in ``config.drop_pitches_rad`` steps, each with both wrist
     rolls of the symmetric gripper; the pre-drop pose sits ``pregrasp_offset_m`` above. Both
-    poses (arm-base frame) must pass ``ik_check``.
+    poses (arm-base frame) must pass ``ik_check``. With ``route_clear`` (whether the arm can move
+    from the stowed pose through the given poses, the load clear), the first candidate with a
+    clear route wins (see :func:`drop_route`); when none has one, the first IK-feasible one.
+    """
+    found = choose_drop_route(world, drop_world, ik_check, config, route_clear)
+    if found is None:
+        return None
+    route, pitch = found
+    return route[-2], route[-1], pitch
+
+
+def choose_drop_route(
+    world: WorldModel,
+    drop_world: FloatArray,
+    ik_check: Callable[[Pose3], bool],
+    config: PrimitiveConfig,
+    route_clear: Callable[[list[Pose3]], bool] | None = None,
+) -> tuple[list[Pose3], float] | None:
+    """``(poses, pitch)``: the TCP poses from the stowed arm to the release, ending ``T_pre, T_drop``.
+
+    As :func:`choose_drop_pose`; the route is ``[T_pre, T_drop]``, or, when swinging the load
+    straight there is not clear, ``[T_via, T_pre, T_drop]`` with ``T_via`` the pre-drop pose
+    raised by one of :data:`DROP_VIA_LIFTS_M` (the load passes above the body and the scene).
     """
     drop = np.asarray(drop_world, dtype=np.float64).reshape(3)
     T_world_armbase = world.arm_base()
@@ -131,10 +160,20 @@ def choose_drop_pose(
     expect = getattr(ik_check, "expect", None)
     if expect is not None:  # a batching IK check solves the candidates together
         expect([T for T_pre, T_drop, _ in candidates for T in (T_pre, T_drop)])
-    for T_pre, T_drop, pitch in candidates:
-        if ik_check(T_pre) and ik_check(T_drop):
-            return T_pre, T_drop, pitch
-    return None
+    feasible = [(a, b, p) for a, b, p in candidates if ik_check(a) and ik_check(b)]
+    if not feasible:
+        return None
+    if route_clear is None:
+        return [feasible[0][0], feasible[0][1]], feasible[0][2]
+    for T_pre, T_drop, pitch in feasible:
+        routes = [[T_pre, T_drop]]
+        for lift in DROP_VIA_LIFTS_M:
+            T_via = Pose3(T_pre.rotation, T_pre.translation + np.array([0.0, 0.0, lift]))
+            routes.append([T_via, T_pre, T_drop])
+        for route in routes:
+            if (len(route) == 2 or ik_check(route[0])) and route_clear(route):
+                return route, pitch
+    return [feasible[0][0], feasible[0][1]], feasible[0][2]
 
 
 class Place(Primitive):
@@ -217,9 +256,19 @@ class Place(Primitive):
             "drop_position": drop.tolist(),
             "container_xyz": box.centroid.tolist(),
         }
-        chosen = choose_drop_pose(world, drop, self.ik_check, cfg)
+        load = world.held_box_tcp
+        route_clear = None
+        if world.arm_path_clear is not None and load is not None:
+
+            def route_clear(route: list[Pose3]) -> bool:
+                return arm_path_clear_of(world, item, [None, *route], load)
+
+        chosen = choose_drop_route(world, drop, self.ik_check, cfg, route_clear)
         if chosen is not None:
-            info["drop_pitch_rad"] = chosen[2]
+            info["drop_pitch_rad"] = chosen[1]
+            info["drop_via"] = len(chosen[0]) > 2
+            if route_clear is not None:
+                info["load_route_clear"] = route_clear(chosen[0])
         if chosen is None:
             return PrimitiveResult.failed(
                 Failure(
@@ -231,11 +280,12 @@ class Place(Primitive):
                 ),
                 **info,
             )
-        T_pre, T_drop, _pitch = chosen
+        route = chosen[0]
+        T_pre, T_drop = route[-2], route[-1]
         robot = world.robot
         arm_failure = move_arm_through(
             world,
-            (T_pre, T_drop),
+            route,
             deadline,
             action,
             timeout_s=cfg.arm_timeout_s,

@@ -728,6 +728,35 @@ class ArmModel:
         self._link_boxes = tuple(out)
         return self._link_boxes
 
+    def body_boxes(self) -> tuple[tuple[str, Pose3, FloatArray, FloatArray], ...]:
+        """The fixed collision geometries (a mobile base's body) as boxes: ``(name, T_base_geom, lo, hi)``.
+
+        The geometries on no moving joint (the trunk, hips, legs and head of a legged base)
+        except the ground plane, each as its local axis-aligned bounding box (``lo``, ``hi``
+        ``(3,)`` [m]) placed in the base frame by ``T_base_geom``: what a load carried in the
+        hand must keep clear of (:meth:`link_boxes` has the moving links).
+        """
+        cached = getattr(self, "_body_boxes", None)
+        if cached is not None:
+            return cast("tuple[tuple[str, Pose3, FloatArray, FloatArray], ...]", cached)
+        out = []
+        for g in self.gmodel.geometryObjects:
+            if g.parentJoint != 0 or g.name == "ground":
+                continue
+            shape = g.geometry
+            shape.computeLocalAABB()
+            box = shape.aabb_local
+            out.append(
+                (
+                    str(g.name),
+                    self._T_base_univ @ Pose3.from_pinocchio(g.placement),
+                    np.array(box.min_, dtype=np.float64),
+                    np.array(box.max_, dtype=np.float64),
+                )
+            )
+        self._body_boxes = tuple(out)
+        return self._body_boxes
+
     def points_near_links(
         self, q: ArrayLike, points: ArrayLike, margin_m: float, *, hand: bool = True
     ) -> int:
