@@ -144,6 +144,12 @@ class RefinerConfig:
     """Kernel dtype inside the swarms (results are always re-scored in float64)."""
     seed: int = 0
     """Default seed of the swarms."""
+    backend: Literal["auto", "numpy", "numba"] = "auto"
+    """Where the swarms, the kernel and the polish run: ``"numpy"`` (vectorised, the reference
+    every reported number was measured with), ``"numba"`` (compiled loops, the ``fast`` extra:
+    ``pip install 'anchor-robotics[fast]'``; float32 kernel only) or ``"auto"`` (= numpy: the
+    compiled kernel agrees to float32 rounding, not bit for bit, see
+    :mod:`anchor.alignment.backend`). The float64 scoring of the result is numpy in every case."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -180,6 +186,15 @@ class RefinerConfig:
             raise AnchorValueError(f"support_depth_m must be >= 0, got {self.support_depth_m}")
         if self.dtype not in ("float32", "float64"):
             raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+        if self.backend not in ("auto", "numpy", "numba"):
+            raise AnchorValueError(
+                f"RefinerConfig.backend must be 'auto', 'numpy' or 'numba', got {self.backend!r}"
+            )
+        if self.backend == "numba" and self.dtype != "float32":
+            raise AnchorValueError(
+                "RefinerConfig.backend='numba' runs the float32 kernel; use dtype='float32' or "
+                f"backend='numpy' (got dtype={self.dtype!r})"
+            )
         if not (isinstance(self.score_candidates, int) and self.score_candidates >= 0):
             raise AnchorValueError(
                 f"RefinerConfig.score_candidates must be an integer >= 0, got "

@@ -14,6 +14,7 @@ import enum
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -95,6 +96,23 @@ def _project_rows(x: FloatArray, lo: FloatArray, hi: FloatArray, wraps: bool) ->
         np.minimum(x, hi, out=x)
 
 
+class _Start(NamedTuple):
+    """One run's validated bounds, periodic mask, starts and random draws.
+
+    Shared with the compiled swarm of :mod:`anchor.alignment.backend`, so both use the same draws.
+    """
+
+    lo: FloatArray
+    hi: FloatArray
+    periodic: NDArray[np.bool_]
+    x0: FloatArray
+    """Starts ``(P, d)`` before projection into the box."""
+    v0: FloatArray
+    """Start velocities ``(P, d)``."""
+    draws: FloatArray
+    """``(iterations, 2, P, d)`` uniform draws times (c1, c2)."""
+
+
 @dataclass(frozen=True, slots=True)
 class ParticleSwarm:
     """Particle swarm settings; :meth:`minimize` runs one optimisation.
@@ -166,35 +184,11 @@ class ParticleSwarm:
         Raises:
             AnchorValueError: Bad bounds, dimensions, ``init`` shape, or a cost of the wrong shape.
         """
-        lo, hi = _as_bounds(lower, upper)
+        start = self._start(lower, upper, periodic_dims, seed, init)
+        lo, hi, periodic, x0, v0, draws0 = start
         d = lo.size
-        periodic = np.zeros(d, dtype=bool)
-        for k in periodic_dims:
-            if not (isinstance(k, (int, np.integer)) and 0 <= int(k) < d):
-                raise AnchorValueError(
-                    f"periodic_dims entries must be dimension indices in [0, {d}), got {k!r}"
-                )
-            periodic[int(k)] = True
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         span = hi - lo
         p = self.particles
-        x0 = lo + rng.random((p, d)) * span
-        if init is not None:
-            seeds = np.asarray(init, dtype=np.float64)
-            if seeds.ndim == 1:
-                seeds = seeds.reshape(1, -1)
-            if seeds.ndim != 2 or seeds.shape[1] != d or seeds.shape[0] > p:
-                raise AnchorValueError(
-                    f"init must have shape (K, {d}) with K <= particles={p}, got {seeds.shape}"
-                )
-            if not np.all(np.isfinite(seeds)):
-                raise AnchorValueError("init positions must be finite")
-            x0[: seeds.shape[0]] = seeds
-        v0 = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
-        # All iterations' uniform draws at once, pre-scaled by c1 and c2 (one generator call).
-        draws0 = rng.random((self.iterations, 2, p, d))
-        draws0[:, 0] *= self.cognitive
-        draws0[:, 1] *= self.social
 
         # The swarm is kept transposed, (d, P): every update is a few row operations P long with
         # per-dimension constants as (d, 1) columns, and periodic and bounded dimensions are
@@ -305,6 +299,46 @@ class ParticleSwarm:
             personal_best_x=np.ascontiguousarray(pbest_x.T),
             personal_best_cost=pbest_c,
         )
+
+    def _start(
+        self,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        periodic_dims: Sequence[int],
+        seed: int | np.random.Generator | None,
+        init: ArrayLike | None,
+    ) -> _Start:
+        """Validated bounds, the periodic mask and every random draw of one run (in order)."""
+        lo, hi = _as_bounds(lower, upper)
+        d = lo.size
+        periodic = np.zeros(d, dtype=bool)
+        for k in periodic_dims:
+            if not (isinstance(k, (int, np.integer)) and 0 <= int(k) < d):
+                raise AnchorValueError(
+                    f"periodic_dims entries must be dimension indices in [0, {d}), got {k!r}"
+                )
+            periodic[int(k)] = True
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        span = hi - lo
+        p = self.particles
+        x0 = lo + rng.random((p, d)) * span
+        if init is not None:
+            seeds = np.asarray(init, dtype=np.float64)
+            if seeds.ndim == 1:
+                seeds = seeds.reshape(1, -1)
+            if seeds.ndim != 2 or seeds.shape[1] != d or seeds.shape[0] > p:
+                raise AnchorValueError(
+                    f"init must have shape (K, {d}) with K <= particles={p}, got {seeds.shape}"
+                )
+            if not np.all(np.isfinite(seeds)):
+                raise AnchorValueError("init positions must be finite")
+            x0[: seeds.shape[0]] = seeds
+        v0 = (rng.random((p, d)) * 2.0 - 1.0) * span * (0.5 * self.velocity_clamp)
+        # All iterations' uniform draws at once, pre-scaled by c1 and c2 (one generator call).
+        draws0 = rng.random((self.iterations, 2, p, d))
+        draws0[:, 0] *= self.cognitive
+        draws0[:, 1] *= self.social
+        return _Start(lo, hi, periodic, x0, v0, draws0)
 
     @staticmethod
     def _evaluate(f: BatchedCost, x: FloatArray) -> FloatArray:

@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from anchor.alignment import backend
 from anchor.alignment.config import RefinerConfig, StageConfig
 from anchor.alignment.cost import CropRegion, Objective, PreparedCloud, build_objective
 from anchor.alignment.points import _vector3, prepare_cloud
@@ -286,6 +287,10 @@ class BasePoseRefiner:
             else footprint_box.grown(self.config.footprint_box_margin_m)
         )
         """:attr:`footprint_box` grown by ``config.footprint_box_margin_m``: what is checked."""
+        self.compiled = backend.resolve(self.config.backend) == "numba"
+        """Whether the swarms, the kernel and the polish run compiled (``config.backend``)."""
+        if self.compiled:
+            backend.load_jit()  # a missing numba fails here, naming the extra
 
     def build_objective(
         self,
@@ -412,7 +417,9 @@ class BasePoseRefiner:
         hi1 = np.array([annulus.r_max_m, math.pi, annulus.psi_max_rad])
         periodic1: tuple[int, ...] = (1, 2) if annulus.psi_periodic else (1,)
         init1 = self._stage1_init(annulus, lo1, hi1, coarse, current_pose, txy, s1.particles, rng)
-        coarse_cost = coarse.evaluator(polar=True)
+        # Compiled, the swarm loops run in numba unless the occupancy penalty needs Python.
+        looped = self.compiled and occupancy is None
+        coarse_cost = self._evaluator(coarse, polar=True)
 
         def stage1_cost(R: FloatArray) -> FloatArray:
             cost = coarse_cost(R)
@@ -431,20 +438,32 @@ class BasePoseRefiner:
             k = min(s1.particles // 4, n_lattice)
             best_lat = np.argsort(lat_cost, kind="stable")[:k]
             init1[s1.particles - k :] = lattice[best_lat]
-        res1 = self._swarm(s1).minimize(
-            stage1_cost,
-            lo1,
-            hi1,
-            periodic_dims=periodic1,
-            seed=rng,
-            init=init1,
-        )
+        if looped:
+            res1 = backend.compiled_minimize(
+                self._swarm(s1),
+                coarse,
+                lo1,
+                hi1,
+                polar=True,
+                periodic_dims=periodic1,
+                seed=rng,
+                init=init1,
+            )
+        else:
+            res1 = self._swarm(s1).minimize(
+                stage1_cost,
+                lo1,
+                hi1,
+                periodic_dims=periodic1,
+                seed=rng,
+                init=init1,
+            )
         best1 = _polar_to_poses(res1.x[None, :], txy)[0]
         stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
 
         # ---- re-ranking on the full-resolution objective over the annulus
         ts = time.perf_counter()
-        full_cost = full.evaluator(infeasible_cost=cfg.infeasible_penalty)
+        full_cost = self._evaluator(full, infeasible_cost=cfg.infeasible_penalty)
         # Re-rank: the stage-1 personal bests with the lowest coarse cost, re-scored on the full
         # cloud, pick the stage-2 centre (the voxel merge can reorder nearby basins).
         cand1 = _polar_to_poses(res1.personal_best_x, txy)
@@ -472,12 +491,25 @@ class BasePoseRefiner:
                 CropRegion((float(centre[0]), float(centre[1])), math.sqrt(2.0) * s2.window_xy_m),
                 cfg.crop_epsilon,
             )
-            fine_cost = fine.evaluator(infeasible_cost=cfg.infeasible_penalty)
+            fine_cost = self._evaluator(fine, infeasible_cost=cfg.infeasible_penalty)
 
             def cost(X: FloatArray) -> FloatArray:
                 return penalised(fine_cost, X)
 
-            res = self._swarm(s2).minimize(cost, centre - win, centre + win, seed=rng, init=init2)
+            if looped:
+                res = backend.compiled_minimize(
+                    self._swarm(s2),
+                    fine,
+                    centre - win,
+                    centre + win,
+                    infeasible_cost=cfg.infeasible_penalty,
+                    seed=rng,
+                    init=init2,
+                )
+            else:
+                res = self._swarm(s2).minimize(
+                    cost, centre - win, centre + win, seed=rng, init=init2
+                )
             return res, fine, cost, centre
 
         res2, fine, cost2, centre2 = fine_stage(best1)
@@ -495,15 +527,24 @@ class BasePoseRefiner:
                     n_fine += res_k.evaluations
                     if res_k.cost < res2.cost:
                         res2, fine, best1, cost2, centre2 = res_k, fine_k, cand, cost_k, centre_k
-        x2, cost2_best, n_polish = _polish(
-            cost2,
-            res2.x,
-            res2.cost,
-            centre2 - win,
-            centre2 + win,
-            cfg.polish_rounds,
-            np.array([cfg.polish_step_m, cfg.polish_step_m, math.radians(cfg.polish_step_deg)]),
-        )
+        step = np.array([cfg.polish_step_m, cfg.polish_step_m, math.radians(cfg.polish_step_deg)])
+        lo2, hi2 = centre2 - win, centre2 + win
+        if looped:
+            x2, cost2_best, n_polish = backend.compiled_polish(
+                fine,
+                cfg.infeasible_penalty,
+                res2.x,
+                res2.cost,
+                lo2,
+                hi2,
+                cfg.polish_rounds,
+                step,
+                _STENCIL,
+            )
+        else:
+            x2, cost2_best, n_polish = _polish(
+                cost2, res2.x, res2.cost, lo2, hi2, cfg.polish_rounds, step
+            )
         n_fine += n_polish
         stage2 = self._stage_result(
             "fine",
@@ -873,6 +914,14 @@ class BasePoseRefiner:
         np.maximum(init, lo, out=init)  # = np.clip(init, lo, hi)
         np.minimum(init, hi, out=init)
         return init
+
+    def _evaluator(
+        self, obj: Objective, polar: bool = False, infeasible_cost: float = 0.0
+    ) -> Callable[[FloatArray], FloatArray]:
+        """``obj``'s swarm cost (:meth:`Objective.evaluator`), compiled with the numba backend."""
+        if self.compiled:
+            return backend.compiled_evaluator(obj, polar=polar, infeasible_cost=infeasible_cost)
+        return obj.evaluator(polar=polar, infeasible_cost=infeasible_cost)
 
     @staticmethod
     def _swarm(stage: StageConfig) -> ParticleSwarm:

@@ -1,0 +1,322 @@
+"""The refinement's loops compiled with numba (the ``fast`` extra; ``RefinerConfig.backend``).
+
+Imported only through :func:`anchor.alignment.backend.load_jit`. Three compiled pieces:
+
+* :func:`fused_cost`: the fused kernel of J (:mod:`anchor.alignment.kernel`) for a batch of
+  poses, one pass over the points per pose. The per-pose coefficients are the same float64
+  product of the 36 pose monomials with the fixed map; the point terms run in float32 with
+  ``1 + tanh z = 2 / (1 + exp(-2 z))`` and the stable softplus, using :func:`_exp32` (a
+  Cody-Waite reduced degree-7 polynomial, relative error ~1e-7) and a series ``log1p`` on
+  ``(0, 1]`` so that the point loops vectorise (libm's scalar ``tanhf``/``log1pf`` are 20x
+  slower than numpy's SIMD loops). The sums are reassociated (vector partial sums), so values
+  agree with the numpy kernel to float32 rounding, not bit for bit.
+* :func:`swarm`: :meth:`~anchor.alignment.pso.ParticleSwarm.minimize`'s iterations (the same
+  float64 update, element by element, on the same random draws) around :func:`fused_cost`.
+* :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+from llvmlite import ir  # type: ignore[import-untyped]
+from numba.core import types
+from numba.extending import intrinsic
+
+_F = np.float32
+_ONE = _F(1.0)
+_TWO = _F(2.0)
+_ZERO = _F(0.0)
+_LOG2E = _F(1.4426950408889634)
+_LN2_HI = _F(0.693359375)
+_LN2_LO = _F(-2.12194440e-4)
+_EXP_LO = _F(-87.0)
+_EXP_HI = _F(88.0)
+_C2, _C3, _C4 = _F(1.0 / 2.0), _F(1.0 / 6.0), _F(1.0 / 24.0)
+_C5, _C6, _C7 = _F(1.0 / 120.0), _F(1.0 / 720.0), _F(1.0 / 5040.0)
+_A3, _A5, _A7 = _F(1.0 / 3.0), _F(1.0 / 5.0), _F(1.0 / 7.0)
+_A9, _A11, _A13 = _F(1.0 / 9.0), _F(1.0 / 11.0), _F(1.0 / 13.0)
+_POINT_FLAGS = {"reassoc", "nsz", "contract"}
+"""Fast-math flags of the point loops: reassociated sums (vectorised), no NaNs reach them."""
+
+
+@intrinsic
+def _bits_to_f32(typingctx: Any, bits: Any) -> Any:
+    """Reinterpret an int32 as a float32 (``2^n`` from its exponent bits)."""
+    sig = types.float32(types.int32)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.FloatType())
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, inline="always", fastmath=_POINT_FLAGS, error_model="numpy")
+def _exp32(x: Any) -> Any:
+    """``exp(x)`` in float32 for x clamped to [-87, 88] (vectorisable)."""
+    x = min(max(x, _EXP_LO), _EXP_HI)
+    n = np.floor(x * _LOG2E + _F(0.5))
+    r = (x - n * _LN2_HI) - n * _LN2_LO
+    p = _ONE + r * (_ONE + r * (_C2 + r * (_C3 + r * (_C4 + r * (_C5 + r * (_C6 + r * _C7))))))
+    return p * _bits_to_f32((np.int32(n) + np.int32(127)) << np.int32(23))  # type: ignore[call-arg]
+
+
+@numba.njit(cache=True, inline="always", fastmath=_POINT_FLAGS, error_model="numpy")
+def _softplus32(q: Any) -> Any:
+    """``max(q, 0) + log1p(exp(-|q|))`` in float32; ``log1p(u) = 2 atanh(u / (2 + u))``."""
+    u = _exp32(-abs(q))
+    w = u / (_TWO + u)
+    w2 = w * w
+    s = _ONE + w2 * (_A3 + w2 * (_A5 + w2 * (_A7 + w2 * (_A9 + w2 * (_A11 + w2 * _A13)))))
+    return max(q, _ZERO) + _TWO * w * s
+
+
+@numba.njit(cache=True, fastmath=_POINT_FLAGS, error_model="numpy")
+def _shell_sum(coef: Any, g: int, sfeat: Any, swf: Any) -> Any:
+    """``sum_i w_i prod_g (1 + tanh z_g(i))`` over the J_shell points (float32)."""
+    c0, c1, c2, c3, c4 = _F(coef[0]), _F(coef[1]), _F(coef[2]), _F(coef[3]), _F(coef[4])
+    c5, c6, c7, c8, c9 = _F(coef[5]), _F(coef[6]), _F(coef[7]), _F(coef[8]), _F(coef[9])
+    acc = _ZERO
+    if g == 2:
+        e0, e1, e2, e3, e4 = _F(coef[10]), _F(coef[11]), _F(coef[12]), _F(coef[13]), _F(coef[14])
+        e5, e6, e7, e8, e9 = _F(coef[15]), _F(coef[16]), _F(coef[17]), _F(coef[18]), _F(coef[19])
+        for i in range(sfeat.shape[1]):
+            f0, f1, f2, f3, f4 = sfeat[0, i], sfeat[1, i], sfeat[2, i], sfeat[3, i], sfeat[4, i]
+            f5, f6, f7, f8, f9 = sfeat[5, i], sfeat[6, i], sfeat[7, i], sfeat[8, i], sfeat[9, i]
+            z1 = c0 * f0 + c1 * f1 + c2 * f2 + c3 * f3 + c4 * f4
+            z1 += c5 * f5 + c6 * f6 + c7 * f7 + c8 * f8 + c9 * f9
+            z2 = e0 * f0 + e1 * f1 + e2 * f2 + e3 * f3 + e4 * f4
+            z2 += e5 * f5 + e6 * f6 + e7 * f7 + e8 * f8 + e9 * f9
+            den = (_ONE + _exp32(-_TWO * z1)) * (_ONE + _exp32(-_TWO * z2))
+            acc += _F(4.0) * swf[i] / den
+    else:
+        for i in range(sfeat.shape[1]):
+            f0, f1, f2, f3, f4 = sfeat[0, i], sfeat[1, i], sfeat[2, i], sfeat[3, i], sfeat[4, i]
+            f5, f6, f7, f8, f9 = sfeat[5, i], sfeat[6, i], sfeat[7, i], sfeat[8, i], sfeat[9, i]
+            z1 = c0 * f0 + c1 * f1 + c2 * f2 + c3 * f3 + c4 * f4
+            z1 += c5 * f5 + c6 * f6 + c7 * f7 + c8 * f8 + c9 * f9
+            acc += _TWO * swf[i] / (_ONE + _exp32(-_TWO * z1))
+    return acc
+
+
+@numba.njit(cache=True, fastmath=_POINT_FLAGS, error_model="numpy")
+def _chassis_sum(d: Any, cfeat: Any, cwf: Any, rho_clip: Any, beta_r: Any) -> Any:
+    """``sum_i w_i softplus(beta (r_b + delta - rho_i))`` over the J_chassis points (float32)."""
+    d0, d1, d2, d3 = _F(d[0]), _F(d[1]), _F(d[2]), _F(d[3])
+    acc = _ZERO
+    for i in range(cfeat.shape[1]):
+        q = d0 * cfeat[0, i] + d1 * cfeat[1, i] + d2 * cfeat[2, i] + d3 * cfeat[3, i]
+        q = beta_r - math.sqrt(min(max(q, _ZERO), rho_clip))
+        acc += cwf[i] * _softplus32(q)
+    return acc
+
+
+@numba.njit(cache=True, fastmath={"nnan", "ninf", "nsz", "reassoc"}, error_model="numpy")
+def _chassis_min(d: Any, cfeat: Any) -> Any:
+    """``min_i (beta rho_i)^2`` over the J_chassis points (float32; the disc's hard check)."""
+    d0, d1, d2, d3 = _F(d[0]), _F(d[1]), _F(d[2]), _F(d[3])
+    qmin = _F(np.inf)
+    for i in range(cfeat.shape[1]):
+        qmin = min(qmin, d0 * cfeat[0, i] + d1 * cfeat[1, i] + d2 * cfeat[2, i] + d3 * cfeat[3, i])
+    return qmin
+
+
+@numba.njit(cache=True, error_model="numpy")
+def fused_cost(X: Any, polar: bool, kp: Any, infeasible: float, out: Any) -> None:
+    """J of the poses ``X (P, 3)`` into ``out (P,)`` (see the module docstring).
+
+    ``kp`` is :func:`anchor.alignment.backend.kernel_params` of an objective; ``polar`` rows are
+    ``(r, phi, psi)`` about the target, others world poses.
+    """
+    (ox, oy, nz_k, nz_m, nz_v, n_k, ints, reach_w, w, sfeat, swf, cfeat, cwf, consts, box, cxy) = kp
+    g, kc, kr, ka = ints[0], ints[1], ints[2], ints[3]
+    w_a, w_s, w_c = w[0], w[1], w[2]
+    rho_clip, beta_r, beta_rb2 = consts[0], consts[1], consts[2]
+    prod = np.empty(36)
+    coef = np.empty(n_k)
+    t6 = np.empty(6)
+    q6 = np.empty(6)
+    for p in range(X.shape[0]):
+        if polar:
+            r, phi = X[p, 0], X[p, 1]
+            bx = math.cos(phi) * r
+            by = math.sin(phi) * r
+            head = phi + X[p, 2]
+            c, s = -math.cos(head), -math.sin(head)
+        else:
+            c, s = math.cos(X[p, 2]), math.sin(X[p, 2])
+            bx, by = X[p, 0] - ox, X[p, 1] - oy
+        t6[0], t6[1], t6[2], t6[3], t6[4], t6[5] = 1.0, c, s, c * c, c * s, s * s
+        q6[0], q6[1], q6[2], q6[3], q6[4], q6[5] = 1.0, bx, by, bx * bx, bx * by, by * by
+        for a in range(6):
+            for b in range(6):
+                prod[6 * a + b] = t6[a] * q6[b]
+        coef[:] = 0.0
+        for j in range(nz_v.shape[0]):  # the nonzeros of the (K, 36) map, row by row
+            coef[nz_k[j]] += nz_v[j] * prod[nz_m[j]]
+        total = 0.0
+        bad = False
+        for j in range(g):
+            z = coef[kr + j]
+            bad = bad or z > 0.0  # d_out(t) > 1 or d_in(t) < 1
+            if z < 0.0:
+                total += reach_w[j] * math.log1p(math.exp(z))
+            else:
+                total += reach_w[j] * (z + math.log1p(math.exp(-z)))
+        if ka >= 0:
+            total += coef[ka]
+        else:  # face the target
+            norm = math.sqrt(bx * bx + by * by)
+            dot = -(c * bx + s * by) / norm if norm > 1e-12 else 1.0
+            total += w_a * (1.0 - dot)
+        if w_s != 0.0 and sfeat.shape[1]:
+            total += _shell_sum(coef, g, sfeat, swf)
+        if (w_c != 0.0 or infeasible > 0.0) and cfeat.shape[1]:
+            if w_c != 0.0:
+                total += _chassis_sum(coef[kc : kc + 4], cfeat, cwf, rho_clip, beta_r)
+            if infeasible > 0.0:
+                if box.shape[0] == 0:
+                    bad = bad or _chassis_min(coef[kc : kc + 4], cfeat) < beta_rb2
+                elif not bad:
+                    tx, ty = -(c * bx + s * by), s * bx - c * by
+                    for i in range(cxy.shape[1]):
+                        u = c * cxy[0, i] + s * cxy[1, i] + tx
+                        v = -s * cxy[0, i] + c * cxy[1, i] + ty
+                        if box[0] < u < box[1] and box[2] < v < box[3]:
+                            bad = True
+                            break
+        if infeasible > 0.0 and bad:
+            total += infeasible
+        out[p] = total
+
+
+@numba.njit(cache=True, error_model="numpy")
+def swarm(
+    kp: Any,
+    polar: bool,
+    infeasible: float,
+    x0: Any,
+    v0: Any,
+    draws: Any,
+    lo: Any,
+    hi: Any,
+    periodic: Any,
+    inertia: Any,
+    velocity_clamp: float,
+    patience: int,
+    tolerance: float,
+) -> tuple[Any, float, Any, Any, int, Any, int, float]:
+    """:meth:`ParticleSwarm.minimize`'s loop on :func:`fused_cost` (see the module docstring).
+
+    ``x0 (P, d)`` are the starts (already inside the box), ``v0 (P, d)`` the start velocities,
+    ``draws (iterations, 2, P, d)`` the pre-scaled uniform draws. Returns (gbest_x, gbest_c,
+    pbest_x, pbest_c, iterations, history, stop (0: max iterations, 1: stagnation),
+    initial best cost).
+    """
+    p, d = x0.shape
+    iterations = draws.shape[0]
+    span = hi - lo
+    vmax = velocity_clamp * span
+    x = x0.copy()
+    v = v0.copy()
+    cost = np.empty(p)
+    fused_cost(x, polar, kp, infeasible, cost)
+    for i in range(p):
+        if np.isnan(cost[i]):
+            cost[i] = np.inf
+    pbest_x = x.copy()
+    pbest_c = cost.copy()
+    g = int(np.argmin(pbest_c))
+    gbest_x = pbest_x[g].copy()
+    gbest_c = pbest_c[g]
+    initial = gbest_c
+    history = np.empty(iterations + 1)
+    history[0] = gbest_c
+    stop = 0
+    stale = 0
+    it = 0
+    for it in range(1, iterations + 1):
+        frac = (it - 1) / max(iterations - 1, 1)
+        w = inertia[0] + (inertia[1] - inertia[0]) * frac
+        for i in range(p):
+            for k in range(d):
+                d1 = pbest_x[i, k] - x[i, k]
+                d2 = gbest_x[k] - x[i, k]
+                if periodic[k]:
+                    period = span[k]
+                    inv = 1.0 / period
+                    d1 -= np.rint(d1 * inv) * period
+                    d2 -= np.rint(d2 * inv) * period
+                vk = v[i, k] * w
+                vk += draws[it - 1, 0, i, k] * d1
+                vk += draws[it - 1, 1, i, k] * d2
+                vk = min(vk, vmax[k])
+                vk = max(vk, -vmax[k])
+                xk = x[i, k] + vk
+                if periodic[k]:
+                    period = span[k]
+                    inv = 1.0 / period
+                    xk -= np.floor((xk - lo[k]) * inv) * period
+                else:
+                    if xk < lo[k] or xk > hi[k]:
+                        vk = 0.0
+                    xk = min(max(xk, lo[k]), hi[k])
+                v[i, k] = vk
+                x[i, k] = xk
+        fused_cost(x, polar, kp, infeasible, cost)
+        for i in range(p):
+            if np.isnan(cost[i]):
+                cost[i] = np.inf
+            if cost[i] < pbest_c[i]:
+                pbest_c[i] = cost[i]
+                pbest_x[i] = x[i]
+        g = int(np.argmin(pbest_c))
+        previous = gbest_c
+        if pbest_c[g] < gbest_c:
+            gbest_c = pbest_c[g]
+            gbest_x = pbest_x[g].copy()
+        history[it] = gbest_c
+        if previous - gbest_c > tolerance * max(abs(previous), 1e-12):
+            stale = 0
+        else:
+            stale += 1
+            if stale >= patience:
+                stop = 1
+                break
+    return gbest_x, gbest_c, pbest_x, pbest_c, it, history[: it + 1], stop, initial
+
+
+@numba.njit(cache=True, error_model="numpy")
+def polish(
+    kp: Any,
+    infeasible: float,
+    x0: Any,
+    cost0: float,
+    lo: Any,
+    hi: Any,
+    rounds: int,
+    step: Any,
+    stencil: Any,
+) -> tuple[Any, float]:
+    """:func:`anchor.alignment.refine._polish` on :func:`fused_cost` (world poses)."""
+    x = x0.copy()
+    c = cost0
+    h = step.copy()
+    n = stencil.shape[0]
+    X = np.empty((n, 3))
+    costs = np.empty(n)
+    for _ in range(rounds):
+        for i in range(n):
+            for k in range(3):
+                X[i, k] = min(max(x[k] + stencil[i, k] * h[k], lo[k]), hi[k])
+        fused_cost(X, False, kp, infeasible, costs)
+        j = int(np.argmin(costs))
+        if costs[j] < c:
+            x = X[j].copy()
+            c = costs[j]
+        else:
+            h *= 0.5
+    return x, c

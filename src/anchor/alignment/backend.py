@@ -1,0 +1,218 @@
+"""The refinement's backends: numpy (the reference) or numba-compiled loops (the ``fast`` extra).
+
+``RefinerConfig.backend`` picks one: ``"numpy"`` (the vectorised kernel and swarm every number
+in the project's reports was measured with), ``"numba"`` (:mod:`anchor.alignment._jit`: the
+kernel, the swarm iterations and the polish compiled; ``pip install 'anchor-robotics[fast]'``)
+or ``"auto"``, which is ``"numpy"``: the compiled kernel agrees with the numpy one to float32
+rounding, not bit for bit, so a swarm can take another path on some scenes (measured in
+``benchmarks/bench_alignment.py --backends numpy numba``), and it does not become the default
+silently.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from types import ModuleType
+from typing import Any, Literal
+
+import numpy as np
+
+from anchor.alignment.kernel import FusedKernel
+from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
+from anchor.errors import AnchorValueError, require
+from anchor.geometry import FloatArray
+
+__all__ = ["BACKENDS", "Backend", "compiled_evaluator", "load_jit", "numba_available"]
+
+Backend = Literal["auto", "numpy", "numba"]
+"""The values of ``RefinerConfig.backend``."""
+BACKENDS: tuple[str, ...] = ("auto", "numpy", "numba")
+
+
+def numba_available() -> bool:
+    """Whether numba can be imported (the ``fast`` extra is installed)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def load_jit() -> ModuleType:
+    """The compiled module :mod:`anchor.alignment._jit` (compiles or loads its cache on first use).
+
+    Raises:
+        AnchorDependencyError: numba is not installed; the message names the ``fast`` extra.
+    """
+    require("numba", "fast")
+    from anchor.alignment import _jit
+
+    return _jit
+
+
+def resolve(backend: str) -> str:
+    """``"numpy"`` or ``"numba"`` for a ``RefinerConfig.backend`` value (``"auto"``: numpy)."""
+    if backend not in BACKENDS:
+        raise AnchorValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    return "numba" if backend == "numba" else "numpy"
+
+
+_LANES = 64
+"""Point sets are padded to a multiple of this (the compiled loops' vector width x unroll), with
+zero-weight points far from every pose: no scalar remainder loop, the same sums."""
+_FAR_M = 1.0e3
+"""Where the padding points sit [m] (local frame): they contribute exactly 0 and never hit."""
+
+
+def _padded(features: FloatArray, weights: FloatArray, far: FloatArray) -> tuple[Any, Any]:
+    """``(F, N)`` features and ``(N,)`` weights as float32, padded with ``far`` columns."""
+    n = features.shape[1]
+    size = -(-n // _LANES) * _LANES
+    feat = np.empty((features.shape[0], size), dtype=np.float32)
+    feat[:, :n] = features
+    feat[:, n:] = far[:, None]
+    w = np.zeros(size, dtype=np.float32)
+    w[:n] = weights
+    return feat, w
+
+
+def kernel_params(obj: FusedKernel) -> tuple[Any, ...]:
+    """The constants :func:`anchor.alignment._jit.fused_cost` reads, from a float32 objective.
+
+    Computed once per objective (kept on it).
+    """
+    cached: tuple[Any, ...] | None = getattr(obj, "_jit_params", None)
+    if cached is not None:
+        return cached
+    if obj.dtype != np.dtype(np.float32):
+        raise AnchorValueError(
+            f"the compiled kernel runs in float32, got an objective in {obj.dtype}"
+        )
+    box = obj.footprint_box
+    bounds = np.zeros(0) if box is None else np.array([box.x_min, box.x_max, box.y_min, box.y_max])
+    pts = obj._chassis_pts
+    cxy = np.ascontiguousarray(pts[:, :2].T) if box is not None else np.zeros((2, 0))
+    align = obj._k_align if obj._d_ee is not None else -1
+    w_a, w_s, w_c, _ = obj.weights
+    nz_k, nz_m = np.nonzero(obj._fused_map_t)  # the map is sparse (~60-150 of 27 x 36)
+    far = _FAR_M
+    shell_far = np.array([far * far, 0.0, 0.0, 0.0, 0.0, 0.0, far, 0.0, 0.0, 1.0])
+    sfeat, swf = _padded(obj._shell_feat, obj._shell_wf, shell_far)
+    cfeat, cwf = _padded(obj._chassis_feat, obj._chassis_wf, np.array([far * far, far, 0.0, 1.0]))
+    params = (
+        float(obj._origin[0]),
+        float(obj._origin[1]),
+        nz_k,
+        nz_m,
+        np.ascontiguousarray(obj._fused_map_t[nz_k, nz_m]),
+        obj._fused_map_t.shape[0],
+        np.array([obj._n_geom, obj._k_chassis, obj._k_reach, align], dtype=np.int64),
+        np.ascontiguousarray(obj._reach_w, dtype=np.float64),
+        np.array([w_a, w_s, w_c]),
+        sfeat,
+        swf,
+        cfeat,
+        cwf,
+        np.array([obj._rho_clip, obj._beta_r, obj._beta_rb2], dtype=np.float32),
+        bounds,
+        cxy,
+    )
+    obj._jit_params = params  # type: ignore[attr-defined]
+    return params
+
+
+def compiled_evaluator(
+    obj: FusedKernel, polar: bool = False, infeasible_cost: float = 0.0
+) -> Callable[[FloatArray], FloatArray]:
+    """:meth:`FusedKernel.evaluator` on the compiled kernel (same rows, same meaning)."""
+    if not (math.isfinite(infeasible_cost) and infeasible_cost >= 0.0):
+        raise AnchorValueError(f"infeasible_cost must be finite and >= 0, got {infeasible_cost}")
+    jit = load_jit()
+    kp = kernel_params(obj)
+
+    def cost(X: FloatArray) -> FloatArray:
+        x = np.ascontiguousarray(X, dtype=np.float64)
+        out = np.empty(x.shape[0])
+        jit.fused_cost(x, polar, kp, float(infeasible_cost), out)
+        return out
+
+    return cost
+
+
+def compiled_minimize(
+    swarm: ParticleSwarm,
+    obj: FusedKernel,
+    lower: FloatArray,
+    upper: FloatArray,
+    *,
+    polar: bool = False,
+    infeasible_cost: float = 0.0,
+    periodic_dims: Sequence[int] = (),
+    seed: np.random.Generator,
+    init: FloatArray | None = None,
+) -> PSOResult:
+    """:meth:`ParticleSwarm.minimize` of ``obj`` with the compiled loop (same random draws)."""
+    jit = load_jit()
+    start = swarm._start(lower, upper, periodic_dims, seed, init)
+    x0 = start.x0.copy()
+    lo, hi = start.lo, start.hi
+    for k in range(lo.size):
+        if start.periodic[k]:
+            x0[:, k] = lo[k] + np.mod(x0[:, k] - lo[k], hi[k] - lo[k])
+        else:
+            np.maximum(x0[:, k], lo[k], out=x0[:, k])
+            np.minimum(x0[:, k], hi[k], out=x0[:, k])
+    gx, gc, px, pc, it, history, stop, initial = jit.swarm(
+        kernel_params(obj),
+        polar,
+        float(infeasible_cost),
+        np.ascontiguousarray(x0),
+        np.ascontiguousarray(start.v0),
+        np.ascontiguousarray(start.draws),
+        lo,
+        hi,
+        start.periodic,
+        np.array([swarm.inertia_start, swarm.inertia_end]),
+        float(swarm.velocity_clamp),
+        int(swarm.patience),
+        float(swarm.tolerance),
+    )
+    return PSOResult(
+        x=gx,
+        cost=float(gc),
+        evaluations=swarm.particles * (int(it) + 1),
+        iterations=int(it),
+        history=history,
+        stop_reason=StopReason.STAGNATION if stop == 1 else StopReason.MAX_ITERATIONS,
+        initial_best_cost=float(initial),
+        personal_best_x=px,
+        personal_best_cost=pc,
+    )
+
+
+def compiled_polish(
+    obj: FusedKernel,
+    infeasible_cost: float,
+    x0: FloatArray,
+    cost0: float,
+    lo: FloatArray,
+    hi: FloatArray,
+    rounds: int,
+    step: FloatArray,
+    stencil: FloatArray,
+) -> tuple[FloatArray, float, int]:
+    """The refiner's compass polish (``refine._polish``) on the compiled kernel."""
+    jit = load_jit()
+    x, c = jit.polish(
+        kernel_params(obj),
+        float(infeasible_cost),
+        np.asarray(x0, dtype=np.float64),
+        float(cost0),
+        lo,
+        hi,
+        int(rounds),
+        np.asarray(step, dtype=np.float64),
+        stencil,
+    )
+    return x, float(c), stencil.shape[0] * rounds

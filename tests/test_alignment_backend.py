@@ -1,0 +1,176 @@
+"""RefinerConfig.backend: the numpy path unchanged, the numba path (the ``fast`` extra) equivalent."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from alignment_scenes import make_scene
+
+from anchor.alignment import BasePoseRefiner, CropRegion, RefinerConfig, reach_annulus
+from anchor.alignment import backend as backend_mod
+from anchor.alignment.pso import ParticleSwarm
+from anchor.alignment.refine import _STENCIL, _polish
+from anchor.errors import AnchorDependencyError, AnchorValueError
+from anchor.geometry import Pose3
+from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
+
+MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
+R_B = 0.40
+SHELL = DualEllipsoidShell(
+    Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
+)
+REFERENCE = json.loads(
+    (Path(__file__).parent / "data" / "alignment_numpy_reference.json").read_text()
+)
+"""``refine`` results of the benchmark's scenes (2 000 points) from the numpy code before the
+backend option existed (commit fdf354a): pose, cost, stage, feasibility, evaluations."""
+
+
+def _refiner(family, **kw):
+    cfg = RefinerConfig(**kw)
+    if family == "synthetic":
+        return BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
+    from anchor.robots.go2_arx import model
+
+    m = model.robot_model()
+    return BasePoseRefiner(
+        model.load_shell(),
+        m.T_base_armbase,
+        m.footprint_radius_m,
+        cfg,
+        footprint_box=m.footprint_box,
+    )
+
+
+def _refine(ref, case):
+    sc = make_scene(case["seed"], case["points"], case["family"])
+    return ref.refine(
+        sc.target,
+        sc.approach,
+        sc.cloud,
+        sc.start,
+        target_points_world=sc.target_points,
+        seed=case["seed"] - 1000,
+    )
+
+
+@pytest.mark.parametrize("backend", ["auto", "numpy"])
+def test_numpy_backend_reproduces_the_stored_results_bit_for_bit(backend):
+    refiners = {}
+    for case in REFERENCE:
+        fam = case["family"]
+        ref = refiners.setdefault(fam, _refiner(fam, backend=backend))
+        r = _refine(ref, case)
+        assert r.pose.as_array().tolist() == case["pose"], case
+        assert r.cost == case["cost"] and r.stage == case["stage"], case
+        assert r.feasible == case["feasible"] and r.evaluations == case["evaluations"], case
+
+
+def test_backend_option_is_validated():
+    with pytest.raises(AnchorValueError, match="backend"):
+        RefinerConfig(backend="cuda")
+    with pytest.raises(AnchorValueError, match="float32"):
+        RefinerConfig(backend="numba", dtype="float64")
+    assert backend_mod.resolve("auto") == "numpy"
+
+
+def test_numba_backend_without_numba_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba raises ImportError
+    assert not backend_mod.numba_available()
+    with pytest.raises(AnchorDependencyError, match=r"anchor-robotics\[fast\]"):
+        _refiner("synthetic", backend="numba")
+
+
+# ----------------------------------------------------------------------------- numba path
+@pytest.fixture(scope="module")
+def objectives():
+    pytest.importorskip("numba")
+    out = []
+    for family, seed in (("synthetic", 1003), ("table_edge", 1001), ("narrow_gap", 1004)):
+        ref = _refiner(family)
+        sc = make_scene(seed, 2000, family)
+        ann = reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2]))
+        full = ref.build_objective(
+            sc.target,
+            sc.approach,
+            sc.cloud,
+            target_points_world=sc.target_points,
+            region=CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m),
+        )
+        out += [(full, ann, sc), (full.coarsened(0.3, 0.15), ann, sc)]
+    return out
+
+
+def _poses(ann, sc, n=128, seed=0):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(ann.r_min_m, ann.r_max_m, n)
+    phi = rng.uniform(-math.pi, math.pi, n)
+    theta = rng.uniform(-math.pi, math.pi, n)
+    return np.column_stack(
+        [sc.target[0] + r * np.cos(phi), sc.target[1] + r * np.sin(phi), theta]
+    ), np.column_stack([r, phi, rng.uniform(-1.0, 1.0, n)])
+
+
+@pytest.mark.parametrize("infeasible", [0.0, 10.0])
+def test_compiled_kernel_matches_the_numpy_kernel(objectives, infeasible):
+    for obj, ann, sc in objectives:
+        X, R = _poses(ann, sc)
+        for rows, polar in ((X, False), (R, True)):
+            ref = obj.evaluator(polar=polar, infeasible_cost=infeasible)(rows)
+            got = backend_mod.compiled_evaluator(obj, polar=polar, infeasible_cost=infeasible)(rows)
+            exact = obj.with_dtype("float64").evaluator(polar=polar)(rows)
+            # Float32 rounding of both kernels (the reported float32 error is ~3e-5).
+            np.testing.assert_allclose(got, ref, rtol=0, atol=2e-5)
+            if infeasible:  # the same hard-check verdicts
+                assert np.array_equal(ref - exact > 1.0, got - exact > 1.0)
+
+
+def test_compiled_swarm_and_polish_replay_the_numpy_loops_exactly(objectives):
+    obj, ann, sc = objectives[2]  # robot shell, footprint box
+    lo = np.array([sc.target[0] - ann.r_max_m, sc.target[1] - ann.r_max_m, -math.pi])
+    hi = np.array([sc.target[0] + ann.r_max_m, sc.target[1] + ann.r_max_m, math.pi])
+    cost = backend_mod.compiled_evaluator(obj, infeasible_cost=10.0)
+    swarm = ParticleSwarm(particles=24, iterations=12, patience=4)
+    init = _poses(ann, sc, 5)[0]
+    a = swarm.minimize(cost, lo, hi, periodic_dims=(2,), seed=np.random.default_rng(3), init=init)
+    b = backend_mod.compiled_minimize(
+        swarm,
+        obj,
+        lo,
+        hi,
+        infeasible_cost=10.0,
+        periodic_dims=(2,),
+        seed=np.random.default_rng(3),
+        init=init,
+    )
+    assert np.array_equal(a.x, b.x) and a.cost == b.cost
+    assert np.array_equal(a.personal_best_x, b.personal_best_x)
+    assert np.array_equal(a.history, b.history)
+    assert (a.iterations, a.evaluations, a.stop_reason) == (
+        b.iterations,
+        b.evaluations,
+        b.stop_reason,
+    )
+    step = np.array([0.04, 0.04, math.radians(4.0)])
+    pa = _polish(cost, a.x, a.cost, lo, hi, 6, step)
+    pb = backend_mod.compiled_polish(obj, 10.0, a.x, a.cost, lo, hi, 6, step, _STENCIL)
+    assert np.array_equal(pa[0], pb[0]) and pa[1:] == pb[1:]
+    assert pa[1] <= a.cost
+
+
+def test_numba_backend_makes_the_same_decisions_on_the_stored_scenes(objectives):
+    refiners = {}
+    for case in REFERENCE:
+        fam = case["family"]
+        ref = refiners.setdefault(fam, _refiner(fam, backend="numba"))
+        r = _refine(ref, case)
+        assert r.feasible == case["feasible"] and r.stage == case["stage"], case
+        d = np.abs(r.pose.as_array() - np.array(case["pose"]))
+        d[2] = abs((d[2] + math.pi) % (2 * math.pi) - math.pi)
+        assert d.max() <= 1e-6, (case, d)
