@@ -2,6 +2,7 @@
 
 Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_alignment.py [--scenes 100] [--sizes 1000 5000 20000]
       [--families synthetic | robot | table_edge table_corner narrow_gap shelf chairs]
+      [--first-seed 1000] [--lattice 4]
 
 Scene families (``alignment_scenes.py``, deterministic per seed): ``synthetic`` (a synthetic
 dual-ellipsoid shell, a 0.40 m disc footprint; a room, a table, floor clutter) and the families on
@@ -21,6 +22,12 @@ Methods:
   and a 6-round compass polish of its best; the search region's 5 cm x 5 deg grid when the
   swarms find no feasible pose);
 * ``anchor64``: the same with the float64 kernel (synthetic family);
+* ``anchor-numba``: the same with ``RefinerConfig(backend="numba")`` (the ``fast`` extra: the
+  kernel, the swarms' iterations and the polish compiled); reported beside the numpy path with
+  how many scenes give the same pose (within 1e-6 m / 1e-6 rad) and feasibility, and the time
+  of its first call (numba's compilation, or the load of its on-disk cache);
+* ``anchor-numba+lattice``: ``anchor-numba`` with ``stage1_lattice`` (``--lattice``, default 4)
+  on: a polar lattice of the annulus costed before stage 1 (a variant, not the default);
 * ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` on F (float32 kernel, Cartesian box
   [t +- r_max]^2 x [-pi, pi]), 40 particles, constriction settings w 0.7298, c1 = c2 1.49618;
 * ``de``: ``scipy.optimize.differential_evolution`` on F (same box), vectorised, popsize 15,
@@ -70,6 +77,7 @@ from alignment_scenes import FAMILIES, ROBOT_FAMILIES, Scene, make_scene
 from scipy.optimize import differential_evolution
 
 from anchor.alignment import BasePoseRefiner, CropRegion, Objective, RefinerConfig, reach_annulus
+from anchor.alignment.backend import numba_available
 from anchor.errors import require
 from anchor.geometry import Pose2, Pose3
 from anchor.primitives.align import naive_endpoint
@@ -183,6 +191,8 @@ def _point_free_terms(obj: Objective, X: np.ndarray) -> tuple[np.ndarray, np.nda
 
 METHODS = ("anchor", "anchor64", "pyswarms@matched", "de@matched", "pyswarms@4000", "de@4000")
 ROBOT_METHODS = ("anchor", "pyswarms@matched", "de@matched", "naive")
+NUMBA_METHODS = ("anchor-numba", "anchor-numba+lattice")
+"""Added to both lists when numba is installed (``pip install 'anchor-robotics[fast]'``)."""
 STANDOFF_M = 0.55
 """The naive endpoint's standoff [m] (``PrimitiveConfig.standoff_m``)."""
 
@@ -206,11 +216,12 @@ def angle_diff(a, b):
 
 
 # ----------------------------------------------------------------------------- main
-def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True):
+def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True, variants=None):
     """One scene: every method's pose, time and evaluations, then the float64 verdicts.
 
     ``oracle=False`` skips the unconstrained grid minimum of J (no ``_hit`` entries; the
-    feasible-optimal hits against ``grid_search`` remain).
+    feasible-optimal hits against ``grid_search`` remain). ``variants``: more refiners by
+    method name (``anchor-numba``, ...), run like ``anchor``.
     """
     row = {"scene": i}
     if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
@@ -231,6 +242,14 @@ def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True):
             sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
         )
         row["anchor64"] = (r64.pose.as_array(), r64.time_s, r64.evaluations, r64.feasible)
+    for key, variant in (variants or {}).items():
+        rv = variant.refine(
+            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
+        )
+        row[key] = (rv.pose.as_array(), rv.time_s, rv.evaluations, rv.feasible)
+        d = np.abs(rv.pose.as_array() - r.pose.as_array())
+        d[2] = angle_diff(rv.pose.theta, r.pose.theta)
+        row[key + "_vs_numpy"] = (float(d.max()), rv.feasible == r.feasible, rv.stage)
     for tag, b in (("matched", budget), ("4000", 4000)):
         if f"pyswarms@{tag}" in methods:
             x, t, ev = run_pyswarms(ref, sc, b, i)
@@ -297,6 +316,12 @@ def main(argv=None) -> int:
         help=f"scene families: {', '.join(FAMILIES)}, or 'robot' for all Go2/ARX families",
     )
     parser.add_argument("--json", type=str, default=None, help="also write raw results here")
+    parser.add_argument(
+        "--first-seed", type=int, default=1000, help="scene seeds first-seed ... (held out: 2000+)"
+    )
+    parser.add_argument(
+        "--lattice", type=int, default=4, help="stage1_lattice of anchor-numba+lattice"
+    )
     args = parser.parse_args(argv)
     families = []
     for f in args.families:
@@ -310,6 +335,21 @@ def main(argv=None) -> int:
     cfg = RefinerConfig()
     budget = cfg.max_evaluations
     print(f"# anchor budget (max particle evaluations) = {budget}; peers matched to it")
+    numba_cfgs = {}
+    if numba_available():
+        import numba
+
+        numba_cfgs = {
+            "anchor-numba": RefinerConfig(backend="numba"),
+            "anchor-numba+lattice": RefinerConfig(backend="numba", stage1_lattice=args.lattice),
+        }
+        lat = numba_cfgs["anchor-numba+lattice"].max_evaluations
+        print(
+            f"# numba {numba.__version__}; anchor-numba+lattice budget = {lat} "
+            f"(stage1_lattice = {args.lattice}: {4 * args.lattice**3} lattice poses)"
+        )
+    else:
+        print("# numba not installed (pip install 'anchor-robotics[fast]'): no anchor-numba rows")
     print(
         f"# threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
         f"cores={os.cpu_count()}, load average {os.getloadavg()[0]:.1f} "
@@ -322,17 +362,22 @@ def main(argv=None) -> int:
             ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
             ref64 = BasePoseRefiner(SHELL, MOUNT, R_B, RefinerConfig(dtype="float64"))
             methods, operability = METHODS, None
+            variants = {k: BasePoseRefiner(SHELL, MOUNT, R_B, c) for k, c in numba_cfgs.items()}
         else:
             from alignment_operability import operable
 
             ref, ref64 = robot_refiner(cfg), None
             methods, operability = ROBOT_METHODS, operable
+            variants = {k: robot_refiner(c) for k, c in numba_cfgs.items()}
+        methods = methods + tuple(variants)
+        if variants:
+            first_call(variants["anchor-numba"], make_scene(args.first_seed, 1000, family))
         for n in args.sizes:
             rows = []
             unreachable = 0
             for i in range(args.scenes):
-                sc = make_scene(1000 + i, n, family)
-                row = run_scene(ref, ref64, sc, i, budget, methods, operability)
+                sc = make_scene(args.first_seed + i, n, family)
+                row = run_scene(ref, ref64, sc, i, budget, methods, operability, variants=variants)
                 if row is None:
                     unreachable += 1
                 else:
@@ -346,7 +391,8 @@ def main(argv=None) -> int:
             if family != "synthetic":
                 robot_rows += rows
     if len([f for f in families if f != "synthetic"]) > 1:
-        report["robot/all"] = summarise("all Go2/ARX families", None, robot_rows, ROBOT_METHODS)
+        robot_methods = ROBOT_METHODS + tuple(numba_cfgs)
+        report["robot/all"] = summarise("all Go2/ARX families", None, robot_rows, robot_methods)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2)
@@ -432,7 +478,39 @@ def summarise(family, n, rows, methods):
             ratio = out["anchor"]["median_ms"] / out[key]["median_ms"]
             out[f"ratio_{key}"] = ratio
             print(f"anchor / {key} median time = {ratio:.3f}")
+    for key in [k for k in methods if k.startswith("anchor-numba")]:
+        for peer in [k for k in methods if k.startswith("pyswarms@matched")]:
+            ratio = out[key]["median_ms"] / out[peer]["median_ms"]
+            out[f"ratio_{key}_{peer}"] = ratio
+            print(f"{key} / {peer} median time = {ratio:.3f}")
+        ratio = out[key]["median_ms"] / out["anchor"]["median_ms"]
+        print(f"{key} / anchor (numpy) median time = {ratio:.3f}")
+        agree = [r[key + "_vs_numpy"] for r in rows]
+        same = sum(d <= 1e-6 and f for d, f, _ in agree)
+        diffs = sorted(d for d, _, _ in agree if d > 1e-6)
+        out[f"{key}_same_pose"] = same
+        print(
+            f"{key} vs anchor (numpy): same pose (<= 1e-6 m / rad) and feasibility in {same} / "
+            f"{len(rows)} scenes; feasibility differs in {sum(not f for _, f, _ in agree)}; "
+            f"pose differences > 1e-6: {', '.join(f'{d:.3g}' for d in diffs) or 'none'}"
+        )
     return out
+
+
+def first_call(ref: BasePoseRefiner, sc: Scene) -> None:
+    """Time the first ``refine`` of a compiled refiner (numba's compilation or cache load)."""
+    import numba
+
+    t0 = time.perf_counter()
+    ref.refine(sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref.refine(sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points)
+    print(
+        f"# anchor-numba first refine {first:.2f} s (compilation, or loading numba's cache in "
+        f"{numba.config.CACHE_DIR or 'the package __pycache__'}), second "
+        f"{1e3 * (time.perf_counter() - t0):.1f} ms"
+    )
 
 
 if __name__ == "__main__":

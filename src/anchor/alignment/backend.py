@@ -58,7 +58,7 @@ def resolve(backend: str) -> str:
     return "numba" if backend == "numba" else "numpy"
 
 
-_LANES = 64
+_LANES = 16
 """Point sets are padded to a multiple of this (the compiled loops' vector width x unroll), with
 zero-weight points far from every pose: no scalar remainder loop, the same sums."""
 _FAR_M = 1.0e3
