@@ -174,3 +174,23 @@ def test_numba_backend_makes_the_same_decisions_on_the_stored_scenes(objectives)
         d = np.abs(r.pose.as_array() - np.array(case["pose"]))
         d[2] = abs((d[2] + math.pi) % (2 * math.pi) - math.pi)
         assert d.max() <= 1e-6, (case, d)
+
+
+@pytest.mark.parametrize("family", ["synthetic", "table_edge", "narrow_gap", "chairs"])
+def test_compiled_split_gives_the_numpy_point_sets(family):
+    pytest.importorskip("numba")
+    from anchor.alignment.points import prepare_cloud
+
+    cfg = RefinerConfig()
+    for seed in (1000, 1001, 1002):
+        sc = make_scene(seed, 2000, family)
+        for own in (sc.target_points, None):
+            a = prepare_cloud(sc.target, sc.approach, sc.cloud, cfg, target_points_world=own)
+            b = backend_mod.compiled_prepare(
+                sc.target, sc.approach, sc.cloud, cfg, target_points_world=own
+            )
+            assert np.array_equal(a.shell_local, b.shell_local)
+            assert np.array_equal(a.chassis_local, b.chassis_local)
+            assert a.stats == b.stats and a.normalizer == b.normalizer
+            assert np.array_equal(a.approach_world, b.approach_world)
+            assert a.stats["target"] > 0

@@ -320,3 +320,94 @@ def polish(
         else:
             h *= 0.5
     return x, c
+
+
+@numba.njit(cache=True, error_model="numpy")
+def split_cloud(
+    cloud: Any,
+    target: Any,
+    own: Any,
+    has_own: bool,
+    near_limit: float,
+    tol2: float,
+    radius2: float,
+    ground: float,
+    chassis_height: float,
+    floor_max_z: float,
+    support_r2: float,
+    support_depth: float,
+    max_pairs: int,
+) -> tuple[Any, Any, Any]:
+    """:func:`anchor.alignment.points.prepare_cloud`'s split in one pass (same arithmetic).
+
+    ``own`` are the target's points relative to the target. Returns the J_shell points, the
+    J_chassis points (both relative to the target) and the counts ``[floor, target, obstacles,
+    support]``; counts ``[-1, ...]`` when the brute-force target test would exceed ``max_pairs``
+    (the numpy path's k-d tree case).
+    """
+    n = cloud.shape[0]
+    local = np.empty((n, 3))
+    m = 0
+    for i in range(n):
+        if cloud[i, 2] >= ground:
+            local[m, 0] = cloud[i, 0] - target[0]
+            local[m, 1] = cloud[i, 1] - target[1]
+            local[m, 2] = cloud[i, 2] - target[2]
+            m += 1
+    counts = np.zeros(4, dtype=np.int64)
+    hd2 = np.empty(m)
+    for i in range(m):
+        hd2[i] = local[i, 0] * local[i, 0] + local[i, 1] * local[i, 1]
+    is_target = np.zeros(m, dtype=np.bool_)
+    if has_own:
+        if own.shape[0] > 0 and m > 0:
+            near = np.empty(m, dtype=np.int64)
+            nn = 0
+            for i in range(m):
+                if hd2[i] + local[i, 2] * local[i, 2] <= near_limit:
+                    near[nn] = i
+                    nn += 1
+            if nn * own.shape[0] > max_pairs:
+                counts[0] = -1
+                return np.zeros((0, 3)), np.zeros((0, 3)), counts
+            for j in range(nn):
+                i = near[j]
+                best = np.inf
+                for q in range(own.shape[0]):
+                    dx = local[i, 0] - own[q, 0]
+                    dy = local[i, 1] - own[q, 1]
+                    dz = local[i, 2] - own[q, 2]
+                    best = min(best, dx * dx + dy * dy + dz * dz)
+                is_target[i] = best < tol2
+    else:
+        for i in range(m):
+            is_target[i] = hd2[i] + local[i, 2] * local[i, 2] <= radius2
+    n_target = 0
+    lowest = np.inf
+    for i in range(m):
+        if is_target[i]:
+            n_target += 1
+            lowest = min(lowest, local[i, 2])
+    on_floor = n_target > 0 and lowest + target[2] <= floor_max_z
+    chassis = np.empty((m, 3))
+    shell = np.empty((m, 3))
+    nc = 0
+    ns = 0
+    n_support = 0
+    for i in range(m):
+        if local[i, 2] + target[2] <= chassis_height and (on_floor or not is_target[i]):
+            chassis[nc] = local[i]
+            nc += 1
+        if is_target[i]:
+            continue
+        lz = local[i, 2]
+        if hd2[i] <= support_r2 and lz <= 0.0 and lz >= -support_depth:
+            n_support += 1
+        else:
+            shell[ns] = local[i]
+            ns += 1
+    counts[0] = n - m
+    counts[1] = n_target
+    counts[2] = m - n_target
+    counts[3] = n_support
+    return shell[:ns].copy(), chassis[:nc].copy(), counts

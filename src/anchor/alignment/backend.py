@@ -17,11 +17,20 @@ from types import ModuleType
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from anchor.alignment.config import RefinerConfig
 from anchor.alignment.kernel import FusedKernel
+from anchor.alignment.points import (
+    _BRUTE_FORCE_PAIRS,
+    PreparedCloud,
+    _near_target_limit,
+    _validated,
+    prepare_cloud,
+)
 from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
 from anchor.errors import AnchorValueError, require
-from anchor.geometry import FloatArray
+from anchor.geometry import FloatArray, as_points
 
 __all__ = ["BACKENDS", "Backend", "compiled_evaluator", "load_jit", "numba_available"]
 
@@ -120,6 +129,67 @@ def kernel_params(obj: FusedKernel) -> tuple[Any, ...]:
     )
     obj._jit_params = params  # type: ignore[attr-defined]
     return params
+
+
+def compiled_prepare(
+    target_world: ArrayLike,
+    approach_world: ArrayLike,
+    cloud_world: ArrayLike,
+    config: RefinerConfig,
+    *,
+    target_points_world: ArrayLike | None = None,
+) -> PreparedCloud:
+    """:func:`~anchor.alignment.points.prepare_cloud` with the split compiled (the same arrays).
+
+    Falls back to the numpy split in the case it answers with a k-d tree (many target points
+    near many cloud points).
+
+    Raises:
+        AnchorValueError: As :func:`~anchor.alignment.points.prepare_cloud`.
+    """
+    jit = load_jit()
+    target, approach, cloud = _validated(target_world, approach_world, cloud_world)
+    own = np.zeros((0, 3))
+    limit = 0.0
+    if target_points_world is not None:
+        own = as_points(target_points_world, "target_points_world") - target
+        if own.shape[0]:
+            limit = _near_target_limit(own, config.target_points_tolerance_m)
+    tol = config.target_points_tolerance_m
+    shell, chassis, counts = jit.split_cloud(
+        cloud,
+        target,
+        np.ascontiguousarray(own),
+        target_points_world is not None,
+        limit,
+        tol * tol,
+        config.target_radius_m**2,
+        config.ground_clearance_m,
+        config.chassis_height_m,
+        config.floor_object_max_z_m,
+        config.support_radius_m**2,
+        config.support_depth_m,
+        _BRUTE_FORCE_PAIRS,
+    )
+    if counts[0] < 0:
+        return prepare_cloud(
+            target, approach, cloud, config, target_points_world=target_points_world
+        )
+    n_floor, n_target, n_obstacles, n_support = (int(c) for c in counts)
+    return PreparedCloud(
+        target_world=target,
+        approach_world=approach,
+        shell_local=shell,
+        chassis_local=chassis,
+        normalizer=float(max(n_obstacles, 1)),
+        stats={
+            "cloud": int(cloud.shape[0]),
+            "floor": n_floor,
+            "target": n_target,
+            "obstacles": n_obstacles,
+            "support": n_support,
+        },
+    )
 
 
 def compiled_evaluator(

@@ -138,6 +138,27 @@ class PreparedCloud:
     """Point counts: cloud, floor, target, obstacles, support."""
 
 
+def _validated(
+    target_world: ArrayLike, approach_world: ArrayLike, cloud_world: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The target ``(3,)``, the unit approach ``(3,)`` and the cloud ``(N, 3)``, validated."""
+    target = _vector3("target_world", target_world)
+    approach = _vector3("approach_world", approach_world)
+    norm = math.sqrt(float(approach @ approach))  # = np.linalg.norm, without its wrapper
+    if norm <= 1e-12:
+        raise AnchorValueError(
+            f"approach_world must be a non-zero direction, got {approach.tolist()}"
+        )
+    cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
+    return target, approach / norm, cloud
+
+
+def _near_target_limit(own_local: FloatArray, tolerance_m: float) -> float:
+    """Squared distance [m^2] beyond which a cloud point cannot lie on the target's points."""
+    reach = float(np.sqrt(np.max(np.sum(own_local * own_local, axis=1))))
+    return (reach + tolerance_m) ** 2
+
+
 def prepare_cloud(
     target_world: ArrayLike,
     approach_world: ArrayLike,
@@ -153,14 +174,7 @@ def prepare_cloud(
     """
     if config is None:
         config = RefinerConfig()
-    target = _vector3("target_world", target_world)
-    approach = _vector3("approach_world", approach_world)
-    norm = math.sqrt(float(approach @ approach))  # = np.linalg.norm, without its wrapper
-    if norm <= 1e-12:
-        raise AnchorValueError(
-            f"approach_world must be a non-zero direction, got {approach.tolist()}"
-        )
-    cloud = as_points(cloud_world, "cloud_world", allow_empty=False)
+    target, unit_approach, cloud = _validated(target_world, approach_world, cloud_world)
     n_cloud = cloud.shape[0]
     # Masks via np.compress on (N, 3) rows and column arithmetic: boolean row indexing and
     # per-row einsum/hypot are several times slower in numpy.
@@ -175,9 +189,9 @@ def prepare_cloud(
         is_target = np.zeros(local.shape[0], dtype=bool)
         if own.shape[0] > 0 and local.shape[0] > 0:
             # Only points near the target can lie on it: query those.
-            reach = float(np.sqrt(np.max(np.sum(own * own, axis=1))))
             d2 = horiz_d2 + lz * lz
-            near = np.flatnonzero(d2 <= (reach + config.target_points_tolerance_m) ** 2)
+            limit = _near_target_limit(own, config.target_points_tolerance_m)
+            near = np.flatnonzero(d2 <= limit)
             tol = config.target_points_tolerance_m
             if 0 < near.size * own.shape[0] <= _BRUTE_FORCE_PAIRS:
                 # Few pairs: all squared distances at once (cheaper than building a tree; the
@@ -215,7 +229,7 @@ def prepare_cloud(
     }
     return PreparedCloud(
         target_world=target,
-        approach_world=approach / norm,
+        approach_world=unit_approach,
         shell_local=local.compress(~support, axis=0),
         chassis_local=chassis_local,
         normalizer=float(max(local.shape[0], 1)),

@@ -368,7 +368,8 @@ class BasePoseRefiner:
         annulus = reach_annulus(self.shell, self.T_base_armbase, float(target[2]))
         radius = 0.0 if annulus is None else annulus.r_max_m
         # Validates the approach and the cloud before any optimisation.
-        prepared = prepare_cloud(
+        prepare = backend.compiled_prepare if self.compiled else prepare_cloud
+        prepared = prepare(
             target, approach_world, cloud_world, cfg, target_points_world=target_points_world
         )
         # The full-resolution objective over the whole annulus (re-ranking, stage 2, scoring)
