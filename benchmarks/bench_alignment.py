@@ -2,7 +2,7 @@
 
 Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_alignment.py [--scenes 100] [--sizes 1000 5000 20000]
       [--families synthetic | robot | table_edge table_corner narrow_gap shelf chairs]
-      [--first-seed 1000] [--lattice 4]
+      [--first-seed 1000] [--lattice 4] [--speed-only]
 
 Scene families (``alignment_scenes.py``, deterministic per seed): ``synthetic`` (a synthetic
 dual-ellipsoid shell, a 0.40 m disc footprint; a room, a table, floor clutter) and the families on
@@ -51,6 +51,10 @@ a feasible pose within 1 % of the cheapest feasible grid pose's cost (or 5 cm / 
 *Operable* (robot families, ``alignment_operability.py``): by the scene's boxes, not the cloud,
 the footprint box is clear and the X5 arm model has a collision-checked IK solution to the target
 for one of six approach directions with its joint chain 4 cm clear of the scene.
+
+``--speed-only``: only anchor (numpy), anchor-numba(+lattice) and pyswarms@matched, no oracle
+and no quality columns: medians, ratios and the numba path's pose agreement (a run that fits a
+loaded machine).
 
 Timings include building the objective(s). The machine's 2 cores are shared with other jobs, so
 absolute timings are pessimistic; ratios are measured in the same run. BLAS is pinned to one
@@ -322,6 +326,9 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--lattice", type=int, default=4, help="stage1_lattice of anchor-numba+lattice"
     )
+    parser.add_argument(
+        "--speed-only", action="store_true", help="times and pose agreement only (no oracle)"
+    )
     args = parser.parse_args(argv)
     families = []
     for f in args.families:
@@ -357,6 +364,14 @@ def main(argv=None) -> int:
     )
     report = {}
     robot_rows = []
+    if args.speed_only:
+        for family in families:
+            for n in args.sizes:
+                report[f"{family}/{n}"] = speed_only(family, n, args, cfg, numba_cfgs)
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                json.dump(report, fh, indent=2)
+        return 0
     for family in families:
         if family == "synthetic":
             ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
@@ -495,6 +510,55 @@ def summarise(family, n, rows, methods):
             f"pose differences > 1e-6: {', '.join(f'{d:.3g}' for d in diffs) or 'none'}"
         )
     return out
+
+
+def speed_only(family, n, args, cfg, numba_cfgs):
+    """Median times of anchor (numpy), the numba variants and pyswarms@matched; pose agreement."""
+    if family == "synthetic":
+        ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
+        variants = {k: BasePoseRefiner(SHELL, MOUNT, R_B, c) for k, c in numba_cfgs.items()}
+    else:
+        ref = robot_refiner(cfg)
+        variants = {k: robot_refiner(c) for k, c in numba_cfgs.items()}
+    if variants:
+        first_call(variants["anchor-numba"], make_scene(args.first_seed, 1000, family))
+    times = {k: [] for k in ("anchor", *variants, "pyswarms@matched")}
+    agree = {k: [] for k in variants}
+    for i in range(args.scenes):
+        sc = make_scene(args.first_seed + i, n, family)
+        if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
+            continue
+        r = ref.refine(
+            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
+        )
+        times["anchor"].append(r.time_s)
+        for key, variant in variants.items():
+            rv = variant.refine(
+                sc.target,
+                sc.approach,
+                sc.cloud,
+                sc.start,
+                target_points_world=sc.target_points,
+                seed=i,
+            )
+            times[key].append(rv.time_s)
+            d = np.abs(rv.pose.as_array() - r.pose.as_array())
+            d[2] = angle_diff(rv.pose.theta, r.pose.theta)
+            agree[key].append(float(d.max()) <= 1e-6 and rv.feasible == r.feasible)
+        times["pyswarms@matched"].append(run_pyswarms(ref, sc, cfg.max_evaluations, i)[1])
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"\n## {family}, {n} raw points, {len(times['anchor'])} scenes (speed only)")
+    print("| method | median time [ms] | x anchor (numpy) | / pyswarms@matched |")
+    print("|---|---|---|---|")
+    for key, t in med.items():
+        ratio = t / med["pyswarms@matched"]
+        print(f"| {key} | {1e3 * t:.2f} | {t / med['anchor']:.3f} | {ratio:.3f} |")
+    for key, ok in agree.items():
+        print(f"{key} vs anchor (numpy): same pose and feasibility in {sum(ok)} / {len(ok)} scenes")
+    return {
+        "median_ms": {k: 1e3 * v for k, v in med.items()},
+        "same_pose": {k: sum(v) for k, v in agree.items()},
+    }
 
 
 def first_call(ref: BasePoseRefiner, sc: Scene) -> None:
