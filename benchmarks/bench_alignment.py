@@ -53,8 +53,9 @@ the footprint box is clear and the X5 arm model has a collision-checked IK solut
 for one of six approach directions with its joint chain 4 cm clear of the scene.
 
 ``--speed-only``: only anchor (numpy), anchor-numba(+lattice) and pyswarms@matched, no oracle
-and no quality columns: medians, ratios and the numba path's pose agreement (a run that fits a
-loaded machine).
+and no quality columns: medians and ratios of wall time and of the process's CPU time
+(``time.process_time``, which a preempted process does not accumulate, so it stays comparable
+on a loaded machine), and the numba path's pose agreement.
 
 Timings include building the objective(s). The machine's 2 cores are shared with other jobs, so
 absolute timings are pessimistic; ratios are measured in the same run. BLAS is pinned to one
@@ -523,16 +524,20 @@ def speed_only(family, n, args, cfg, numba_cfgs):
     if variants:
         first_call(variants["anchor-numba"], make_scene(args.first_seed, 1000, family))
     times = {k: [] for k in ("anchor", *variants, "pyswarms@matched")}
+    cpu = {k: [] for k in times}
     agree = {k: [] for k in variants}
     for i in range(args.scenes):
         sc = make_scene(args.first_seed + i, n, family)
         if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
             continue
+        c0 = time.process_time()
         r = ref.refine(
             sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
         )
+        cpu["anchor"].append(time.process_time() - c0)
         times["anchor"].append(r.time_s)
         for key, variant in variants.items():
+            c0 = time.process_time()
             rv = variant.refine(
                 sc.target,
                 sc.approach,
@@ -541,22 +546,34 @@ def speed_only(family, n, args, cfg, numba_cfgs):
                 target_points_world=sc.target_points,
                 seed=i,
             )
+            cpu[key].append(time.process_time() - c0)
             times[key].append(rv.time_s)
             d = np.abs(rv.pose.as_array() - r.pose.as_array())
             d[2] = angle_diff(rv.pose.theta, r.pose.theta)
             agree[key].append(float(d.max()) <= 1e-6 and rv.feasible == r.feasible)
+        c0 = time.process_time()
         times["pyswarms@matched"].append(run_pyswarms(ref, sc, cfg.max_evaluations, i)[1])
+        cpu["pyswarms@matched"].append(time.process_time() - c0)
     med = {k: statistics.median(v) for k, v in times.items()}
+    mcpu = {k: statistics.median(v) for k, v in cpu.items()}
     print(f"\n## {family}, {n} raw points, {len(times['anchor'])} scenes (speed only)")
-    print("| method | median time [ms] | x anchor (numpy) | / pyswarms@matched |")
-    print("|---|---|---|---|")
+    print(
+        "| method | median wall [ms] | x anchor (numpy) | / pyswarms@matched "
+        "| median CPU [ms] | x anchor (numpy) | / pyswarms@matched |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for key, t in med.items():
-        ratio = t / med["pyswarms@matched"]
-        print(f"| {key} | {1e3 * t:.2f} | {t / med['anchor']:.3f} | {ratio:.3f} |")
+        c, c_ps = mcpu[key], mcpu["pyswarms@matched"]
+        print(
+            f"| {key} | {1e3 * t:.2f} | {t / med['anchor']:.3f} | "
+            f"{t / med['pyswarms@matched']:.3f} | {1e3 * c:.2f} | {c / mcpu['anchor']:.3f} | "
+            f"{c / c_ps:.3f} |"
+        )
     for key, ok in agree.items():
         print(f"{key} vs anchor (numpy): same pose and feasibility in {sum(ok)} / {len(ok)} scenes")
     return {
         "median_ms": {k: 1e3 * v for k, v in med.items()},
+        "median_cpu_ms": {k: 1e3 * v for k, v in mcpu.items()},
         "same_pose": {k: sum(v) for k, v in agree.items()},
     }
 

@@ -1,6 +1,6 @@
 """The refinement's loops compiled with numba (the ``fast`` extra; ``RefinerConfig.backend``).
 
-Imported only through :func:`anchor.alignment.backend.load_jit`. Three compiled pieces:
+Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pieces:
 
 * :func:`fused_cost`: the fused kernel of J (:mod:`anchor.alignment.kernel`) for a batch of
   poses, one pass over the points per pose. The per-pose coefficients are the same float64
@@ -13,6 +13,8 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. Three compiled 
 * :func:`swarm`: :meth:`~anchor.alignment.pso.ParticleSwarm.minimize`'s iterations (the same
   float64 update, element by element, on the same random draws) around :func:`fused_cost`.
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
+* :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
+  one pass, with the same arithmetic (the same arrays).
 """
 
 from __future__ import annotations

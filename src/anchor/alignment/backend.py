@@ -2,11 +2,13 @@
 
 ``RefinerConfig.backend`` picks one: ``"numpy"`` (the vectorised kernel and swarm every number
 in the project's reports was measured with), ``"numba"`` (:mod:`anchor.alignment._jit`: the
-kernel, the swarm iterations and the polish compiled; ``pip install 'anchor-robotics[fast]'``)
-or ``"auto"``, which is ``"numpy"``: the compiled kernel agrees with the numpy one to float32
-rounding, not bit for bit, so a swarm can take another path on some scenes (measured in
-``benchmarks/bench_alignment.py --backends numpy numba``), and it does not become the default
-silently.
+kernel, the swarm iterations, the polish and the cloud split compiled;
+``pip install 'anchor-robotics[fast]'``) or ``"auto"``, which is ``"numpy"``. The compiled
+kernel agrees with the numpy one to float32 rounding, not bit for bit, so a comparison inside a
+swarm or the polish can go the other way on some scenes (``benchmarks/bench_alignment.py``
+counts them: 1 of 171 benchmark scenes, 5 mm apart), and it does not become the default
+silently. With an occupancy grid the swarms call the compiled kernel from the Python loop (the
+grid's ``footprint_free`` is Python). The float64 scoring of the result is numpy in both.
 """
 
 from __future__ import annotations
@@ -32,7 +34,17 @@ from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
 from anchor.errors import AnchorValueError, require
 from anchor.geometry import FloatArray, as_points
 
-__all__ = ["BACKENDS", "Backend", "compiled_evaluator", "load_jit", "numba_available"]
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "compiled_evaluator",
+    "compiled_minimize",
+    "compiled_polish",
+    "compiled_prepare",
+    "load_jit",
+    "numba_available",
+    "resolve",
+]
 
 Backend = Literal["auto", "numpy", "numba"]
 """The values of ``RefinerConfig.backend``."""

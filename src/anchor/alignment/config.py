@@ -145,7 +145,7 @@ class RefinerConfig:
     seed: int = 0
     """Default seed of the swarms."""
     backend: Literal["auto", "numpy", "numba"] = "auto"
-    """Where the swarms, the kernel and the polish run: ``"numpy"`` (vectorised, the reference
+    """Where the swarms, the kernel, the polish and the cloud split run: ``"numpy"`` (vectorised, the reference
     every reported number was measured with), ``"numba"`` (compiled loops, the ``fast`` extra:
     ``pip install 'anchor-robotics[fast]'``; float32 kernel only) or ``"auto"`` (= numpy: the
     compiled kernel agrees to float32 rounding, not bit for bit, see
