@@ -194,3 +194,36 @@ def test_compiled_split_gives_the_numpy_point_sets(family):
             assert a.stats == b.stats and a.normalizer == b.normalizer
             assert np.array_equal(a.approach_world, b.approach_world)
             assert a.stats["target"] > 0
+
+
+class _HalfPlane:
+    """Occupancy double: free where the footprint disc lies left of ``x_max`` (Python-side)."""
+
+    def __init__(self, x_max):
+        self.x_max = x_max
+
+    def footprint_free(self, centers_xy, radius_m):
+        return np.asarray(centers_xy)[:, 0] + radius_m <= self.x_max
+
+
+def test_numba_backend_with_an_occupancy_grid_matches_numpy():
+    pytest.importorskip("numba")
+    case = next(c for c in REFERENCE if c["family"] == "synthetic")
+    sc = make_scene(case["seed"], case["points"], "synthetic")
+    grid = _HalfPlane(float(sc.target[0]) + 0.2)
+    got = []
+    for name in ("numpy", "numba"):
+        r = _refiner("synthetic", backend=name).refine(
+            sc.target,
+            sc.approach,
+            sc.cloud,
+            sc.start,
+            target_points_world=sc.target_points,
+            occupancy=grid,
+            seed=1,
+        )
+        got.append(r)
+    a, b = got
+    assert a.feasible == b.feasible and a.stage == b.stage
+    assert np.allclose(a.pose.as_array(), b.pose.as_array(), atol=1e-6, rtol=0)
+    assert a.feasible and a.pose.x + R_B <= grid.x_max + 1e-9

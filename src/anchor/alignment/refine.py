@@ -288,7 +288,8 @@ class BasePoseRefiner:
         )
         """:attr:`footprint_box` grown by ``config.footprint_box_margin_m``: what is checked."""
         self.compiled = backend.resolve(self.config.backend) == "numba"
-        """Whether the swarms, the kernel and the polish run compiled (``config.backend``)."""
+        """Whether the kernel, the swarms, the polish and the cloud split run compiled
+        (``config.backend``)."""
         if self.compiled:
             backend.load_jit()  # a missing numba fails here, naming the extra
 
