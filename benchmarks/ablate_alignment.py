@@ -108,8 +108,8 @@ def protocol(variants, trials, levels, seed, workers):
 def bench(variants, scenes):
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from alignment_operability import operable
-    from alignment_scenes import ROBOT_FAMILIES, make_scene
-    from bench_alignment import robot_refiner, run_scene
+    from alignment_scenes import ROBOT_FAMILIES, make_scene, robot_refiner
+    from bench_alignment import run_scene
 
     out = {}
     for name in variants:

@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from anchor.geometry import Pose2
+from anchor.alignment import BasePoseRefiner, RefinerConfig
+from anchor.geometry import Pose2, Pose3
+from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 
 ROBOT_FAMILIES = ("table_edge", "table_corner", "narrow_gap", "shelf", "chairs")
 FAMILIES = ("synthetic", *ROBOT_FAMILIES)
@@ -51,6 +53,48 @@ class Scene:
     def boxes_world(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
         """``(lo, hi, yaw)``: each box in its frame, and the frame's yaw in the world."""
         return [(lo, hi, self.yaw) for lo, hi in self.boxes]
+
+    def refine(self, refiner: BasePoseRefiner, **kw):
+        """``refiner.refine`` on this scene (target, approach, cloud, start, target points)."""
+        return refiner.refine(
+            self.target,
+            self.approach,
+            self.cloud,
+            self.start,
+            target_points_world=self.target_points,
+            **kw,
+        )
+
+
+MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
+"""The synthetic family's arm mount in the base frame."""
+R_B = 0.40
+"""The synthetic family's footprint disc radius [m]."""
+SHELL = DualEllipsoidShell(
+    Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
+)
+"""The synthetic family's shell (a sphere core)."""
+
+
+def robot_refiner(cfg: RefinerConfig) -> BasePoseRefiner:
+    """The refiner the agent builds for the shipped Go2/ARX: its shell, mount and footprint box."""
+    from anchor.robots.go2_arx import model
+
+    m = model.robot_model()
+    return BasePoseRefiner(
+        model.load_shell(),
+        m.T_base_armbase,
+        m.footprint_radius_m,
+        cfg,
+        footprint_box=m.footprint_box,
+    )
+
+
+def scene_refiner(family: str, cfg: RefinerConfig) -> BasePoseRefiner:
+    """The refiner a family is scored with: the synthetic shell and disc, else the Go2/ARX's."""
+    if family == "synthetic":
+        return BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
+    return robot_refiner(cfg)
 
 
 def _box_surface(rng, lo, hi, n):

@@ -78,21 +78,20 @@ import sys
 import time
 
 import numpy as np
-from alignment_scenes import FAMILIES, ROBOT_FAMILIES, Scene, make_scene
+from alignment_scenes import (
+    FAMILIES,
+    ROBOT_FAMILIES,
+    Scene,
+    make_scene,
+    scene_refiner,
+)
 from scipy.optimize import differential_evolution
 
 from anchor.alignment import BasePoseRefiner, CropRegion, Objective, RefinerConfig, reach_annulus
 from anchor.alignment.backend import numba_available
 from anchor.errors import require
-from anchor.geometry import Pose2, Pose3
+from anchor.geometry import Pose2
 from anchor.primitives.align import naive_endpoint
-from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
-
-MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
-R_B = 0.40
-SHELL = DualEllipsoidShell(
-    Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
-)
 
 
 # ----------------------------------------------------------------------------- methods
@@ -202,20 +201,6 @@ STANDOFF_M = 0.55
 """The naive endpoint's standoff [m] (``PrimitiveConfig.standoff_m``)."""
 
 
-def robot_refiner(cfg: RefinerConfig) -> BasePoseRefiner:
-    """The refiner the agent builds for the shipped Go2/ARX: its shell, mount and footprint box."""
-    from anchor.robots.go2_arx import model
-
-    m = model.robot_model()
-    return BasePoseRefiner(
-        model.load_shell(),
-        m.T_base_armbase,
-        m.footprint_radius_m,
-        cfg,
-        footprint_box=m.footprint_box,
-    )
-
-
 def angle_diff(a, b):
     return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
 
@@ -231,9 +216,7 @@ def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True, vari
     row = {"scene": i}
     if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
         return None  # no chassis pose reaches the target's height: nothing to compare
-    r = ref.refine(
-        sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
-    )
+    r = sc.refine(ref, seed=i)
     row["anchor"] = (r.pose.as_array(), r.time_s, r.evaluations, r.feasible)
     row["anchor_stage"] = r.stage
     n_full = r.stages[1].n_shell_points + r.stages[1].n_chassis_points
@@ -243,14 +226,10 @@ def run_scene(ref, ref64, sc, i, budget, methods, operability, oracle=True, vari
         + (r.evaluations - swarm_evals) * n_full
     )
     if "anchor64" in methods:
-        r64 = ref64.refine(
-            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
-        )
+        r64 = sc.refine(ref64, seed=i)
         row["anchor64"] = (r64.pose.as_array(), r64.time_s, r64.evaluations, r64.feasible)
     for key, variant in (variants or {}).items():
-        rv = variant.refine(
-            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
-        )
+        rv = sc.refine(variant, seed=i)
         row[key] = (rv.pose.as_array(), rv.time_s, rv.evaluations, rv.feasible)
         d = np.abs(rv.pose.as_array() - r.pose.as_array())
         d[2] = angle_diff(rv.pose.theta, r.pose.theta)
@@ -374,17 +353,16 @@ def main(argv=None) -> int:
                 json.dump(report, fh, indent=2)
         return 0
     for family in families:
+        ref = scene_refiner(family, cfg)
+        variants = {k: scene_refiner(family, c) for k, c in numba_cfgs.items()}
         if family == "synthetic":
-            ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
-            ref64 = BasePoseRefiner(SHELL, MOUNT, R_B, RefinerConfig(dtype="float64"))
+            ref64 = scene_refiner(family, RefinerConfig(dtype="float64"))
             methods, operability = METHODS, None
-            variants = {k: BasePoseRefiner(SHELL, MOUNT, R_B, c) for k, c in numba_cfgs.items()}
         else:
             from alignment_operability import operable
 
-            ref, ref64 = robot_refiner(cfg), None
+            ref64 = None
             methods, operability = ROBOT_METHODS, operable
-            variants = {k: robot_refiner(c) for k, c in numba_cfgs.items()}
         methods = methods + tuple(variants)
         if variants:
             first_call(variants["anchor-numba"], make_scene(args.first_seed, 1000, family))
@@ -515,12 +493,8 @@ def summarise(family, n, rows, methods):
 
 def speed_only(family, n, args, cfg, numba_cfgs):
     """Median times of anchor (numpy), the numba variants and pyswarms@matched; pose agreement."""
-    if family == "synthetic":
-        ref = BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
-        variants = {k: BasePoseRefiner(SHELL, MOUNT, R_B, c) for k, c in numba_cfgs.items()}
-    else:
-        ref = robot_refiner(cfg)
-        variants = {k: robot_refiner(c) for k, c in numba_cfgs.items()}
+    ref = scene_refiner(family, cfg)
+    variants = {k: scene_refiner(family, c) for k, c in numba_cfgs.items()}
     if variants:
         first_call(variants["anchor-numba"], make_scene(args.first_seed, 1000, family))
     times = {k: [] for k in ("anchor", *variants, "pyswarms@matched")}
@@ -531,21 +505,12 @@ def speed_only(family, n, args, cfg, numba_cfgs):
         if reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2])) is None:
             continue
         c0 = time.process_time()
-        r = ref.refine(
-            sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points, seed=i
-        )
+        r = sc.refine(ref, seed=i)
         cpu["anchor"].append(time.process_time() - c0)
         times["anchor"].append(r.time_s)
         for key, variant in variants.items():
             c0 = time.process_time()
-            rv = variant.refine(
-                sc.target,
-                sc.approach,
-                sc.cloud,
-                sc.start,
-                target_points_world=sc.target_points,
-                seed=i,
-            )
+            rv = sc.refine(variant, seed=i)
             cpu[key].append(time.process_time() - c0)
             times[key].append(rv.time_s)
             d = np.abs(rv.pose.as_array() - r.pose.as_array())
@@ -583,10 +548,10 @@ def first_call(ref: BasePoseRefiner, sc: Scene) -> None:
     import numba
 
     t0 = time.perf_counter()
-    ref.refine(sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points)
+    sc.refine(ref)
     first = time.perf_counter() - t0
     t0 = time.perf_counter()
-    ref.refine(sc.target, sc.approach, sc.cloud, sc.start, target_points_world=sc.target_points)
+    sc.refine(ref)
     print(
         f"# anchor-numba first refine {first:.2f} s (compilation, or loading numba's cache in "
         f"{numba.config.CACHE_DIR or 'the package __pycache__'}), second "

@@ -10,21 +10,14 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from alignment_scenes import make_scene
+from alignment_scenes import R_B, make_scene, scene_refiner
 
-from anchor.alignment import BasePoseRefiner, CropRegion, RefinerConfig, reach_annulus
+from anchor.alignment import CropRegion, RefinerConfig, reach_annulus
 from anchor.alignment import backend as backend_mod
 from anchor.alignment.pso import ParticleSwarm
 from anchor.alignment.refine import _STENCIL, _polish
 from anchor.errors import AnchorDependencyError, AnchorValueError
-from anchor.geometry import Pose3
-from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 
-MOUNT = Pose3.from_translation([0.0, 0.0, 0.35])
-R_B = 0.40
-SHELL = DualEllipsoidShell(
-    Ellipsoid.from_axes([0.2, 0.0, 0.1], [0.75, 0.65, 0.7]), Ellipsoid.sphere([0.0, 0.0, 0.1], 0.28)
-)
 REFERENCE = json.loads(
     (Path(__file__).parent / "data" / "alignment_numpy_reference.json").read_text()
 )
@@ -33,31 +26,12 @@ backend option existed (commit fdf354a): pose, cost, stage, feasibility, evaluat
 
 
 def _refiner(family, **kw):
-    cfg = RefinerConfig(**kw)
-    if family == "synthetic":
-        return BasePoseRefiner(SHELL, MOUNT, R_B, cfg)
-    from anchor.robots.go2_arx import model
-
-    m = model.robot_model()
-    return BasePoseRefiner(
-        model.load_shell(),
-        m.T_base_armbase,
-        m.footprint_radius_m,
-        cfg,
-        footprint_box=m.footprint_box,
-    )
+    return scene_refiner(family, RefinerConfig(**kw))
 
 
 def _refine(ref, case):
     sc = make_scene(case["seed"], case["points"], case["family"])
-    return ref.refine(
-        sc.target,
-        sc.approach,
-        sc.cloud,
-        sc.start,
-        target_points_world=sc.target_points,
-        seed=case["seed"] - 1000,
-    )
+    return sc.refine(ref, seed=case["seed"] - 1000)
 
 
 @pytest.mark.parametrize("backend", ["auto", "numpy"])
@@ -215,15 +189,7 @@ def test_numba_backend_with_an_occupancy_grid_matches_numpy():
     grid = _HalfPlane(float(sc.target[0]) + 0.2)
     got = []
     for name in ("numpy", "numba"):
-        r = _refiner("synthetic", backend=name).refine(
-            sc.target,
-            sc.approach,
-            sc.cloud,
-            sc.start,
-            target_points_world=sc.target_points,
-            occupancy=grid,
-            seed=1,
-        )
+        r = sc.refine(_refiner("synthetic", backend=name), occupancy=grid, seed=1)
         got.append(r)
     a, b = got
     assert a.feasible == b.feasible and a.stage == b.stage
