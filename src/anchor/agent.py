@@ -876,8 +876,7 @@ class AnchorAgent:
         hand_lo = boxes[:, 0] - pcfg.hand_clearance_m
         hand_hi = boxes[:, 1] + pcfg.hand_clearance_m
 
-        def hand_hits(q: Any, pts: Any) -> int:
-            T = arm.fk(q)
+        def hand_hits(T: Any, pts: Any) -> int:
             local = (pts - T.translation) @ T.rotation
             near = local[points_in_box(local, hand_lo.min(axis=0), hand_hi.max(axis=0))]
             if near.shape[0] == 0:
@@ -898,8 +897,7 @@ class AnchorAgent:
             grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
             return grid.reshape(-1, 3)
 
-        def load_hits_body(q: Any, pts_tcp: Any) -> bool:
-            T = arm.fk(q)
+        def load_hits_body(T: Any, pts_tcp: Any) -> bool:
             pts = pts_tcp @ T.rotation.T + T.translation
             for _, T_geom, lo, hi in body:
                 local = (pts - T_geom.translation) @ T_geom.rotation
@@ -908,8 +906,7 @@ class AnchorAgent:
                     return True
             return False
 
-        def load_hits(q: Any, box: Any, pts: Any) -> int:
-            T = arm.fk(q)
+        def load_hits(T: Any, box: Any, pts: Any) -> int:
             local = (pts - T.translation) @ T.rotation
             return int(np.count_nonzero(points_in_box(local, box[0], box[1])))
 
@@ -951,18 +948,20 @@ class AnchorAgent:
             grown = None if box is None else box + np.array([[-1.0], [1.0]]) * ARM_CLEARANCE_M
             for segment, check_hand in samples:
                 for q in segment:
-                    if load_pts is not None and load_hits_body(q, load_pts):
+                    # the TCP pose once per sample, for the hand's and the load's tests
+                    T = arm.fk(q) if check_hand or load_pts is not None else None
+                    if load_pts is not None and load_hits_body(T, load_pts):
                         return False
                     if pts.shape[0] == 0:
                         continue
                     if arm.points_near_links(q, pts, ARM_CLEARANCE_M, hand=False) > 0:
                         return False
-                    if check_hand and hand_hits(q, pts) > pcfg.max_obstacle_points:
+                    if check_hand and hand_hits(T, pts) > pcfg.max_obstacle_points:
                         return False
                     if (
                         check_hand
                         and grown is not None
-                        and load_hits(q, grown, pts) > pcfg.max_obstacle_points
+                        and load_hits(T, grown, pts) > pcfg.max_obstacle_points
                     ):
                         return False
             return True
