@@ -384,6 +384,28 @@ def test_knock_from_gripper_drops_held_object(office):
     assert any(r.event == "disturbance" and "knocked" in r.detail for r in sim.step_log)
 
 
+def test_object_dropped_over_the_chassis_slides_off_it_and_counts_as_a_contact(office):
+    from anchor.sim.core import contacts, off_the_body
+
+    settings = SimSettings(grasp_success_max=1.0, slip_rate_per_s=0.0)
+    sim = HouseholdSim(office, settings, seed=0)
+    pose = sim.true_base_pose
+    # held 0.25 m ahead of the base centre, over the head: inside the chassis box
+    above_head = pose.to_pose3().apply(np.array([0.25, 0.02, 0.55]))
+    sim.held_object = "orange_1"
+    sim.world.set_object_pose("orange_1", above_head)
+    sim._T_ee_obj = sim.tcp_world().inverse() @ Pose3.from_translation(above_head)
+    sim.release_held(reason="slipped")
+    rest = sim.world.object("orange_1").center
+    radius = sim.world.object("orange_1").radius_xy
+    assert off_the_body(pose, rest[:2], radius) is None  # at rest outside the body
+    assert float(np.linalg.norm(rest[:2] - above_head[:2])) < 0.35
+    assert [c["with"] for c in contacts(sim.step_log)] == ["orange_1"]
+    # an object released beside the body falls where it is, with no contact
+    beside = pose.to_pose3().apply(np.array([0.0, 0.6, 0.55]))
+    assert off_the_body(pose, beside[:2], radius) is None
+
+
 # ------------------------------------------------------------------ grasp proposer
 
 

@@ -83,6 +83,27 @@ CONTACT_GAP_S = 0.5
 """Contact events of one part with one element at most this far apart [s] are one contact."""
 
 
+def off_the_body(pose: Pose2, xy: FloatArray, radius_m: float) -> FloatArray | None:
+    """Where an object falling at ``xy`` comes to rest when it lands on the chassis, else ``None``.
+
+    The chassis box (:data:`BODY_SIZE_M` at :data:`BODY_OFFSET_M`, grown by the object's
+    horizontal radius ``radius_m`` [m]) holds ``xy``: the object slides off over the nearest
+    side and rests 1 cm beyond it (world frame). Outside the box it falls where it is (``None``).
+    """
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    dx, dy = float(xy[0]) - pose.x, float(xy[1]) - pose.y
+    local = np.array([c * dx + s * dy, -s * dx + c * dy]) - BODY_OFFSET_M[:2]
+    half = 0.5 * BODY_SIZE_M[:2] + radius_m
+    gap = half - np.abs(local)
+    if float(gap.min()) <= 0.0:
+        return None
+    axis = int(np.argmin(gap))
+    side = 1.0 if local[axis] >= 0.0 else -1.0
+    local[axis] = side * (half[axis] + 0.01)
+    bx, by = local + BODY_OFFSET_M[:2]
+    return np.array([pose.x + c * bx - s * by, pose.y + s * bx + c * by])
+
+
 def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
     """The ground-truth contacts of an episode: ``{"t", "part", "with", "until", "events"}``.
 
@@ -513,6 +534,13 @@ class HouseholdSim(SurfaceSpots):
         self.held_object = None
         self._T_ee_obj = None
         self._grip_stop = 0.0
+        off_body = off_the_body(self.true_base_pose, center[:2], self.world.object(oid).radius_xy)
+        if off_body is not None:
+            # it falls onto the robot (a bottle held over the head) and slides off it: a
+            # contact of the body, as the physics backend records it, and no object at rest
+            # inside the chassis
+            self._log("collision", f"base chassis hit {oid}")
+            center = np.array([off_body[0], off_body[1], center[2]])
         landed = self.world.drop(oid, center)
         self._log(reason, f"{oid} {reason}; landed on {landed or 'the floor'}")
         return landed
