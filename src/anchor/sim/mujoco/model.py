@@ -103,6 +103,19 @@ class PhysicsParams:
     """Sliding friction of items and containers on furniture (wood/plastic on wood: 0.3-0.6)."""
     scene_friction: float = 0.5
     """Sliding friction of furniture, walls and the floor."""
+    torsion_round_m: float = 0.005
+    """Torsional friction [m] (MuJoCo's torque limit per newton of normal force) of round items
+    (spheres) and of the finger pads (furniture uses the same): a soft pad pressed on a sphere touches a small
+    disc, ``2/3 mu a`` with a contact radius ``a`` of 7.5 mm at ``mu`` = 1."""
+    torsion_flat_m: float = 0.0075
+    """Torsional friction [m] of items with flat or straight sides (cylinders, boxes, the
+    containers' walls). A flat finger pad on such a side touches along a line at least the
+    pad's 30 mm height long (a face for a box); a line of length ``l`` under uniform pressure
+    resists twisting about the pad normal with ``mu N l / 4``: 0.0075 m at ``mu`` = 1, l = 30 mm.
+    MuJoCo's convex collider gives one contact point per pad, which twists with the round
+    value alone: a full 0.52 kg bottle held 4 cm off its centre of mass then pivots in the grip
+    until it falls out (traced on a fresh seed). An upright cylinder of radius r on a table
+    (``2/3 mu r`` = 0.011 m for r = 33 mm, mu = 0.5) is above this value too."""
     grip_force_n: float = 20.0
     """Force limit of each finger's actuator [N]. No vendor figure exists for the X5 gripper (the
     SDK caps the gripper motor at 1.5 N m, FACTS §1); 20 N is the low end of two-finger grippers of
@@ -285,7 +298,7 @@ def _style_robot_geoms(spec: Any, params: PhysicsParams) -> None:
         if body in arm or body in hand:
             g.contype, g.conaffinity = _BIT_ARM, _BIT_SCENE | _BIT_ITEM | _BIT_FLOOR
             if body.startswith("finger"):
-                g.friction = [params.finger_friction, 0.005, 0.0001]
+                g.friction = [params.finger_friction, params.torsion_round_m, 0.0001]
                 g.condim = 4
                 g.solref = [params.pad_timeconst_s, 1.0]
         else:
@@ -476,6 +489,8 @@ def build_scene(scenario: Scenario, params: PhysicsParams | None = None) -> MjSc
         total = sum(vols)
         for k, (gtype, gsize, pos, quat) in enumerate(geoms):
             name = f"{obj.id}@{k}"
+            round_part = gtype == mujoco.mjtGeom.mjGEOM_SPHERE
+            torsion = params.torsion_round_m if round_part else params.torsion_flat_m
             body.add_geom(
                 name=name,
                 type=gtype,
@@ -486,7 +501,7 @@ def build_scene(scenario: Scenario, params: PhysicsParams | None = None) -> MjSc
                 group=GROUP_ITEMS,
                 contype=_BIT_ITEM,
                 conaffinity=_BIT_SCENE | _BIT_ITEM | _BIT_CHASSIS | _BIT_ARM | _BIT_FLOOR,
-                friction=[params.item_friction, 0.005, 0.0001],
+                friction=[params.item_friction, torsion, 0.0001],
                 condim=4,
             )
             geom_owner_by_name[name] = i
