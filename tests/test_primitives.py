@@ -553,3 +553,66 @@ def test_choose_drop_route_goes_over_when_the_straight_swing_is_not_clear():
     # nothing clear: the first IK-feasible straight route, as without the check
     route, _ = choose_drop_route(world, drop, lambda T: True, cfg, lambda r: False)
     assert len(route) == 2
+
+
+def test_drop_look_targets_start_past_the_side_the_item_slid_off():
+    from anchor.primitives.find import drop_look_targets
+    from anchor.types import FootprintBox
+
+    box = FootprintBox(-0.38, 0.34, -0.165, 0.165)
+    pose = Pose2(1.0, 2.0, math.pi / 2)  # facing +y
+    # held over the head: it slides off the front, then beside the body left and right
+    over_head = np.array([1.0 - 0.02, 2.0 + 0.25, 0.55])
+    front, left, right = drop_look_targets(pose, box, over_head)
+    assert np.allclose(front, [1.0 - 0.02, 2.0 + 0.34 + 0.15, 0.0])
+    assert np.allclose(left, [1.0 - 0.165 - 0.15, 2.0 + 0.25, 0.0])
+    assert np.allclose(right, [1.0 + 0.165 + 0.15, 2.0 + 0.25, 0.0])
+    # held out to the right of the body: that side first
+    beside = np.array([1.0 + 0.30, 2.0 + 0.10, 0.40])
+    first, *_ = drop_look_targets(pose, box, beside)
+    assert np.allclose(first, [1.0 + 0.165 + 0.15, 2.0 + 0.10, 0.0])
+
+
+def _dropped_orange_world():
+    """The lab's robot with the orange on the floor against its front, as it lands when it
+    slips from the stowed hand over the head (kinematic simulator)."""
+    sim = pytest.importorskip("anchor.sim")
+    from anchor.agent import AnchorAgent
+
+    world = sim.HouseholdSim(sim.load_scenario("lab"), sim.SimSettings(slip_rate_per_s=0.0), seed=0)
+    agent = AnchorAgent(world.robot(), planner=ReferencePlanner())
+    pose = world.true_base_pose
+    floor = pose.to_pose3().apply(np.array([0.34 + 0.06, 0.03, 0.0]))
+    size_z = float(world.world.object("orange_1").spec.size[2])
+    world.world.set_object_pose("orange_1", np.array([floor[0], floor[1], 0.0]))
+    assert world.world.object("orange_1").center[2] == pytest.approx(0.5 * size_z, abs=0.01)
+    spec = TaskSpec(
+        (TaskObject("orange", "item", "orange"),), frozenset({Atom("holding", ("robot", "orange"))})
+    )
+    w = WorldModel(
+        GuardedRobot(world.robot()),
+        spec,
+        PredicateEvaluator(agent.thresholds, agent.shell),
+        tracker_config=agent.thresholds.tracker_config(),
+    )
+    w.perceive()  # the cycle's observation before the action runs
+    return world, agent, w, pose
+
+
+def test_find_looks_at_the_floor_where_the_item_fell_before_moving():
+    world, agent, w, pose = _dropped_orange_world()
+    w.dropped = ("orange", pose.to_pose3().apply(np.array([0.25, 0.0, 0.55])))
+    found = ObjFind(CFG, agent.ik_check()).run(w, ("orange",), 60.0)
+    assert found.ok, found
+    assert found.geometry["viewpoints"] == 0
+    orange = world.world.object("orange_1").center
+    assert np.linalg.norm(np.asarray(found.geometry["target_xyz"])[:2] - orange[:2]) < 0.05
+    after = world.true_base_pose
+    assert after.distance_to(pose) < 0.01 and abs(after.theta - pose.theta) < 0.02
+    assert w.dropped is None
+    assert not [r for r in world.step_log if r.event == "collision"]
+    # without the hint the stowed camera does not see it there: the search turns the base
+    world, agent, w, pose = _dropped_orange_world()
+    ObjFind(CFG, agent.ik_check()).run(w, ("orange",), 60.0)
+    after = world.true_base_pose
+    assert after.distance_to(pose) > 0.01 or abs(after.theta - pose.theta) > 0.02

@@ -466,6 +466,9 @@ class WorldModel:
         self.held_box_tcp: FloatArray | None = None
         """The carried object's box ``(2, 3)`` (lo, hi) in the TCP frame [m], set when the hand
         closes on it (:meth:`attach_box`), cleared on release."""
+        self.dropped: tuple[str, FloatArray] | None = None
+        """The item that last slipped from the hand and where it was then (world xyz [m]: its
+        carried anchor's centroid): ``obj_find`` looks at the floor around there first."""
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self.empty_grasps: dict[str, list[tuple[FloatArray, FloatArray]]] = {}
@@ -1053,6 +1056,9 @@ class Primitive(abc.ABC):
         th = world.evaluator.thresholds
         if reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m:
             return result
+        carried = world.anchor_of(item)
+        if carried is not None:
+            world.dropped = (item, np.asarray(carried.centroid, dtype=np.float64).copy())
         world.release()
         failure = Failure(
             FailureKind.SLIP,

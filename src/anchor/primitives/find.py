@@ -126,6 +126,40 @@ SLOT_MARGIN_M = 0.03
 tracking error; the base-pose refiner's ``footprint_box_margin_m``)."""
 
 
+def drop_look_targets(
+    pose: Pose2, box: FootprintBox, dropped_world: FloatArray, beyond_m: float = 0.15
+) -> list[FloatArray]:
+    """Floor points (world xyz [m]) to look at for an item that fell at ``dropped_world``.
+
+    First the point ``beyond_m`` past the body side nearest the drop (an item over the body
+    slides off that side; one already beside it falls straight down there), then the points
+    ``beyond_m`` beside the body at the drop's x, left and right, in the base frame ``pose``.
+    """
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    d = np.asarray(dropped_world, dtype=np.float64)[:2] - pose.xy
+    x, y = float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1])
+    x = min(max(x, box.x_min), box.x_max)
+    gaps = {
+        "front": box.x_max - x,
+        "rear": x - box.x_min,
+        "left": box.y_max - y,
+        "right": y - box.y_min,
+    }
+    side = min(gaps, key=lambda k: gaps[k])
+    points = {
+        "front": (box.x_max + beyond_m, min(max(y, box.y_min), box.y_max)),
+        "rear": (box.x_min - beyond_m, min(max(y, box.y_min), box.y_max)),
+        "left": (x, box.y_max + beyond_m),
+        "right": (x, box.y_min - beyond_m),
+    }
+    order = [side, *(k for k in ("left", "right") if k != side)]
+    out = []
+    for k in order:
+        bx, by = points[k]
+        out.append(np.array([pose.x + c * bx - s * by, pose.y + s * bx + c * by, 0.0]))
+    return out
+
+
 def in_slot(world: WorldModel, pose: Pose2) -> bool:
     """Whether the body cannot turn at ``pose``: an occupied cell lies within its bounding disc.
 
@@ -500,6 +534,34 @@ class ObjFind(Primitive):
         world.robot.home(timeout_s=self.config.arm_timeout_s)
         return anchor
 
+    def _look_at_drop(
+        self, world: WorldModel, name: str, deadline: Deadline
+    ) -> ObjectAnchor | None:
+        """Look at the floor where ``name`` fell from the hand, before the base moves.
+
+        An item slipping from a stowed hand falls onto the body and off its nearest side, to
+        rest on the floor against it: below the camera's view from the stowed arm and, lying
+        that close, in the way of the first turn. The camera is pointed at the floor just
+        beyond that side, then beside the body left and right (:func:`drop_look_targets`);
+        what it sees there enters the occupancy grid, and the item is confirmed if seen.
+        """
+        dropped, world.dropped = world.dropped, None
+        if self.ik_check is None or dropped is None or dropped[0] != name:
+            return None
+        box = world.model.footprint_box
+        if box is None:
+            return None
+        anchor = None
+        for target in drop_look_targets(world.robot.pose(), box, dropped[1]):
+            deadline.check()
+            if point_camera_at(world, target, self.ik_check) != "succeeded":
+                continue
+            anchor = self._look(world, name, deadline, self.config.confirm_frames)
+            if anchor is not None:
+                break
+        world.robot.home(timeout_s=self.config.arm_timeout_s)
+        return anchor
+
     def _stable_target(self, world: WorldModel, name: str) -> ObjectAnchor | None:
         return world.anchor_of(name, stable_only=True)
 
@@ -778,7 +840,7 @@ class ObjFind(Primitive):
         paths: list[list[list[float]]] = []
         looked: set[str] = set()
         dwell = 1
-        recalled = self._recall(world, name, deadline)
+        recalled = self._look_at_drop(world, name, deadline) or self._recall(world, name, deadline)
         while True:
             deadline.check()
             found = recalled or self._look_around(world, name, deadline, action, dwell)
