@@ -304,3 +304,28 @@ def test_procedural_scenarios_build_and_settle(seed):
     state = sim.state()
     for obj in scenario.objects:
         assert np.linalg.norm(state.object_positions[obj.id] - obj.position) < 0.03
+
+
+def test_flat_sided_items_twist_in_the_grip_as_a_line_contact_does_round_ones_as_a_patch():
+    sim = MujocoSim(
+        bench(
+            "bottle",
+            extra=[{"id": "o", "category": "orange", "support": "table", "xy": [1.2, 0.2]}],
+        ),
+        seed=0,
+    )
+    m = sim.mjmodel
+    p = PhysicsParams()
+    torsion = {
+        m.geom(g).name.split("@")[0]: float(m.geom_friction[g, 1])
+        for g in range(m.ngeom)
+        if "@" in m.geom(g).name
+    }
+    assert torsion["it"] == pytest.approx(p.torsion_flat_m)
+    assert torsion["o"] == pytest.approx(p.torsion_round_m)
+    pads = [
+        float(m.geom_friction[g, 1])
+        for g in range(m.ngeom)
+        if sim.scene.hand_geoms[g] and "finger" in m.body(int(m.geom_bodyid[g])).name
+    ]
+    assert pads and max(pads) == pytest.approx(p.torsion_round_m)
