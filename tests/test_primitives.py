@@ -616,3 +616,27 @@ def test_find_looks_at_the_floor_where_the_item_fell_before_moving():
     ObjFind(CFG, agent.ik_check()).run(w, ("orange",), 60.0)
     after = world.true_base_pose
     assert after.distance_to(pose) > 0.01 or abs(after.theta - pose.theta) > 0.02
+
+
+def test_seat_on_pads_moves_the_tcp_past_the_grasp_point_short_of_the_palm():
+    from anchor.primitives import seat_on_pads
+
+    R = np.stack([top_down(0.0), Pose3.from_rpy(0.0, 0.0, 0.3).rotation])
+    c = GraspCandidates(
+        scores=np.array([0.9, 0.8]),
+        widths=np.array([0.08, 0.06]),
+        heights=np.full(2, 0.03),
+        depths=np.array([0.01, 0.0375]),
+        rotations=R,
+        translations=np.array([[0.5, 0.0, 0.3], [0.4, 0.1, 0.5]]),
+    )
+    seated = seat_on_pads(c, CFG)
+    advance = np.einsum("ki,ki->k", seated.translations - c.translations, R[:, :, 0])
+    mid_pad = 0.5 * CFG.finger_length_m - CFG.finger_tip_m
+    # a shallow object goes mid-pad; a deep one stops seat_palm_gap_m short of the palm
+    assert advance == pytest.approx([mid_pad, CFG.palm_offset_m - CFG.seat_palm_gap_m - 0.0375])
+    off_axis = seated.translations - c.translations - advance[:, None] * R[:, :, 0]
+    assert np.abs(off_axis).max() < 1e-12
+    assert np.allclose(seated.rotations, c.rotations) and np.allclose(seated.scores, c.scores)
+    off = seat_on_pads(c, dataclasses.replace(CFG, seat_on_pads=False))
+    assert np.array_equal(off.translations, c.translations)

@@ -319,12 +319,19 @@ def _grasp_at(sim, obj_id, T_world_ee, opening=0.088):
 def test_grasp_probability_depends_on_alignment(office):
     sim = HouseholdSim(office, seed=0)
     c = sim.world.object("orange_1").center
-    good = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c)  # horizontal approach, closing horizontal
+    from anchor.sim.grasping import PAD_CENTRE_BEHIND_TCP_M
+
+    # horizontal approach, closing horizontal, the orange centred on the pads (behind the TCP)
+    level = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c).rotation
+    seated = c + PAD_CENTRE_BEHIND_TCP_M * level[:, 0]
+    good = Pose3(level, seated)
     g = _grasp_at(sim, "orange_1", good)
     assert g.candidate and g.probability > 0.8
-    off = Pose3.from_rpy(0.0, 0.0, -math.pi / 2, c + np.array([0.0, 0.0, 0.04]))  # beyond sigma
+    off = Pose3(level, seated + np.array([0.0, 0.0, 0.04]))  # beyond sigma
     assert _grasp_at(sim, "orange_1", off).probability < 0.5 * g.probability
-    tilted = Pose3.from_rpy(0.0, math.radians(60), -math.pi / 2, c)
+    # the TCP on the centre holds it at the pad tips: less likely than seated
+    assert _grasp_at(sim, "orange_1", Pose3(level, c)).probability < g.probability
+    tilted = Pose3.from_rpy(0.0, math.radians(60), -math.pi / 2, seated)
     assert _grasp_at(sim, "orange_1", tilted).probability < g.probability
     narrow = _grasp_at(sim, "orange_1", good, opening=0.07)
     assert narrow.probability == 0.0 and "wider" in narrow.reason

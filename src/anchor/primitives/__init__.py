@@ -12,6 +12,7 @@ from anchor.primitives.context import PrimitiveConfig as PrimitiveConfig
 from anchor.primitives.context import PrimitiveResult as PrimitiveResult
 from anchor.primitives.context import PrimitiveStatus as PrimitiveStatus
 from anchor.primitives.context import WorldModel as WorldModel
+from anchor.primitives.context import seat_on_pads as seat_on_pads
 from anchor.primitives.find import ObjFind as ObjFind
 from anchor.primitives.grasp import Grasp as Grasp
 from anchor.primitives.grasp import GraspScores as GraspScores
@@ -38,5 +39,6 @@ __all__ = [
     "WorldModel",
     "call_with_timeout",
     "score_grasps",
+    "seat_on_pads",
     "tilt_penalty",
 ]

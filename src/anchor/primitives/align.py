@@ -135,7 +135,7 @@ class Align(Primitive):
         if float(np.linalg.norm(approach)) < 1e-6:
             approach = np.array([math.cos(pose.theta), math.sin(pose.theta), 0.0])
         if self.config.align_approach == "grasp" and anchor is not None:
-            candidates = world.robot.propose(anchor.points_world)
+            candidates = world.propose(anchor.points_world)
             if len(candidates) > 0:
                 axis = np.asarray(candidates.approach_axes[int(np.argmax(candidates.scores))])
                 # within about 78 deg of vertical: a top-down grasp, Eq. (8) faces the target
@@ -302,7 +302,7 @@ class Align(Primitive):
         anchor = world.anchor_of(name)
         if self.grasp_ik is None or cfg.operable_poses <= 0 or anchor is None:
             return goal
-        candidates = world.robot.propose(anchor.points_world)
+        candidates = world.propose(anchor.points_world)
         if len(candidates) == 0:
             info["grasp_check"] = "no grasp candidates"
             return goal

@@ -17,6 +17,7 @@ primitive never raises into the loop.
 from __future__ import annotations
 
 import abc
+import dataclasses
 import enum
 import math
 import time
@@ -36,7 +37,7 @@ from anchor.predicates.grounding import Grounding
 from anchor.predicates.state import ROBOT, SymbolicState
 from anchor.primitives.guard import GuardedRobot
 from anchor.recovery.failures import Failure, FailureKind
-from anchor.types import FootprintBox, MotionResult, MotionStatus, Observation
+from anchor.types import FootprintBox, GraspCandidates, MotionResult, MotionStatus, Observation
 from anchor.world.anchors import Anchors, ObjectAnchor, RobotAnchor
 from anchor.world.occupancy import OccupancyGrid
 from anchor.world.scene_graph import SceneGraph
@@ -55,7 +56,28 @@ __all__ = [
     "box_in_frame",
     "motion_failure",
     "move_arm_through",
+    "seat_on_pads",
 ]
+
+
+def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspCandidates:
+    """``candidates`` with each TCP moved forward along its approach to seat the grasp point.
+
+    A proposer's grasp point is the object's estimated centre between the fingers. The TCP goes
+    past it by the distance from the TCP back to the middle of the pads (``finger_length_m / 2 -
+    finger_tip_m``), less where the object's half-depth along the approach (the candidate's
+    ``depth``) would then come within ``seat_palm_gap_m`` of the housing (``palm_offset_m``);
+    never backwards. Unchanged when ``config.seat_on_pads`` is off or there are no candidates.
+    """
+    if not config.seat_on_pads or len(candidates) == 0:
+        return candidates
+    mid_pad = 0.5 * config.finger_length_m - config.finger_tip_m
+    room = config.palm_offset_m - config.seat_palm_gap_m - np.asarray(candidates.depths, float)
+    advance = np.clip(np.minimum(mid_pad, room), 0.0, None)
+    approach = np.asarray(candidates.rotations, dtype=np.float64)[:, :, 0]
+    moved = np.asarray(candidates.translations, dtype=np.float64) + advance[:, None] * approach
+    return dataclasses.replace(candidates, translations=moved)
+
 
 IKCheck = Any
 """``Callable[[Pose3], bool]``: whether a TCP pose in the arm-base frame has an IK solution."""
@@ -164,6 +186,14 @@ class PrimitiveConfig:
     2025 dual-rail gripper)."""
     palm_offset_m: float = 0.061
     """grasp: distance from the TCP back to the housing's front face [m]."""
+    seat_on_pads: bool = True
+    """grasp: move each proposed grasp along its approach so the grasp point (the object's
+    estimated centre) sits mid-pad instead of at the TCP (:func:`seat_on_pads`). The X5's TCP is
+    13 mm short of the finger tips: a TCP on the centre holds a round object by its near cap at
+    the pad tips, whose contact normals push it out of the fingers."""
+    seat_palm_gap_m: float = 0.01
+    """grasp: a seated object keeps this gap to the housing's front face [m] (its half-depth
+    along the approach is the candidate's ``depth``)."""
     fit_margin_m: float = 0.004
     """grasp: the target's extent along the closing axis plus this must fit the open stroke [m]."""
     hand_clearance_m: float = 0.002
@@ -244,6 +274,7 @@ class PrimitiveConfig:
         for name in (
             "finger_tip_m",
             "palm_offset_m",
+            "seat_palm_gap_m",
             "hand_clearance_m",
             "support_clearance_m",
             "fit_margin_m",
@@ -601,6 +632,13 @@ class WorldModel:
             return
         self.tracker.carry(tid, camera_pose @ previous.inverse(), t)
         self._carry = (tid, camera_pose)
+
+    def propose(self, points_world: FloatArray) -> GraspCandidates:
+        """Grasp candidates on ``points_world`` from the robot's proposer, seated on the pads.
+
+        See :func:`seat_on_pads`; every primitive that proposes grasps goes through here.
+        """
+        return seat_on_pads(self.robot.propose(points_world), self.config)
 
     def phrase(self, name: str) -> str:
         """The detector phrase of PDDL object ``name``."""

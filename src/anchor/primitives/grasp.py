@@ -761,7 +761,7 @@ class Grasp(Primitive):
                         t,
                     )
                 )
-        first = world.robot.propose(anchor.points_world)
+        first = world.propose(anchor.points_world)
         # the second frame: one in which the segmenter drops the target (a single-frame miss)
         # is followed by up to confirm_frames - 1 more before the segmentation counts as lost
         for _ in range(max(1, cfg.confirm_frames)):
@@ -780,7 +780,7 @@ class Grasp(Primitive):
                     world.t_last,
                 )
             )
-        second = world.robot.propose(anchor2.points_world)
+        second = world.propose(anchor2.points_world)
         scores = score_grasps(second, first, cfg)
         order = scores.order(cfg.min_score)
         info: dict[str, object] = {

@@ -7,7 +7,8 @@ centre lies between the fingers is held with probability
 
 where ``f_tilt`` penalises an approach axis more than ``grasp_tilt_tolerance_deg`` away from both
 top-down and horizontal (``exp(-(excess / scale)^2)``), ``f_centre = exp(-0.5 (d / sigma)^2)`` with
-``d`` the object centre's offset from the TCP across the finger pads, and
+``d`` the object centre's offset from the middle of the finger pads (22.7 mm behind the TCP along
+the approach, :data:`PAD_CENTRE_BEHIND_TCP_M`), and
 ``f_width = 1 - exp(-clearance / grasp_width_sigma_m)`` with the opening's clearance over the
 object's width across the fingers (0 when the object is wider than the opening).
 
@@ -33,9 +34,20 @@ from anchor.sim.settings import SimSettings
 from anchor.sim.world import ObjectState
 from anchor.types import GraspCandidates
 
-__all__ = ["AntipodalGraspProposer", "GraspAssessment", "assess_grasp", "width_across"]
+__all__ = [
+    "PAD_CENTRE_BEHIND_TCP_M",
+    "AntipodalGraspProposer",
+    "GraspAssessment",
+    "assess_grasp",
+    "width_across",
+]
 
 _FINGER_HALF_HEIGHT_M = 0.015
+
+PAD_CENTRE_BEHIND_TCP_M = 0.145 - 0.5 * (0.0866 + 0.158)
+"""How far the middle of the X5's finger pads lies behind the TCP along the approach [m]: the
+pads run from 0.0866 m to 0.158 m along link6 and the TCP is at 0.145 m (the project's URDF,
+FACTS §1), so 0.0227 m. An object is held best centred there."""
 
 
 @dataclass(frozen=True)
@@ -76,7 +88,8 @@ def assess_grasp(
 ) -> GraspAssessment:
     """Success probability of closing the gripper at ``T_world_ee`` on ``obj`` (module doc)."""
     R = T_world_ee.rotation
-    d = R.T @ (obj.center - T_world_ee.translation)
+    pads = T_world_ee.translation - PAD_CENTRE_BEHIND_TCP_M * R[:, 0]
+    d = R.T @ (obj.center - pads)
     half_h = 0.5 * float(obj.spec.size[2])
     reach_z = _FINGER_HALF_HEIGHT_M + max(obj.radius_xy, half_h)
     candidate = (

@@ -203,8 +203,8 @@ class SimSettings:
     [m]: half the height of the X5's finger pads (z extent 0.061 m, FACTS §1), so an object
     gripped at a pad's edge succeeds about 60 % of the time."""
     grasp_capture_depth_m: float = 0.045
-    """Object centre must lie within this distance of the TCP along the approach axis [m] (half
-    the 9 cm finger length, FACTS §1 finger AABB)."""
+    """Object centre must lie within this distance of the finger pads' middle along the approach
+    axis [m] (half the 9 cm finger length, FACTS §1 finger AABB)."""
     grasp_width_margin_m: float = 0.004
     """The opening must exceed the object's width across the fingers by this much [m] (2 mm per
     finger of pad compliance and position error)."""

@@ -168,7 +168,7 @@ class OKRobotGrasp(Primitive):
         obs = world.observation
         if obs is None:
             return None
-        proposals = world.robot.propose(anchor.points_world)
+        proposals = world.propose(anchor.points_world)
         ranking = okrobot_grasp_ranking(
             proposals,
             anchor.points_world,
