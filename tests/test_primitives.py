@@ -633,10 +633,38 @@ def test_seat_on_pads_moves_the_tcp_past_the_grasp_point_short_of_the_palm():
     seated = seat_on_pads(c, CFG)
     advance = np.einsum("ki,ki->k", seated.translations - c.translations, R[:, :, 0])
     mid_pad = 0.5 * CFG.finger_length_m - CFG.finger_tip_m
-    # a shallow object goes mid-pad; a deep one stops seat_palm_gap_m short of the palm
-    assert advance == pytest.approx([mid_pad, CFG.palm_offset_m - CFG.seat_palm_gap_m - 0.0375])
+    # a shallow object: the tips stop at its far side; a deep one stops seat_palm_gap_m short
+    # of the palm
+    assert advance == pytest.approx([0.0, CFG.palm_offset_m - CFG.seat_palm_gap_m - 0.0375])
+    c3 = dataclasses.replace(c, depths=np.array([0.03, 0.025]))
+    advance3 = np.einsum(
+        "ki,ki->k", seat_on_pads(c3, CFG).translations - c.translations, R[:, :, 0]
+    )
+    assert advance3 == pytest.approx([0.03 - CFG.finger_tip_m, 0.025 - CFG.finger_tip_m])
+    assert mid_pad > advance3.max()
     off_axis = seated.translations - c.translations - advance[:, None] * R[:, :, 0]
     assert np.abs(off_axis).max() < 1e-12
     assert np.allclose(seated.rotations, c.rotations) and np.allclose(seated.scores, c.scores)
     off = seat_on_pads(c, dataclasses.replace(CFG, seat_on_pads=False))
     assert np.array_equal(off.translations, c.translations)
+
+
+def test_path_via_keeps_the_corners_of_a_grid_staircase():
+    from anchor.primitives.find import simplify_path
+
+    # 5 cm grid steps: east 1.0 m, then a 45-degree staircase 0.5 m north-east, then north 1.2 m
+    east = [(0.05 * i, 0.0) for i in range(21)]
+    diag = [(1.0 + 0.05 * i, 0.05 * i) for i in range(1, 8)]
+    north = [(1.35, 0.35 + 0.05 * i) for i in range(1, 25)]
+    path = np.array(east + diag + north)
+    corners = simplify_path(path, 0.02)
+    assert np.allclose(corners, [[0.0, 0.0], [1.0, 0.0], [1.35, 0.35], [1.35, 1.55]])
+    via = path_via(path, 0.5)
+    xy = np.array([(v.x, v.y) for v in via])
+    # both corners are waypoints; no waypoint leaves the path; no gap longer than the spacing
+    assert any(np.allclose(p, (1.0, 0.0)) for p in xy)
+    assert any(np.allclose(p, (1.35, 0.35)) for p in xy)
+    gaps = np.linalg.norm(np.diff(np.vstack([path[0], xy, path[-1]]), axis=0), axis=1)
+    assert gaps.max() <= 0.5 + 1e-9
+    dist = np.min(np.linalg.norm(xy[:, None] - path[None], axis=2), axis=1)
+    assert dist.max() < 0.04

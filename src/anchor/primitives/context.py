@@ -66,14 +66,17 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
     A proposer's grasp point is the object's estimated centre between the fingers. The TCP goes
     past it by the distance from the TCP back to the middle of the pads (``finger_length_m / 2 -
     finger_tip_m``), less where the object's half-depth along the approach (the candidate's
-    ``depth``) would then come within ``seat_palm_gap_m`` of the housing (``palm_offset_m``);
+    ``depth``) would then come within ``seat_palm_gap_m`` of the housing (``palm_offset_m``) or
+    the finger tips would pass the object's far side (a shelf's back or a wall behind it);
     never backwards. Unchanged when ``config.seat_on_pads`` is off or there are no candidates.
     """
     if not config.seat_on_pads or len(candidates) == 0:
         return candidates
     mid_pad = 0.5 * config.finger_length_m - config.finger_tip_m
-    room = config.palm_offset_m - config.seat_palm_gap_m - np.asarray(candidates.depths, float)
-    advance = np.clip(np.minimum(mid_pad, room), 0.0, None)
+    depth = np.asarray(candidates.depths, dtype=np.float64)
+    palm_room = config.palm_offset_m - config.seat_palm_gap_m - depth
+    tips_room = depth - config.finger_tip_m
+    advance = np.clip(np.minimum(mid_pad, np.minimum(palm_room, tips_room)), 0.0, None)
     approach = np.asarray(candidates.rotations, dtype=np.float64)[:, :, 0]
     moved = np.asarray(candidates.translations, dtype=np.float64) + advance[:, None] * approach
     return dataclasses.replace(candidates, translations=moved)

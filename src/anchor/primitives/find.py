@@ -69,22 +69,59 @@ _LATTICE_WINDOW_M = 2.0
 """The rectangle's lattice first covers the box around start and goal grown by this [m]."""
 
 
-def path_via(waypoints_xy: FloatArray, spacing_m: float = 0.5) -> tuple[Pose2, ...]:
-    """Intermediate waypoints of a grid path (every ``spacing_m``), headed along the path."""
-    pts = np.asarray(waypoints_xy, dtype=np.float64)
+def simplify_path(points_xy: FloatArray, tolerance_m: float = 0.02) -> FloatArray:
+    """The vertices of ``points_xy`` ``(K, 2)`` a polyline needs to stay within ``tolerance_m``.
+
+    Douglas-Peucker: the ends are kept, and recursively the point farthest from the chord of
+    each part where it is farther than ``tolerance_m`` [m]. A grid path's staircase of 5 cm
+    steps becomes its few straight runs and their corners.
+    """
+    pts = np.asarray(points_xy, dtype=np.float64)
     if pts.shape[0] <= 2:
+        return pts
+    keep = np.zeros(pts.shape[0], dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, pts.shape[0] - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        chord = pts[b] - pts[a]
+        length = float(np.hypot(chord[0], chord[1]))
+        rel = pts[a + 1 : b] - pts[a]
+        if length < 1e-12:
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+        else:
+            dist = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]) / length
+        k = int(np.argmax(dist))
+        if float(dist[k]) > tolerance_m:
+            m = a + 1 + k
+            keep[m] = True
+            stack.extend(((a, m), (m, b)))
+    return pts[keep]
+
+
+def path_via(waypoints_xy: FloatArray, spacing_m: float = 0.5) -> tuple[Pose2, ...]:
+    """Intermediate waypoints of a grid path, headed along it (the path's end is the goal).
+
+    The path's corners (:func:`simplify_path`, 2 cm) are kept, so the straight lines between
+    waypoints stay on the planned path and its clearance; runs longer than ``spacing_m`` [m] get
+    evenly spaced points in between. A corner is headed along the run that leaves it.
+    """
+    pts = simplify_path(np.asarray(waypoints_xy, dtype=np.float64))
+    if pts.shape[0] <= 2:  # a straight run: the goal itself is the only waypoint
         return ()
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    marks = np.arange(spacing_m, s[-1] - 1e-9, spacing_m)
-    out = []
-    for m in marks:
-        k = int(np.searchsorted(s, m, side="right") - 1)
-        k = min(k, pts.shape[0] - 2)
+    out: list[Pose2] = []
+    for k in range(pts.shape[0] - 1):
         d = pts[k + 1] - pts[k]
-        frac = (m - s[k]) / max(seg[k], 1e-12)
-        p = pts[k] + frac * d
-        out.append(Pose2(float(p[0]), float(p[1]), math.atan2(float(d[1]), float(d[0]))))
+        length = float(np.hypot(d[0], d[1]))
+        heading = math.atan2(float(d[1]), float(d[0]))
+        if k > 0:
+            out.append(Pose2(float(pts[k, 0]), float(pts[k, 1]), heading))
+        n = max(1, math.ceil(length / spacing_m - 1e-9))
+        for j in range(1, n):
+            p = pts[k] + (j / n) * d
+            out.append(Pose2(float(p[0]), float(p[1]), heading))
     return tuple(out)
 
 

@@ -98,8 +98,10 @@ class BaseControllerConfig:
     """Goal reached when within this distance [m] ..."""
     yaw_tolerance_rad: float = 0.04
     """... and this heading error [rad]."""
-    waypoint_tolerance_m: float = 0.15
-    """Intermediate waypoints count as passed within this distance [m]."""
+    waypoint_tolerance_m: float = 0.05
+    """Intermediate waypoints count as passed within this distance [m]. The base turns towards the
+    next one from there, cutting a path's corner by up to this x sin(half the turn): 3.5 cm at a
+    right angle (0.15 m cut 10.6 cm, more than the 5 cm clearance paths keep)."""
     face_travel_beyond_m: float = 0.6
     """Farther than this from the goal the base faces its direction of travel [m]."""
     stall_window_s: float = 3.0
