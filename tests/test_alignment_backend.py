@@ -152,6 +152,63 @@ def test_numba_backend_makes_the_same_decisions_on_the_stored_scenes(objectives)
         assert d.max() <= 1e-6, (case, d)
 
 
+@pytest.mark.parametrize("lattice", [0, 4])
+def test_compiled_stages_replay_the_numpy_refinement(lattice):
+    # one compiled call for stage 1 (with its lattice), the re-ranking, the stage-2 crop and
+    # swarm and the polish: the same stage results, crop and pose as the numpy sequence
+    pytest.importorskip("numba")
+    for family, seed in (("synthetic", 1009), ("table_edge", 1001), ("narrow_gap", 1002)):
+        sc = make_scene(seed, 2000, family)
+        a, b = (
+            sc.refine(_refiner(family, backend=name, stage1_lattice=lattice), seed=seed)
+            for name in ("numpy", "numba")
+        )
+        assert a.feasible == b.feasible and a.stage == b.stage
+        assert a.evaluations == b.evaluations
+        np.testing.assert_allclose(b.pose.as_array(), a.pose.as_array(), rtol=0, atol=1e-6)
+        assert b.cost == pytest.approx(a.cost, rel=1e-6)
+        for sa, sb in zip(a.stages, b.stages, strict=True):
+            assert (sa.iterations, sa.evaluations, sa.stop_reason) == (
+                sb.iterations,
+                sb.evaluations,
+                sb.stop_reason,
+            )
+            assert (sa.n_shell_points, sa.n_chassis_points) == (
+                sb.n_shell_points,
+                sb.n_chassis_points,
+            )
+            np.testing.assert_allclose(sb.pose.as_array(), sa.pose.as_array(), rtol=0, atol=1e-6)
+            assert sb.cost == pytest.approx(sa.cost, abs=2e-5)
+            np.testing.assert_allclose(sb.particles_xy, sa.particles_xy, rtol=0, atol=1e-6)
+
+
+def test_compiled_stages_check_their_inputs():
+    pytest.importorskip("numba")
+    case = next(c for c in REFERENCE if c["family"] == "synthetic")
+    sc = make_scene(case["seed"], case["points"], "synthetic")
+    ref = _refiner("synthetic", backend="numba")
+    cfg = ref.config
+    ann = reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2]))
+    full = ref.build_objective(
+        sc.target,
+        sc.approach,
+        sc.cloud,
+        target_points_world=sc.target_points,
+        region=CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m),
+    )
+    lo = np.array([ann.r_min_m, -math.pi, ann.psi_min_rad])
+    hi = np.array([ann.r_max_m, math.pi, ann.psi_max_rad])
+    s1 = ParticleSwarm(particles=16, iterations=2, patience=2)
+    args = (full, full, lo, hi, (1,), np.tile((lo + hi) / 2, (15, 1)), None, sc.target[:2])
+    rest = (np.array([0.15, 0.15, 0.175]), np.array([0.04, 0.04, 0.07]), _STENCIL, cfg)
+    with pytest.raises(AnchorValueError, match="one row per stage-1 particle"):
+        backend_mod.compiled_stages(s1, s1, *args, *rest, np.random.default_rng(0))
+    other = ParticleSwarm(particles=8, iterations=2, velocity_clamp=0.5)
+    good = (*args[:5], np.tile((lo + hi) / 2, (16, 1)), *args[6:])
+    with pytest.raises(AnchorValueError, match="share inertia"):
+        backend_mod.compiled_stages(s1, other, *good, *rest, np.random.default_rng(0))
+
+
 @pytest.mark.parametrize("family", ["synthetic", "table_edge", "narrow_gap", "chairs"])
 def test_compiled_split_gives_the_numpy_point_sets(family):
     pytest.importorskip("numba")

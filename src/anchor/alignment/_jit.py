@@ -15,6 +15,9 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pi
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
 * :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
   one pass, with the same arithmetic (the same arrays).
+* :func:`stages`: the refiner's stage 1 (and its lattice), the re-ranking, the stage-2 crop
+  and swarm and the polish in one call (what ``refine`` runs between the stage-1 start and the
+  float64 scoring), so that one refinement makes a handful of Python-level steps.
 """
 
 from __future__ import annotations
@@ -413,3 +416,186 @@ def split_cloud(
     counts[2] = m - n_target
     counts[3] = n_support
     return shell[:ns].copy(), chassis[:nc].copy(), counts
+
+
+@numba.njit(cache=True, inline="always")
+def _np_mod(a: float, b: float) -> float:
+    """``np.mod(a, b)`` for floats (numpy's remainder: the sign of ``b``)."""
+    m = float(np.fmod(a, b))
+    if m != 0.0:
+        if (b < 0.0) != (m < 0.0):
+            m += b
+    else:
+        m = math.copysign(0.0, b)
+    return m
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _wrap_clip(x0: Any, lo: Any, hi: Any, periodic: Any) -> None:
+    """Starts into the box: periodic dimensions wrapped, the others clipped (in place)."""
+    for k in range(lo.size):
+        for i in range(x0.shape[0]):
+            if periodic[k]:
+                x0[i, k] = lo[k] + _np_mod(x0[i, k] - lo[k], hi[k] - lo[k])
+            else:
+                x0[i, k] = min(max(x0[i, k], lo[k]), hi[k])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fine_params(kp: Any, keep_s: Any, keep_c: Any, shell_far: Any, chassis_far: Any) -> Any:
+    """:func:`anchor.alignment.backend.kernel_params` of ``kp``'s objective cropped to the masks.
+
+    The kept columns of the unpadded features and weights, in order, padded like ``_padded``.
+    """
+    sfeat, swf, cfeat, cwf, cxy = kp[9], kp[10], kp[11], kp[12], kp[15]
+    lanes = 16
+    ns = 0
+    for i in range(keep_s.size):
+        ns += keep_s[i]
+    nc = 0
+    for i in range(keep_c.size):
+        nc += keep_c[i]
+    size_s = -(-ns // lanes) * lanes
+    size_c = -(-nc // lanes) * lanes
+    sf = np.empty((sfeat.shape[0], size_s), dtype=np.float32)
+    sw = np.zeros(size_s, dtype=np.float32)
+    cf = np.empty((cfeat.shape[0], size_c), dtype=np.float32)
+    cw = np.zeros(size_c, dtype=np.float32)
+    cx = np.empty((2, nc if cxy.shape[1] else 0))
+    j = 0
+    for i in range(keep_s.size):
+        if keep_s[i]:
+            sf[:, j] = sfeat[:, i]
+            sw[j] = swf[i]
+            j += 1
+    for j in range(ns, size_s):
+        sf[:, j] = shell_far
+    j = 0
+    for i in range(keep_c.size):
+        if keep_c[i]:
+            cf[:, j] = cfeat[:, i]
+            cw[j] = cwf[i]
+            if cxy.shape[1]:
+                cx[:, j] = cxy[:, i]
+            j += 1
+    for j in range(nc, size_c):
+        cf[:, j] = chassis_far
+    return (
+        kp[0], kp[1], kp[2], kp[3], kp[4], kp[5], kp[6], kp[7], kp[8],
+        sf, sw, cf, cw, kp[13], kp[14], cx,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def stages(
+    kp_coarse: Any,
+    kp_full: Any,
+    s1: Any,
+    s2: Any,
+    params: Any,
+    crop: Any,
+    shell_local: Any,
+    chassis_local: Any,
+    far: Any,
+) -> Any:
+    """Stage 1 (with its lattice), the re-ranking, stage 2 and the polish in one call.
+
+    The steps of :meth:`anchor.alignment.refine.BasePoseRefiner.refine` between the stage-1
+    start and the float64 scoring, on the same random draws:
+
+    * ``s1 = (x0, v0, draws, lo, hi, periodic, lattice, k_lattice, target_xy, rerank, patience)``:
+      stage 1's starts (``ParticleSwarm._start`` of the stage-1 init), its lattice ``(K, 3)``
+      (its ``k_lattice`` best on the merged cloud replace the last starts) and the number of
+      personal bests re-ranked on the full-resolution objective ``kp_full``;
+    * ``s2 = (u0, uv, draws, window, n_init, patience)``: stage 2's uniform draws for the
+      starts and velocities (scaled to the window about the re-ranked best here), its iteration
+      draws, the window half-widths and how many re-ranked candidates seed it;
+    * ``params = (inertia, velocity_clamp, tolerance, infeasible, rounds, step, stencil)``: the
+      swarms' schedule, the stage-2 infeasibility penalty and the compass polish;
+    * ``crop = (lam, c_xy, dz, shell_limit, reach_c, radius, ox, oy)``: the constants of
+      :func:`anchor.alignment.points._crop_masks` for the stage-2 window (``ox, oy``: the
+      objective's origin), ``shell_local``/``chassis_local`` the full objective's points and
+      ``far`` the padding columns of :func:`anchor.alignment.backend.kernel_params`.
+
+    Returns the stage-1 swarm's outputs, the re-ranked poses and costs, the stage-2 swarm's
+    outputs, the polished pose and cost, and the crop masks.
+    """
+    x0, v0, draws1, lo1, hi1, periodic1, lattice, k_lat, txy, rerank, patience1 = s1
+    u0, uv, draws2, win, n_init, patience2 = s2
+    inertia, vclamp, tol, infeasible, rounds, step, stencil = params
+    lam, c_xy, dz_off, shell_limit, reach_c, rad, ox, oy = crop
+    shell_far, chassis_far = far
+    p1 = x0.shape[0]
+    x0 = x0.copy()
+    if k_lat > 0:
+        lat_cost = np.empty(lattice.shape[0])
+        fused_cost(lattice, True, kp_coarse, 0.0, lat_cost)
+        best_lat = np.argsort(lat_cost, kind="mergesort")[:k_lat]
+        for j in range(k_lat):
+            x0[p1 - k_lat + j] = lattice[best_lat[j]]
+    _wrap_clip(x0, lo1, hi1, periodic1)
+    res1 = swarm(
+        kp_coarse, True, 0.0, x0, v0, draws1, lo1, hi1, periodic1, inertia, vclamp,
+        patience1, tol,
+    )  # fmt: skip
+    px1, pc1 = res1[2], res1[3]
+    # ---- re-ranking: the lowest-cost stage-1 personal bests on the full-resolution objective
+    order1 = np.argsort(pc1, kind="mergesort")
+    n_top = min(max(rerank, 1), p1)
+    top = np.empty((n_top, 3))
+    two_pi = 2.0 * math.pi
+    for j in range(n_top):
+        r, phi, psi = px1[order1[j], 0], px1[order1[j], 1], px1[order1[j], 2]
+        top[j, 0] = math.cos(phi) * r + txy[0]
+        top[j, 1] = math.sin(phi) * r + txy[1]
+        top[j, 2] = _np_mod(phi + psi, two_pi) - math.pi
+    top_cost = np.empty(n_top)
+    fused_cost(top, False, kp_full, infeasible, top_cost)
+    centre = top[int(np.argmin(top_cost))].copy()
+    # ---- stage 2: the window about the re-ranked best, on the full cloud cropped to it
+    near = top.copy()
+    for j in range(n_top):
+        near[j, 2] = centre[2] + _np_mod(near[j, 2] - centre[2] + math.pi, two_pi)
+        near[j, 2] -= math.pi
+    inside = np.zeros(n_top, dtype=np.bool_)
+    for j in range(n_top):
+        ok = True
+        for k in range(3):
+            ok = ok and abs(near[j, k] - centre[k]) <= win[k]
+        inside[j] = ok
+    idx = np.flatnonzero(inside)
+    idx = idx[np.argsort(top_cost[idx], kind="mergesort")]
+    lo2 = centre - win
+    hi2 = centre + win
+    span2 = hi2 - lo2
+    p2 = u0.shape[0]
+    x2 = np.empty((p2, 3))
+    v2 = np.empty((p2, 3))
+    for i in range(p2):
+        for k in range(3):
+            x2[i, k] = lo2[k] + u0[i, k] * span2[k]
+            v2[i, k] = (uv[i, k] * 2.0 - 1.0) * span2[k] * (0.5 * vclamp)
+    for j in range(min(idx.size, n_init)):
+        x2[j] = near[idx[j]]
+    periodic2 = np.zeros(3, dtype=np.bool_)
+    _wrap_clip(x2, lo2, hi2, periodic2)
+    cx, cy = centre[0] - ox, centre[1] - oy
+    keep_s = np.empty(shell_local.shape[0], dtype=np.bool_)
+    for i in range(keep_s.size):
+        dx, dy = shell_local[i, 0] - cx, shell_local[i, 1] - cy
+        rho = math.sqrt(dx * dx + dy * dy)
+        rho -= rad + c_xy
+        rho = max(rho, 0.0)
+        dz = shell_local[i, 2] + dz_off
+        keep_s[i] = lam * (rho * rho + dz * dz) < shell_limit
+    keep_c = np.empty(chassis_local.shape[0], dtype=np.bool_)
+    for i in range(keep_c.size):
+        dx, dy = chassis_local[i, 0] - cx, chassis_local[i, 1] - cy
+        keep_c[i] = dx * dx + dy * dy < (reach_c + rad) ** 2
+    kp_fine = _fine_params(kp_full, keep_s, keep_c, shell_far, chassis_far)
+    res2 = swarm(
+        kp_fine, False, infeasible, x2, v2, draws2, lo2, hi2, periodic2, inertia, vclamp,
+        patience2, tol,
+    )  # fmt: skip
+    xp, cp = polish(kp_fine, infeasible, res2[0], res2[1], lo2, hi2, rounds, step, stencil)
+    return res1, top, top_cost, centre, res2, xp, cp, keep_s, keep_c

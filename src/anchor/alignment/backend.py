@@ -7,8 +7,10 @@ kernel, the swarm iterations, the polish and the cloud split compiled;
 kernel agrees with the numpy one to float32 rounding, not bit for bit, so a comparison inside a
 swarm or the polish can go the other way on some scenes (``benchmarks/bench_alignment.py``
 counts them: 1 of 171 benchmark scenes, 5 mm apart), and it does not become the default
-silently. With an occupancy grid the swarms call the compiled kernel from the Python loop (the
-grid's ``footprint_free`` is Python). The float64 scoring of the result is numpy in both.
+silently. Without an occupancy grid (and with ``stage2_basins = 1``) stage 1, the re-ranking,
+stage 2 and the polish run as one compiled call (:func:`compiled_stages`); with a grid the
+swarms call the compiled kernel from the Python loop (the grid's ``footprint_free`` is Python).
+The float64 scoring of the result is numpy in both.
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ from types import ModuleType
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from anchor.alignment.config import RefinerConfig
+from anchor.alignment.cost import Objective
 from anchor.alignment.kernel import FusedKernel
 from anchor.alignment.points import (
     _BRUTE_FORCE_PAIRS,
@@ -41,6 +44,7 @@ __all__ = [
     "compiled_minimize",
     "compiled_polish",
     "compiled_prepare",
+    "compiled_stages",
     "load_jit",
     "numba_available",
     "resolve",
@@ -84,6 +88,10 @@ _LANES = 16
 zero-weight points far from every pose: no scalar remainder loop, the same sums."""
 _FAR_M = 1.0e3
 """Where the padding points sit [m] (local frame): they contribute exactly 0 and never hit."""
+_SHELL_FAR = np.array([_FAR_M**2, 0.0, 0.0, 0.0, 0.0, 0.0, _FAR_M, 0.0, 0.0, 1.0])
+"""The J_shell features of a padding point."""
+_CHASSIS_FAR = np.array([_FAR_M**2, _FAR_M, 0.0, 1.0])
+"""The J_chassis features of a padding point."""
 
 
 def _padded(features: FloatArray, weights: FloatArray, far: FloatArray) -> tuple[Any, Any]:
@@ -117,10 +125,8 @@ def kernel_params(obj: FusedKernel) -> tuple[Any, ...]:
     align = obj._k_align if obj._d_ee is not None else -1
     w_a, w_s, w_c, _ = obj.weights
     nz_k, nz_m = np.nonzero(obj._fused_map_t)  # the map is sparse (~60-150 of 27 x 36)
-    far = _FAR_M
-    shell_far = np.array([far * far, 0.0, 0.0, 0.0, 0.0, 0.0, far, 0.0, 0.0, 1.0])
-    sfeat, swf = _padded(obj._shell_feat, obj._shell_wf, shell_far)
-    cfeat, cwf = _padded(obj._chassis_feat, obj._chassis_wf, np.array([far * far, far, 0.0, 1.0]))
+    sfeat, swf = _padded(obj._shell_feat, obj._shell_wf, _SHELL_FAR)
+    cfeat, cwf = _padded(obj._chassis_feat, obj._chassis_wf, _CHASSIS_FAR)
     params = (
         float(obj._origin[0]),
         float(obj._origin[1]),
@@ -245,7 +251,7 @@ def compiled_minimize(
         else:
             np.maximum(x0[:, k], lo[k], out=x0[:, k])
             np.minimum(x0[:, k], hi[k], out=x0[:, k])
-    gx, gc, px, pc, it, history, stop, initial = jit.swarm(
+    out = jit.swarm(
         kernel_params(obj),
         polar,
         float(infeasible_cost),
@@ -260,17 +266,7 @@ def compiled_minimize(
         int(swarm.patience),
         float(swarm.tolerance),
     )
-    return PSOResult(
-        x=gx,
-        cost=float(gc),
-        evaluations=swarm.particles * (int(it) + 1),
-        iterations=int(it),
-        history=history,
-        stop_reason=StopReason.STAGNATION if stop == 1 else StopReason.MAX_ITERATIONS,
-        initial_best_cost=float(initial),
-        personal_best_x=px,
-        personal_best_cost=pc,
-    )
+    return _pso_result(swarm, out)
 
 
 def compiled_polish(
@@ -298,3 +294,145 @@ def compiled_polish(
         stencil,
     )
     return x, float(c), stencil.shape[0] * rounds
+
+
+def compiled_stages(
+    swarm1: ParticleSwarm,
+    swarm2: ParticleSwarm,
+    coarse: FusedKernel,
+    full: Objective,
+    lo1: FloatArray,
+    hi1: FloatArray,
+    periodic1: Sequence[int],
+    init1: FloatArray,
+    lattice: FloatArray | None,
+    target_xy: FloatArray,
+    window: FloatArray,
+    step: FloatArray,
+    stencil: FloatArray,
+    config: RefinerConfig,
+    seed: np.random.Generator,
+) -> tuple[
+    PSOResult,
+    PSOResult,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    float,
+    tuple[NDArray[np.bool_], NDArray[np.bool_]],
+]:
+    """The refiner's stage 1, re-ranking, stage 2 and polish in one compiled call.
+
+    The same steps and random draws as the Python sequence in ``BasePoseRefiner.refine``
+    (stage 1 on ``coarse`` in polar coordinates from ``init1``, the lattice's best
+    ``particles // 4`` poses replacing its last starts, the ``config.rerank`` lowest-cost
+    personal bests re-scored on ``full``, stage 2 in ``window`` about the best of them on
+    ``full`` cropped to the window, the compass polish). Both swarms' draws are taken from
+    ``seed`` before the call, in the order ``ParticleSwarm._start`` takes them (stage 2's starts
+    do not depend on its window until they are scaled to it).
+
+    Returns:
+        (stage-1 result, stage-2 result (unpolished), re-ranked poses, their costs, the stage-2
+        centre, the polished pose, its cost, the crop masks of ``full``'s J_shell and J_chassis
+        points for the stage-2 window).
+    """
+    jit = load_jit()
+    if swarm1.particles != init1.shape[0]:
+        raise AnchorValueError(
+            f"init1 must have one row per stage-1 particle ({swarm1.particles}), "
+            f"got {init1.shape[0]}"
+        )
+    start1 = swarm1._start(lo1, hi1, periodic1, seed, init1)
+    # Stage 2's draws, as ParticleSwarm._start takes them: starts, velocities, iterations.
+    p2 = swarm2.particles
+    u0 = seed.random((p2, 3))
+    uv = seed.random((p2, 3))
+    draws2 = seed.random((swarm2.iterations, 2, p2, 3))
+    draws2[:, 0] *= swarm2.cognitive
+    draws2[:, 1] *= swarm2.social
+    lat = np.zeros((0, 3)) if lattice is None else np.ascontiguousarray(lattice, dtype=np.float64)
+    k_lat = min(swarm1.particles // 4, lat.shape[0])
+    eps = config.crop_epsilon
+    log_eps = math.log(1.0 / eps)
+    outer = full._outer
+    radius = math.sqrt(2.0) * float(window[0])
+    reach_c = full.footprint_radius_m + full.delta_m + log_eps / full.chassis_sharpness
+    if full.footprint_box is not None:
+        reach_c = max(reach_c, full.footprint_box.circumradius_m)
+    origin = full._origin
+    crop = (
+        float(outer.lambda_min),
+        float(np.hypot(outer.center[0], outer.center[1])),
+        float(origin[2] - outer.center[2]),
+        1.0 + log_eps / full.alpha,
+        float(reach_c),
+        radius,
+        float(origin[0]),
+        float(origin[1]),
+    )
+    inertia = np.array([swarm1.inertia_start, swarm1.inertia_end])
+    if (swarm2.inertia_start, swarm2.inertia_end, swarm2.velocity_clamp, swarm2.tolerance) != (
+        swarm1.inertia_start,
+        swarm1.inertia_end,
+        swarm1.velocity_clamp,
+        swarm1.tolerance,
+    ):
+        raise AnchorValueError("the two swarms must share inertia, velocity clamp and tolerance")
+    r1, top, top_cost, centre, r2, xp, cp, keep_s, keep_c = jit.stages(
+        kernel_params(coarse),
+        kernel_params(full),
+        (
+            start1.x0,
+            start1.v0,
+            start1.draws,
+            start1.lo,
+            start1.hi,
+            start1.periodic,
+            lat,
+            k_lat,
+            np.asarray(target_xy, dtype=np.float64),
+            int(config.rerank),
+            int(swarm1.patience),
+        ),
+        (u0, uv, draws2, np.asarray(window, dtype=np.float64), max(p2 // 2, 1), swarm2.patience),
+        (
+            inertia,
+            float(swarm1.velocity_clamp),
+            float(swarm1.tolerance),
+            float(config.infeasible_penalty),
+            int(config.polish_rounds),
+            np.asarray(step, dtype=np.float64),
+            stencil,
+        ),
+        crop,
+        np.ascontiguousarray(full._shell_pts, dtype=np.float64),
+        np.ascontiguousarray(full._chassis_pts, dtype=np.float64),
+        (_SHELL_FAR, _CHASSIS_FAR),
+    )
+    return (
+        _pso_result(swarm1, r1),
+        _pso_result(swarm2, r2),
+        top,
+        top_cost,
+        centre,
+        xp,
+        float(cp),
+        (keep_s, keep_c),
+    )
+
+
+def _pso_result(swarm: ParticleSwarm, out: tuple[Any, ...]) -> PSOResult:
+    """A :class:`PSOResult` from :func:`anchor.alignment._jit.swarm`'s outputs."""
+    gx, gc, px, pc, it, history, stop, initial = out
+    return PSOResult(
+        x=gx,
+        cost=float(gc),
+        evaluations=swarm.particles * (int(it) + 1),
+        iterations=int(it),
+        history=history,
+        stop_reason=StopReason.STAGNATION if stop == 1 else StopReason.MAX_ITERATIONS,
+        initial_best_cost=float(initial),
+        personal_best_x=px,
+        personal_best_cost=pc,
+    )

@@ -279,6 +279,12 @@ class Objective(FusedKernel):
             crop_epsilon,
             self.footprint_box,
         )
+        return self._subset(region, shell_keep, chassis_keep)
+
+    def _subset(
+        self, region: CropRegion, shell_keep: NDArray[np.bool_], chassis_keep: NDArray[np.bool_]
+    ) -> Objective:
+        """:meth:`cropped` with its masks given (``shell_keep``, ``chassis_keep``)."""
         stats = dict(self.stats)
         stats["shell"] = int(np.count_nonzero(shell_keep))
         stats["chassis"] = int(np.count_nonzero(chassis_keep))

@@ -421,143 +421,203 @@ class BasePoseRefiner:
         init1 = self._stage1_init(annulus, lo1, hi1, coarse, current_pose, txy, s1.particles, rng)
         # Compiled, the swarm loops run in numba unless the occupancy penalty needs Python.
         looped = self.compiled and occupancy is None
-        coarse_cost = self._evaluator(coarse, polar=True)
-
-        def stage1_cost(R: FloatArray) -> FloatArray:
-            cost = coarse_cost(R)
-            if occupancy is not None:
-                X = _polar_to_poses(R, txy)
-                cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
-            return cost
-
-        n_lattice = 0
-        if cfg.stage1_lattice > 0:
-            # A coarse polar lattice of the annulus on the merged cloud; its best poses replace
-            # the last random starts (basins a short swarm might not reach from random ones).
-            lattice = _polar_lattice(annulus, cfg.stage1_lattice)
-            lat_cost = stage1_cost(lattice)
-            n_lattice = int(lattice.shape[0])
-            k = min(s1.particles // 4, n_lattice)
-            best_lat = np.argsort(lat_cost, kind="stable")[:k]
-            init1[s1.particles - k :] = lattice[best_lat]
-        if looped:
-            res1 = backend.compiled_minimize(
-                self._swarm(s1),
-                coarse,
-                lo1,
-                hi1,
-                polar=True,
-                periodic_dims=periodic1,
-                seed=rng,
-                init=init1,
-            )
-        else:
-            res1 = self._swarm(s1).minimize(
-                stage1_cost,
-                lo1,
-                hi1,
-                periodic_dims=periodic1,
-                seed=rng,
-                init=init1,
-            )
-        best1 = _polar_to_poses(res1.x[None, :], txy)[0]
-        stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
-
-        # ---- re-ranking on the full-resolution objective over the annulus
-        ts = time.perf_counter()
-        full_cost = self._evaluator(full, infeasible_cost=cfg.infeasible_penalty)
-        # Re-rank: the stage-1 personal bests with the lowest coarse cost, re-scored on the full
-        # cloud, pick the stage-2 centre (the voxel merge can reorder nearby basins).
-        cand1 = _polar_to_poses(res1.personal_best_x, txy)
-        order1 = np.argsort(res1.personal_best_cost, kind="stable")
-        top = cand1.take(order1[: max(cfg.rerank, 1)], axis=0)
-        top_cost = penalised(full_cost, top)
-        n_rerank = int(top.shape[0])
-        best1 = top[int(np.argmin(top_cost))]
-
-        # ---- stage 2: Cartesian window around the re-ranked best, full-resolution cloud
         s2 = cfg.stage2
         win = np.array([s2.window_xy_m, s2.window_xy_m, s2.window_theta_rad])
-
-        def fine_stage(
-            centre: FloatArray,
-        ) -> tuple[PSOResult, Objective, Callable[[FloatArray], FloatArray], FloatArray]:
-            near = top.copy()
-            near[:, 2] = centre[2] + np.mod(near[:, 2] - centre[2] + math.pi, 2 * math.pi)
-            near[:, 2] -= math.pi
-            inside = np.flatnonzero(np.all(np.abs(near - centre) <= win, axis=1))
-            inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
-            init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
-            # The full cloud cropped to what can matter inside the window (J changes < 1e-5).
-            fine = full.cropped(
-                CropRegion((float(centre[0]), float(centre[1])), math.sqrt(2.0) * s2.window_xy_m),
-                cfg.crop_epsilon,
-            )
-            fine_cost = self._evaluator(fine, infeasible_cost=cfg.infeasible_penalty)
-
-            def cost(X: FloatArray) -> FloatArray:
-                return penalised(fine_cost, X)
-
-            if looped:
-                res = backend.compiled_minimize(
-                    self._swarm(s2),
-                    fine,
-                    centre - win,
-                    centre + win,
-                    infeasible_cost=cfg.infeasible_penalty,
-                    seed=rng,
-                    init=init2,
-                )
-            else:
-                res = self._swarm(s2).minimize(
-                    cost, centre - win, centre + win, seed=rng, init=init2
-                )
-            return res, fine, cost, centre
-
-        res2, fine, cost2, centre2 = fine_stage(best1)
-        n_fine = res2.evaluations
-        if cfg.stage2_basins > 1:
-            # Other basins: the next re-ranked candidates outside the windows searched so far.
-            centres = [best1]
-            for k in np.argsort(top_cost, kind="stable"):
-                if len(centres) >= cfg.stage2_basins:
-                    break
-                cand = top[int(k)]
-                if all(_outside(cand, c, win) for c in centres):
-                    centres.append(cand)
-                    res_k, fine_k, cost_k, centre_k = fine_stage(cand)
-                    n_fine += res_k.evaluations
-                    if res_k.cost < res2.cost:
-                        res2, fine, best1, cost2, centre2 = res_k, fine_k, cand, cost_k, centre_k
         step = np.array([cfg.polish_step_m, cfg.polish_step_m, math.radians(cfg.polish_step_deg)])
-        lo2, hi2 = centre2 - win, centre2 + win
-        if looped:
-            x2, cost2_best, n_polish = backend.compiled_polish(
-                fine,
-                cfg.infeasible_penalty,
-                res2.x,
-                res2.cost,
-                lo2,
-                hi2,
-                cfg.polish_rounds,
+        if looped and cfg.stage2_basins == 1:
+            # Stage 1, the re-ranking, stage 2 and the polish in one compiled call (the same
+            # steps and random draws as below); the stage-1 time covers the call.
+            lattice = (
+                _polar_lattice(annulus, cfg.stage1_lattice) if cfg.stage1_lattice > 0 else None
+            )
+            n_lattice = 0 if lattice is None else int(lattice.shape[0])
+            run = backend.compiled_stages(
+                self._swarm(s1),
+                self._swarm(s2),
+                coarse,
+                full,
+                lo1,
+                hi1,
+                periodic1,
+                init1,
+                lattice,
+                txy,
+                win,
                 step,
                 _STENCIL,
+                cfg,
+                rng,
+            )
+            res1, res2, top, top_cost, best1, x2, cost2_best, keep = run
+            stage1 = self._stage_result(
+                "coarse",
+                _polar_to_poses(res1.x[None, :], txy)[0],
+                res1,
+                coarse,
+                time.perf_counter() - ts,
+            )
+            ts = time.perf_counter()
+            fine = full._subset(
+                CropRegion((float(best1[0]), float(best1[1])), math.sqrt(2.0) * s2.window_xy_m),
+                keep[0],
+                keep[1],
+            )
+            n_rerank = int(top.shape[0])
+            n_polish = _STENCIL.shape[0] * cfg.polish_rounds
+            n_fine = res2.evaluations + n_polish
+            stage2 = self._stage_result(
+                "fine",
+                x2,
+                res2,
+                fine,
+                time.perf_counter() - ts,
+                res2.personal_best_x[:, :2],
+                cost=cost2_best,
+                evaluations=n_fine,
             )
         else:
-            x2, cost2_best, n_polish = _polish(
-                cost2, res2.x, res2.cost, lo2, hi2, cfg.polish_rounds, step
+            coarse_cost = self._evaluator(coarse, polar=True)
+
+            def stage1_cost(R: FloatArray) -> FloatArray:
+                cost = coarse_cost(R)
+                if occupancy is not None:
+                    X = _polar_to_poses(R, txy)
+                    cost = cost + cfg.occupancy_penalty * ~self.footprint_free(occupancy, X)
+                return cost
+
+            n_lattice = 0
+            if cfg.stage1_lattice > 0:
+                # A coarse polar lattice of the annulus on the merged cloud; its best poses replace
+                # the last random starts (basins a short swarm might not reach from random ones).
+                lattice = _polar_lattice(annulus, cfg.stage1_lattice)
+                lat_cost = stage1_cost(lattice)
+                n_lattice = int(lattice.shape[0])
+                k = min(s1.particles // 4, n_lattice)
+                best_lat = np.argsort(lat_cost, kind="stable")[:k]
+                init1[s1.particles - k :] = lattice[best_lat]
+            if looped:
+                res1 = backend.compiled_minimize(
+                    self._swarm(s1),
+                    coarse,
+                    lo1,
+                    hi1,
+                    polar=True,
+                    periodic_dims=periodic1,
+                    seed=rng,
+                    init=init1,
+                )
+            else:
+                res1 = self._swarm(s1).minimize(
+                    stage1_cost,
+                    lo1,
+                    hi1,
+                    periodic_dims=periodic1,
+                    seed=rng,
+                    init=init1,
+                )
+            best1 = _polar_to_poses(res1.x[None, :], txy)[0]
+            stage1 = self._stage_result("coarse", best1, res1, coarse, time.perf_counter() - ts)
+
+            # ---- re-ranking on the full-resolution objective over the annulus
+            ts = time.perf_counter()
+            full_cost = self._evaluator(full, infeasible_cost=cfg.infeasible_penalty)
+            # Re-rank: the stage-1 personal bests with the lowest coarse cost, re-scored on the full
+            # cloud, pick the stage-2 centre (the voxel merge can reorder nearby basins).
+            cand1 = _polar_to_poses(res1.personal_best_x, txy)
+            order1 = np.argsort(res1.personal_best_cost, kind="stable")
+            top = cand1.take(order1[: max(cfg.rerank, 1)], axis=0)
+            top_cost = penalised(full_cost, top)
+            n_rerank = int(top.shape[0])
+            best1 = top[int(np.argmin(top_cost))]
+
+            # ---- stage 2: Cartesian window around the re-ranked best, full-resolution cloud
+
+            def fine_stage(
+                centre: FloatArray,
+            ) -> tuple[PSOResult, Objective, Callable[[FloatArray], FloatArray], FloatArray]:
+                near = top.copy()
+                near[:, 2] = centre[2] + np.mod(near[:, 2] - centre[2] + math.pi, 2 * math.pi)
+                near[:, 2] -= math.pi
+                inside = np.flatnonzero(np.all(np.abs(near - centre) <= win, axis=1))
+                inside = inside[np.argsort(top_cost.take(inside), kind="stable")]
+                init2 = near.take(inside, axis=0)[: max(s2.particles // 2, 1)]
+                # The full cloud cropped to what can matter inside the window (J changes < 1e-5).
+                fine = full.cropped(
+                    CropRegion(
+                        (float(centre[0]), float(centre[1])), math.sqrt(2.0) * s2.window_xy_m
+                    ),
+                    cfg.crop_epsilon,
+                )
+                fine_cost = self._evaluator(fine, infeasible_cost=cfg.infeasible_penalty)
+
+                def cost(X: FloatArray) -> FloatArray:
+                    return penalised(fine_cost, X)
+
+                if looped:
+                    res = backend.compiled_minimize(
+                        self._swarm(s2),
+                        fine,
+                        centre - win,
+                        centre + win,
+                        infeasible_cost=cfg.infeasible_penalty,
+                        seed=rng,
+                        init=init2,
+                    )
+                else:
+                    res = self._swarm(s2).minimize(
+                        cost, centre - win, centre + win, seed=rng, init=init2
+                    )
+                return res, fine, cost, centre
+
+            res2, fine, cost2, centre2 = fine_stage(best1)
+            n_fine = res2.evaluations
+            if cfg.stage2_basins > 1:
+                # Other basins: the next re-ranked candidates outside the windows searched so far.
+                centres = [best1]
+                for k in np.argsort(top_cost, kind="stable"):
+                    if len(centres) >= cfg.stage2_basins:
+                        break
+                    cand = top[int(k)]
+                    if all(_outside(cand, c, win) for c in centres):
+                        centres.append(cand)
+                        res_k, fine_k, cost_k, centre_k = fine_stage(cand)
+                        n_fine += res_k.evaluations
+                        if res_k.cost < res2.cost:
+                            res2, fine, best1, cost2, centre2 = (
+                                res_k,
+                                fine_k,
+                                cand,
+                                cost_k,
+                                centre_k,
+                            )
+            lo2, hi2 = centre2 - win, centre2 + win
+            if looped:
+                x2, cost2_best, n_polish = backend.compiled_polish(
+                    fine,
+                    cfg.infeasible_penalty,
+                    res2.x,
+                    res2.cost,
+                    lo2,
+                    hi2,
+                    cfg.polish_rounds,
+                    step,
+                    _STENCIL,
+                )
+            else:
+                x2, cost2_best, n_polish = _polish(
+                    cost2, res2.x, res2.cost, lo2, hi2, cfg.polish_rounds, step
+                )
+            n_fine += n_polish
+            stage2 = self._stage_result(
+                "fine",
+                x2,
+                res2,
+                fine,
+                time.perf_counter() - ts,
+                res2.personal_best_x[:, :2],
+                cost=cost2_best,
+                evaluations=res2.evaluations + n_polish,
             )
-        n_fine += n_polish
-        stage2 = self._stage_result(
-            "fine",
-            x2,
-            res2,
-            fine,
-            time.perf_counter() - ts,
-            res2.personal_best_x[:, :2],
-            cost=cost2_best,
-            evaluations=res2.evaluations + n_polish,
-        )
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
         exact = fine.with_dtype(np.float64)
@@ -579,6 +639,8 @@ class BasePoseRefiner:
         if not np.any(ok):
             # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
             # (its personal bests, lowest coarse cost first).
+            cand1 = _polar_to_poses(res1.personal_best_x, txy)
+            order1 = np.argsort(res1.personal_best_cost, kind="stable")
             more = cand1.take(order1[: max(4 * cfg.rerank, 1)], axis=0)
             wide = full.with_dtype(np.float64)
             scored = self._score(wide, more, occupancy)
