@@ -2,7 +2,7 @@
 
 Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_alignment.py [--scenes 100] [--sizes 1000 5000 20000]
       [--families synthetic | robot | table_edge table_corner narrow_gap shelf chairs]
-      [--first-seed 1000] [--lattice 4] [--speed-only]
+      [--first-seed 1000] [--lattice 0] [--speed-only]
 
 Scene families (``alignment_scenes.py``, deterministic per seed): ``synthetic`` (a synthetic
 dual-ellipsoid shell, a 0.40 m disc footprint; a room, a table, floor clutter) and the families on
@@ -16,18 +16,19 @@ the reach term) on the same scenes, and every final pose is re-scored on the flo
 full-resolution objective F (the cloud cropped to the reach annulus, which changes J by < 1e-5).
 Methods:
 
-* ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; stage 1
+* ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; a 4 x 16 x 4
+  polar lattice of the annulus whose 64 best poses are among stage 1's starts; stage 1
   256 x 6 on the annulus crop merged into 0.3 m voxels / 0.15 m floor cells, 16 personal bests
   re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud
   and a 6-round compass polish of its best; the search region's 5 cm x 5 deg grid when the
   swarms find no feasible pose);
 * ``anchor64``: the same with the float64 kernel (synthetic family);
 * ``anchor-numba``: the same with ``RefinerConfig(backend="numba")`` (the ``fast`` extra: the
-  kernel, the swarms' iterations and the polish compiled); reported beside the numpy path with
+  kernel, and stage 1, the re-ranking, stage 2 and the polish as one compiled call); reported beside the numpy path with
   how many scenes give the same pose (within 1e-6 m / 1e-6 rad) and feasibility, and the time
   of its first call (numba's compilation, or the load of its on-disk cache);
-* ``anchor-numba+lattice``: ``anchor-numba`` with ``stage1_lattice`` (``--lattice``, default 4)
-  on: a polar lattice of the annulus costed before stage 1 (a variant, not the default);
+* ``anchor-numba-lattice<n>``: ``anchor-numba`` with ``stage1_lattice = n`` (``--lattice``,
+  default 0: random stage-1 starts only, the default until 2026-12-20; the default is now 4);
 * ``pyswarms``: ``pyswarms.single.GlobalBestPSO`` on F (float32 kernel, Cartesian box
   [t +- r_max]^2 x [-pi, pi]), 40 particles, constriction settings w 0.7298, c1 = c2 1.49618;
 * ``de``: ``scipy.optimize.differential_evolution`` on F (same box), vectorised, popsize 15,
@@ -52,7 +53,7 @@ a feasible pose within 1 % of the cheapest feasible grid pose's cost (or 5 cm / 
 the footprint box is clear and the X5 arm model has a collision-checked IK solution to the target
 for one of six approach directions with its joint chain 4 cm clear of the scene.
 
-``--speed-only``: only anchor (numpy), anchor-numba(+lattice) and pyswarms@matched, no oracle
+``--speed-only``: only anchor (numpy), the anchor-numba rows and pyswarms@matched, no oracle
 and no quality columns: medians and ratios of wall time and of the process's CPU time
 (``time.process_time``, which a preempted process does not accumulate, so it stays comparable
 on a loaded machine), and the numba path's pose agreement.
@@ -195,8 +196,9 @@ def _point_free_terms(obj: Objective, X: np.ndarray) -> tuple[np.ndarray, np.nda
 
 METHODS = ("anchor", "anchor64", "pyswarms@matched", "de@matched", "pyswarms@4000", "de@4000")
 ROBOT_METHODS = ("anchor", "pyswarms@matched", "de@matched", "naive")
-NUMBA_METHODS = ("anchor-numba", "anchor-numba+lattice")
-"""Added to both lists when numba is installed (``pip install 'anchor-robotics[fast]'``)."""
+NUMBA_METHODS = ("anchor-numba",)
+"""Added to both lists when numba is installed (``pip install 'anchor-robotics[fast]'``), with
+the ``--lattice`` variant."""
 STANDOFF_M = 0.55
 """The naive endpoint's standoff [m] (``PrimitiveConfig.standoff_m``)."""
 
@@ -304,7 +306,10 @@ def main(argv=None) -> int:
         "--first-seed", type=int, default=1000, help="scene seeds first-seed ... (held out: 2000+)"
     )
     parser.add_argument(
-        "--lattice", type=int, default=4, help="stage1_lattice of anchor-numba+lattice"
+        "--lattice",
+        type=int,
+        default=0,
+        help="stage1_lattice of the anchor-numba-lattice<n> variant (the default config has 4)",
     )
     parser.add_argument(
         "--speed-only", action="store_true", help="times and pose agreement only (no oracle)"
@@ -326,14 +331,16 @@ def main(argv=None) -> int:
     if numba_available():
         import numba
 
+        lat_key = f"anchor-numba-lattice{args.lattice}"
         numba_cfgs = {
             "anchor-numba": RefinerConfig(backend="numba"),
-            "anchor-numba+lattice": RefinerConfig(backend="numba", stage1_lattice=args.lattice),
+            lat_key: RefinerConfig(backend="numba", stage1_lattice=args.lattice),
         }
-        lat = numba_cfgs["anchor-numba+lattice"].max_evaluations
+        lat = numba_cfgs[lat_key].max_evaluations
         print(
-            f"# numba {numba.__version__}; anchor-numba+lattice budget = {lat} "
-            f"(stage1_lattice = {args.lattice}: {4 * args.lattice**3} lattice poses)"
+            f"# numba {numba.__version__}; default stage1_lattice = {cfg.stage1_lattice}; "
+            f"{lat_key} budget = {lat} (stage1_lattice = {args.lattice}: "
+            f"{4 * args.lattice**3} lattice poses)"
         )
     else:
         print("# numba not installed (pip install 'anchor-robotics[fast]'): no anchor-numba rows")

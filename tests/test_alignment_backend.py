@@ -26,6 +26,8 @@ backend option existed (commit fdf354a): pose, cost, stage, feasibility, evaluat
 
 
 def _refiner(family, **kw):
+    # the stored results were made with random stage-1 starts only (stage1_lattice = 0)
+    kw.setdefault("stage1_lattice", 0)
     return scene_refiner(family, RefinerConfig(**kw))
 
 

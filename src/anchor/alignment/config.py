@@ -115,10 +115,12 @@ class RefinerConfig:
     the best of them centres stage 2."""
     stage2: StageConfig = field(default_factory=_stage2_default)
     """Fine stage in a window around the re-ranked stage-1 best (full-resolution cloud)."""
-    stage1_lattice: int = 0
+    stage1_lattice: int = 4
     """With ``n > 0``: before stage 1, a polar lattice of the annulus (n radii x 4n bearings x n
     headings) is costed on the merged cloud and its best ``particles // 4`` poses replace the
-    last random stage-1 starts (0: random starts only)."""
+    last random stage-1 starts (0: random starts only). The default 4 (256 lattice poses, 13 %
+    of the budget) finds the basins a short random-start swarm misses (synthetic benchmark
+    scenes 1000-1029: 30 of 30 hits against 29 of 30 with 0)."""
     stage2_basins: int = 1
     """Fine stages run: around the re-ranked best, then around the next re-ranked candidates
     outside the windows already searched; the lowest stage-2 cost wins."""
