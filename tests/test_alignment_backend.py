@@ -154,15 +154,18 @@ def test_numba_backend_makes_the_same_decisions_on_the_stored_scenes(objectives)
         assert d.max() <= 1e-6, (case, d)
 
 
-@pytest.mark.parametrize("lattice", [0, 4])
-def test_compiled_stages_replay_the_numpy_refinement(lattice):
+@pytest.mark.parametrize("lattice, basins", [(0, 1), (4, 1), (4, 2)])
+def test_compiled_stages_replay_the_numpy_refinement(lattice, basins):
     # one compiled call for stage 1 (with its lattice), the re-ranking, the stage-2 crop and
     # swarm and the polish: the same stage results, crop and pose as the numpy sequence
     pytest.importorskip("numba")
     for family, seed in (("synthetic", 1009), ("table_edge", 1001), ("narrow_gap", 1002)):
         sc = make_scene(seed, 2000, family)
         a, b = (
-            sc.refine(_refiner(family, backend=name, stage1_lattice=lattice), seed=seed)
+            sc.refine(
+                _refiner(family, backend=name, stage1_lattice=lattice, stage2_basins=basins),
+                seed=seed,
+            )
             for name in ("numpy", "numba")
         )
         assert a.feasible == b.feasible and a.stage == b.stage

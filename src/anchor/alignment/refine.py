@@ -8,8 +8,8 @@ the target's height (:func:`reach_annulus`). Stage 1 is a wide, short swarm on t
 cropped to the annulus and merged: J_shell points into weighted voxel centroids
 (``stage1.voxel_m``), J_chassis points into floor-plane cells (``stage1.chassis_pixel_m``; that
 term only sees horizontal distances). A merged evaluation costs a tenth of a full-resolution one,
-so the budget goes there (``stage1_lattice`` optionally adds the best poses of a polar lattice
-of the annulus to its starts). The ``rerank`` stage-1 personal bests with the lowest coarse cost
+so the budget goes there (``stage1_lattice``, 4 by default, adds the best poses of a polar
+lattice of the annulus to its starts). The ``rerank`` stage-1 personal bests with the lowest coarse cost
 are re-scored on the full-resolution cloud (the merge can reorder nearby basins) and the best of
 them centres stage 2, a small Cartesian swarm in a window around it on the full-resolution
 cloud, with poses failing the hard checks penalised (``infeasible_penalty``), and a compass
