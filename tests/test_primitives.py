@@ -631,20 +631,25 @@ def test_seat_on_pads_moves_the_tcp_past_the_grasp_point_short_of_the_palm():
         translations=np.array([[0.5, 0.0, 0.3], [0.4, 0.1, 0.5]]),
     )
     seated = seat_on_pads(c, CFG)
-    advance = np.einsum("ki,ki->k", seated.translations - c.translations, R[:, :, 0])
     mid_pad = 0.5 * CFG.finger_length_m - CFG.finger_tip_m
-    # a shallow object: the tips stop at its far side; a deep one stops seat_palm_gap_m short
-    # of the palm
-    assert advance == pytest.approx([0.0, CFG.palm_offset_m - CFG.seat_palm_gap_m - 0.0375])
+    # a shallow object: the tips would pass its far side, so it stays as proposed; a deep one
+    # stops seat_palm_gap_m short of the palm, and the proposed pose follows it
+    assert len(seated) == 3
+    assert np.array_equal(seated.translations[0], c.translations[0])
+    advance = float((seated.translations[1] - c.translations[1]) @ R[1, :, 0])
+    assert advance == pytest.approx(CFG.palm_offset_m - CFG.seat_palm_gap_m - 0.0375)
+    off_axis = seated.translations[1] - c.translations[1] - advance * R[1, :, 0]
+    assert np.abs(off_axis).max() < 1e-12
+    assert np.array_equal(seated.translations[2], c.translations[1])
+    assert np.allclose(seated.rotations, c.rotations[[0, 1, 1]])
+    assert np.allclose(seated.scores, c.scores[[0, 1, 1]])
     c3 = dataclasses.replace(c, depths=np.array([0.03, 0.025]))
+    s3 = seat_on_pads(c3, CFG)
     advance3 = np.einsum(
-        "ki,ki->k", seat_on_pads(c3, CFG).translations - c.translations, R[:, :, 0]
+        "ki,ki->k", s3.translations[[0, 2]] - c.translations, R[:, :, 0]
     )
     assert advance3 == pytest.approx([0.03 - CFG.finger_tip_m, 0.025 - CFG.finger_tip_m])
     assert mid_pad > advance3.max()
-    off_axis = seated.translations - c.translations - advance[:, None] * R[:, :, 0]
-    assert np.abs(off_axis).max() < 1e-12
-    assert np.allclose(seated.rotations, c.rotations) and np.allclose(seated.scores, c.scores)
     off = seat_on_pads(c, dataclasses.replace(CFG, seat_on_pads=False))
     assert np.array_equal(off.translations, c.translations)
 

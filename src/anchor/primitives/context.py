@@ -17,7 +17,6 @@ primitive never raises into the loop.
 from __future__ import annotations
 
 import abc
-import dataclasses
 import enum
 import math
 import time
@@ -68,7 +67,9 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
     finger_tip_m``), less where the object's half-depth along the approach (the candidate's
     ``depth``) would then come within ``seat_palm_gap_m`` of the housing (``palm_offset_m``) or
     the finger tips would pass the object's far side (a shelf's back or a wall behind it);
-    never backwards. Unchanged when ``config.seat_on_pads`` is off or there are no candidates.
+    never backwards. Each seated candidate is followed by the proposed one (same score), for
+    the checks to fall back on. Unchanged when ``config.seat_on_pads`` is off or there are no
+    candidates.
     """
     if not config.seat_on_pads or len(candidates) == 0:
         return candidates
@@ -78,8 +79,24 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
     tips_room = depth - config.finger_tip_m
     advance = np.clip(np.minimum(mid_pad, np.minimum(palm_room, tips_room)), 0.0, None)
     approach = np.asarray(candidates.rotations, dtype=np.float64)[:, :, 0]
-    moved = np.asarray(candidates.translations, dtype=np.float64) + advance[:, None] * approach
-    return dataclasses.replace(candidates, translations=moved)
+    raw = np.asarray(candidates.translations, dtype=np.float64)
+    moved = raw + advance[:, None] * approach
+    # each seated grasp is followed by the proposed one, at the same score: where the seated
+    # pose fails a check (the hand too close to the support, out of the arm's reach) the
+    # proposed pose is tried next
+    seated = advance > 1e-6
+    index = np.repeat(np.arange(len(candidates)), np.where(seated, 2, 1))
+    second = np.zeros(index.size, dtype=bool)
+    second[1:] = index[1:] == index[:-1]
+    translations = np.where(second[:, None], raw[index], moved[index])
+    return GraspCandidates(
+        scores=np.asarray(candidates.scores)[index],
+        widths=np.asarray(candidates.widths)[index],
+        heights=np.asarray(candidates.heights)[index],
+        depths=np.asarray(candidates.depths)[index],
+        rotations=np.asarray(candidates.rotations)[index],
+        translations=translations,
+    )
 
 
 IKCheck = Any
