@@ -645,9 +645,7 @@ def test_seat_on_pads_moves_the_tcp_past_the_grasp_point_short_of_the_palm():
     assert np.allclose(seated.scores, c.scores[[0, 1, 1]])
     c3 = dataclasses.replace(c, depths=np.array([0.03, 0.025]))
     s3 = seat_on_pads(c3, CFG)
-    advance3 = np.einsum(
-        "ki,ki->k", s3.translations[[0, 2]] - c.translations, R[:, :, 0]
-    )
+    advance3 = np.einsum("ki,ki->k", s3.translations[[0, 2]] - c.translations, R[:, :, 0])
     assert advance3 == pytest.approx([0.03 - CFG.finger_tip_m, 0.025 - CFG.finger_tip_m])
     assert mid_pad > advance3.max()
     off = seat_on_pads(c, dataclasses.replace(CFG, seat_on_pads=False))
@@ -673,3 +671,28 @@ def test_path_via_keeps_the_corners_of_a_grid_staircase():
     assert gaps.max() <= 0.5 + 1e-9
     dist = np.min(np.linalg.norm(xy[:, None] - path[None], axis=2), axis=1)
     assert dist.max() < 0.04
+
+
+def test_a_grasp_whose_approach_touched_the_scene_is_tried_after_the_others():
+    from anchor.primitives.grasp import Grasp
+    from anchor.types import MotionStatus
+
+    s = ScriptedScene()
+    s.add_object("orange", "orange", (0.6, 0.0, 0.35), (0.07, 0.07, 0.07))
+    w = world_for(s, SPEC)
+    s.arm.move.extend([MotionStatus.COLLISION])
+    first = Grasp(CFG, s.ik_check).run(w, ("orange",), 30.0)
+    assert not first.ok and first.failure.kind.value == "collision", first
+    assert len(w.empty_grasps["orange"]) == 1
+    again = Grasp(CFG, s.ik_check).run(w, ("orange",), 30.0)
+    assert again.ok, again
+    moved = np.linalg.norm(
+        np.subtract(again.geometry["grasp_position"], first.geometry["grasp_position"])
+    )
+    turned = float(
+        np.dot(
+            np.asarray(again.geometry["grasp_rotation"])[:, 0],
+            np.asarray(first.geometry["grasp_rotation"])[:, 0],
+        )
+    )
+    assert moved > CFG.match_translation_m or turned < math.cos(0.3)

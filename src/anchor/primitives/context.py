@@ -523,7 +523,8 @@ class WorldModel:
         self.grounded: dict[str, str] = {}
         """PDDL object name -> the anchor id it is grounded on."""
         self.empty_grasps: dict[str, list[tuple[FloatArray, FloatArray]]] = {}
-        """PDDL object name -> grasps that closed on nothing: ``(offset, approach)``, the TCP's
+        """PDDL object name -> grasps that closed on nothing or whose motion touched the scene:
+        ``(offset, approach)``, the TCP's
         offset from the target's anchor centroid and its approach axis (world frame); the grasp
         primitive tries other candidates before these (kept across re-finding the object)."""
         self._held: str | None = None

@@ -838,7 +838,12 @@ class Grasp(Primitive):
             world, name, choice.T_grasp, choice.T_pre, self.ik_check, cfg, deadline, action, info
         )
         if outcome is not None:
-            if outcome.failure is not None and outcome.failure.kind is FailureKind.EMPTY_GRASP:
+            # a grasp that closed on nothing, or whose approach touched the scene, is ranked
+            # after the others next time: the retry tries another approach
+            if outcome.failure is not None and outcome.failure.kind in (
+                FailureKind.EMPTY_GRASP,
+                FailureKind.COLLISION,
+            ):
                 world.empty_grasps.setdefault(name, []).append(
                     (world_grasp.translation - anchor2.centroid, world_grasp.rotation[:, 0].copy())
                 )
