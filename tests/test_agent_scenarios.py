@@ -406,9 +406,10 @@ def test_a_retry_after_an_empty_grasp_tries_another_grasp_first():
     assert grasps[0].failure.kind is FailureKind.EMPTY_GRASP
     first, second = (np.array(g.geometry["grasp_rotation"])[:, 0] for g in grasps)
     assert first @ second < math.cos(math.radians(20.0))  # another approach
-    # the scripted proposer's four top-down grasps at the centroid repeat the failed one
+    # the scripted proposer's four top-down grasps at the centroid repeat the failed one, each
+    # seated on the pads and as proposed (seat_on_pads): eight candidates
     assert "repeats_empty_grasp" not in grasps[0].geometry
-    assert grasps[1].geometry["repeats_empty_grasp"] == 4
+    assert grasps[1].geometry["repeats_empty_grasp"] == 8
 
 
 def test_both_oranges_ground_on_two_anchors_and_both_end_in_the_bowl():

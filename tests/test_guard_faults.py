@@ -148,7 +148,9 @@ def test_transient_faults_are_retried_a_bounded_number_of_times():
 
 def test_a_timeout_is_reported_as_a_timeout_after_its_retries():
     scene = ScriptedScene()
-    scene.base.navigate.extend([Hang(0.3, stoppable=True) for _ in range(3)])
+    # hangs far longer than the timeout (each ends when the guard's stop() arrives): on a
+    # starved CPU a 0.3 s hang could finish before the waiting thread woke at 0.05 s
+    scene.base.navigate.extend([Hang(5.0, stoppable=True) for _ in range(3)])
     guard = GuardedRobot(scene.robot(), dataclasses.replace(FAST, retries=2))
     with pytest.raises(AnchorTimeoutError, match="failed 3 attempts"):
         guard.navigate_to(Pose2(1.0, 0.0, 0.0), timeout_s=0.05)
