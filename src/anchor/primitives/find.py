@@ -172,9 +172,7 @@ def drop_look_targets(
     slides off that side; one already beside it falls straight down there), then the points
     ``beyond_m`` beside the body at the drop's x, left and right, in the base frame ``pose``.
     """
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    d = np.asarray(dropped_world, dtype=np.float64)[:2] - pose.xy
-    x, y = float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1])
+    x, y = (float(v) for v in pose.inverse().apply(np.asarray(dropped_world, float)[None, :2])[0])
     x = min(max(x, box.x_min), box.x_max)
     gaps = {
         "front": box.x_max - x,
@@ -190,11 +188,8 @@ def drop_look_targets(
         "right": (x, box.y_min - beyond_m),
     }
     order = [side, *(k for k in ("left", "right") if k != side)]
-    out = []
-    for k in order:
-        bx, by = points[k]
-        out.append(np.array([pose.x + c * bx - s * by, pose.y + s * bx + c * by, 0.0]))
-    return out
+    floor = pose.apply(np.array([(*points[k], 0.0) for k in order]))
+    return list(floor)
 
 
 def in_slot(world: WorldModel, pose: Pose2) -> bool:

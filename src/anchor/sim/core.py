@@ -90,9 +90,8 @@ def off_the_body(pose: Pose2, xy: FloatArray, radius_m: float) -> FloatArray | N
     horizontal radius ``radius_m`` [m]) holds ``xy``: the object slides off over the nearest
     side and rests 1 cm beyond it (world frame). Outside the box it falls where it is (``None``).
     """
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    dx, dy = float(xy[0]) - pose.x, float(xy[1]) - pose.y
-    local = np.array([c * dx + s * dy, -s * dx + c * dy]) - BODY_OFFSET_M[:2]
+    local = pose.inverse().apply(np.asarray(xy, dtype=np.float64)[None, :2])[0]
+    local -= BODY_OFFSET_M[:2]
     half = 0.5 * BODY_SIZE_M[:2] + radius_m
     gap = half - np.abs(local)
     if float(gap.min()) <= 0.0:
@@ -100,8 +99,7 @@ def off_the_body(pose: Pose2, xy: FloatArray, radius_m: float) -> FloatArray | N
     axis = int(np.argmin(gap))
     side = 1.0 if local[axis] >= 0.0 else -1.0
     local[axis] = side * (half[axis] + 0.01)
-    bx, by = local + BODY_OFFSET_M[:2]
-    return np.array([pose.x + c * bx - s * by, pose.y + s * bx + c * by])
+    return np.asarray(pose.apply((local + BODY_OFFSET_M[:2])[None])[0], dtype=np.float64)
 
 
 def contacts(step_log: Sequence[StepRecord]) -> list[dict[str, Any]]:
