@@ -465,16 +465,6 @@ class BasePoseRefiner:
             n_rerank = int(top.shape[0])
             n_polish = _STENCIL.shape[0] * cfg.polish_rounds
             n_fine = res2.evaluations + n_polish
-            stage2 = self._stage_result(
-                "fine",
-                x2,
-                res2,
-                fine,
-                time.perf_counter() - ts,
-                res2.personal_best_x[:, :2],
-                cost=cost2_best,
-                evaluations=n_fine,
-            )
         else:
             coarse_cost = self._evaluator(coarse, polar=True)
 
@@ -608,16 +598,16 @@ class BasePoseRefiner:
                     cost2, res2.x, res2.cost, lo2, hi2, cfg.polish_rounds, step
                 )
             n_fine += n_polish
-            stage2 = self._stage_result(
-                "fine",
-                x2,
-                res2,
-                fine,
-                time.perf_counter() - ts,
-                res2.personal_best_x[:, :2],
-                cost=cost2_best,
-                evaluations=res2.evaluations + n_polish,
-            )
+        stage2 = self._stage_result(
+            "fine",
+            x2,
+            res2,
+            fine,
+            time.perf_counter() - ts,
+            res2.personal_best_x[:, :2],
+            cost=cost2_best,
+            evaluations=res2.evaluations + n_polish,
+        )
 
         # ---- score candidates on the float64 full-resolution objective, prefer feasible ones
         exact = fine.with_dtype(np.float64)
