@@ -26,7 +26,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from anchor.alignment import BasePoseRefiner, RefinerConfig
+from anchor.alignment import (
+    BasePoseRefiner,
+    CropRegion,
+    Objective,
+    ReachAnnulus,
+    RefinerConfig,
+    reach_annulus,
+)
 from anchor.geometry import Pose2, Pose3
 from anchor.reachability.shell import DualEllipsoidShell, Ellipsoid
 
@@ -53,6 +60,22 @@ class Scene:
     def boxes_world(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
         """``(lo, hi, yaw)``: each box in its frame, and the frame's yaw in the world."""
         return [(lo, hi, self.yaw) for lo, hi in self.boxes]
+
+    def objective(
+        self, refiner: BasePoseRefiner, dtype: str | None = None
+    ) -> tuple[Objective, ReachAnnulus]:
+        """The full-resolution objective over the reach annulus's crop, and the annulus."""
+        ann = reach_annulus(refiner.shell, refiner.T_base_armbase, float(self.target[2]))
+        assert ann is not None
+        obj = refiner.build_objective(
+            self.target,
+            self.approach,
+            self.cloud,
+            target_points_world=self.target_points,
+            region=CropRegion((float(self.target[0]), float(self.target[1])), ann.r_max_m),
+            dtype=dtype,
+        )
+        return obj, ann
 
     def refine(self, refiner: BasePoseRefiner, **kw):
         """``refiner.refine`` on this scene (target, approach, cloud, start, target points)."""

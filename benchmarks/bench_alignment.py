@@ -88,7 +88,7 @@ from alignment_scenes import (
 )
 from scipy.optimize import differential_evolution
 
-from anchor.alignment import BasePoseRefiner, CropRegion, Objective, RefinerConfig, reach_annulus
+from anchor.alignment import BasePoseRefiner, Objective, RefinerConfig, reach_annulus
 from anchor.alignment.backend import numba_available
 from anchor.errors import require
 from anchor.geometry import Pose2
@@ -97,16 +97,7 @@ from anchor.primitives.align import naive_endpoint
 
 # ----------------------------------------------------------------------------- methods
 def full_objective(ref: BasePoseRefiner, sc: Scene, dtype: str) -> tuple[Objective, float]:
-    ann = reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2]))
-    assert ann is not None
-    obj = ref.build_objective(
-        sc.target,
-        sc.approach,
-        sc.cloud,
-        target_points_world=sc.target_points,
-        region=CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m),
-        dtype=dtype,
-    )
+    obj, ann = sc.objective(ref, dtype)
     return obj, ann.r_max_m
 
 

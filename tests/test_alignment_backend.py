@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from alignment_scenes import R_B, make_scene, scene_refiner
 
-from anchor.alignment import CropRegion, RefinerConfig, reach_annulus
+from anchor.alignment import RefinerConfig
 from anchor.alignment import backend as backend_mod
 from anchor.alignment.pso import ParticleSwarm
 from anchor.alignment.refine import _STENCIL, _polish
@@ -73,14 +73,7 @@ def objectives():
     for family, seed in (("synthetic", 1003), ("table_edge", 1001), ("narrow_gap", 1004)):
         ref = _refiner(family)
         sc = make_scene(seed, 2000, family)
-        ann = reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2]))
-        full = ref.build_objective(
-            sc.target,
-            sc.approach,
-            sc.cloud,
-            target_points_world=sc.target_points,
-            region=CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m),
-        )
+        full, ann = sc.objective(ref)
         out += [(full, ann, sc), (full.coarsened(0.3, 0.15), ann, sc)]
     return out
 
@@ -193,14 +186,7 @@ def test_compiled_stages_check_their_inputs():
     sc = make_scene(case["seed"], case["points"], "synthetic")
     ref = _refiner("synthetic", backend="numba")
     cfg = ref.config
-    ann = reach_annulus(ref.shell, ref.T_base_armbase, float(sc.target[2]))
-    full = ref.build_objective(
-        sc.target,
-        sc.approach,
-        sc.cloud,
-        target_points_world=sc.target_points,
-        region=CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m),
-    )
+    full, ann = sc.objective(ref)
     lo = np.array([ann.r_min_m, -math.pi, ann.psi_min_rad])
     hi = np.array([ann.r_max_m, math.pi, ann.psi_max_rad])
     s1 = ParticleSwarm(particles=16, iterations=2, patience=2)
