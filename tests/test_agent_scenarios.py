@@ -14,7 +14,7 @@ from anchor.primitives.guard import AdapterTimeouts
 from anchor.recovery import FailureKind, RecoveryLayer
 from anchor.testing import EMPTY, Hang, ScriptedScene
 from anchor.trace import metrics
-from anchor.types import MotionStatus
+from anchor.types import GraspCandidates, MotionStatus
 
 N = 2
 
@@ -410,6 +410,36 @@ def test_a_retry_after_an_empty_grasp_tries_another_grasp_first():
     # seated on the pads and as proposed (seat_on_pads): eight candidates
     assert "repeats_empty_grasp" not in grasps[0].geometry
     assert grasps[1].geometry["repeats_empty_grasp"] == 8
+
+
+def test_grasps_are_ranked_as_proposed_then_seated_on_the_pads():
+    """Eq. (11) scores the proposed candidates; the executed pose is the seated one.
+
+    The seat's advance depends on each frame's ``depth`` estimate, so two frames' seated poses
+    differ more than the proposed ones: ranked after seating, the proposed pose of the pair would
+    win the temporal-consistency score and the TCP would stop at the object's centre.
+    """
+    s = room()
+    down = np.column_stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+    def frame(depth):
+        return GraspCandidates(
+            np.array([0.9]),
+            np.array([0.088]),
+            np.array([0.03]),
+            np.array([depth]),
+            down[None],
+            np.array([[1.3, 0.0, 0.435]]),
+        )
+
+    s.grasps.proposals.extend([frame(0.030), frame(0.036)] * 8)
+    result = agent_for(s).run("put the orange in the bowl")
+    assert result.status is EpisodeStatus.SUCCEEDED, result.reason
+    grasp = next(r for r in result.trace if r.action == "(grasp orange)")
+    # seated: the TCP 15-17 mm below the proposed grasp point (palm room 61 - 10 - depth mm)
+    z = grasp.geometry["grasp_position"][2]
+    assert 0.435 - 0.018 < z < 0.435 - 0.014
+    assert grasp.geometry["grasp_seated"] is True
 
 
 def test_both_oranges_ground_on_two_anchors_and_both_end_in_the_bowl():

@@ -56,6 +56,7 @@ __all__ = [
     "motion_failure",
     "move_arm_through",
     "seat_on_pads",
+    "seat_on_pads_indexed",
 ]
 
 
@@ -69,10 +70,23 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
     the finger tips would pass the object's far side (a shelf's back or a wall behind it);
     never backwards. Each seated candidate is followed by the proposed one (same score), for
     the checks to fall back on. Unchanged when ``config.seat_on_pads`` is off or there are no
-    candidates.
+    candidates. :func:`seat_on_pads_indexed` also returns which candidate each row came from.
     """
-    if not config.seat_on_pads or len(candidates) == 0:
-        return candidates
+    return seat_on_pads_indexed(candidates, config)[0]
+
+
+def seat_on_pads_indexed(
+    candidates: GraspCandidates, config: PrimitiveConfig
+) -> tuple[GraspCandidates, NDArray[np.int64]]:
+    """:func:`seat_on_pads` and, per returned row, the index of the candidate it came from.
+
+    Ranking by temporal consistency (Eq. 11) belongs before seating: the seat's advance depends
+    on the per-frame ``depth`` estimate, so seated poses move more between two frames than the
+    proposed ones, and scoring them would rank the proposed pose of a pair first.
+    """
+    n = len(candidates)
+    if not config.seat_on_pads or n == 0:
+        return candidates, np.arange(n, dtype=np.int64)
     mid_pad = 0.5 * config.finger_length_m - config.finger_tip_m
     depth = np.asarray(candidates.depths, dtype=np.float64)
     palm_room = config.palm_offset_m - config.seat_palm_gap_m - depth
@@ -85,11 +99,11 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
     # pose fails a check (the hand too close to the support, out of the arm's reach) the
     # proposed pose is tried next
     seated = advance > 1e-6
-    index = np.repeat(np.arange(len(candidates)), np.where(seated, 2, 1))
+    index = np.repeat(np.arange(n, dtype=np.int64), np.where(seated, 2, 1))
     second = np.zeros(index.size, dtype=bool)
     second[1:] = index[1:] == index[:-1]
     translations = np.where(second[:, None], raw[index], moved[index])
-    return GraspCandidates(
+    out = GraspCandidates(
         scores=np.asarray(candidates.scores)[index],
         widths=np.asarray(candidates.widths)[index],
         heights=np.asarray(candidates.heights)[index],
@@ -97,6 +111,7 @@ def seat_on_pads(candidates: GraspCandidates, config: PrimitiveConfig) -> GraspC
         rotations=np.asarray(candidates.rotations)[index],
         translations=translations,
     )
+    return out, index
 
 
 IKCheck = Any
@@ -654,12 +669,14 @@ class WorldModel:
         self.tracker.carry(tid, camera_pose @ previous.inverse(), t)
         self._carry = (tid, camera_pose)
 
-    def propose(self, points_world: FloatArray) -> GraspCandidates:
+    def propose(self, points_world: FloatArray, *, seat: bool = True) -> GraspCandidates:
         """Grasp candidates on ``points_world`` from the robot's proposer, seated on the pads.
 
-        See :func:`seat_on_pads`; every primitive that proposes grasps goes through here.
+        See :func:`seat_on_pads`; every primitive that proposes grasps goes through here
+        (``seat=False``: as proposed, for a caller that seats them after ranking).
         """
-        return seat_on_pads(self.robot.propose(points_world), self.config)
+        proposed = self.robot.propose(points_world)
+        return seat_on_pads(proposed, self.config) if seat else proposed
 
     def phrase(self, name: str) -> str:
         """The detector phrase of PDDL object ``name``."""

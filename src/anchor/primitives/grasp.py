@@ -57,6 +57,7 @@ from anchor.primitives.context import (
     arm_path_clear_of,
     box_in_frame,
     move_arm_through,
+    seat_on_pads_indexed,
 )
 from anchor.primitives.look import point_camera_at
 from anchor.primitives.verify import VerifyConfig, disambiguate, rivals, scene_change
@@ -761,7 +762,8 @@ class Grasp(Primitive):
                         t,
                     )
                 )
-        first = world.propose(anchor.points_world)
+        # Eq. (11) ranks the candidates as proposed; they are seated on the pads afterwards
+        first = world.propose(anchor.points_world, seat=False)
         # the second frame: one in which the segmenter drops the target (a single-frame miss)
         # is followed by up to confirm_frames - 1 more before the segmentation counts as lost
         for _ in range(max(1, cfg.confirm_frames)):
@@ -780,12 +782,17 @@ class Grasp(Primitive):
                     world.t_last,
                 )
             )
-        second = world.propose(anchor2.points_world)
-        scores = score_grasps(second, first, cfg)
-        order = scores.order(cfg.min_score)
+        proposed = world.propose(anchor2.points_world, seat=False)
+        scores = score_grasps(proposed, first, cfg)
+        # each ranked candidate seated first, then as proposed (seat_on_pads_indexed)
+        second, origin = seat_on_pads_indexed(proposed, cfg)
+        rows: list[list[int]] = [[] for _ in range(len(proposed))]
+        for j, k in enumerate(origin):
+            rows[int(k)].append(j)
+        order = [j for k in scores.order(cfg.min_score) for j in rows[k]]
         info: dict[str, object] = {
             "target_xyz": anchor2.centroid.tolist(),
-            "candidates": [len(first), len(second)],
+            "candidates": [len(first), len(proposed)],
             "consistent": int(np.count_nonzero(scores.consistency > 0)),
         }
         if not order:
@@ -831,8 +838,9 @@ class Grasp(Primitive):
         info.update(
             grasp_position=world_grasp.translation.tolist(),
             grasp_rotation=world_grasp.rotation.tolist(),
-            grasp_score=float(scores.score[k]),
-            grasp_tilt_factor=float(scores.tilt_factor[k]),
+            grasp_score=float(scores.score[origin[k]]),
+            grasp_tilt_factor=float(scores.tilt_factor[origin[k]]),
+            grasp_seated=bool(k + 1 < len(origin) and origin[k + 1] == origin[k]),
         )
         outcome = execute_grasp(
             world, name, choice.T_grasp, choice.T_pre, self.ik_check, cfg, deadline, action, info
