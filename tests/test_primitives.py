@@ -652,6 +652,39 @@ def test_seat_on_pads_moves_the_tcp_past_the_grasp_point_short_of_the_palm():
     assert np.array_equal(off.translations, c.translations)
 
 
+def test_grasp_lever_is_large_for_a_top_grasp_of_a_bottle_small_at_its_middle():
+    from anchor.primitives.grasp import grasp_lever
+
+    # the visible half of an upright bottle: radius 33 mm, 0.22 m tall, standing at z = 0.4
+    rng = np.random.default_rng(0)
+    phi = rng.uniform(-math.pi / 2, math.pi / 2, 2000)
+    z = rng.uniform(0.4, 0.62, 2000)
+    pts = np.column_stack([1.0 - 0.033 * np.cos(phi), 0.033 * np.sin(phi), z])
+    side = np.column_stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    mid_pad = 0.5 * CFG.finger_length_m - CFG.finger_tip_m
+    # a top grasp 50 mm into the bottle's top; a level one at mid-height with the pads centred
+    top_tcp = np.array([1.0, 0.0, 0.62 - 0.05])
+    side_tcp = np.array([1.0 + mid_pad, 0.0, 0.51])
+    c = GraspCandidates(
+        scores=np.array([0.9, 0.8]),
+        widths=np.full(2, 0.08),
+        heights=np.full(2, 0.03),
+        depths=np.full(2, 0.033),
+        rotations=np.stack([top_down(0.0), side]),
+        translations=np.stack([top_tcp, side_tcp]),
+    )
+    lever = grasp_lever(c, pts, CFG)
+    # top: the pads' middle 27 mm below the top, the centroid 110 mm below it
+    assert lever[0] == pytest.approx(math.hypot(0.11 - 0.05 + mid_pad, 0.021), abs=0.003)
+    assert lever[0] > CFG.max_grasp_lever_m
+    # level, pads on the axis at mid-height: only the visible surface's offset (2 r / pi)
+    assert lever[1] == pytest.approx(2 * 0.033 / math.pi, abs=0.002)
+    assert lever[1] < CFG.max_grasp_lever_m
+    assert grasp_lever(c, np.zeros((0, 3)), CFG).tolist() == [0.0, 0.0]
+    with pytest.raises(AnchorValueError, match="max_grasp_lever_m"):
+        PrimitiveConfig(max_grasp_lever_m=float("nan"))
+
+
 def test_path_via_keeps_the_corners_of_a_grid_staircase():
     from anchor.primitives.find import simplify_path
 

@@ -226,6 +226,11 @@ class PrimitiveConfig:
     estimated centre) sits mid-pad instead of at the TCP (:func:`seat_on_pads`). The X5's TCP is
     13 mm short of the finger tips: a TCP on the centre holds a round object by its near cap at
     the pad tips, whose contact normals push it out of the fingers."""
+    max_grasp_lever_m: float = 0.036
+    """grasp: candidates whose closing line (through the middle of the pads) passes farther than
+    this from the target's centroid are tried after the others (:func:`grasp_lever`): half the
+    pad length, so the object's centre lies within the pads' reach of the line. ``inf`` turns
+    the ranking off."""
     seat_palm_gap_m: float = 0.01
     """grasp: a seated object keeps this gap to the housing's front face [m] (its half-depth
     along the approach is the candidate's ``depth``)."""
@@ -329,6 +334,11 @@ class PrimitiveConfig:
             raise AnchorValueError(
                 f"PrimitiveConfig.final_approach_m must hold lengths > 0 [m], got "
                 f"{self.final_approach_m!r}"
+            )
+        if not (isinstance(self.max_grasp_lever_m, int | float) and self.max_grasp_lever_m > 0):
+            raise AnchorValueError(
+                "PrimitiveConfig.max_grasp_lever_m must be > 0 [m] (inf: off), got "
+                f"{self.max_grasp_lever_m!r}"
             )
         if not (
             isinstance(self.second_look_belief, int | float)

@@ -71,6 +71,7 @@ __all__ = [
     "GraspScores",
     "choose_executable",
     "execute_grasp",
+    "grasp_lever",
     "gripper_loaded",
     "gripper_path_clear",
     "hand_boxes",
@@ -363,6 +364,31 @@ def percentile_span(values: FloatArray) -> float:
         diff = b - a
         ends.append(b - diff * (1 - t) if t >= 0.5 else a + diff * t)
     return ends[1] - ends[0]
+
+
+def grasp_lever(
+    candidates: GraspCandidates, points_world: FloatArray, config: PrimitiveConfig
+) -> FloatArray:
+    """Distance ``(K,)`` [m] from the target's centroid to each candidate's closing line.
+
+    The closing line runs through the middle of the pads (``finger_length_m / 2 -
+    finger_tip_m`` behind the TCP) along the closing axis: the axis the object can pivot about
+    in a two-finger grip, resisted only by the pads' twisting friction. Gravity acts on the
+    object's centre of mass at this lever arm (the visible points' centroid stands in for it):
+    a top grasp of an upright bottle holds it 7 cm from its centre, and tilting the hand while
+    stowing twists it out of the grip.
+    """
+    k = len(candidates)
+    pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+    if k == 0 or pts.shape[0] == 0:
+        return np.zeros(k)
+    c = pts.mean(axis=0)
+    R = np.asarray(candidates.rotations, dtype=np.float64)
+    a, u = R[:, :, 0], R[:, :, 1]
+    mid_pad = 0.5 * config.finger_length_m - config.finger_tip_m
+    d = c[None] - (np.asarray(candidates.translations, dtype=np.float64) - mid_pad * a)
+    along = np.einsum("ki,ki->k", d, u)
+    return np.asarray(np.linalg.norm(d - along[:, None] * u, axis=1), dtype=np.float64)
 
 
 def repeats_empty_grasp(
@@ -806,6 +832,12 @@ class Grasp(Primitive):
                 ),
                 **info,
             )
+        # a grasp holding the object far from its centre (by one end) goes behind the others:
+        # the grip can twist it out while the hand turns (not forbidden: it may be the only one)
+        if math.isfinite(cfg.max_grasp_lever_m):
+            long = grasp_lever(second, anchor2.points_world, cfg) > cfg.max_grasp_lever_m
+            info["long_lever"] = int(np.count_nonzero(long[order]))
+            order = [k for k in order if not long[k]] + [k for k in order if long[k]]
         # a grasp that closed on nothing here before goes behind every other candidate: a
         # retry tries something else first (not forbidden: a miss can be bad luck)
         failed = world.empty_grasps.get(name, [])
