@@ -175,6 +175,31 @@ SPEC = TaskSpec(
 )
 
 
+def test_the_arm_base_comes_from_the_pose_the_observation_was_computed_with():
+    """A target seen in one reading of a noisy pose and reached in another would miss it by
+    both readings' noise; the arm base follows the observation's own pose estimate."""
+    from anchor.types import Observation
+
+    s = ScriptedScene()
+    s.add_object("orange", "orange", (1.3, 0.0, 0.435), (0.07, 0.07, 0.07))
+    w = world_for(s, SPEC)
+    seen = Pose2(0.03, -0.02, 0.01)  # the estimate the frame was back-projected with
+    s.perception.frames.extend(
+        [Observation(timestamp=1.0, camera_pose=Pose3.identity(), base_pose=seen)]
+    )
+    w.perceive()
+    assert w.anchors.robot.base_pose == seen
+    expected = w.model.arm_base_in_world(seen)
+    assert np.allclose(w.arm_base().translation, expected.translation)
+    assert np.allclose(w.arm_base().rotation, expected.rotation)
+    # without one, the base's own reading (the scripted base reports its pose exactly)
+    s.perception.frames.extend([Observation(timestamp=2.0, camera_pose=Pose3.identity())])
+    w.perceive()
+    assert w.anchors.robot.base_pose == s.base.pose()
+    with pytest.raises(AnchorValueError, match="base_pose"):
+        Observation(timestamp=3.0, camera_pose=Pose3.identity(), base_pose=(0.0, 0.0, 0.0))
+
+
 def test_frontier_utility_prefers_the_believed_region():
     s = ScriptedScene()
     for lo, hi in (

@@ -619,3 +619,30 @@ def test_the_head_lidar_sees_a_floor_box_the_body_lidar_passes_over():
     res = robot.base.navigate_to(Pose2(float(box.position[0]) + 1.0, float(box.position[1]), 0.0))
     assert res.status is MotionStatus.ABORTED and "obstacle ahead" in res.message
     assert not [r for r in sim.step_log if r.event == "collision"]
+
+
+def test_wrist_perception_reports_the_pose_estimate_its_points_use():
+    """The observation's base pose is the noisy estimate the frame was back-projected with: the
+    camera pose is the arm's forward kinematics from it, within the noise of the true pose."""
+    from anchor.sim import SimSettings, load_scenario
+    from anchor.sim.levels import episode
+
+    setup = episode(load_scenario("home_office"), 2, 0)
+    sim = setup.make_sim(SimSettings())
+    robot = sim.robot()
+    s = sim.settings
+    for _ in range(3):
+        obs = robot.perception.observe(["mug"])
+        assert obs.base_pose is not None
+        true = sim.true_base_pose
+        assert (
+            math.hypot(obs.base_pose.x - true.x, obs.base_pose.y - true.y)
+            < 6 * s.localization_noise_m
+        )
+        q = robot.arm.joint_positions()
+        T_cam = (
+            sim.model.arm_base_in_world(obs.base_pose)
+            @ sim.arm_model.frame_placements(q, ["camera"])["camera"]
+        )
+        assert np.allclose(T_cam.translation, obs.camera_pose.translation, atol=1e-9)
+        assert np.allclose(T_cam.rotation, obs.camera_pose.rotation, atol=1e-9)

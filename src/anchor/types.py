@@ -139,8 +139,18 @@ class Observation:
     over; empty without one."""
     ground_scan_origin_world: FloatArray = field(default_factory=lambda: np.zeros(3))
     """That sensor's origin ``(3,)`` in the world frame [m]."""
+    base_pose: Pose2 | None = None
+    """The base pose estimate the world-frame data above were computed with (``None``: not
+    reported). Consumers that plan arm motions from these points use it for the arm base, so the
+    points and the arm share one frame: the camera sees the target relative to the arm through
+    the joints alone, and two separate readings of a noisy pose estimate would add their noise
+    to the grasp."""
 
     def __post_init__(self) -> None:
+        if self.base_pose is not None and not isinstance(self.base_pose, Pose2):
+            raise AnchorValueError(
+                f"Observation.base_pose must be a Pose2 or None, got {type(self.base_pose)}"
+            )
         for name in ("cloud_world", "wrist_roi_points", "scan_world", "ground_scan_world"):
             object.__setattr__(self, name, as_points(getattr(self, name), f"Observation.{name}"))
         origin = np.asarray(self.scan_origin_world, dtype=np.float64).reshape(-1)

@@ -695,7 +695,9 @@ class WorldModel:
     def perceive(self) -> Anchors:
         """Observe once and integrate it: tracker, occupancy grid, scene-graph belief, A_t."""
         obs = self.robot.observe(self.spec.queries)
-        pose = self.robot.pose()
+        # the pose the observation's points were computed with: the arm base derived from it
+        # sees the target through the joints alone (another reading adds its noise twice)
+        pose = obs.base_pose if obs.base_pose is not None else self.robot.pose()
         gripper = self.robot.gripper()
         t = float(obs.timestamp)
         if not math.isfinite(t):
