@@ -102,6 +102,27 @@ def test_compiled_kernel_matches_the_numpy_kernel(objectives, infeasible):
                 assert np.array_equal(ref - exact > 1.0, got - exact > 1.0)
 
 
+@pytest.mark.parametrize("infeasible", [0.0, 10.0])
+def test_bounded_kernel_is_exact_below_its_bound_and_above_it_otherwise(objectives, infeasible):
+    # the swarms' early exit: J itself (bit for bit) where J < bound, a value >= bound elsewhere
+    jit = backend_mod.load_jit()
+    pruned = 0
+    for obj, ann, sc in objectives:
+        X, R = _poses(ann, sc, n=256)
+        kp = backend_mod.kernel_params(obj)
+        for rows, polar in ((X, False), (R, True)):
+            exact = np.empty(rows.shape[0])
+            jit.fused_cost(rows, polar, kp, infeasible, exact)
+            bound = np.random.default_rng(1).permutation(exact)  # about half below, half above
+            got = np.empty(rows.shape[0])
+            jit.bounded_cost(rows, polar, kp, infeasible, bound, got)
+            below = exact < bound
+            assert np.array_equal(got[below], exact[below])
+            assert np.all(got[~below] >= bound[~below]) and np.all(got <= exact)
+            pruned += int(np.count_nonzero(got < exact))
+    assert pruned > 0  # the early exit ran
+
+
 def test_compiled_swarm_and_polish_replay_the_numpy_loops_exactly(objectives):
     obj, ann, sc = objectives[2]  # robot shell, footprint box
     lo = np.array([sc.target[0] - ann.r_max_m, sc.target[1] - ann.r_max_m, -math.pi])

@@ -11,7 +11,10 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pi
   slower than numpy's SIMD loops). The sums are reassociated (vector partial sums), so values
   agree with the numpy kernel to float32 rounding, not bit for bit.
 * :func:`swarm`: :meth:`~anchor.alignment.pso.ParticleSwarm.minimize`'s iterations (the same
-  float64 update, element by element, on the same random draws) around :func:`fused_cost`.
+  float64 update, element by element, on the same random draws) around :func:`bounded_cost`:
+  a particle's sums stop once the point-free terms plus J_chassis reach its personal best
+  (:func:`_pose_cost`; the terms are non-negative, so the swarm's decisions are those of the
+  full J). The polish and the lattice stop theirs at their own bounds the same way.
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
 * :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
   one pass, with the same arithmetic (the same arrays).
@@ -129,6 +132,112 @@ def _chassis_min(d: Any, cfeat: Any) -> Any:
     return qmin
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pose_cost(
+    bx: float,
+    by: float,
+    c: float,
+    s: float,
+    kp: Any,
+    infeasible: float,
+    bound: float,
+    prod: Any,
+    coef: Any,
+) -> Any:
+    """J of one pose (chassis origin ``(bx, by)`` about the target, heading ``(c, s)``).
+
+    Returns J, or, once a partial sum of its non-negative terms reaches ``bound``, that partial
+    sum (a lower bound of J that is >= ``bound``): with round-to-nearest, adding a
+    non-negative number never lowers a sum, so ``J >= bound`` whenever the partial sum is, and a
+    caller that only asks whether J is below ``bound`` gets the same answer either way. J itself
+    is summed in the same order whatever ``bound`` is (``inf``: always J).
+    """
+    (_, _, nz_k, nz_m, nz_v, _, ints, reach_w, w, sfeat, swf, cfeat, cwf, consts, box, cxy) = kp
+    g, kc, kr, ka = ints[0], ints[1], ints[2], ints[3]
+    w_a, w_s, w_c = w[0], w[1], w[2]
+    rho_clip, beta_r, beta_rb2 = consts[0], consts[1], consts[2]
+    t6 = (1.0, c, s, c * c, c * s, s * s)
+    q6 = (1.0, bx, by, bx * bx, bx * by, by * by)
+    for a in range(6):
+        for b in range(6):
+            prod[6 * a + b] = t6[a] * q6[b]
+    coef[:] = 0.0
+    for j in range(nz_v.shape[0]):  # the nonzeros of the (K, 36) map, row by row
+        coef[nz_k[j]] += nz_v[j] * prod[nz_m[j]]
+    total = 0.0
+    bad = False
+    for j in range(g):
+        z = coef[kr + j]
+        bad = bad or z > 0.0  # d_out(t) > 1 or d_in(t) < 1
+        if z < 0.0:
+            total += reach_w[j] * math.log1p(math.exp(z))
+        else:
+            total += reach_w[j] * (z + math.log1p(math.exp(-z)))
+    if ka >= 0:
+        total += coef[ka]
+    else:  # face the target
+        norm = math.sqrt(bx * bx + by * by)
+        dot = -(c * bx + s * by) / norm if norm > 1e-12 else 1.0
+        total += w_a * (1.0 - dot)
+    penalty = infeasible > 0.0
+    if penalty and bad:
+        low = total + infeasible
+        if low >= bound:
+            return low
+    elif total >= bound:
+        return total
+    has_c = (w_c != 0.0 or penalty) and cfeat.shape[1] > 0
+    chassis = 0.0
+    if has_c and w_c != 0.0:
+        # J_chassis first: with w_c = 30 it is the term that most often settles the bound.
+        chassis = _chassis_sum(coef[kc : kc + 4], cfeat, cwf, rho_clip, beta_r)
+        low = total + chassis
+        if penalty and bad:
+            low += infeasible
+        if low >= bound:
+            return low
+    if has_c and penalty:
+        if box.shape[0] == 0:
+            bad = bad or _chassis_min(coef[kc : kc + 4], cfeat) < beta_rb2
+        elif not bad:
+            tx, ty = -(c * bx + s * by), s * bx - c * by
+            for i in range(cxy.shape[1]):
+                u = c * cxy[0, i] + s * cxy[1, i] + tx
+                v = -s * cxy[0, i] + c * cxy[1, i] + ty
+                if box[0] < u < box[1] and box[2] < v < box[3]:
+                    bad = True
+                    break
+        if bad:
+            low = total + chassis + infeasible
+            if low >= bound:
+                return low
+    # J in the order of the numpy kernel: (align + reach) + shell + chassis + penalty.
+    if w_s != 0.0 and sfeat.shape[1]:
+        total += _shell_sum(coef, g, sfeat, swf)
+    if has_c and w_c != 0.0:
+        total += chassis
+    if penalty and bad:
+        total += infeasible
+    return total
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pose_cost_at(
+    X: Any, p: int, polar: bool, kp: Any, infeasible: float, bound: float, prod: Any, coef: Any
+) -> Any:
+    """:func:`_pose_cost` of row ``p`` of ``X`` (polar ``(r, phi, psi)`` or world rows)."""
+    if polar:
+        r, phi = X[p, 0], X[p, 1]
+        bx = math.cos(phi) * r
+        by = math.sin(phi) * r
+        head = phi + X[p, 2]
+        c, s = -math.cos(head), -math.sin(head)
+    else:
+        c, s = math.cos(X[p, 2]), math.sin(X[p, 2])
+        bx, by = X[p, 0] - kp[0], X[p, 1] - kp[1]
+    return _pose_cost(bx, by, c, s, kp, infeasible, bound, prod, coef)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def fused_cost(X: Any, polar: bool, kp: Any, infeasible: float, out: Any) -> None:
     """J of the poses ``X (P, 3)`` into ``out (P,)`` (see the module docstring).
@@ -136,66 +245,22 @@ def fused_cost(X: Any, polar: bool, kp: Any, infeasible: float, out: Any) -> Non
     ``kp`` is :func:`anchor.alignment.backend.kernel_params` of an objective; ``polar`` rows are
     ``(r, phi, psi)`` about the target, others world poses.
     """
-    (ox, oy, nz_k, nz_m, nz_v, n_k, ints, reach_w, w, sfeat, swf, cfeat, cwf, consts, box, cxy) = kp
-    g, kc, kr, ka = ints[0], ints[1], ints[2], ints[3]
-    w_a, w_s, w_c = w[0], w[1], w[2]
-    rho_clip, beta_r, beta_rb2 = consts[0], consts[1], consts[2]
     prod = np.empty(36)
-    coef = np.empty(n_k)
-    t6 = np.empty(6)
-    q6 = np.empty(6)
+    coef = np.empty(kp[5])
     for p in range(X.shape[0]):
-        if polar:
-            r, phi = X[p, 0], X[p, 1]
-            bx = math.cos(phi) * r
-            by = math.sin(phi) * r
-            head = phi + X[p, 2]
-            c, s = -math.cos(head), -math.sin(head)
-        else:
-            c, s = math.cos(X[p, 2]), math.sin(X[p, 2])
-            bx, by = X[p, 0] - ox, X[p, 1] - oy
-        t6[0], t6[1], t6[2], t6[3], t6[4], t6[5] = 1.0, c, s, c * c, c * s, s * s
-        q6[0], q6[1], q6[2], q6[3], q6[4], q6[5] = 1.0, bx, by, bx * bx, bx * by, by * by
-        for a in range(6):
-            for b in range(6):
-                prod[6 * a + b] = t6[a] * q6[b]
-        coef[:] = 0.0
-        for j in range(nz_v.shape[0]):  # the nonzeros of the (K, 36) map, row by row
-            coef[nz_k[j]] += nz_v[j] * prod[nz_m[j]]
-        total = 0.0
-        bad = False
-        for j in range(g):
-            z = coef[kr + j]
-            bad = bad or z > 0.0  # d_out(t) > 1 or d_in(t) < 1
-            if z < 0.0:
-                total += reach_w[j] * math.log1p(math.exp(z))
-            else:
-                total += reach_w[j] * (z + math.log1p(math.exp(-z)))
-        if ka >= 0:
-            total += coef[ka]
-        else:  # face the target
-            norm = math.sqrt(bx * bx + by * by)
-            dot = -(c * bx + s * by) / norm if norm > 1e-12 else 1.0
-            total += w_a * (1.0 - dot)
-        if w_s != 0.0 and sfeat.shape[1]:
-            total += _shell_sum(coef, g, sfeat, swf)
-        if (w_c != 0.0 or infeasible > 0.0) and cfeat.shape[1]:
-            if w_c != 0.0:
-                total += _chassis_sum(coef[kc : kc + 4], cfeat, cwf, rho_clip, beta_r)
-            if infeasible > 0.0:
-                if box.shape[0] == 0:
-                    bad = bad or _chassis_min(coef[kc : kc + 4], cfeat) < beta_rb2
-                elif not bad:
-                    tx, ty = -(c * bx + s * by), s * bx - c * by
-                    for i in range(cxy.shape[1]):
-                        u = c * cxy[0, i] + s * cxy[1, i] + tx
-                        v = -s * cxy[0, i] + c * cxy[1, i] + ty
-                        if box[0] < u < box[1] and box[2] < v < box[3]:
-                            bad = True
-                            break
-        if infeasible > 0.0 and bad:
-            total += infeasible
-        out[p] = total
+        out[p] = _pose_cost_at(X, p, polar, kp, infeasible, np.inf, prod, coef)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def bounded_cost(X: Any, polar: bool, kp: Any, infeasible: float, bound: Any, out: Any) -> None:
+    """:func:`fused_cost` where only ``J < bound[p]`` matters.
+
+    Row p gets J when it is below ``bound[p]``, else a value >= ``bound[p]`` (:func:`_pose_cost`).
+    """
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
+    for p in range(X.shape[0]):
+        out[p] = _pose_cost_at(X, p, polar, kp, infeasible, bound[p], prod, coef)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -271,7 +336,8 @@ def swarm(
                     xk = min(max(xk, lo[k]), hi[k])
                 v[i, k] = vk
                 x[i, k] = xk
-        fused_cost(x, polar, kp, infeasible, cost)
+        # only J < pbest decides anything: the sums stop once a partial sum reaches pbest
+        bounded_cost(x, polar, kp, infeasible, pbest_c, cost)
         for i in range(p):
             if np.isnan(cost[i]):
                 cost[i] = np.inf
@@ -313,11 +379,18 @@ def polish(
     n = stencil.shape[0]
     X = np.empty((n, 3))
     costs = np.empty(n)
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
     for _ in range(rounds):
         for i in range(n):
             for k in range(3):
                 X[i, k] = min(max(x[k] + stencil[i, k] * h[k], lo[k]), hi[k])
-        fused_cost(X, False, kp, infeasible, costs)
+        # Only a neighbour cheaper than the current pose and the round's earlier ones can be
+        # the (first) argmin that moves the search: the others' sums stop at that bound.
+        low = c
+        for i in range(n):
+            costs[i] = _pose_cost_at(X, i, False, kp, infeasible, low, prod, coef)
+            low = min(low, costs[i])
         j = int(np.argmin(costs))
         if costs[j] < c:
             x = X[j].copy()
@@ -487,6 +560,32 @@ def _fine_params(kp: Any, keep_s: Any, keep_c: Any, shell_far: Any, chassis_far:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _lattice_cost(lattice: Any, kp: Any, k: int) -> Any:
+    """J of the polar ``lattice (K, 3)`` where it can be among the ``k`` lowest (stable order).
+
+    A pose gets J, or a lower bound of it that is >= the k-th lowest J of the poses before it
+    (:func:`_pose_cost`): such a pose is not among the first ``k`` of a stable sort by J (k
+    earlier poses cost no more), and with its bound it is not either.
+    """
+    n = lattice.shape[0]
+    out = np.empty(n)
+    best = np.full(max(k, 1), np.inf)  # the k lowest J so far, ascending
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
+    for p in range(n):
+        kth = best[k - 1] if k > 0 else np.inf
+        c = _pose_cost_at(lattice, p, True, kp, 0.0, kth, prod, coef)
+        out[p] = c
+        if k > 0 and c < kth:
+            j = k - 1
+            while j > 0 and best[j - 1] > c:
+                best[j] = best[j - 1]
+                j -= 1
+            best[j] = c
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
 def stages(
     kp_coarse: Any,
     kp_full: Any,
@@ -528,8 +627,7 @@ def stages(
     p1 = x0.shape[0]
     x0 = x0.copy()
     if k_lat > 0:
-        lat_cost = np.empty(lattice.shape[0])
-        fused_cost(lattice, True, kp_coarse, 0.0, lat_cost)
+        lat_cost = _lattice_cost(lattice, kp_coarse, k_lat)
         best_lat = np.argsort(lat_cost, kind="mergesort")[:k_lat]
         for j in range(k_lat):
             x0[p1 - k_lat + j] = lattice[best_lat[j]]
