@@ -18,7 +18,7 @@ Methods:
 
 * ``anchor``: ``BasePoseRefiner.refine`` with the defaults (float32 fused kernel; a 4 x 16 x 4
   polar lattice of the annulus whose 64 best poses are among stage 1's starts; stage 1
-  256 x 6 on the annulus crop merged into 0.3 m voxels / 0.15 m floor cells, 16 personal bests
+  256 x 6 on the annulus crop merged into 0.4 m voxels / 0.15 m floor cells, 16 personal bests
   re-ranked on the full cloud, stage 2 8 x 4 in a +-15 cm / +-10 deg window on the full cloud
   and a 6-round compass polish of its best; the search region's 5 cm x 5 deg grid when the
   swarms find no feasible pose);

@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from alignment_scenes import R_B, make_scene, scene_refiner
 
-from anchor.alignment import RefinerConfig
+from anchor.alignment import RefinerConfig, StageConfig
 from anchor.alignment import backend as backend_mod
 from anchor.alignment.pso import ParticleSwarm
 from anchor.alignment.refine import _STENCIL, _polish
@@ -25,9 +25,15 @@ REFERENCE = json.loads(
 backend option existed (commit fdf354a): pose, cost, stage, feasibility, evaluations."""
 
 
+STAGE1_0P3 = StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
+"""Stage 1 as the stored results were made (the default voxel was 0.3 m until 2026-12-20)."""
+
+
 def _refiner(family, **kw):
-    # the stored results were made with random stage-1 starts only (stage1_lattice = 0)
+    # the stored results were made with random stage-1 starts only (stage1_lattice = 0) and
+    # stage 1 on 0.3 m voxels
     kw.setdefault("stage1_lattice", 0)
+    kw.setdefault("stage1", STAGE1_0P3)
     return scene_refiner(family, RefinerConfig(**kw))
 
 

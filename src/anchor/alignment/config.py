@@ -47,7 +47,10 @@ class StageConfig:
 
 
 def _stage1_default() -> StageConfig:
-    return StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
+    # voxel_m 0.4 (0.3 until 2026-12-20): a third fewer J_shell points per stage-1 evaluation;
+    # the same grid-optimal hits and feasibility recall on the benchmark's scenes 1000-1029 and
+    # the held-out 2000-2029 of every family (benchmarks/results/alignment/2026-12-20-*.md).
+    return StageConfig(particles=256, iterations=6, voxel_m=0.4, chassis_pixel_m=0.15, patience=3)
 
 
 def _stage2_default() -> StageConfig:
