@@ -247,6 +247,26 @@ def test_compiled_split_gives_the_numpy_point_sets(family):
             assert a.stats["target"] > 0
 
 
+@pytest.mark.parametrize("family", ["synthetic", "narrow_gap"])
+def test_compiled_voxels_give_the_numpy_merge(family):
+    # stage 1's merged cloud: the same centroids and weights bit for bit (0.01 m voxels take
+    # the numpy function's sorting case, which the compiled merge hands back to it)
+    pytest.importorskip("numba")
+    from anchor.alignment.points import _weighted_voxels
+
+    for seed in (1000, 1004):
+        sc = make_scene(seed, 2000, family)
+        full, _ = sc.objective(_refiner(family))
+        rng = np.random.default_rng(seed)
+        for pts in (full._shell_pts, full._chassis_pts):
+            w = rng.uniform(0.5, 2.0, pts.shape[0])
+            for voxel, planar in ((0.4, False), (0.15, True), (0.01, False)):
+                a = _weighted_voxels(pts, w, voxel, planar)
+                b = backend_mod.compiled_voxels(pts, w, voxel, planar)
+                assert a[0].shape[0] < pts.shape[0] or voxel == 0.01
+                assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
 class _HalfPlane:
     """Occupancy double: free where the footprint disc lies left of ``x_max`` (Python-side)."""
 

@@ -18,6 +18,8 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pi
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
 * :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
   one pass, with the same arithmetic (the same arrays).
+* :func:`weighted_voxels`: :func:`anchor.alignment.points._weighted_voxels` (stage 1's merged
+  cloud) in its direct-sum case, with the same sums in the same order (the same arrays).
 * :func:`stages`: the refiner's stage 1 (and its lattice), the re-ranking, the stage-2 crop
   and swarm and the polish in one call (what ``refine`` runs between the stage-1 start and the
   float64 scoring), so that one refinement makes a handful of Python-level steps.
@@ -489,6 +491,67 @@ def split_cloud(
     counts[2] = m - n_target
     counts[3] = n_support
     return shell[:ns].copy(), chassis[:nc].copy(), counts
+
+
+@numba.njit(cache=True, error_model="numpy")
+def weighted_voxels(
+    points: Any, weights: Any, voxel_m: float, planar: bool, max_keys: int
+) -> tuple[Any, Any, bool]:
+    """:func:`anchor.alignment.points._weighted_voxels` when it sums by key directly.
+
+    The same voxel keys and ``np.bincount`` sums (point by point, in input order), so the same
+    centroids and weights bit for bit. Returns ``(centroids, weights, True)``, or ``False``
+    third when the voxel keys would exceed ``max_keys`` or ``4 N + 4096`` (the numpy function's
+    sorting cases: the caller runs it).
+    """
+    n = points.shape[0]
+    rows = 2 if planar else 3
+    inv = 1.0 / voxel_m
+    lo = np.empty(3)
+    for a in range(rows):
+        m = np.inf
+        for i in range(n):
+            m = min(m, points[i, a] * inv)
+        lo[a] = np.floor(m)
+    idx = np.empty((3, n), dtype=np.int64)
+    dims = np.ones(3, dtype=np.int64)
+    for a in range(rows):
+        for i in range(n):
+            v = np.int64(points[i, a] * inv - lo[a])  # >= 0: truncation is floor
+            idx[a, i] = v
+            if v >= dims[a]:
+                dims[a] = v + 1
+    size = float(dims[0]) * float(dims[1]) * (1.0 if planar else float(dims[2]))
+    if n == 0 or size > max_keys or size > 4 * n + 4096:
+        return np.zeros((0, 3)), np.zeros(0), False
+    n_keys = dims[0] * dims[1] * (1 if planar else dims[2])
+    keys = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        k = idx[0, i] * dims[1] + idx[1, i]
+        if not planar:
+            k = k * dims[2] + idx[2, i]
+        keys[i] = k
+    w_all = np.zeros(n_keys)
+    sums = np.zeros((rows, n_keys))
+    for i in range(n):
+        w_all[keys[i]] += weights[i]
+    for a in range(rows):
+        for i in range(n):
+            sums[a, keys[i]] += points[i, a] * weights[i]
+    n_occ = 0
+    for k in range(n_keys):
+        if w_all[k] != 0.0:
+            n_occ += 1
+    out = np.zeros((n_occ, 3))
+    w = np.empty(n_occ)
+    j = 0
+    for k in range(n_keys):
+        if w_all[k] != 0.0:
+            w[j] = w_all[k]
+            for a in range(rows):
+                out[j, a] = sums[a, k] / w_all[k]
+            j += 1
+    return out, w, True
 
 
 @numba.njit(cache=True, inline="always")

@@ -31,6 +31,7 @@ from anchor.alignment.points import (
     PreparedCloud,
     _near_target_limit,
     _validated,
+    _weighted_voxels,
     prepare_cloud,
 )
 from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
@@ -45,6 +46,7 @@ __all__ = [
     "compiled_polish",
     "compiled_prepare",
     "compiled_stages",
+    "compiled_voxels",
     "load_jit",
     "numba_available",
     "resolve",
@@ -208,6 +210,27 @@ def compiled_prepare(
             "support": n_support,
         },
     )
+
+
+_MAX_KEYS = 1 << 24
+"""Voxel keys up to which :func:`compiled_voxels` sums in a dense table (16 M: 128 MB per
+coordinate; the numpy merge's own limit, ``4 N + 4096``, is far below it for real clouds)."""
+
+
+def compiled_voxels(
+    points: FloatArray, weights: FloatArray, voxel_m: float, planar: bool
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`anchor.alignment.points._weighted_voxels` compiled (the same arrays).
+
+    Falls back to the numpy function in its sorting cases.
+    """
+    jit = load_jit()
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    out, w_out, ok = jit.weighted_voxels(pts, w, float(voxel_m), bool(planar), _MAX_KEYS)
+    if not ok:
+        return _weighted_voxels(points, weights, voxel_m, planar)
+    return out, w_out
 
 
 def compiled_evaluator(

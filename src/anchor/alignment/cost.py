@@ -53,6 +53,7 @@ from anchor.alignment.kernel import FusedKernel, softplus
 from anchor.alignment.points import (
     CropRegion,
     PreparedCloud,
+    VoxelMerge,
     _crop_masks,
     _merge_points,
     prepare_cloud,
@@ -235,6 +236,15 @@ class Objective(FusedKernel):
         As :func:`build_objective` with ``voxel_size_m`` and ``chassis_pixel_m`` on this
         objective's (cropped) point sets; |P| is unchanged.
         """
+        return self._coarsened(voxel_size_m, chassis_pixel_m)
+
+    def _coarsened(
+        self,
+        voxel_size_m: float | None,
+        chassis_pixel_m: float | None,
+        voxels: VoxelMerge | None = None,
+    ) -> Objective:
+        """:meth:`coarsened` with the voxel merge given (``points._merge_points``)."""
         for name, value in (("voxel_size_m", voxel_size_m), ("chassis_pixel_m", chassis_pixel_m)):
             if value is not None and not (math.isfinite(value) and value > 0.0):
                 raise AnchorValueError(f"{name} must be > 0 [m] or None, got {value!r}")
@@ -245,6 +255,7 @@ class Objective(FusedKernel):
             self._chassis_w,
             voxel_size_m,
             chassis_pixel_m,
+            voxels,
         )
         stats = dict(self.stats)
         stats["shell"], stats["chassis"] = int(sp.shape[0]), int(cp.shape[0])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +91,10 @@ def _weighted_voxels(
     return out, w
 
 
+VoxelMerge = Callable[[FloatArray, FloatArray, float, bool], tuple[FloatArray, FloatArray]]
+"""A function with the signature and results of :func:`_weighted_voxels`."""
+
+
 def _merge_points(
     shell_local: FloatArray,
     shell_w: FloatArray,
@@ -97,16 +102,20 @@ def _merge_points(
     chassis_w: FloatArray,
     voxel_m: float | None,
     chassis_pixel_m: float | None,
+    voxels: VoxelMerge | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The coarse point sets: J_shell points in voxels, J_chassis points in floor cells."""
+    """The coarse point sets: J_shell points in voxels, J_chassis points in floor cells.
+
+    ``voxels``: the merge to use (default :func:`_weighted_voxels`; the numba backend passes
+    its compiled twin, which gives the same arrays).
+    """
+    merge = _weighted_voxels if voxels is None else voxels
     if voxel_m is not None:
-        shell_local, shell_w = _weighted_voxels(shell_local, shell_w, voxel_m)
+        shell_local, shell_w = merge(shell_local, shell_w, voxel_m, False)
     if chassis_pixel_m is not None:  # J_chassis ignores height: merge on the floor plane
-        chassis_local, chassis_w = _weighted_voxels(
-            chassis_local, chassis_w, chassis_pixel_m, planar=True
-        )
+        chassis_local, chassis_w = merge(chassis_local, chassis_w, chassis_pixel_m, True)
     elif voxel_m is not None:
-        chassis_local, chassis_w = _weighted_voxels(chassis_local, chassis_w, voxel_m)
+        chassis_local, chassis_w = merge(chassis_local, chassis_w, voxel_m, False)
     return shell_local, shell_w, chassis_local, chassis_w
 
 

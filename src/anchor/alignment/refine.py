@@ -385,7 +385,8 @@ class BasePoseRefiner:
         s1 = cfg.stage1
         coarse = full
         if s1.voxel_m is not None or s1.chassis_pixel_m is not None:
-            coarse = full.coarsened(s1.voxel_m, s1.chassis_pixel_m)
+            merge = backend.compiled_voxels if self.compiled else None
+            coarse = full._coarsened(s1.voxel_m, s1.chassis_pixel_m, merge)
         if annulus is None:
             return RefinementResult(
                 status=RefinementStatus.UNREACHABLE,
@@ -615,7 +616,7 @@ class BasePoseRefiner:
         # whenever stage 2 saw a feasible pose); more candidates only if the float64 checks
         # disagree.
         cands = x2[None, :]
-        costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
+        costs, d_out, d_in, hits, free, ok, scored_terms = self._score(exact, cands, occupancy)
         n_scored = 1
         stage = "fine"
         if not ok[0]:
@@ -624,7 +625,7 @@ class BasePoseRefiner:
                 [x2[None, :], res2.x[None, :], res2.personal_best_x.take(order2, axis=0), best1]
             )
             cands = cands[np.all(np.abs(cands - best1) <= win + 1e-9, axis=1)]
-            costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
+            costs, d_out, d_in, hits, free, ok, scored_terms = self._score(exact, cands, occupancy)
             n_scored += int(cands.shape[0])
         if not np.any(ok):
             # Nothing feasible near the stage-2 centre: try the other basins stage 1 visited
@@ -637,7 +638,7 @@ class BasePoseRefiner:
             n_scored += int(more.shape[0])
             if np.any(scored[5]):
                 exact, cands = wide, more
-                costs, d_out, d_in, hits, free, ok, coefs = scored
+                costs, d_out, d_in, hits, free, ok, scored_terms = scored
                 stage = "coarse"
         certificate: FeasibilityCertificate | None = None
         if not np.any(ok) and cfg.grid_fallback:
@@ -648,13 +649,12 @@ class BasePoseRefiner:
             n_scored += certificate.poses
             if found.poses.shape[0]:
                 exact, cands, stage = wide, found.poses[:1], "grid"
-                costs, d_out, d_in, hits, free, ok, coefs = self._score(exact, cands, occupancy)
+                costs, d_out, d_in, hits, free, ok, scored_terms = self._score(
+                    exact, cands, occupancy
+                )
         pick = int(np.argmin(np.where(ok, costs, np.inf))) if np.any(ok) else int(np.argmin(costs))
         x = cands[pick]
-        # The common case, the stage-2 best alone, reuses its quadric coefficients.
-        one = cands.shape[0] == 1
-        raw_terms = exact._terms(cands, coefs) if one else exact.terms(x[None, :])
-        terms = {k: float(v[0]) for k, v in raw_terms.items()}
+        terms = {k: float(v[pick]) for k, v in scored_terms.items()}
         reasons: list[str] = []
         if not d_out[pick] <= 1.0:
             reasons.append(
@@ -908,17 +908,19 @@ class BasePoseRefiner:
         NDArray[np.int64],
         NDArray[np.bool_],
         NDArray[np.bool_],
-        tuple[FloatArray, FloatArray | None],
+        dict[str, FloatArray],
     ]:
-        """Cost and hard checks of candidate poses: (cost, d_out, d_in, hits, free, feasible).
+        """Cost and hard checks of candidate poses: (cost, d_out, d_in, hits, free, feasible, terms).
 
-        The same values as ``exact(cands)``, ``exact.target_quadrics(cands)`` and
+        ``exact.terms(cands)`` and the same checks as ``exact.target_quadrics(cands)`` and
         ``exact.footprint_hits(cands)``, validating the poses and computing their quadric
-        coefficients once (also returned, for :meth:`Objective._terms`).
+        coefficients once; the cost is Eq. (7) plus J_reach of those terms
+        (:meth:`Objective.total_from_terms`, the fused kernel's J to float64 rounding).
         """
         x = exact._poses(cands)
-        costs = exact._fused(x)
         coefs = exact._coefficients(x)
+        terms = exact._terms(x, coefs)
+        costs = exact.total_from_terms(terms)
         d_out, d_in_or_none = exact._target_quadrics(coefs)
         d_in = np.full(x.shape[0], np.inf) if d_in_or_none is None else d_in_or_none
         hits = exact._footprint_hits(x)
@@ -926,7 +928,7 @@ class BasePoseRefiner:
         if occupancy is not None:
             free = self.footprint_free(occupancy, x)
         ok = (d_out <= 1.0) & (d_in >= 1.0) & (hits == 0) & free
-        return costs, d_out, d_in, hits, free, ok, coefs
+        return costs, d_out, d_in, hits, free, ok, terms
 
     @staticmethod
     def _stage1_init(
