@@ -11,7 +11,8 @@ from anchor.alignment import (
     StageConfig,
     reach_annulus,
 )
-from anchor.alignment.refine import _polish
+from anchor.alignment.refine import _polar_lattice, _polish
+from anchor.alignment.region import ReachAnnulus
 from anchor.config import load_config
 from anchor.errors import AnchorAdapterError, AnchorConfigError, AnchorValueError
 from anchor.geometry import Pose2, Pose3
@@ -349,3 +350,24 @@ def test_the_polish_never_raises_the_fine_cost_and_finds_a_quadratic_minimum():
         np.full(3, 0.04),
     )
     assert np.all(x <= 0.005)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_polar_lattice_is_the_meshgrid_of_its_linspaces(periodic):
+    # stage 1's lattice: radii and (bounded) headings strictly inside their ranges, bearings
+    # over the full turn, in meshgrid "ij" order, the same floats as numpy's linspace
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        r0 = rng.uniform(0.0, 0.6)
+        ann = ReachAnnulus(
+            r0, r0 + rng.uniform(0.05, 1.5), rng.uniform(-3.0, 0.0), rng.uniform(0.0, 3.0), periodic
+        )
+        steps = int(rng.integers(1, 7))
+        r = np.linspace(ann.r_min_m, ann.r_max_m, steps + 2)[1:-1]
+        phi = np.linspace(-math.pi, math.pi, 4 * steps, endpoint=False)
+        if periodic:
+            psi = np.linspace(-math.pi, math.pi, steps, endpoint=False)
+        else:
+            psi = np.linspace(ann.psi_min_rad, ann.psi_max_rad, steps + 2)[1:-1]
+        grid = np.stack(np.meshgrid(r, phi, psi, indexing="ij"), axis=-1).reshape(-1, 3)
+        assert np.array_equal(_polar_lattice(ann, steps), grid)

@@ -178,16 +178,31 @@ class GridSearch:
     """Counts of grid poses per bearing sector and failed check."""
 
 
+def _inner_linspace(start: float, stop: float, steps: int) -> list[float]:
+    """``np.linspace(start, stop, steps + 2)[1:-1]``, the same floats (``i * step + start``)."""
+    step = (stop - start) / (steps + 1)
+    return [i * step + start for i in range(1, steps + 1)]
+
+
+def _turn_linspace(n: int) -> list[float]:
+    """``np.linspace(-pi, pi, n, endpoint=False)``, the same floats."""
+    step = 2.0 * math.pi / n
+    return [i * step - math.pi for i in range(n)]
+
+
 def _polar_lattice(annulus: ReachAnnulus, steps: int) -> FloatArray:
     """``(K, 3)`` polar poses (r, phi, psi): ``steps`` radii and headings, ``4 steps`` bearings."""
-    r = np.linspace(annulus.r_min_m, annulus.r_max_m, steps + 2)[1:-1]
-    phi = np.linspace(-math.pi, math.pi, 4 * steps, endpoint=False)
+    r = _inner_linspace(annulus.r_min_m, annulus.r_max_m, steps)
+    phi = _turn_linspace(4 * steps)
     if annulus.psi_periodic:
-        psi = np.linspace(-math.pi, math.pi, steps, endpoint=False)
+        psi = _turn_linspace(steps)
     else:
-        psi = np.linspace(annulus.psi_min_rad, annulus.psi_max_rad, steps + 2)[1:-1]
-    rr, pp, ss = np.meshgrid(r, phi, psi, indexing="ij")
-    return np.column_stack([rr.ravel(), pp.ravel(), ss.ravel()])
+        psi = _inner_linspace(annulus.psi_min_rad, annulus.psi_max_rad, steps)
+    out = np.empty((len(r) * len(phi) * len(psi), 3))  # = meshgrid(r, phi, psi, "ij"), raveled
+    out[:, 0] = np.repeat(r, len(phi) * len(psi))
+    out[:, 1] = np.tile(np.repeat(phi, len(psi)), len(r))
+    out[:, 2] = np.tile(psi, len(r) * len(phi))
+    return out
 
 
 _STENCIL = np.array(
