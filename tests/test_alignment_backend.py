@@ -267,6 +267,35 @@ def test_compiled_voxels_give_the_numpy_merge(family):
                 assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
+@pytest.mark.parametrize("family", ["synthetic", "table_edge", "narrow_gap"])
+def test_compiled_objective_is_the_numpy_objective(family):
+    # the full-resolution objective over the annulus: the same crop, points and features
+    pytest.importorskip("numba")
+    from anchor.alignment.points import CropRegion, prepare_cloud
+
+    ref = _refiner(family)
+    for seed in (1000, 1002, 1005):
+        sc = make_scene(seed, 2000, family)
+        full, ann = sc.objective(ref)
+        prep = prepare_cloud(
+            sc.target, sc.approach, sc.cloud, ref.config, target_points_world=sc.target_points
+        )
+        region = CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m)
+        got = backend_mod.compiled_objective(
+            prep, ref.shell, ref.T_base_armbase, ref.footprint_radius_m, ref.config, region,
+            ref.checked_box,
+        )  # fmt: skip
+        assert 0 < got.n_shell_points < prep.shell_local.shape[0]  # the crop dropped points
+        assert got.stats == full.stats and got.normalizer == full.normalizer
+        for a, b in (
+            (full._shell_pts, got._shell_pts),
+            (full._chassis_pts, got._chassis_pts),
+            (full._shell_feat, got._shell_feat),
+            (full._chassis_feat, got._chassis_feat),
+        ):
+            assert a.shape == b.shape and np.array_equal(a, b)
+
+
 class _HalfPlane:
     """Occupancy double: free where the footprint disc lies left of ``x_max`` (Python-side)."""
 

@@ -18,6 +18,9 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pi
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
 * :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
   one pass, with the same arithmetic (the same arrays).
+* :func:`crop_features`: the annulus crop of the full-resolution point sets and their
+  features (:func:`anchor.alignment.points._crop_masks`, ``quadrics._monomials``,
+  ``quadrics._chassis_features``) in one pass, with the same arithmetic (the same arrays).
 * :func:`weighted_voxels`: :func:`anchor.alignment.points._weighted_voxels` (stage 1's merged
   cloud) in its direct-sum case, with the same sums in the same order (the same arrays).
 * :func:`stages`: the refiner's stage 1 (and its lattice), the re-ranking, the stage-2 crop
@@ -491,6 +494,55 @@ def split_cloud(
     counts[2] = m - n_target
     counts[3] = n_support
     return shell[:ns].copy(), chassis[:nc].copy(), counts
+
+
+@numba.njit(cache=True, error_model="numpy")
+def crop_features(shell_local: Any, chassis_local: Any, consts: Any) -> Any:
+    """Crop masks, kept points and their float64 features of the J_shell / J_chassis sets.
+
+    ``consts`` is :func:`anchor.alignment.points._crop_constants`. Returns ``(keep_s, keep_c,
+    shell (Ns, 3), chassis (Nc, 3), shell features (10, Ns), chassis features (4, Nc))``.
+    """
+    cx, cy, pad, lam, dz_off, shell_limit, chassis_limit2 = consts
+    n_s, n_c = shell_local.shape[0], chassis_local.shape[0]
+    keep_s = np.empty(n_s, dtype=np.bool_)
+    ns = 0
+    for i in range(n_s):
+        dx, dy = shell_local[i, 0] - cx, shell_local[i, 1] - cy
+        rho = math.sqrt(dx * dx + dy * dy)
+        rho -= pad
+        rho = max(rho, 0.0)
+        dz = shell_local[i, 2] + dz_off
+        keep_s[i] = lam * (rho * rho + dz * dz) < shell_limit
+        ns += keep_s[i]
+    keep_c = np.empty(n_c, dtype=np.bool_)
+    nc = 0
+    for i in range(n_c):
+        dx, dy = chassis_local[i, 0] - cx, chassis_local[i, 1] - cy
+        keep_c[i] = dx * dx + dy * dy < chassis_limit2
+        nc += keep_c[i]
+    shell = np.empty((ns, 3))
+    sfeat = np.empty((10, ns))
+    j = 0
+    for i in range(n_s):
+        if keep_s[i]:
+            x, y, z = shell_local[i, 0], shell_local[i, 1], shell_local[i, 2]
+            shell[j, 0], shell[j, 1], shell[j, 2] = x, y, z
+            sfeat[0, j], sfeat[1, j], sfeat[2, j] = x * x, y * y, z * z
+            sfeat[3, j], sfeat[4, j], sfeat[5, j] = x * y, x * z, y * z
+            sfeat[6, j], sfeat[7, j], sfeat[8, j], sfeat[9, j] = x, y, z, 1.0
+            j += 1
+    chassis = np.empty((nc, 3))
+    cfeat = np.empty((4, nc))
+    j = 0
+    for i in range(n_c):
+        if keep_c[i]:
+            x, y = chassis_local[i, 0], chassis_local[i, 1]
+            chassis[j, 0], chassis[j, 1], chassis[j, 2] = x, y, chassis_local[i, 2]
+            cfeat[0, j] = x * x + y * y
+            cfeat[1, j], cfeat[2, j], cfeat[3, j] = x, y, 1.0
+            j += 1
+    return keep_s, keep_c, shell, chassis, sfeat, cfeat
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -24,25 +24,31 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anchor.alignment.config import RefinerConfig
-from anchor.alignment.cost import Objective
+from anchor.alignment.cost import Objective, _objective
 from anchor.alignment.kernel import FusedKernel
 from anchor.alignment.points import (
     _BRUTE_FORCE_PAIRS,
+    CropRegion,
     PreparedCloud,
+    _crop_constants,
     _near_target_limit,
     _validated,
     _weighted_voxels,
     prepare_cloud,
 )
 from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
+from anchor.alignment.quadrics import _chassis_frame_shell
 from anchor.errors import AnchorValueError, require
-from anchor.geometry import FloatArray, as_points
+from anchor.geometry import FloatArray, Pose3, as_points
+from anchor.reachability.shell import DualEllipsoidShell
+from anchor.types import FootprintBox
 
 __all__ = [
     "BACKENDS",
     "Backend",
     "compiled_evaluator",
     "compiled_minimize",
+    "compiled_objective",
     "compiled_polish",
     "compiled_prepare",
     "compiled_stages",
@@ -209,6 +215,53 @@ def compiled_prepare(
             "obstacles": n_obstacles,
             "support": n_support,
         },
+    )
+
+
+def compiled_objective(
+    prepared: PreparedCloud,
+    shell: DualEllipsoidShell,
+    T_base_armbase: Pose3,
+    footprint_radius_m: float,
+    config: RefinerConfig,
+    region: CropRegion,
+    footprint_box: FootprintBox | None,
+) -> Objective:
+    """:func:`~anchor.alignment.build_objective` of ``prepared`` cropped to ``region``, compiled.
+
+    The crop and the points' features in one compiled pass (the same arrays); full resolution,
+    kernel dtype ``config.dtype``.
+    """
+    jit = load_jit()
+    outer, _ = _chassis_frame_shell(shell, T_base_armbase)
+    consts = _crop_constants(
+        region,
+        prepared.target_world,
+        outer,
+        footprint_radius_m,
+        config.alpha,
+        config.chassis_sharpness,
+        config.delta_m,
+        config.crop_epsilon,
+        footprint_box,
+    )
+    _, _, shell_pts, chassis_pts, sfeat, cfeat = jit.crop_features(
+        prepared.shell_local, prepared.chassis_local, consts
+    )
+    return _objective(
+        prepared,
+        shell,
+        T_base_armbase,
+        float(footprint_radius_m),
+        config,
+        shell_pts,
+        np.ones(shell_pts.shape[0]),
+        chassis_pts,
+        np.ones(chassis_pts.shape[0]),
+        region,
+        np.dtype(config.dtype).type,
+        footprint_box,
+        (sfeat, cfeat),
     )
 
 

@@ -602,20 +602,15 @@ def build_objective(
     dt = np.dtype(config.dtype if dtype is None else dtype)
     if dt not in (np.dtype(np.float32), np.dtype(np.float64)):
         raise AnchorValueError(f"dtype must be 'float32' or 'float64', got {dt}")
-    target = prepared.target_world
-    horiz = prepared.approach_world[:2]
-    h = math.sqrt(float(horiz @ horiz))
-    d_ee = horiz / h if h > 1e-6 else None
+    outer, _ = _chassis_frame_shell(shell, T_base_armbase)
     shell_local = prepared.shell_local
     chassis_local = prepared.chassis_local
-
-    outer, inner = _chassis_frame_shell(shell, T_base_armbase)
     if region is not None:
         shell_keep, chassis_keep = _crop_masks(
             shell_local,
             chassis_local,
             region,
-            target,
+            prepared.target_world,
             outer,
             footprint_radius_m,
             config.alpha,
@@ -635,28 +630,69 @@ def build_objective(
     shell_local, shell_w, chassis_local, chassis_w = _merge_points(
         shell_local, shell_w, chassis_local, chassis_w, voxel_size_m, chassis_pixel_m
     )
+    return _objective(
+        prepared,
+        shell,
+        T_base_armbase,
+        float(footprint_radius_m),
+        config,
+        np.ascontiguousarray(shell_local),
+        shell_w,
+        np.ascontiguousarray(chassis_local),
+        chassis_w,
+        region,
+        dt.type,
+        footprint_box,
+    )
+
+
+def _objective(
+    prepared: PreparedCloud,
+    shell: DualEllipsoidShell,
+    T_base_armbase: Pose3,
+    footprint_radius_m: float,
+    config: RefinerConfig,
+    shell_local: FloatArray,
+    shell_w: FloatArray,
+    chassis_local: FloatArray,
+    chassis_w: FloatArray,
+    region: CropRegion | None,
+    dtype: type[np.floating[Any]],
+    footprint_box: FootprintBox | None,
+    features64: tuple[FloatArray, FloatArray] | None = None,
+) -> Objective:
+    """The :class:`Objective` of :func:`build_objective` on its final (cropped, merged) points.
+
+    ``features64``: the points' float64 features (``quadrics._monomials``,
+    ``quadrics._chassis_features``) when the caller has them.
+    """
+    outer, inner = _chassis_frame_shell(shell, T_base_armbase)
+    horiz = prepared.approach_world[:2]
+    h = math.sqrt(float(horiz @ horiz))
+    d_ee = horiz / h if h > 1e-6 else None
     stats = dict(prepared.stats)
     stats["shell"] = int(shell_local.shape[0])
     stats["chassis"] = int(chassis_local.shape[0])
     return Objective(
-        origin_world=target,
+        origin_world=prepared.target_world,
         target_local=np.zeros(3),
         d_ee=d_ee,
         outer=outer,
         inner=inner,
-        footprint_radius_m=float(footprint_radius_m),
+        footprint_radius_m=footprint_radius_m,
         weights=(config.w_a, config.w_s, config.w_c, config.w_r),
         alpha=config.alpha,
         chassis_sharpness=config.chassis_sharpness,
         reach_sharpness=config.reach_sharpness,
         delta_m=config.delta_m,
-        shell_points_local=np.ascontiguousarray(shell_local),
+        shell_points_local=shell_local,
         shell_weights=shell_w,
-        chassis_points_local=np.ascontiguousarray(chassis_local),
+        chassis_points_local=chassis_local,
         chassis_weights=chassis_w,
         normalizer=prepared.normalizer,
         region=region,
-        dtype=dt.type,
+        dtype=dtype,
         stats=stats,
+        features64=features64,
         footprint_box=footprint_box,
     )

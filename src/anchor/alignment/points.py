@@ -246,6 +246,52 @@ def prepare_cloud(
     )
 
 
+def _crop_constants(
+    region: CropRegion,
+    target: FloatArray,
+    outer: _ShellGeometry,
+    footprint_radius_m: float,
+    alpha: float,
+    chassis_sharpness: float,
+    delta_m: float,
+    crop_epsilon: float,
+    footprint_box: FootprintBox | None = None,
+) -> tuple[float, float, float, float, float, float, float]:
+    """The constants of :func:`_crop_masks` for ``region``.
+
+    ``(cx, cy, pad, lam, dz_off, shell_limit, chassis_limit2)``: the region centre relative to
+    the target [m], its radius plus the outer ellipsoid's horizontal centre offset [m], the
+    ellipsoid's smallest eigenvalue, its height offset [m], and the J_shell / J_chassis limits.
+
+    Raises:
+        AnchorValueError: A non-finite region or a negative radius.
+    """
+    cx = float(region.center_xy[0]) - float(target[0])
+    cy = float(region.center_xy[1]) - float(target[1])
+    rad = float(region.radius_m)
+    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(rad) and rad >= 0.0):
+        raise AnchorValueError(f"region must be finite with radius >= 0, got {region}")
+    log_eps = math.log(1.0 / crop_epsilon)
+    # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
+    # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
+    c_xy = float(np.hypot(outer.center[0], outer.center[1]))
+    dz_off = float(target[2]) - float(outer.center[2])
+    # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
+    # rho >= R + ln(1/eps)/beta.
+    reach_c = footprint_radius_m + delta_m + log_eps / chassis_sharpness
+    if footprint_box is not None:  # the hard check needs every point the rectangle can cover
+        reach_c = max(reach_c, footprint_box.circumradius_m)
+    return (
+        cx,
+        cy,
+        rad + c_xy,
+        float(outer.lambda_min),
+        dz_off,
+        1.0 + log_eps / alpha,
+        (reach_c + rad) ** 2,
+    )
+
+
 def _crop_masks(
     shell_local: FloatArray,
     chassis_local: FloatArray,
@@ -260,27 +306,23 @@ def _crop_masks(
     footprint_box: FootprintBox | None = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Which J_shell / J_chassis points can contribute more than ``crop_epsilon`` in ``region``."""
-    cx = float(region.center_xy[0]) - target[0]
-    cy = float(region.center_xy[1]) - target[1]
-    rad = float(region.radius_m)
-    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(rad) and rad >= 0.0):
-        raise AnchorValueError(f"region must be finite with radius >= 0, got {region}")
-    log_eps = math.log(1.0 / crop_epsilon)
-    # J_shell: sigma(alpha (1 - d_out)) < exp(alpha (1 - d_out)) <= eps once
-    # d_out >= 1 + ln(1/eps)/alpha; d_out >= lambda_min |u|^2 with |u_xy| >= rho_min - |c_xy|.
-    lam = outer.lambda_min
-    c_xy = float(np.hypot(outer.center[0], outer.center[1]))
+    cx, cy, pad, lam, dz_off, shell_limit, chassis_limit2 = _crop_constants(
+        region,
+        target,
+        outer,
+        footprint_radius_m,
+        alpha,
+        chassis_sharpness,
+        delta_m,
+        crop_epsilon,
+        footprint_box,
+    )
     dx, dy = shell_local[:, 0] - cx, shell_local[:, 1] - cy
     rho_min = np.sqrt(dx * dx + dy * dy)
-    rho_min -= rad + c_xy
+    rho_min -= pad
     np.maximum(rho_min, 0.0, out=rho_min)
-    dz = shell_local[:, 2] + (target[2] - outer.center[2])
-    shell_keep = lam * (rho_min * rho_min + dz * dz) < 1.0 + log_eps / alpha
-    # J_chassis: softplus(beta (R - rho)) < exp(beta (R - rho)) <= eps once
-    # rho >= R + ln(1/eps)/beta.
-    reach_c = footprint_radius_m + delta_m + log_eps / chassis_sharpness
-    if footprint_box is not None:  # the hard check needs every point the rectangle can cover
-        reach_c = max(reach_c, footprint_box.circumradius_m)
+    dz = shell_local[:, 2] + dz_off
+    shell_keep = lam * (rho_min * rho_min + dz * dz) < shell_limit
     dx, dy = chassis_local[:, 0] - cx, chassis_local[:, 1] - cy
-    chassis_keep = dx * dx + dy * dy < (reach_c + rad) ** 2
+    chassis_keep = dx * dx + dy * dy < chassis_limit2
     return shell_keep, chassis_keep

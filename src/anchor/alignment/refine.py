@@ -390,13 +390,21 @@ class BasePoseRefiner:
         )
         # The full-resolution objective over the whole annulus (re-ranking, stage 2, scoring)
         # and its merged copy for stage 1.
-        full = self.build_objective(
-            target,
-            approach_world,
-            cloud_world,
-            region=CropRegion((float(target[0]), float(target[1])), radius),
-            prepared=prepared,
-        )
+        region = CropRegion((float(target[0]), float(target[1])), radius)
+        if self.compiled:
+            full = backend.compiled_objective(
+                prepared,
+                self.shell,
+                self.T_base_armbase,
+                self.footprint_radius_m,
+                cfg,
+                region,
+                self.checked_box,
+            )
+        else:
+            full = self.build_objective(
+                target, approach_world, cloud_world, region=region, prepared=prepared
+            )
         s1 = cfg.stage1
         coarse = full
         if s1.voxel_m is not None or s1.chassis_pixel_m is not None:
