@@ -455,13 +455,13 @@ def split_cloud(
                 return np.zeros((0, 3)), np.zeros((0, 3)), counts
             for j in range(nn):
                 i = near[j]
-                best = np.inf
-                for q in range(own.shape[0]):
+                for q in range(own.shape[0]):  # is any target point within tol? (stop at one)
                     dx = local[i, 0] - own[q, 0]
                     dy = local[i, 1] - own[q, 1]
                     dz = local[i, 2] - own[q, 2]
-                    best = min(best, dx * dx + dy * dy + dz * dz)
-                is_target[i] = best < tol2
+                    if dx * dx + dy * dy + dz * dz < tol2:
+                        is_target[i] = True
+                        break
     else:
         for i in range(m):
             is_target[i] = hd2[i] + local[i, 2] * local[i, 2] <= radius2
