@@ -190,15 +190,15 @@ def _unit_circle(samples: int) -> FloatArray:
     return circle
 
 
-_SLICE_CACHE: list[tuple[Any, tuple[FloatArray, FloatArray, FloatArray, float, float]]] = []
+_SliceConstants = tuple[FloatArray, FloatArray, FloatArray, float, float, FloatArray, FloatArray]
+_SLICE_CACHE: list[tuple[Any, _SliceConstants]] = []
 
 
-def _slice_constants(
-    outer: Any,
-) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+def _slice_constants(outer: Any) -> _SliceConstants:
     """Height-independent parts of :func:`reach_annulus`, memoised by ellipsoid identity.
 
-    For one (immutable) chassis-frame ellipsoid: ``(A, c, A^-1 e, E_zz, e . A^-1 e)``.
+    For one (immutable) chassis-frame ellipsoid: ``(A, c, A^-1 e, E_zz, e . A^-1 e, eigenvalues
+    of A, eigenvectors of A)``.
     """
     for key, consts in _SLICE_CACHE:
         if key is outer:
@@ -206,7 +206,8 @@ def _slice_constants(
     E, c = outer.matrix, outer.center
     A, e = E[:2, :2], E[:2, 2]
     A_inv_e = np.linalg.solve(A, e)
-    consts = (A, c, A_inv_e, E[2, 2], float(e @ A_inv_e))
+    lam, V = np.linalg.eigh(A)
+    consts = (A, c, A_inv_e, E[2, 2], float(e @ A_inv_e), lam, V)
     _SLICE_CACHE.insert(0, (outer, consts))
     del _SLICE_CACHE[8:]
     return consts
@@ -220,13 +221,13 @@ def reach_annulus(
     Slices the outer ellipsoid, expressed in the floor-level chassis frame, at ``z = target_height_m``
     and measures that ellipse from the chassis origin. Returns ``None`` when the slice is empty.
     """
-    A, c, A_inv_e, E22, eAe = _slice_constants(moved_shell(shell, T_base_armbase).outer)
+    A, c, A_inv_e, E22, eAe, lam_A, V = _slice_constants(moved_shell(shell, T_base_armbase).outer)
     w = float(target_height_m) - float(c[2])
     k = 1.0 - E22 * w * w + w * w * eAe
     if k <= 0.0:
         return None
     q0 = c[:2] - w * A_inv_e
-    lam, V = np.linalg.eigh(A / k)
+    lam = lam_A / k  # the eigenvalues of A / k (same eigenvectors)
     # Boundary points as two contiguous rows (x, y).
     bx, by = q0[:, None] + V @ (_unit_circle(samples) / np.sqrt(lam)[:, None])
     radii = np.sqrt(bx * bx + by * by)
