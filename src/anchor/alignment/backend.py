@@ -2,7 +2,8 @@
 
 ``RefinerConfig.backend`` picks one: ``"numpy"`` (the vectorised kernel and swarm every number
 in the project's reports was measured with), ``"numba"`` (:mod:`anchor.alignment._jit`: the
-kernel, the swarm iterations, the polish and the cloud split compiled;
+kernel, the swarm iterations, the polish, the cloud split, the annulus crop with the points'
+features and stage 1's voxel merge compiled, the last three giving the numpy arrays bit for bit;
 ``pip install 'anchor-robotics[fast]'``) or ``"auto"``, which is ``"numpy"``. The compiled
 kernel agrees with the numpy one to float32 rounding, not bit for bit, so a comparison inside a
 swarm or the polish can go the other way on some scenes (``benchmarks/bench_alignment.py``

@@ -108,7 +108,9 @@ class RefinerConfig:
     hard checks (target outside the shell, an obstacle point inside the footprint), so the fine
     search stays among feasible poses; 0 lets it follow J alone."""
     stage1: StageConfig = field(default_factory=_stage1_default)
-    """Coarse stage over the reach annulus (merged cloud): a wide, short swarm."""
+    """Coarse stage over the reach annulus (merged cloud): a wide, short swarm, J_shell in 0.4 m
+    voxels (0.3 m until 2026-12-20: the same hits and recall on the benchmark's dev and held-out
+    seeds, a third fewer points per evaluation), J_chassis in 0.15 m floor cells."""
     score_candidates: int = 3
     """When the stage-2 best fails the float64 hard checks: stage-2 personal bests (lowest cost
     first) re-scored in float64 with it and the stage-2 centre; the lowest-cost feasible one is
