@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from alignment_scenes import R_B, make_scene, scene_refiner
 
-from anchor.alignment import RefinerConfig
+from anchor.alignment import RefinerConfig, StageConfig
 from anchor.alignment import backend as backend_mod
 from anchor.alignment.pso import ParticleSwarm
 from anchor.alignment.refine import _STENCIL, _polish
@@ -25,9 +25,15 @@ REFERENCE = json.loads(
 backend option existed (commit fdf354a): pose, cost, stage, feasibility, evaluations."""
 
 
+STAGE1_0P3 = StageConfig(particles=256, iterations=6, voxel_m=0.3, chassis_pixel_m=0.15, patience=3)
+"""Stage 1 as the stored results were made (the default voxel was 0.3 m until 2026-12-20)."""
+
+
 def _refiner(family, **kw):
-    # the stored results were made with random stage-1 starts only (stage1_lattice = 0)
+    # the stored results were made with random stage-1 starts only (stage1_lattice = 0) and
+    # stage 1 on 0.3 m voxels
     kw.setdefault("stage1_lattice", 0)
+    kw.setdefault("stage1", STAGE1_0P3)
     return scene_refiner(family, RefinerConfig(**kw))
 
 
@@ -100,6 +106,27 @@ def test_compiled_kernel_matches_the_numpy_kernel(objectives, infeasible):
             np.testing.assert_allclose(got, ref, rtol=0, atol=2e-5)
             if infeasible:  # the same hard-check verdicts
                 assert np.array_equal(ref - exact > 1.0, got - exact > 1.0)
+
+
+@pytest.mark.parametrize("infeasible", [0.0, 10.0])
+def test_bounded_kernel_is_exact_below_its_bound_and_above_it_otherwise(objectives, infeasible):
+    # the swarms' early exit: J itself (bit for bit) where J < bound, a value >= bound elsewhere
+    jit = backend_mod.load_jit()
+    pruned = 0
+    for obj, ann, sc in objectives:
+        X, R = _poses(ann, sc, n=256)
+        kp = backend_mod.kernel_params(obj)
+        for rows, polar in ((X, False), (R, True)):
+            exact = np.empty(rows.shape[0])
+            jit.fused_cost(rows, polar, kp, infeasible, exact)
+            bound = np.random.default_rng(1).permutation(exact)  # about half below, half above
+            got = np.empty(rows.shape[0])
+            jit.bounded_cost(rows, polar, kp, infeasible, bound, got)
+            below = exact < bound
+            assert np.array_equal(got[below], exact[below])
+            assert np.all(got[~below] >= bound[~below]) and np.all(got <= exact)
+            pruned += int(np.count_nonzero(got < exact))
+    assert pruned > 0  # the early exit ran
 
 
 def test_compiled_swarm_and_polish_replay_the_numpy_loops_exactly(objectives):
@@ -218,6 +245,55 @@ def test_compiled_split_gives_the_numpy_point_sets(family):
             assert a.stats == b.stats and a.normalizer == b.normalizer
             assert np.array_equal(a.approach_world, b.approach_world)
             assert a.stats["target"] > 0
+
+
+@pytest.mark.parametrize("family", ["synthetic", "narrow_gap"])
+def test_compiled_voxels_give_the_numpy_merge(family):
+    # stage 1's merged cloud: the same centroids and weights bit for bit (0.01 m voxels take
+    # the numpy function's sorting case, which the compiled merge hands back to it)
+    pytest.importorskip("numba")
+    from anchor.alignment.points import _weighted_voxels
+
+    for seed in (1000, 1004):
+        sc = make_scene(seed, 2000, family)
+        full, _ = sc.objective(_refiner(family))
+        rng = np.random.default_rng(seed)
+        for pts in (full._shell_pts, full._chassis_pts):
+            w = rng.uniform(0.5, 2.0, pts.shape[0])
+            for voxel, planar in ((0.4, False), (0.15, True), (0.01, False)):
+                a = _weighted_voxels(pts, w, voxel, planar)
+                b = backend_mod.compiled_voxels(pts, w, voxel, planar)
+                assert a[0].shape[0] < pts.shape[0] or voxel == 0.01
+                assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+@pytest.mark.parametrize("family", ["synthetic", "table_edge", "narrow_gap"])
+def test_compiled_objective_is_the_numpy_objective(family):
+    # the full-resolution objective over the annulus: the same crop, points and features
+    pytest.importorskip("numba")
+    from anchor.alignment.points import CropRegion, prepare_cloud
+
+    ref = _refiner(family)
+    for seed in (1000, 1002, 1005):
+        sc = make_scene(seed, 2000, family)
+        full, ann = sc.objective(ref)
+        prep = prepare_cloud(
+            sc.target, sc.approach, sc.cloud, ref.config, target_points_world=sc.target_points
+        )
+        region = CropRegion((float(sc.target[0]), float(sc.target[1])), ann.r_max_m)
+        got = backend_mod.compiled_objective(
+            prep, ref.shell, ref.T_base_armbase, ref.footprint_radius_m, ref.config, region,
+            ref.checked_box,
+        )  # fmt: skip
+        assert 0 < got.n_shell_points < prep.shell_local.shape[0]  # the crop dropped points
+        assert got.stats == full.stats and got.normalizer == full.normalizer
+        for a, b in (
+            (full._shell_pts, got._shell_pts),
+            (full._chassis_pts, got._chassis_pts),
+            (full._shell_feat, got._shell_feat),
+            (full._chassis_feat, got._chassis_feat),
+        ):
+            assert a.shape == b.shape and np.array_equal(a, b)
 
 
 class _HalfPlane:

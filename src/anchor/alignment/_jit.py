@@ -11,10 +11,18 @@ Imported only through :func:`anchor.alignment.backend.load_jit`. The compiled pi
   slower than numpy's SIMD loops). The sums are reassociated (vector partial sums), so values
   agree with the numpy kernel to float32 rounding, not bit for bit.
 * :func:`swarm`: :meth:`~anchor.alignment.pso.ParticleSwarm.minimize`'s iterations (the same
-  float64 update, element by element, on the same random draws) around :func:`fused_cost`.
+  float64 update, element by element, on the same random draws) around :func:`bounded_cost`:
+  a particle's sums stop once the point-free terms plus J_chassis reach its personal best
+  (:func:`_pose_cost`; the terms are non-negative, so the swarm's decisions are those of the
+  full J). The polish and the lattice stop theirs at their own bounds the same way.
 * :func:`polish`: the compass search of :func:`anchor.alignment.refine._polish`.
 * :func:`split_cloud`: the point-set split of :func:`anchor.alignment.points.prepare_cloud` in
   one pass, with the same arithmetic (the same arrays).
+* :func:`crop_features`: the annulus crop of the full-resolution point sets and their
+  features (:func:`anchor.alignment.points._crop_masks`, ``quadrics._monomials``,
+  ``quadrics._chassis_features``) in one pass, with the same arithmetic (the same arrays).
+* :func:`weighted_voxels`: :func:`anchor.alignment.points._weighted_voxels` (stage 1's merged
+  cloud) in its direct-sum case, with the same sums in the same order (the same arrays).
 * :func:`stages`: the refiner's stage 1 (and its lattice), the re-ranking, the stage-2 crop
   and swarm and the polish in one call (what ``refine`` runs between the stage-1 start and the
   float64 scoring), so that one refinement makes a handful of Python-level steps.
@@ -129,6 +137,112 @@ def _chassis_min(d: Any, cfeat: Any) -> Any:
     return qmin
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pose_cost(
+    bx: float,
+    by: float,
+    c: float,
+    s: float,
+    kp: Any,
+    infeasible: float,
+    bound: float,
+    prod: Any,
+    coef: Any,
+) -> Any:
+    """J of one pose (chassis origin ``(bx, by)`` about the target, heading ``(c, s)``).
+
+    Returns J, or, once a partial sum of its non-negative terms reaches ``bound``, that partial
+    sum (a lower bound of J that is >= ``bound``): with round-to-nearest, adding a
+    non-negative number never lowers a sum, so ``J >= bound`` whenever the partial sum is, and a
+    caller that only asks whether J is below ``bound`` gets the same answer either way. J itself
+    is summed in the same order whatever ``bound`` is (``inf``: always J).
+    """
+    (_, _, nz_k, nz_m, nz_v, _, ints, reach_w, w, sfeat, swf, cfeat, cwf, consts, box, cxy) = kp
+    g, kc, kr, ka = ints[0], ints[1], ints[2], ints[3]
+    w_a, w_s, w_c = w[0], w[1], w[2]
+    rho_clip, beta_r, beta_rb2 = consts[0], consts[1], consts[2]
+    t6 = (1.0, c, s, c * c, c * s, s * s)
+    q6 = (1.0, bx, by, bx * bx, bx * by, by * by)
+    for a in range(6):
+        for b in range(6):
+            prod[6 * a + b] = t6[a] * q6[b]
+    coef[:] = 0.0
+    for j in range(nz_v.shape[0]):  # the nonzeros of the (K, 36) map, row by row
+        coef[nz_k[j]] += nz_v[j] * prod[nz_m[j]]
+    total = 0.0
+    bad = False
+    for j in range(g):
+        z = coef[kr + j]
+        bad = bad or z > 0.0  # d_out(t) > 1 or d_in(t) < 1
+        if z < 0.0:
+            total += reach_w[j] * math.log1p(math.exp(z))
+        else:
+            total += reach_w[j] * (z + math.log1p(math.exp(-z)))
+    if ka >= 0:
+        total += coef[ka]
+    else:  # face the target
+        norm = math.sqrt(bx * bx + by * by)
+        dot = -(c * bx + s * by) / norm if norm > 1e-12 else 1.0
+        total += w_a * (1.0 - dot)
+    penalty = infeasible > 0.0
+    if penalty and bad:
+        low = total + infeasible
+        if low >= bound:
+            return low
+    elif total >= bound:
+        return total
+    has_c = (w_c != 0.0 or penalty) and cfeat.shape[1] > 0
+    chassis = 0.0
+    if has_c and w_c != 0.0:
+        # J_chassis first: with w_c = 30 it is the term that most often settles the bound.
+        chassis = _chassis_sum(coef[kc : kc + 4], cfeat, cwf, rho_clip, beta_r)
+        low = total + chassis
+        if penalty and bad:
+            low += infeasible
+        if low >= bound:
+            return low
+    if has_c and penalty:
+        if box.shape[0] == 0:
+            bad = bad or _chassis_min(coef[kc : kc + 4], cfeat) < beta_rb2
+        elif not bad:
+            tx, ty = -(c * bx + s * by), s * bx - c * by
+            for i in range(cxy.shape[1]):
+                u = c * cxy[0, i] + s * cxy[1, i] + tx
+                v = -s * cxy[0, i] + c * cxy[1, i] + ty
+                if box[0] < u < box[1] and box[2] < v < box[3]:
+                    bad = True
+                    break
+        if bad:
+            low = total + chassis + infeasible
+            if low >= bound:
+                return low
+    # J in the order of the numpy kernel: (align + reach) + shell + chassis + penalty.
+    if w_s != 0.0 and sfeat.shape[1]:
+        total += _shell_sum(coef, g, sfeat, swf)
+    if has_c and w_c != 0.0:
+        total += chassis
+    if penalty and bad:
+        total += infeasible
+    return total
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pose_cost_at(
+    X: Any, p: int, polar: bool, kp: Any, infeasible: float, bound: float, prod: Any, coef: Any
+) -> Any:
+    """:func:`_pose_cost` of row ``p`` of ``X`` (polar ``(r, phi, psi)`` or world rows)."""
+    if polar:
+        r, phi = X[p, 0], X[p, 1]
+        bx = math.cos(phi) * r
+        by = math.sin(phi) * r
+        head = phi + X[p, 2]
+        c, s = -math.cos(head), -math.sin(head)
+    else:
+        c, s = math.cos(X[p, 2]), math.sin(X[p, 2])
+        bx, by = X[p, 0] - kp[0], X[p, 1] - kp[1]
+    return _pose_cost(bx, by, c, s, kp, infeasible, bound, prod, coef)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def fused_cost(X: Any, polar: bool, kp: Any, infeasible: float, out: Any) -> None:
     """J of the poses ``X (P, 3)`` into ``out (P,)`` (see the module docstring).
@@ -136,66 +250,22 @@ def fused_cost(X: Any, polar: bool, kp: Any, infeasible: float, out: Any) -> Non
     ``kp`` is :func:`anchor.alignment.backend.kernel_params` of an objective; ``polar`` rows are
     ``(r, phi, psi)`` about the target, others world poses.
     """
-    (ox, oy, nz_k, nz_m, nz_v, n_k, ints, reach_w, w, sfeat, swf, cfeat, cwf, consts, box, cxy) = kp
-    g, kc, kr, ka = ints[0], ints[1], ints[2], ints[3]
-    w_a, w_s, w_c = w[0], w[1], w[2]
-    rho_clip, beta_r, beta_rb2 = consts[0], consts[1], consts[2]
     prod = np.empty(36)
-    coef = np.empty(n_k)
-    t6 = np.empty(6)
-    q6 = np.empty(6)
+    coef = np.empty(kp[5])
     for p in range(X.shape[0]):
-        if polar:
-            r, phi = X[p, 0], X[p, 1]
-            bx = math.cos(phi) * r
-            by = math.sin(phi) * r
-            head = phi + X[p, 2]
-            c, s = -math.cos(head), -math.sin(head)
-        else:
-            c, s = math.cos(X[p, 2]), math.sin(X[p, 2])
-            bx, by = X[p, 0] - ox, X[p, 1] - oy
-        t6[0], t6[1], t6[2], t6[3], t6[4], t6[5] = 1.0, c, s, c * c, c * s, s * s
-        q6[0], q6[1], q6[2], q6[3], q6[4], q6[5] = 1.0, bx, by, bx * bx, bx * by, by * by
-        for a in range(6):
-            for b in range(6):
-                prod[6 * a + b] = t6[a] * q6[b]
-        coef[:] = 0.0
-        for j in range(nz_v.shape[0]):  # the nonzeros of the (K, 36) map, row by row
-            coef[nz_k[j]] += nz_v[j] * prod[nz_m[j]]
-        total = 0.0
-        bad = False
-        for j in range(g):
-            z = coef[kr + j]
-            bad = bad or z > 0.0  # d_out(t) > 1 or d_in(t) < 1
-            if z < 0.0:
-                total += reach_w[j] * math.log1p(math.exp(z))
-            else:
-                total += reach_w[j] * (z + math.log1p(math.exp(-z)))
-        if ka >= 0:
-            total += coef[ka]
-        else:  # face the target
-            norm = math.sqrt(bx * bx + by * by)
-            dot = -(c * bx + s * by) / norm if norm > 1e-12 else 1.0
-            total += w_a * (1.0 - dot)
-        if w_s != 0.0 and sfeat.shape[1]:
-            total += _shell_sum(coef, g, sfeat, swf)
-        if (w_c != 0.0 or infeasible > 0.0) and cfeat.shape[1]:
-            if w_c != 0.0:
-                total += _chassis_sum(coef[kc : kc + 4], cfeat, cwf, rho_clip, beta_r)
-            if infeasible > 0.0:
-                if box.shape[0] == 0:
-                    bad = bad or _chassis_min(coef[kc : kc + 4], cfeat) < beta_rb2
-                elif not bad:
-                    tx, ty = -(c * bx + s * by), s * bx - c * by
-                    for i in range(cxy.shape[1]):
-                        u = c * cxy[0, i] + s * cxy[1, i] + tx
-                        v = -s * cxy[0, i] + c * cxy[1, i] + ty
-                        if box[0] < u < box[1] and box[2] < v < box[3]:
-                            bad = True
-                            break
-        if infeasible > 0.0 and bad:
-            total += infeasible
-        out[p] = total
+        out[p] = _pose_cost_at(X, p, polar, kp, infeasible, np.inf, prod, coef)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def bounded_cost(X: Any, polar: bool, kp: Any, infeasible: float, bound: Any, out: Any) -> None:
+    """:func:`fused_cost` where only ``J < bound[p]`` matters.
+
+    Row p gets J when it is below ``bound[p]``, else a value >= ``bound[p]`` (:func:`_pose_cost`).
+    """
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
+    for p in range(X.shape[0]):
+        out[p] = _pose_cost_at(X, p, polar, kp, infeasible, bound[p], prod, coef)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -271,7 +341,8 @@ def swarm(
                     xk = min(max(xk, lo[k]), hi[k])
                 v[i, k] = vk
                 x[i, k] = xk
-        fused_cost(x, polar, kp, infeasible, cost)
+        # only J < pbest decides anything: the sums stop once a partial sum reaches pbest
+        bounded_cost(x, polar, kp, infeasible, pbest_c, cost)
         for i in range(p):
             if np.isnan(cost[i]):
                 cost[i] = np.inf
@@ -313,11 +384,18 @@ def polish(
     n = stencil.shape[0]
     X = np.empty((n, 3))
     costs = np.empty(n)
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
     for _ in range(rounds):
         for i in range(n):
             for k in range(3):
                 X[i, k] = min(max(x[k] + stencil[i, k] * h[k], lo[k]), hi[k])
-        fused_cost(X, False, kp, infeasible, costs)
+        # Only a neighbour cheaper than the current pose and the round's earlier ones can be
+        # the (first) argmin that moves the search: the others' sums stop at that bound.
+        low = c
+        for i in range(n):
+            costs[i] = _pose_cost_at(X, i, False, kp, infeasible, low, prod, coef)
+            low = min(low, costs[i])
         j = int(np.argmin(costs))
         if costs[j] < c:
             x = X[j].copy()
@@ -377,13 +455,13 @@ def split_cloud(
                 return np.zeros((0, 3)), np.zeros((0, 3)), counts
             for j in range(nn):
                 i = near[j]
-                best = np.inf
-                for q in range(own.shape[0]):
+                for q in range(own.shape[0]):  # is any target point within tol? (stop at one)
                     dx = local[i, 0] - own[q, 0]
                     dy = local[i, 1] - own[q, 1]
                     dz = local[i, 2] - own[q, 2]
-                    best = min(best, dx * dx + dy * dy + dz * dz)
-                is_target[i] = best < tol2
+                    if dx * dx + dy * dy + dz * dz < tol2:
+                        is_target[i] = True
+                        break
     else:
         for i in range(m):
             is_target[i] = hd2[i] + local[i, 2] * local[i, 2] <= radius2
@@ -416,6 +494,116 @@ def split_cloud(
     counts[2] = m - n_target
     counts[3] = n_support
     return shell[:ns].copy(), chassis[:nc].copy(), counts
+
+
+@numba.njit(cache=True, error_model="numpy")
+def crop_features(shell_local: Any, chassis_local: Any, consts: Any) -> Any:
+    """Crop masks, kept points and their float64 features of the J_shell / J_chassis sets.
+
+    ``consts`` is :func:`anchor.alignment.points._crop_constants`. Returns ``(keep_s, keep_c,
+    shell (Ns, 3), chassis (Nc, 3), shell features (10, Ns), chassis features (4, Nc))``.
+    """
+    cx, cy, pad, lam, dz_off, shell_limit, chassis_limit2 = consts
+    n_s, n_c = shell_local.shape[0], chassis_local.shape[0]
+    keep_s = np.empty(n_s, dtype=np.bool_)
+    ns = 0
+    for i in range(n_s):
+        dx, dy = shell_local[i, 0] - cx, shell_local[i, 1] - cy
+        rho = math.sqrt(dx * dx + dy * dy)
+        rho -= pad
+        rho = max(rho, 0.0)
+        dz = shell_local[i, 2] + dz_off
+        keep_s[i] = lam * (rho * rho + dz * dz) < shell_limit
+        ns += keep_s[i]
+    keep_c = np.empty(n_c, dtype=np.bool_)
+    nc = 0
+    for i in range(n_c):
+        dx, dy = chassis_local[i, 0] - cx, chassis_local[i, 1] - cy
+        keep_c[i] = dx * dx + dy * dy < chassis_limit2
+        nc += keep_c[i]
+    shell = np.empty((ns, 3))
+    sfeat = np.empty((10, ns))
+    j = 0
+    for i in range(n_s):
+        if keep_s[i]:
+            x, y, z = shell_local[i, 0], shell_local[i, 1], shell_local[i, 2]
+            shell[j, 0], shell[j, 1], shell[j, 2] = x, y, z
+            sfeat[0, j], sfeat[1, j], sfeat[2, j] = x * x, y * y, z * z
+            sfeat[3, j], sfeat[4, j], sfeat[5, j] = x * y, x * z, y * z
+            sfeat[6, j], sfeat[7, j], sfeat[8, j], sfeat[9, j] = x, y, z, 1.0
+            j += 1
+    chassis = np.empty((nc, 3))
+    cfeat = np.empty((4, nc))
+    j = 0
+    for i in range(n_c):
+        if keep_c[i]:
+            x, y = chassis_local[i, 0], chassis_local[i, 1]
+            chassis[j, 0], chassis[j, 1], chassis[j, 2] = x, y, chassis_local[i, 2]
+            cfeat[0, j] = x * x + y * y
+            cfeat[1, j], cfeat[2, j], cfeat[3, j] = x, y, 1.0
+            j += 1
+    return keep_s, keep_c, shell, chassis, sfeat, cfeat
+
+
+@numba.njit(cache=True, error_model="numpy")
+def weighted_voxels(
+    points: Any, weights: Any, voxel_m: float, planar: bool, max_keys: int
+) -> tuple[Any, Any, bool]:
+    """:func:`anchor.alignment.points._weighted_voxels` when it sums by key directly.
+
+    The same voxel keys and ``np.bincount`` sums (point by point, in input order), so the same
+    centroids and weights bit for bit. Returns ``(centroids, weights, True)``, or ``False``
+    third when the voxel keys would exceed ``max_keys`` or ``4 N + 4096`` (the numpy function's
+    sorting cases: the caller runs it).
+    """
+    n = points.shape[0]
+    rows = 2 if planar else 3
+    inv = 1.0 / voxel_m
+    lo = np.empty(3)
+    for a in range(rows):
+        m = np.inf
+        for i in range(n):
+            m = min(m, points[i, a] * inv)
+        lo[a] = np.floor(m)
+    idx = np.empty((3, n), dtype=np.int64)
+    dims = np.ones(3, dtype=np.int64)
+    for a in range(rows):
+        for i in range(n):
+            v = np.int64(points[i, a] * inv - lo[a])  # >= 0: truncation is floor
+            idx[a, i] = v
+            if v >= dims[a]:
+                dims[a] = v + 1
+    size = float(dims[0]) * float(dims[1]) * (1.0 if planar else float(dims[2]))
+    if n == 0 or size > max_keys or size > 4 * n + 4096:
+        return np.zeros((0, 3)), np.zeros(0), False
+    n_keys = dims[0] * dims[1] * (1 if planar else dims[2])
+    keys = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        k = idx[0, i] * dims[1] + idx[1, i]
+        if not planar:
+            k = k * dims[2] + idx[2, i]
+        keys[i] = k
+    w_all = np.zeros(n_keys)
+    sums = np.zeros((rows, n_keys))
+    for i in range(n):
+        w_all[keys[i]] += weights[i]
+    for a in range(rows):
+        for i in range(n):
+            sums[a, keys[i]] += points[i, a] * weights[i]
+    n_occ = 0
+    for k in range(n_keys):
+        if w_all[k] != 0.0:
+            n_occ += 1
+    out = np.zeros((n_occ, 3))
+    w = np.empty(n_occ)
+    j = 0
+    for k in range(n_keys):
+        if w_all[k] != 0.0:
+            w[j] = w_all[k]
+            for a in range(rows):
+                out[j, a] = sums[a, k] / w_all[k]
+            j += 1
+    return out, w, True
 
 
 @numba.njit(cache=True, inline="always")
@@ -487,6 +675,32 @@ def _fine_params(kp: Any, keep_s: Any, keep_c: Any, shell_far: Any, chassis_far:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _lattice_cost(lattice: Any, kp: Any, k: int) -> Any:
+    """J of the polar ``lattice (K, 3)`` where it can be among the ``k`` lowest (stable order).
+
+    A pose gets J, or a lower bound of it that is >= the k-th lowest J of the poses before it
+    (:func:`_pose_cost`): such a pose is not among the first ``k`` of a stable sort by J (k
+    earlier poses cost no more), and with its bound it is not either.
+    """
+    n = lattice.shape[0]
+    out = np.empty(n)
+    best = np.full(max(k, 1), np.inf)  # the k lowest J so far, ascending
+    prod = np.empty(36)
+    coef = np.empty(kp[5])
+    for p in range(n):
+        kth = best[k - 1] if k > 0 else np.inf
+        c = _pose_cost_at(lattice, p, True, kp, 0.0, kth, prod, coef)
+        out[p] = c
+        if k > 0 and c < kth:
+            j = k - 1
+            while j > 0 and best[j - 1] > c:
+                best[j] = best[j - 1]
+                j -= 1
+            best[j] = c
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
 def stages(
     kp_coarse: Any,
     kp_full: Any,
@@ -528,8 +742,7 @@ def stages(
     p1 = x0.shape[0]
     x0 = x0.copy()
     if k_lat > 0:
-        lat_cost = np.empty(lattice.shape[0])
-        fused_cost(lattice, True, kp_coarse, 0.0, lat_cost)
+        lat_cost = _lattice_cost(lattice, kp_coarse, k_lat)
         best_lat = np.argsort(lat_cost, kind="mergesort")[:k_lat]
         for j in range(k_lat):
             x0[p1 - k_lat + j] = lattice[best_lat[j]]

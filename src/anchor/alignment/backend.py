@@ -2,7 +2,8 @@
 
 ``RefinerConfig.backend`` picks one: ``"numpy"`` (the vectorised kernel and swarm every number
 in the project's reports was measured with), ``"numba"`` (:mod:`anchor.alignment._jit`: the
-kernel, the swarm iterations, the polish and the cloud split compiled;
+kernel, the swarm iterations, the polish, the cloud split, the annulus crop with the points'
+features and stage 1's voxel merge compiled, the last three giving the numpy arrays bit for bit;
 ``pip install 'anchor-robotics[fast]'``) or ``"auto"``, which is ``"numpy"``. The compiled
 kernel agrees with the numpy one to float32 rounding, not bit for bit, so a comparison inside a
 swarm or the polish can go the other way on some scenes (``benchmarks/bench_alignment.py``
@@ -24,27 +25,35 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anchor.alignment.config import RefinerConfig
-from anchor.alignment.cost import Objective
+from anchor.alignment.cost import Objective, _objective
 from anchor.alignment.kernel import FusedKernel
 from anchor.alignment.points import (
     _BRUTE_FORCE_PAIRS,
+    CropRegion,
     PreparedCloud,
+    _crop_constants,
     _near_target_limit,
     _validated,
+    _weighted_voxels,
     prepare_cloud,
 )
 from anchor.alignment.pso import ParticleSwarm, PSOResult, StopReason
+from anchor.alignment.quadrics import _chassis_frame_shell
 from anchor.errors import AnchorValueError, require
-from anchor.geometry import FloatArray, as_points
+from anchor.geometry import FloatArray, Pose3, as_points
+from anchor.reachability.shell import DualEllipsoidShell
+from anchor.types import FootprintBox
 
 __all__ = [
     "BACKENDS",
     "Backend",
     "compiled_evaluator",
     "compiled_minimize",
+    "compiled_objective",
     "compiled_polish",
     "compiled_prepare",
     "compiled_stages",
+    "compiled_voxels",
     "load_jit",
     "numba_available",
     "resolve",
@@ -208,6 +217,74 @@ def compiled_prepare(
             "support": n_support,
         },
     )
+
+
+def compiled_objective(
+    prepared: PreparedCloud,
+    shell: DualEllipsoidShell,
+    T_base_armbase: Pose3,
+    footprint_radius_m: float,
+    config: RefinerConfig,
+    region: CropRegion,
+    footprint_box: FootprintBox | None,
+) -> Objective:
+    """:func:`~anchor.alignment.build_objective` of ``prepared`` cropped to ``region``, compiled.
+
+    The crop and the points' features in one compiled pass (the same arrays); full resolution,
+    kernel dtype ``config.dtype``.
+    """
+    jit = load_jit()
+    outer, _ = _chassis_frame_shell(shell, T_base_armbase)
+    consts = _crop_constants(
+        region,
+        prepared.target_world,
+        outer,
+        footprint_radius_m,
+        config.alpha,
+        config.chassis_sharpness,
+        config.delta_m,
+        config.crop_epsilon,
+        footprint_box,
+    )
+    _, _, shell_pts, chassis_pts, sfeat, cfeat = jit.crop_features(
+        prepared.shell_local, prepared.chassis_local, consts
+    )
+    return _objective(
+        prepared,
+        shell,
+        T_base_armbase,
+        float(footprint_radius_m),
+        config,
+        shell_pts,
+        np.ones(shell_pts.shape[0]),
+        chassis_pts,
+        np.ones(chassis_pts.shape[0]),
+        region,
+        np.dtype(config.dtype).type,
+        footprint_box,
+        (sfeat, cfeat),
+    )
+
+
+_MAX_KEYS = 1 << 24
+"""Voxel keys up to which :func:`compiled_voxels` sums in a dense table (16 M: 128 MB per
+coordinate; the numpy merge's own limit, ``4 N + 4096``, is far below it for real clouds)."""
+
+
+def compiled_voxels(
+    points: FloatArray, weights: FloatArray, voxel_m: float, planar: bool
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`anchor.alignment.points._weighted_voxels` compiled (the same arrays).
+
+    Falls back to the numpy function in its sorting cases.
+    """
+    jit = load_jit()
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    out, w_out, ok = jit.weighted_voxels(pts, w, float(voxel_m), bool(planar), _MAX_KEYS)
+    if not ok:
+        return _weighted_voxels(points, weights, voxel_m, planar)
+    return out, w_out
 
 
 def compiled_evaluator(
