@@ -87,6 +87,40 @@ def test_base_follows_waypoints_to_goal():
     assert base.v == (0.0, 0.0, 0.0)
 
 
+def test_base_turns_gently_while_the_gripper_holds_a_load():
+    cfg = BaseControllerConfig()
+    peaks = {}
+    for name, payload in (("empty", lambda: False), ("loaded", lambda: True), ("unknown", None)):
+        base = KinematicBase()
+        seen = []
+
+        def step(dt, base=base, seen=seen):
+            seen.append(abs(base.v[2]))
+            base.step(dt)
+
+        res = Go2BaseController(base, FakeClock(step), payload=payload).navigate_to(
+            Pose2(0.0, 0.0, math.pi)
+        )
+        assert res.status is MotionStatus.SUCCEEDED
+        peaks[name] = max(seen)
+    assert peaks["loaded"] == pytest.approx(cfg.carry_max_angular_rps)
+    assert peaks["empty"] == pytest.approx(cfg.max_angular_rps)
+    assert peaks["unknown"] == pytest.approx(cfg.max_angular_rps)
+
+    def broken():
+        raise RuntimeError("gripper bus down")
+
+    base = KinematicBase()
+    seen = []
+
+    def step2(dt):
+        seen.append(abs(base.v[2]))
+        base.step(dt)
+
+    Go2BaseController(base, FakeClock(step2), payload=broken).navigate_to(Pose2(0.0, 0.0, 2.0))
+    assert max(seen) == pytest.approx(cfg.carry_max_angular_rps)  # a failed reading: loaded
+
+
 def test_base_collision_and_timeout_and_sdk_error():
     base = KinematicBase(wall_x=0.5)
     clock = FakeClock(base.step)

@@ -25,6 +25,7 @@ import numpy as np
 from anchor.errors import AnchorValueError
 from anchor.geometry import FloatArray, Pose2, Pose3, rotation_about_z
 from anchor.interfaces import Robot
+from anchor.predicates.thresholds import Thresholds
 from anchor.robots.go2_arx.adapters import (
     ArxArmController,
     Go2BaseController,
@@ -637,6 +638,13 @@ def sim_robot(sim: HouseholdSim, base_t: BaseTransport, arm_t: ArmTransport) -> 
         lidar_in_base=lidar_in_base,
         ground_lidar=ground,
     )
+    arm = ArxArmController(arm_t, sim.arm_model, sim.clock)
+    loaded = Thresholds()
+
+    def payload() -> bool:
+        g = arm.gripper()
+        return g.current_a >= loaded.loaded_current_a and g.width_m >= loaded.min_closed_width_m
+
     robot = Robot(
         base=Go2BaseController(
             base_t,
@@ -645,8 +653,9 @@ def sim_robot(sim: HouseholdSim, base_t: BaseTransport, arm_t: ArmTransport) -> 
             lidar_in_base=lidar_in_base,
             footprint=sim.model.footprint_box,
             ground_lidar=ground,
+            payload=payload,
         ),
-        arm=ArxArmController(arm_t, sim.arm_model, sim.clock),
+        arm=arm,
         perception=perception,
         grasps=AntipodalGraspProposer(),
         model=sim.model,

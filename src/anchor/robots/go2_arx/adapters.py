@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import dataclasses
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -90,6 +91,13 @@ class BaseControllerConfig:
     """Commanded speed limit [m/s]."""
     max_angular_rps: float = 1.2
     """Commanded yaw-rate limit [rad/s]."""
+    carry_max_angular_rps: float = 0.6
+    """Yaw-rate limit while the gripper holds a load (the controller's ``payload``) [rad/s].
+    Turning sweeps the stowed hand round the body; in the MuJoCo backend a held item creeps
+    along the fingers while the base turns, 15.8 mm over two turns at 1.2 rad/s and 1.6 mm at
+    0.6 rad/s for every item alike (``benchmarks/bench_grip_creep.py``), enough at full rate for
+    a long carry to drop it. A gentler turn with a load is also what a real carry wants (less
+    swing of the arm and its load); set it to ``max_angular_rps`` to turn it off."""
     gain_linear: float = 1.5
     """Proportional gain from position error to velocity [1/s]."""
     gain_angular: float = 2.0
@@ -126,6 +134,7 @@ class BaseControllerConfig:
             "control_period_s",
             "max_linear_mps",
             "max_angular_rps",
+            "carry_max_angular_rps",
             "gain_linear",
             "gain_angular",
             "position_tolerance_m",
@@ -164,12 +173,16 @@ class Go2BaseController(BaseController):
         lidar_in_base: Pose3 | None = None,
         footprint: FootprintBox | None = None,
         ground_lidar: tuple[LidarTransport, Pose3] | None = None,
+        payload: Callable[[], bool] | None = None,
     ) -> None:
         """Wrap ``transport``; ``clock`` paces the loop (the simulator's clock steps the world).
 
         ``lidar`` (mounted at ``lidar_in_base``, default the base origin) and ``footprint``
-        enable the lidar stop; either ``None`` disables it.
+        enable the lidar stop; either ``None`` disables it. ``payload`` tells whether the
+        gripper holds a load (read once per ``navigate_to``): while it does, the yaw rate is
+        limited to ``carry_max_angular_rps`` (a reading that fails counts as loaded).
         """
+        self.payload = payload
         self.transport = transport
         self.clock = clock
         self.config = config or BaseControllerConfig()
@@ -241,6 +254,13 @@ class Go2BaseController(BaseController):
             raise AnchorTypeError("navigate_to expects Pose2 goal and Pose2 waypoints")
         _positive("timeout_s", timeout_s)
         cfg = self.config
+        if self.payload is not None and cfg.carry_max_angular_rps < cfg.max_angular_rps:
+            try:
+                loaded = bool(self.payload())
+            except Exception:
+                loaded = True
+            if loaded:
+                cfg = dataclasses.replace(cfg, max_angular_rps=cfg.carry_max_angular_rps)
         waypoints = [*via, goal]
         self._halt.clear()
         try:
