@@ -754,3 +754,31 @@ def test_a_grasp_whose_approach_touched_the_scene_is_tried_after_the_others():
         )
     )
     assert moved > CFG.match_translation_m or turned < math.cos(0.3)
+
+
+def test_after_a_seated_grasp_touched_the_scene_its_proposed_pose_goes_first():
+    """With one approach only, the retry of a seated grasp that hit something is the proposed
+    pose of the same candidate (farther from the failed one), not the seated pose again."""
+    from anchor.primitives.grasp import Grasp
+    from anchor.types import MotionStatus
+
+    s = ScriptedScene()
+    s.add_object("orange", "orange", (0.6, 0.0, 0.35), (0.07, 0.07, 0.07))
+    w = world_for(s, SPEC)
+    one = GraspCandidates(
+        np.array([0.9]),
+        np.array([0.088]),
+        np.array([0.03]),
+        np.array([0.035]),
+        top_down(0.0)[None],
+        np.array([[0.6, 0.0, 0.35]]),
+    )
+    s.grasps.proposals.extend([one] * 8)
+    s.arm.move.extend([MotionStatus.COLLISION])
+    first = Grasp(CFG, s.ik_check).run(w, ("orange",), 30.0)
+    assert not first.ok and first.failure.kind.value == "collision", first
+    assert first.geometry["grasp_seated"] is True
+    again = Grasp(CFG, s.ik_check).run(w, ("orange",), 30.0)
+    assert again.ok, again
+    assert again.geometry["grasp_seated"] is False
+    assert again.geometry["grasp_position"][2] == pytest.approx(0.35, abs=1e-6)

@@ -71,6 +71,7 @@ __all__ = [
     "GraspScores",
     "choose_executable",
     "execute_grasp",
+    "failed_grasp_gap",
     "grasp_lever",
     "gripper_loaded",
     "gripper_path_clear",
@@ -389,6 +390,26 @@ def grasp_lever(
     d = c[None] - (np.asarray(candidates.translations, dtype=np.float64) - mid_pad * a)
     along = np.einsum("ki,ki->k", d, u)
     return np.asarray(np.linalg.norm(d - along[:, None] * u, axis=1), dtype=np.float64)
+
+
+def failed_grasp_gap(
+    candidates: GraspCandidates,
+    centroid_world: FloatArray,
+    failed: Sequence[tuple[FloatArray, FloatArray]],
+) -> FloatArray:
+    """Distance ``(K,)`` [m] from each candidate's TCP offset to the nearest failed grasp's.
+
+    Offsets are from ``centroid_world`` (see :func:`repeats_empty_grasp`); ``inf`` without
+    failed grasps.
+    """
+    k = len(candidates)
+    out = np.full(k, np.inf)
+    if k == 0:
+        return out
+    offsets = candidates.translations - np.asarray(centroid_world, dtype=np.float64)[None]
+    for off, _a in failed:
+        out = np.minimum(out, np.linalg.norm(offsets - np.asarray(off)[None], axis=1))
+    return out
 
 
 def repeats_empty_grasp(
@@ -844,7 +865,11 @@ class Grasp(Primitive):
         if failed:
             repeat = repeats_empty_grasp(second, anchor2.centroid, failed, cfg)
             info["repeats_empty_grasp"] = int(np.count_nonzero(repeat[order]))
-            order = [k for k in order if not repeat[k]] + [k for k in order if repeat[k]]
+            # among the repeats, the one farthest from every failed pose first: a seated grasp
+            # that hit the scene is followed by its proposed pose, not by itself again
+            gap = failed_grasp_gap(second, anchor2.centroid, failed)
+            again = sorted((k for k in order if repeat[k]), key=lambda k: -gap[k])
+            order = [k for k in order if not repeat[k]] + again
         choice = choose_executable(
             world, anchor2, second, order, self.ik_check, cfg, arm_clear=self.arm_clear
         )
