@@ -64,7 +64,10 @@ def test_05_closed_loop_sim(tmp_path, monkeypatch, capsys):
     result = load("05_closed_loop_sim").main(fast=True, trace_path=tmp_path / "trace.jsonl")
     assert result.status.value != "error", result.reason
     assert 1 <= result.cycles <= 10 and result.trace[-1].kind == "end"
-    assert result.stages["find"] is True  # Level 1: the target is in the first camera frame
+    # Level 1: the target is in the first camera frame (the container's search may still meet
+    # the kinematic backend's random slip of a carried item)
+    first_find = next(r for r in result.trace if r.action == "(obj_find orange)")
+    assert first_find.outcome == "succeeded", first_find.note
     lines = (tmp_path / "trace.jsonl").read_text().splitlines()
     assert len(lines) == len(result.trace)
     assert "obj_find" in capsys.readouterr().out
