@@ -463,3 +463,11 @@ def test_state_with_lazy_evidence_pickles():
     assert s2.atoms == s.atoms
     assert list(s2.evidence) == list(s.evidence)
     assert all(s2.evidence[k] == s.evidence[k] for k in s.evidence)
+
+
+def test_loaded_reading_needs_both_the_current_and_the_width():
+    th = Thresholds()
+    c, w = th.loaded_current_a, th.min_closed_width_m
+    assert th.loaded(GripperReading(w, c, True))
+    assert not th.loaded(GripperReading(w, c - 1e-6, True))
+    assert not th.loaded(GripperReading(w - 1e-6, c, True))

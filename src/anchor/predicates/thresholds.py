@@ -14,9 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from anchor.errors import AnchorValueError
 from anchor.world.tracking import TrackerConfig
+
+if TYPE_CHECKING:
+    from anchor.types import GripperReading
 
 __all__ = ["Thresholds"]
 
@@ -113,6 +117,17 @@ class Thresholds:
                 "Thresholds needs 1 <= stability_k <= stability_m and stability_min_points >= 1, "
                 f"got k={self.stability_k}, m={self.stability_m}, n={self.stability_min_points}"
             )
+
+    def loaded(self, reading: GripperReading) -> bool:
+        """Whether a gripper reading shows a held object.
+
+        Current at least ``loaded_current_a`` and width at least ``min_closed_width_m``, without
+        the ``holding`` predicate's hysteresis band.
+        """
+        return bool(
+            reading.current_a >= self.loaded_current_a
+            and reading.width_m >= self.min_closed_width_m
+        )
 
     def tracker_config(self, **overrides: float) -> TrackerConfig:
         """A :class:`~anchor.world.tracking.TrackerConfig` with this segmentation-stability rule.

@@ -1141,8 +1141,7 @@ class Primitive(abc.ABC):
         world: WorldModel, item: str, action: str, result: PrimitiveResult
     ) -> PrimitiveResult:
         reading = world.robot.gripper()
-        th = world.evaluator.thresholds
-        if reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m:
+        if world.evaluator.thresholds.loaded(reading):
             return result
         carried = world.anchor_of(item)
         if carried is not None:

@@ -450,10 +450,7 @@ def _offset(T: Pose3, along_approach_m: float) -> Pose3:
 
 def gripper_loaded(world: WorldModel, reading: GripperReading) -> bool:
     """Whether a gripper reading shows a held object (current and width above the thresholds)."""
-    th = world.evaluator.thresholds
-    return bool(
-        reading.current_a >= th.loaded_current_a and reading.width_m >= th.min_closed_width_m
-    )
+    return world.evaluator.thresholds.loaded(reading)
 
 
 @dataclass(frozen=True, slots=True)

@@ -201,10 +201,9 @@ class Place(Primitive):
         """Place ``args[0]`` into ``args[1]``."""
         item, container = args
         cfg = self.config
-        th = world.evaluator.thresholds
         world.perceive()
         reading = world.robot.gripper()
-        if reading.current_a < th.loaded_current_a or reading.width_m < th.min_closed_width_m:
+        if not world.evaluator.thresholds.loaded(reading):
             return PrimitiveResult.failed(
                 Failure(
                     FailureKind.SLIP,

@@ -639,11 +639,10 @@ def sim_robot(sim: HouseholdSim, base_t: BaseTransport, arm_t: ArmTransport) -> 
         ground_lidar=ground,
     )
     arm = ArxArmController(arm_t, sim.arm_model, sim.clock)
-    loaded = Thresholds()
+    thresholds = Thresholds()
 
     def payload() -> bool:
-        g = arm.gripper()
-        return g.current_a >= loaded.loaded_current_a and g.width_m >= loaded.min_closed_width_m
+        return thresholds.loaded(arm.gripper())
 
     robot = Robot(
         base=Go2BaseController(

@@ -735,15 +735,10 @@ class WristPerception(Perception):
             if ground.points_sensor.shape[0]:
                 ground_world = T_wg.apply(ground.points_sensor)
             ground_origin = T_wg.translation
-        R_wb = T_wb.rotation
         return Observation(
             timestamp=float(frame.timestamp),
             camera_pose=T_wc,
-            base_pose=Pose2(
-                float(T_wb.translation[0]),
-                float(T_wb.translation[1]),
-                math.atan2(float(R_wb[1, 0]), float(R_wb[0, 0])),
-            ),
+            base_pose=T_wb.to_pose2(),
             detections=tuple(detections),
             cloud_world=cloud,
             wrist_roi_points=roi,
