@@ -392,6 +392,23 @@ def grasp_lever(
     return np.asarray(np.linalg.norm(d - along[:, None] * u, axis=1), dtype=np.float64)
 
 
+def _failed_offset_distances(
+    candidates: GraspCandidates,
+    centroid_world: FloatArray,
+    failed: Sequence[tuple[FloatArray, FloatArray]],
+) -> FloatArray:
+    """Distances ``(K, F)`` [m] from each candidate's TCP offset to each failed grasp's.
+
+    Offsets are from ``centroid_world``, world frame (as :attr:`WorldModel.empty_grasps` keeps
+    them).
+    """
+    offsets = candidates.translations - np.asarray(centroid_world, dtype=np.float64)[None]
+    out = np.empty((len(candidates), len(failed)))
+    for j, (off, _a) in enumerate(failed):
+        out[:, j] = np.linalg.norm(offsets - np.asarray(off)[None], axis=1)
+    return out
+
+
 def failed_grasp_gap(
     candidates: GraspCandidates,
     centroid_world: FloatArray,
@@ -402,14 +419,9 @@ def failed_grasp_gap(
     Offsets are from ``centroid_world`` (see :func:`repeats_empty_grasp`); ``inf`` without
     failed grasps.
     """
-    k = len(candidates)
-    out = np.full(k, np.inf)
-    if k == 0:
-        return out
-    offsets = candidates.translations - np.asarray(centroid_world, dtype=np.float64)[None]
-    for off, _a in failed:
-        out = np.minimum(out, np.linalg.norm(offsets - np.asarray(off)[None], axis=1))
-    return out
+    if len(candidates) == 0 or not failed:
+        return np.full(len(candidates), np.inf)
+    return np.asarray(_failed_offset_distances(candidates, centroid_world, failed).min(axis=1))
 
 
 def repeats_empty_grasp(
@@ -432,12 +444,10 @@ def repeats_empty_grasp(
     out = np.zeros(k, dtype=bool)
     if k == 0 or not failed:
         return out
-    offsets = candidates.translations - np.asarray(centroid_world, dtype=np.float64)[None]
+    dist = _failed_offset_distances(candidates, centroid_world, failed)
     approach = candidates.rotations[:, :, 0]
-    for off, a in failed:
-        close = (
-            np.linalg.norm(offsets - np.asarray(off)[None], axis=1) <= config.match_translation_m
-        )
+    for j, (_off, a) in enumerate(failed):
+        close = dist[:, j] <= config.match_translation_m
         cos = np.clip(approach @ np.asarray(a, dtype=np.float64), -1.0, 1.0)
         out |= close & (np.arccos(cos) <= config.match_rotation_rad)
     return out
